@@ -1,0 +1,85 @@
+"""Time to the boundary values g_k(L), g_k'(L), h_k(L), h_k'(L) for the paper's beam.
+
+Prints, in one run: the exact closed forms (N = 20, 30 digits, with and without the exact
+ODE check) and the float64 Taylor fallback (N = 20), each as a ratio against the baseline
+measured here: plain sympy.integrate of the paper's nested integrals for k <= 6.
+
+    python benchmarks/bench_symbolic.py [--baseline-limit SECONDS]
+"""
+
+from __future__ import annotations
+
+import argparse
+import multiprocessing as mp
+import time
+
+import sympy as sp
+
+from symbolic.beam import Beam, x
+from symbolic.generating import generating_functions
+from symbolic.numeric import numeric_generating_functions
+from symbolic.sympy_route import _first_tips, nested_integrals
+
+
+def best_of(fn, repeat: int) -> float:
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return min(times)
+
+
+def _baseline_worker(K, conn):
+    beam = Beam.experiment()
+    t0 = time.perf_counter()
+    g, h = sp.Integer(1), x
+    g_tip, h_tip = _first_tips(beam)
+    for k in range(1, K + 1):
+        g = nested_integrals(beam, k, g, g_tip if k == 1 else 0)
+        h = nested_integrals(beam, k, h, h_tip if k == 1 else 0)
+        vals = [sp.N(e.subs(x, beam.L), 30) for e in (g, sp.diff(g, x), h, sp.diff(h, x))]
+        conn.send((k, time.perf_counter() - t0, vals))
+
+
+def sympy_baseline(K: int, limit: float):
+    """(highest k reached, seconds to reach it) for plain sympy.integrate, stopped after ``limit``."""
+    ctx = mp.get_context("fork")
+    parent, child = ctx.Pipe(duplex=False)
+    proc = ctx.Process(target=_baseline_worker, args=(K, child), daemon=True)
+    proc.start()
+    reached, elapsed = 0, 0.0
+    deadline = time.monotonic() + limit
+    while reached < K and parent.poll(max(0.0, deadline - time.monotonic())):
+        reached, elapsed, _ = parent.recv()
+    proc.terminate()
+    proc.join()
+    return reached, elapsed
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--baseline-limit", type=float, default=300.0, help="stop the sympy baseline after this")
+    args = ap.parse_args()
+    beam = Beam.experiment()
+
+    exact = best_of(lambda: generating_functions(beam, N=20, digits=30), 3)
+    exact_noverify = best_of(lambda: generating_functions(beam, N=20, digits=30, verify=False), 3)
+    float64 = best_of(lambda: numeric_generating_functions(beam, 20), 20)
+    mp30 = best_of(lambda: numeric_generating_functions(beam, 20, dps=30), 1)
+    reached, base = sympy_baseline(6, args.baseline_limit)
+    note = "" if reached == 6 else f" (stopped at k = {reached} after {args.baseline_limit:.0f} s: a lower bound)"
+    print(f"baseline  sympy.integrate nested integrals, k <= {reached}: {base:8.3f} s{note}")
+    rows = [
+        ("exact closed forms N=20, 30 digits, ODE-checked", exact, 0.5),
+        ("exact closed forms N=20, 30 digits, unchecked", exact_noverify, 0.5),
+        ("float64 Taylor fallback N=20", float64, 0.020),
+        ("arbitrary-precision Taylor N=20, 30 digits", mp30, None),
+    ]
+    for name, t, goal in rows:
+        goal_txt = f"goal <= {goal * 1e3:.0f} ms" if goal else ""
+        print(f"{name:<50} {t * 1e3:10.2f} ms   {base / t:10.0f}x faster than baseline   {goal_txt}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,115 @@
+"""The ``flatbeam`` command line."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+import mpmath
+
+from symbolic.beam import Beam, BeamError
+from symbolic.generating import generating_functions
+
+
+def decimal(value, digits: int) -> str:
+    """A decimal string with ``digits`` significant digits (scientific outside [1, 10))."""
+    return mpmath.nstr(value, digits, strip_zeros=False, min_fixed=1, max_fixed=0)
+
+
+def _beam(args) -> Beam:
+    return Beam.from_toml(args.config) if args.config else Beam.experiment()
+
+
+def cmd_coefficients(args) -> int:
+    beam = _beam(args)
+    gf = generating_functions(beam, N=args.N, digits=args.digits)
+    if args.latex is not None:
+        print(gf.latex(args.latex))
+        return 0
+    co = gf.coefficients()
+    d = args.digits
+    if args.json:
+        out = {
+            "beam": {"L": str(beam.L), "m": str(beam.m), "J": str(beam.J),
+                     "rho": str(beam.rho), "EI": str(beam.EI)},
+            "N": gf.N, "digits": d,
+            "g_L": [decimal(v, d) for v in gf.g_L],
+            "dg_L": [decimal(v, d) for v in gf.dg_L],
+            "h_L": [decimal(v, d) for v in gf.h_L],
+            "dh_L": [decimal(v, d) for v in gf.dh_L],
+            "c": [decimal(v, d) for v in co.input],
+            "tip": [decimal(v, d) for v in co.tip],
+            "tip_slope": [decimal(v, d) for v in co.tip_slope],
+            "clamp_slope_residual": co.clamp_slope_residual,
+            "method": gf.methods,
+        }
+        json.dump(out, sys.stdout, indent=1)
+        print()
+        return 0
+    w = d + 8
+    print(f"beam: {beam.describe()}")
+    print(f"generating functions at x = L, {d} significant digits\n")
+    print(f"{'k':>3}  {'method':<15}{'g_k(L)':>{w}}{'g_k′(L)':>{w}}{'h_k(L)':>{w}}{'h_k′(L)':>{w}}")
+    for k in range(gf.N + 1):
+        vals = "".join(f"{decimal(v[k], d):>{w}}" for v in (gf.g_L, gf.dg_L, gf.h_L, gf.dh_L))
+        print(f"{k:>3}  {gf.methods[k]:<15}{vals}")
+    print(f"\nseries f(t) = Σ c_l p^(2l)(t); tip w(0,t) and tip slope w_x(0,t) likewise\n")
+    print(f"{'l':>3}  {'c_l (cart input)':>{w}}{'tip':>{w}}{'tip slope':>{w}}")
+    for l in range(gf.N + 1):
+        vals = "".join(f"{decimal(v[l], d):>{w}}" for v in (co.input, co.tip, co.tip_slope))
+        print(f"{l:>3}  {vals}")
+    print(f"\nclamp slope w_x(L,t) coefficients (must vanish): relative residual {co.clamp_slope_residual:.2e}")
+    return 0
+
+
+def cmd_reproduce(args) -> int:
+    """The paper's main job, as far as the layers have landed: coefficients first."""
+    import time
+    from pathlib import Path
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    beam = _beam(args)
+    t0 = time.perf_counter()
+    gf = generating_functions(beam, N=20, digits=30)
+    co = gf.coefficients()
+    path = out / "coefficients.json"
+    path.write_text(json.dumps({"c": [decimal(v, 30) for v in co.input], "method": gf.methods}, indent=1))
+    print(f"beam: {beam.describe()}")
+    print(f"generating functions k <= 20 ({', '.join(sorted(set(gf.methods)))}) and c_l in "
+          f"{time.perf_counter() - t0:.2f} s -> {path}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="flatbeam", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("coefficients", help="generating functions at x = L and the series coefficients")
+    p.add_argument("--config", help="TOML file with a [beam] table (default: the paper's experiment)")
+    p.add_argument("-N", type=int, default=20, help="highest k (default 20)")
+    p.add_argument("--digits", type=int, default=30, help="significant digits (default 30)")
+    p.add_argument("--json", action="store_true", help="one JSON object instead of a table")
+    p.add_argument("--latex", type=int, metavar="K", help="print g_K and h_K in LaTeX")
+    p.set_defaults(func=cmd_coefficients)
+
+    p = sub.add_parser("reproduce", help="the paper's problems end to end")
+    p.add_argument("--config", help="TOML file with [beam] (and [transfer]) tables")
+    p.add_argument("--out", default="out", help="output folder (default ./out)")
+    p.set_defaults(func=cmd_reproduce)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except (BeamError, ValueError) as exc:
+        print(f"flatbeam {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,213 @@
+"""Beam description: L, m, J, rho(x), EI(x), validated once, exact where possible.
+
+A profile (rho or EI) may be a number, a string such as ``"0.11*(1+3*x)"``, a
+sympy expression in ``x``, or a Python callable (a tabulated or measured
+profile). Numbers and decimal strings are kept as exact rationals: ``"0.11"``
+is 11/100, and a Python float is taken at its shortest decimal representation
+(``0.11`` -> 11/100), because the closed-form generating functions are computed
+in exact rational arithmetic.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass
+from fractions import Fraction
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+import sympy as sp
+
+x = sp.Symbol("x", real=True)
+
+BEAM_KEYS = ("L", "m", "J", "rho", "EI")
+
+
+class BeamError(ValueError):
+    """Invalid beam description: the message names the field, value and what is allowed."""
+
+
+def _field_error(field: str, value: Any, allowed: str) -> BeamError:
+    return BeamError(f"beam.{field} = {value!r}: {allowed}")
+
+
+def exact_number(value: Any, field: str) -> sp.Rational:
+    """An exact rational from an int, float, Fraction, decimal string or sympy number."""
+    try:
+        if isinstance(value, bool):
+            raise TypeError
+        if isinstance(value, float):
+            if not math.isfinite(value):
+                raise _field_error(field, value, "must be a finite number")
+            return sp.Rational(repr(value))
+        if isinstance(value, (int, Fraction)):
+            return sp.Rational(value)
+        if isinstance(value, str):
+            expr = sp.sympify(value.strip(), rational=True)
+        elif isinstance(value, sp.Basic):
+            expr = sp.nsimplify(value, rational=True) if value.is_Float else value
+        else:
+            raise TypeError
+    except BeamError:
+        raise
+    except (TypeError, ValueError, sp.SympifyError, SyntaxError) as exc:
+        raise _field_error(field, value, "must be a number (int, float, decimal string)") from exc
+    if not (expr.is_number and expr.is_real and expr.is_finite):
+        raise _field_error(field, value, "must be a finite real number")
+    return sp.Rational(expr) if expr.is_Rational else expr
+
+
+class Profile:
+    """One coefficient profile on [0, L]: an exact sympy expression in x, or a callable."""
+
+    def __init__(self, value: Any, field: str):
+        self.field = field
+        self.expr: sp.Expr | None = None
+        self.callable: Callable | None = None
+        if callable(value) and not isinstance(value, sp.Basic):
+            self.callable = value
+            self._numeric = self._wrap_callable(value)
+            return
+        if isinstance(value, (int, float, Fraction)) and not isinstance(value, bool):
+            expr = exact_number(value, field)
+        elif isinstance(value, str):
+            expr = self._parse(value)
+        elif isinstance(value, sp.Basic):
+            expr = value.xreplace({s: x for s in value.free_symbols if s.name == "x"})
+            expr = sp.nsimplify(expr, rational=True) if expr.has(sp.Float) else expr
+        else:
+            raise _field_error(field, value, "must be a number, a string in x, a sympy expression or a callable")
+        others = {s for s in expr.free_symbols if s != x}
+        if others:
+            names = ", ".join(sorted(s.name for s in others))
+            raise _field_error(field, str(value), f"may depend on x only, found {names}")
+        self.expr = sp.sympify(expr)
+        self._numeric = sp.lambdify(x, self.expr, modules="numpy")
+
+    def _parse(self, text: str) -> sp.Expr:
+        try:
+            return sp.sympify(text, locals={"x": x}, rational=True)
+        except (sp.SympifyError, SyntaxError, TypeError, ValueError) as exc:
+            raise _field_error(self.field, text, "does not parse as an expression in x") from exc
+
+    def _wrap_callable(self, func: Callable) -> Callable:
+        def evaluate(xs):
+            xs = np.asarray(xs, dtype=float)
+            try:
+                out = np.asarray(func(xs), dtype=float)
+                if out.shape != xs.shape:
+                    out = np.broadcast_to(out, xs.shape).copy()
+            except (TypeError, ValueError):
+                out = np.array([float(func(float(v))) for v in xs.ravel()]).reshape(xs.shape)
+            return out
+
+        return evaluate
+
+    @property
+    def is_polynomial(self) -> bool:
+        return self.expr is not None and self.expr.is_polynomial(x)
+
+    def poly(self) -> sp.Poly:
+        return sp.Poly(self.expr, x, domain="QQ")
+
+    def __call__(self, xs) -> np.ndarray:
+        """Float64 values on an array of x."""
+        xs = np.asarray(xs, dtype=float)
+        return np.broadcast_to(np.asarray(self._numeric(xs), dtype=float), xs.shape).copy()
+
+    def __repr__(self) -> str:
+        return str(self.expr) if self.expr is not None else f"<callable {getattr(self.callable, '__name__', '?')}>"
+
+
+@dataclass(frozen=True, eq=False)
+class Beam:
+    """A validated non-uniform beam with a tip mass (m, J) at x = 0, clamped to the cart at x = L."""
+
+    L: sp.Rational
+    m: sp.Rational
+    J: sp.Rational
+    rho: Profile
+    EI: Profile
+
+    def __init__(self, L: Any = "0.5", m: Any = "0.402", J: Any = "1.9e-4",
+                 rho: Any = "0.11*(1+3*x)", EI: Any = "0.297*(1+3*x)"):
+        L_ = exact_number(L, "L")
+        if not L_ > 0:
+            raise _field_error("L", L, "must be > 0")
+        m_ = exact_number(m, "m")
+        J_ = exact_number(J, "J")
+        for name, val, raw in (("m", m_, m), ("J", J_, J)):
+            if val < 0:
+                raise _field_error(name, raw, "must be >= 0")
+        object.__setattr__(self, "L", L_)
+        object.__setattr__(self, "m", m_)
+        object.__setattr__(self, "J", J_)
+        for name, raw in (("rho", rho), ("EI", EI)):
+            profile = Profile(raw, name)
+            self._check_positive(profile, raw)
+            object.__setattr__(self, name, profile)
+
+    def _check_positive(self, profile: Profile, raw: Any) -> None:
+        """Strictly positive on [0, L]: exactly (Sturm) for polynomials, on a dense grid otherwise."""
+        L = self.L
+        if profile.is_polynomial:
+            poly = profile.poly()
+            if poly.eval(0) <= 0 or poly.count_roots(0, L) > 0:
+                raise _field_error(profile.field, str(raw), f"must be strictly positive on [0, L] = [0, {L}]")
+            return
+        xs = np.linspace(0.0, float(L), 2001)
+        with np.errstate(all="ignore"):
+            try:
+                vals = profile(xs)
+            except Exception as exc:  # a user callable may raise anything
+                raise _field_error(profile.field, raw, f"could not be evaluated on [0, {L}]: {exc}") from exc
+        if not np.all(np.isfinite(vals)):
+            raise _field_error(profile.field, str(raw), f"must be finite and real on [0, L] = [0, {L}]")
+        if vals.min() <= 0:
+            where = xs[np.argmin(vals)]
+            raise _field_error(profile.field, str(raw),
+                               f"must be strictly positive on [0, L] = [0, {L}] (value {vals.min():.3g} at x = {where:.4g})")
+
+    # numeric access used by the plant and the planner
+    def rho_at(self, xs) -> np.ndarray:
+        return self.rho(xs)
+
+    def EI_at(self, xs) -> np.ndarray:
+        return self.EI(xs)
+
+    @classmethod
+    def experiment(cls) -> "Beam":
+        """The paper's experimental beam (Section 5)."""
+        return cls()
+
+    @classmethod
+    def from_mapping(cls, table: dict) -> "Beam":
+        """From a dict with keys L, m, J, rho, EI; a missing key takes the experiment's value."""
+        unknown = sorted(set(table) - set(BEAM_KEYS))
+        if unknown:
+            raise BeamError(f"[beam] has unknown key(s) {', '.join(unknown)}; allowed: {', '.join(BEAM_KEYS)}")
+        return cls(**table)
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> "Beam":
+        """From the ``[beam]`` table of a TOML file."""
+        data = load_toml(path)
+        if "beam" not in data:
+            raise BeamError(f"{path}: no [beam] table")
+        return cls.from_mapping(data["beam"])
+
+    def describe(self) -> str:
+        return f"L={self.L}, m={self.m}, J={self.J}, rho(x)={self.rho}, EI(x)={self.EI}"
+
+
+def load_toml(path: str | Path) -> dict:
+    path = Path(path)
+    try:
+        with path.open("rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError as exc:
+        raise BeamError(f"config file {str(path)!r} does not exist") from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise BeamError(f"config file {str(path)!r} is not valid TOML: {exc}") from exc

@@ -1,0 +1,314 @@
+"""Numeric generating functions for any smooth rho, EI: piecewise Taylor series stepped from x = 0.
+
+Why Taylor stepping: g_k and h_k vanish like x^(4k-1) at x = 0 and g_20(L) is
+~1e-147 of g_1(L). Methods with an absolute error (global Chebyshev
+collocation, plain ODE solvers) lose relative accuracy from k ~ 12. Carrying
+every g_k as a truncated Taylor series on short segments keeps the exact zeros
+of the low coefficients on the first segment, so the error stays relative
+(about 1e-15 in float64 for k = 20).
+
+On each segment [x0, x0 + h], rho and a = 1/EI are replaced by their Chebyshev
+interpolants (sampled, so callables work), written as polynomials in
+sigma = (x - x0)/h. The segments are bisected until both interpolants are
+resolved with a low degree, which keeps the nearest complex singularity of rho
+and 1/EI several segment lengths away, so the Taylor series of g_k converge
+fast. The chain of first-order integrals per k is, with V = (EI g'')' and
+Mo = EI g'',
+
+    V  = V(x0)  - h int rho g_{k-1},   Mo = Mo(x0) + h int V,
+    g' = g'(x0) + h int a Mo,           g  = g(x0)  + h int g'.
+
+Precision: float64 by default; ``dps=...`` runs the same recurrences on
+mpmath numbers (object arrays).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import mpmath
+import numpy as np
+import sympy as sp
+
+from .beam import Beam, x
+
+MAX_TAYLOR_RATIO = 0.5  # segments are split until the Taylor series converge at least like 2^-n
+
+
+class _Arith:
+    """Float64 or mpmath arithmetic on numpy arrays (object dtype for mpmath)."""
+
+    def __init__(self, dps: int | None):
+        self.dps = dps
+        self.mp = dps is not None
+
+    def array(self, values) -> np.ndarray:
+        if not self.mp:
+            return np.asarray(values, dtype=float)
+        return np.array([mpmath.mpf(v) for v in np.ravel(values)], dtype=object).reshape(np.shape(values))
+
+    def zeros(self, shape) -> np.ndarray:
+        if not self.mp:
+            return np.zeros(shape)
+        out = np.empty(shape, dtype=object)
+        out.fill(mpmath.mpf(0))
+        return out
+
+    def number(self, v):
+        return mpmath.mpf(v) if self.mp else float(v)
+
+    def rational(self, r: sp.Rational):
+        """An exact sympy rational at this precision."""
+        r = sp.Rational(r)
+        return mpmath.mpf(int(r.p)) / int(r.q) if self.mp else float(r)
+
+    def cos(self, v):
+        return mpmath.cos(v) if self.mp else math.cos(v)
+
+    @property
+    def pi(self):
+        return +mpmath.pi if self.mp else math.pi
+
+    @property
+    def eps(self) -> float:
+        return 10.0 ** (-self.dps) if self.mp else 2.2e-16
+
+
+class _Sampler:
+    """Evaluates one profile at float or mpmath points."""
+
+    def __init__(self, profile, arith: _Arith):
+        self.arith = arith
+        self.profile = profile
+        if not arith.mp:
+            return
+        if profile.expr is not None:
+            self._mp = sp.lambdify(x, profile.expr, modules="mpmath")
+            return
+        self._mp = profile.callable
+        probe = self._mp(mpmath.mpf("0.1"))
+        if not isinstance(probe, mpmath.mpf):
+            raise ValueError(f"beam.{profile.field}: a callable that returns {type(probe).__name__} "
+                             "cannot be evaluated beyond float64; give it as an expression, or "
+                             "make it accept and return mpmath numbers, for the arbitrary-precision mode")
+
+    def __call__(self, points: np.ndarray) -> np.ndarray:
+        if not self.arith.mp:
+            return self.profile(points)
+        return np.array([mpmath.mpf(self._mp(p)) for p in points], dtype=object)
+
+
+def _chebyshev_nodes(n: int, arith: _Arith) -> tuple[np.ndarray, np.ndarray]:
+    """First-kind nodes on [-1, 1] and the matrix mapping values to Chebyshev coefficients."""
+    theta = [arith.pi * (j + arith.number(0.5)) / n for j in range(n)]
+    nodes = arith.array([arith.cos(t) for t in theta])
+    mat = arith.zeros((n, n))
+    for k in range(n):
+        for j in range(n):
+            mat[k, j] = arith.cos(k * theta[j]) * 2 / n
+    mat[0, :] = mat[0, :] / 2
+    return nodes, mat
+
+
+def _chebyshev_to_sigma_monomials(c: np.ndarray, arith: _Arith) -> np.ndarray:
+    """Monomial coefficients in sigma in [0, 1] of sum c_k T_k(2 sigma - 1)."""
+    n = len(c)
+    out = arith.zeros(n)
+    t_prev = arith.zeros(n)
+    t_prev[0] = arith.number(1)
+    t_cur = arith.zeros(n)
+    if n > 1:
+        t_cur[0], t_cur[1] = arith.number(-1), arith.number(2)
+    out += c[0] * t_prev
+    for k in range(1, n):
+        out += c[k] * t_cur
+        if k + 1 < n:  # T_{k+1} = 2 (2 sigma - 1) T_k - T_{k-1}
+            t_next = -2 * t_cur - t_prev
+            t_next[1:] += 4 * t_cur[:-1]
+            t_prev, t_cur = t_cur, t_next
+    return out
+
+
+@dataclass
+class _Segment:
+    x0: float
+    h: float
+    rho: np.ndarray  # sigma-monomial coefficients
+    a: np.ndarray
+    ratio: float  # h / distance to the nearest singularity of rho, 1/EI: Taylor convergence rate
+    # coefficient arrays of g_k, h_k on this segment, shape (N+1, M+1, 2)
+    series: np.ndarray = field(default=None, repr=False)
+
+
+class _Segmenter:
+    """Splits [0, L] into segments where rho and 1/EI are resolved by a low-degree interpolant."""
+
+    def __init__(self, beam: Beam, arith: _Arith):
+        self.arith = arith
+        self.rho = _Sampler(beam.rho, arith)
+        self.EI = _Sampler(beam.EI, arith)
+        # degree high enough for the precision, small enough that resolution means a far singularity
+        self.degree = 16 if not arith.mp else max(16, int(0.75 * arith.dps) + 8)
+        self.nodes, self.to_cheb = _chebyshev_nodes(self.degree + 1, arith)
+        # tail at the rounding floor of the values (a few ulps summed over the nodes)
+        self.tol = 50 * arith.eps
+
+    def _fit(self, x0, h):
+        """Chopped Chebyshev coefficients of rho and 1/EI on [x0, x0+h], or None if unresolved,
+        and the estimated ratio q = h / (distance from x0 to their nearest singularity)."""
+        pts = x0 + (self.nodes + 1) * (h / 2)
+        cheb = [_chop(self.to_cheb.dot(v), self.tol) for v in (self.rho(pts), 1 / self.EI(pts))]
+        if any(len(c) > self.degree - 2 for c in cheb):
+            return None, None
+        # coefficients decaying to tol by degree n mean a Bernstein ellipse of parameter
+        # R = tol^(-1/n) is free of singularities; its semi-major axis (R + 1/R)/2 (in half
+        # segments) bounds the distance from the left end to the nearest singularity
+        n = max(len(c) for c in cheb)
+        if n <= 1:
+            return cheb, 0.0
+        R = float(self.tol) ** (-1.0 / (n - 1))
+        reach = ((R + 1 / R) / 2 - 1) / 2  # in segment lengths
+        return cheb, 1 / reach
+
+    def segments(self, L, max_segments: int = 4000) -> list[_Segment]:
+        out = []
+        x0 = self.arith.number(0)
+        L = self.arith.number(L)
+        h = L
+        while x0 < L:
+            h = min(h, L - x0)
+            cheb, q = self._fit(x0, h)
+            if cheb is None or q > MAX_TAYLOR_RATIO:
+                h = h / 2
+                if len(out) + L / h > max_segments:
+                    raise ValueError(f"rho or EI is not smooth enough on [0, {L}] to be resolved with "
+                                     f"{max_segments} segments near x = {float(x0):.6g}")
+                continue
+            mono = [_chebyshev_to_sigma_monomials(c, self.arith) for c in cheb]
+            out.append(_Segment(x0=x0, h=h, rho=mono[0], a=mono[1], ratio=q))
+            x0 = x0 + h if L - (x0 + h) > h * 1e-12 else L
+            h = 2 * h  # try a longer one next: the singularity may be behind us
+        return out
+
+
+def _chop(cheb: np.ndarray, tol: float) -> np.ndarray:
+    """Zero the Chebyshev coefficients at the rounding floor and drop the trailing ones.
+
+    Why: in the monomial basis on [0, 1] the noise in c_n is amplified by ~5.8^n
+    into large, alternating coefficients; they cancel on [0, 1] but not after the
+    truncated products of the Taylor recurrence. A polynomial rho keeps its few terms."""
+    scale = max(abs(v) for v in cheb)
+    out = cheb.copy()
+    for i, v in enumerate(cheb):
+        if abs(v) <= tol * scale:
+            out[i] = 0 * v
+    n = len(out)
+    while n > 1 and out[n - 1] == 0:
+        n -= 1
+    return out[:n]
+
+
+def _banded_product(poly: np.ndarray, series: np.ndarray) -> np.ndarray:
+    """Truncated product of a short polynomial (len D+1) with series of shape (M+1, ...)."""
+    out = series * poly[0]  # array first: mpf * ndarray would try to convert the array
+    for j in range(1, min(len(poly), len(series))):
+        out[j:] += series[:-j] * poly[j]
+    return out
+
+
+def _integrate(series: np.ndarray, scale, start) -> np.ndarray:
+    """start + scale * antiderivative (from sigma = 0), truncated to the same length."""
+    out = np.empty_like(series)
+    out[0] = start
+    n = np.arange(1, len(series)).reshape((-1,) + (1,) * (series.ndim - 1))
+    out[1:] = series[:-1] * scale / n
+    return out
+
+
+@dataclass
+class NumericGeneratingFunctions:
+    """g_k, h_k (k = 0..N) as piecewise Taylor series; evaluate with ``values``."""
+
+    N: int
+    L: float
+    dps: int | None
+    segments: list[_Segment]
+    end: np.ndarray  # shape (N+1, 4, 2): [g, g', EI g'', (EI g'')'] at x = L, columns g, h
+
+    def boundary(self):
+        """(g(L), g'(L), h(L), h'(L)) as arrays over k."""
+        e = self.end
+        return e[:, 0, 0], e[:, 1, 0], e[:, 0, 1], e[:, 1, 1]
+
+    def values(self, xs, derivative: int = 0) -> np.ndarray:
+        """d^q/dx^q of g_k, h_k at float xs: shape (N+1, len(xs), 2) (last axis: g, h)."""
+        xs = np.atleast_1d(np.asarray(xs, dtype=float))
+        if np.any((xs < 0) | (xs > self.L)) or not np.all(np.isfinite(xs)):
+            raise ValueError(f"x must lie in [0, L] = [0, {self.L}], got {xs[(xs < 0) | (xs > self.L)][:3]}")
+        starts = np.array([float(s.x0) for s in self.segments])
+        index = np.clip(np.searchsorted(starts, xs, side="right") - 1, 0, len(starts) - 1)
+        out = np.zeros((self.N + 1, len(xs), 2))
+        for i in np.unique(index):
+            seg = self.segments[i]
+            sel = index == i
+            sigma = (xs[sel] - float(seg.x0)) / float(seg.h)
+            coeffs = seg.series.astype(float)
+            for _ in range(derivative):
+                n = np.arange(1, coeffs.shape[1]).reshape(1, -1, 1)
+                coeffs = coeffs[:, 1:] * n / float(seg.h)
+            acc = np.zeros((self.N + 1, sigma.size, 2))
+            for c in coeffs[:, ::-1].transpose(1, 0, 2):  # Horner over the Taylor order
+                acc = acc * sigma[None, :, None] + c[:, None, :]
+            out[:, sel] = acc
+        return out
+
+
+def numeric_generating_functions(beam: Beam, N: int = 20, dps: int | None = None) -> NumericGeneratingFunctions:
+    """All g_k, h_k for k <= N by piecewise Taylor stepping, in float64 (dps=None) or at dps digits."""
+    if not isinstance(N, int) or N < 0:
+        raise ValueError(f"N = {N!r}: must be a whole number >= 0")
+    if dps is not None and (not isinstance(dps, int) or dps < 16):
+        raise ValueError(f"dps = {dps!r}: must be a whole number >= 16 (or None for float64)")
+    arith = _Arith(dps)
+    ctx = mpmath.workdps(dps) if dps is not None else _NoContext()
+    with ctx:
+        segments = _Segmenter(beam, arith).segments(beam.L)
+        # Taylor terms kept beyond x^(4N), which g_N needs exactly: enough for the slowest segment
+        digits = 16 if dps is None else dps
+        worst = max(seg.ratio for seg in segments)
+        tail = 10 + (math.ceil(digits / -math.log10(worst)) if worst > 0 else 0)
+        M = 4 * N + tail
+        one = arith.number(1)
+        # state at x = 0 per k: [f, f', EI f'', (EI f'')'] for columns g, h (paper's initial conditions)
+        state = arith.zeros((N + 1, 4, 2))
+        state[0, 0, 0] = one
+        if N >= 1:
+            state[1, 3, 0] = -arith.rational(beam.m)
+            state[1, 2, 1] = arith.rational(beam.J)
+        for seg in segments:
+            series = arith.zeros((N + 1, M + 1, 2))
+            h = seg.h
+            series[0, 0, 0] = one
+            series[0, 0, 1], series[0, 1, 1] = seg.x0, h  # h_0 = x
+            new_state = arith.zeros((N + 1, 4, 2))
+            new_state[0, 0, 0], new_state[0, 0, 1], new_state[0, 1, 1] = one, seg.x0 + h, one
+            for k in range(1, N + 1):
+                s0 = state[k]
+                shear = _integrate(_banded_product(seg.rho, series[k - 1]), -h, s0[3])
+                moment = _integrate(shear, h, s0[2])
+                slope = _integrate(_banded_product(seg.a, moment), h, s0[1])
+                series[k] = _integrate(slope, h, s0[0])
+                for row, part in enumerate((series[k], slope, moment, shear)):
+                    new_state[k, row] = part.sum(axis=0)
+            seg.series = series
+            state = new_state
+    return NumericGeneratingFunctions(N=N, L=float(beam.L), dps=dps, segments=segments, end=state)
+
+
+class _NoContext:
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False

@@ -63,6 +63,47 @@ def cmd_coefficients(args) -> int:
     return 0
 
 
+def _plan_inputs(args):
+    from fmu_planner.planner import load_config, problem
+
+    if args.problem is not None and args.config:
+        raise ValueError("give --problem or --config, not both")
+    if args.config:
+        return load_config(args.config)
+    return problem(args.problem if args.problem is not None else 2)
+
+
+def cmd_plan(args) -> int:
+    import numpy as np
+
+    from fmu_planner.planner import make_plan
+
+    if not (args.dt > 0 and np.isfinite(args.dt)):
+        raise ValueError(f"--dt = {args.dt}: must be a finite number > 0")
+    beam, transfer = _plan_inputs(args)
+    plan = make_plan(beam, transfer)
+    n = int(round(transfer.T / args.dt))
+    if n < 2 or n > 10_000_000:
+        raise ValueError(f"--dt = {args.dt}: gives {n} steps over T = {transfer.T}; allowed 2 .. 1e7")
+    t = np.linspace(0.0, transfer.T, n + 1)
+    sig = plan.signals(t)
+    summary = plan.summary()
+    print(f"plan: T = {transfer.T} s, s = {transfer.s}, N = {plan.N} (omitted terms ~{plan.truncation:.1e} of max|f|)")
+    print(f"  max|f| = {summary['max_abs_f']:.4g} m, max|f'| = {summary['max_abs_f_dot']:.4g} m/s, "
+          f"max|f''| = {summary['max_abs_f_ddot']:.4g} m/s^2")
+    if args.csv:
+        from integration.plots import write_csv
+
+        write_csv(args.csv, {"t": sig.t, "f": sig.f, "f_dot": sig.f_dot, "f_ddot": sig.f_ddot, "tip": sig.tip})
+        print(f"  wrote {args.csv}")
+    if args.plot:
+        from integration.plots import plot_plan
+
+        plot_plan(args.plot, [(f"{args.config or 'problem ' + str(args.problem or 2)}", sig)])
+        print(f"  wrote {args.plot}")
+    return 0
+
+
 def cmd_reproduce(args) -> int:
     """The paper's main job, as far as the layers have landed: coefficients first."""
     import time
@@ -93,6 +134,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="one JSON object instead of a table")
     p.add_argument("--latex", type=int, metavar="K", help="print g_K and h_K in LaTeX")
     p.set_defaults(func=cmd_coefficients)
+
+    p = sub.add_parser("plan", help="plan a transfer: cart trajectory f, its derivatives and the tip")
+    src = p.add_mutually_exclusive_group()
+    src.add_argument("--problem", type=int, choices=(1, 2), help="the paper's Problem 1 or 2 (default 2)")
+    src.add_argument("--config", help="TOML file with [beam] and [transfer] tables")
+    p.add_argument("--dt", type=float, default=0.001, help="output time step in s (default 0.001)")
+    p.add_argument("--csv", help="write t,f,f_dot,f_ddot,tip to this CSV file")
+    p.add_argument("--plot", help="draw f and the planned tip position to this PNG")
+    p.set_defaults(func=cmd_plan)
 
     p = sub.add_parser("reproduce", help="the paper's problems end to end")
     p.add_argument("--config", help="TOML file with [beam] (and [transfer]) tables")

@@ -1,0 +1,246 @@
+"""The motion planner (paper, Theorem 4.2 and Section 5).
+
+    p(t) = p0(t) psi(t) + pT(T - t) psi(T - t),     f(t) = sum_{l<=N} c_l p^(2l)(t),
+
+with psi the Gevrey step of order s and c_l the series coefficients of the
+symbolic layer. Everything the plan reports is a series in the even
+derivatives of p: the tip w(0, t), its slope, and the profile w(x, t).
+
+Time is scaled internally to tau = t / T in [0, 1], so the coefficients used are
+c_l T^(-2l): this keeps c_l p^(2l) within float64 range for any T.
+Outside [0, T] the plan holds its end values (rest states: the beam at rest).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import mpmath
+import numpy as np
+
+from symbolic.beam import Beam, load_toml
+from symbolic.generating import GeneratingFunctions, SeriesCoefficients, generating_functions
+
+from .flat_output import Constant, FlatOutputSource, PlanError, as_source
+from .gevrey import gevrey_step
+
+DEFAULT_TOL = 1e-12
+AUTO_N_MAX = 30
+TRANSFER_KEYS = ("T", "s", "N", "start", "end", "tol")
+
+
+@dataclass
+class Transfer:
+    """What to plan: duration T, Gevrey order s, truncation N (or "auto"), start and end flat outputs."""
+
+    T: float = 3.0
+    s: float = 1.5
+    N: int | str = "auto"
+    start: Any = 0.4
+    end: Any = 0.0
+    tol: float = DEFAULT_TOL
+    p0: FlatOutputSource = field(init=False, repr=False)
+    pT: FlatOutputSource = field(init=False, repr=False)
+
+    def __post_init__(self):
+        self.T = _real("transfer.T", self.T, "must be a finite number > 0", lambda v: v > 0)
+        self.s = _real("transfer.s", self.s, "must lie in the open interval (1, 2)", lambda v: 1 < v < 2)
+        self.tol = _real("transfer.tol", self.tol, "must lie in (0, 1)", lambda v: 0 < v < 1)
+        if self.N != "auto" and (isinstance(self.N, bool) or not isinstance(self.N, (int, np.integer))
+                                 or not 0 <= self.N <= 200):
+            raise PlanError(f"transfer.N = {self.N!r}: must be \"auto\" or a whole number in [0, 200]")
+        self.p0 = as_source(self.start, "transfer.start")
+        self.pT = as_source(self.end, "transfer.end")
+
+    @classmethod
+    def from_mapping(cls, table: dict) -> "Transfer":
+        unknown = sorted(set(table) - set(TRANSFER_KEYS))
+        if unknown:
+            raise PlanError(f"[transfer] has unknown key(s) {', '.join(unknown)}; allowed: {', '.join(TRANSFER_KEYS)}")
+        return cls(**table)
+
+    @property
+    def rest_to_rest(self) -> bool:
+        return isinstance(self.p0, Constant) and isinstance(self.pT, Constant)
+
+
+def _real(name, value, rule, ok):
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise PlanError(f"{name} = {value!r}: {rule}") from None
+    if isinstance(value, bool) or not math.isfinite(v) or not ok(v):
+        raise PlanError(f"{name} = {value!r}: {rule}")
+    return v
+
+
+PROBLEMS = {
+    1: dict(T=3.0, s=1.5, N=20, start="1 + 10*t**2*exp(-2*t)", end=0.0),
+    2: dict(T=3.0, s=1.5, N=20, start=0.4, end=0.0),
+}
+
+
+def problem(number: int) -> tuple[Beam, Transfer]:
+    """The paper's Problem 1 or 2 (Section 5): the experiment's beam, T = 3, s = 1.5, N = 20."""
+    if number not in PROBLEMS:
+        raise PlanError(f"problem = {number!r}: must be 1 or 2")
+    return Beam.experiment(), Transfer(**PROBLEMS[number])
+
+
+def load_config(path: str | Path) -> tuple[Beam, Transfer]:
+    """[beam] and [transfer] tables of a TOML file (either may be missing: the defaults are Problem 2's)."""
+    data = load_toml(path)
+    beam = Beam.from_mapping(data.get("beam", {}))
+    return beam, Transfer.from_mapping(data.get("transfer", {}))
+
+
+@dataclass
+class Signals:
+    """Plan outputs on a time grid."""
+
+    t: np.ndarray
+    f: np.ndarray  # cart position
+    f_dot: np.ndarray
+    f_ddot: np.ndarray
+    tip: np.ndarray  # w(0, t)
+    tip_slope: np.ndarray  # w_x(0, t)
+
+
+class MotionPlan:
+    """A planned transfer: f and its derivatives, the tip, and the beam state at any (x, t)."""
+
+    def __init__(self, beam: Beam, transfer: Transfer, coefficients: SeriesCoefficients, N: int,
+                 truncation: float, term_sizes: np.ndarray):
+        self.beam = beam
+        self.transfer = transfer
+        self.coefficients = coefficients
+        self.N = N
+        self.truncation = truncation  # estimated relative size of the omitted terms (vs max |f|)
+        self.term_sizes = term_sizes  # max_t |c_l p^(2l)| for l = 0..len-1
+        self._c = {name: np.array([float(v) for v in _scaled(getattr(coefficients, name), transfer.T, N)])
+                   for name in ("input", "tip", "tip_slope")}
+
+    @property
+    def T(self) -> float:
+        return self.transfer.T
+
+    # -- flat output ---------------------------------------------------------------------
+    def flat_output(self, t, order: int) -> np.ndarray:
+        """d^n p / d tau^n (tau = t/T) for n = 0..order at times t clamped to [0, T]."""
+        T = self.T
+        tau = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, T) / T
+        psi = gevrey_step(tau, 1.0, self.transfer.s, order)
+        # d^k/dtau^k of psi(1 - tau) = -psi^(k)(tau) for k >= 1 (psi(1 - tau) = 1 - psi(tau))
+        psi_rev = -psi.copy()
+        psi_rev[0] = 1.0 - psi[0]
+        out = _leibniz(self.transfer.p0, tau * T, T, psi, order, sign=1)
+        out += _leibniz(self.transfer.pT, (1.0 - tau) * T, T, psi_rev, order, sign=-1)
+        return out
+
+    def signals(self, t) -> Signals:
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        P = self.flat_output(t, 2 * self.N + 2)
+        T = self.T
+        even = lambda c, k: (c[:, None] * P[k::2][: self.N + 1]).sum(axis=0) / T**k  # noqa: E731
+        c, tip, slope = self._c["input"], self._c["tip"], self._c["tip_slope"]
+        inside = (t >= 0) & (t <= T)  # outside, the plan holds its end values: velocities are zero there
+        return Signals(t=t, f=even(c, 0), f_dot=even(c, 1) * inside, f_ddot=even(c, 2) * inside,
+                       tip=even(tip, 0), tip_slope=even(slope, 0))
+
+    def f(self, t) -> np.ndarray:
+        return self.signals(t).f
+
+    # -- the beam state --------------------------------------------------------------------
+    def profile(self, x, t, x_derivative: int = 0, t_derivative: int = 0) -> np.ndarray:
+        """d^i/dx^i d^j/dt^j w(x, t): shape (len(t), len(x)) (float64 profile coefficients)."""
+        x = np.atleast_1d(np.asarray(x, dtype=float))
+        a = self.coefficients.profile(x, x_derivative)[: self.N + 1]  # (N+1, nx)
+        a = a * (self.T ** (-2.0 * np.arange(self.N + 1)))[:, None]
+        P = self.flat_output(t, 2 * self.N + t_derivative)[t_derivative::2][: self.N + 1]  # (N+1, nt)
+        return (P.T @ a) / self.T**t_derivative
+
+    def state(self, x, t: float) -> dict[str, np.ndarray | float]:
+        """z(t) = [w(., t), w_t(., t), w_t(0, t), w_xt(0, t)] on the grid x."""
+        w = self.profile(x, [t])[0]
+        w_t = self.profile(x, [t], t_derivative=1)[0]
+        tip_v = self.profile([0.0], [t], t_derivative=1)[0, 0]
+        tip_slope_v = self.profile([0.0], [t], x_derivative=1, t_derivative=1)[0, 0]
+        return {"w": w, "w_t": w_t, "tip_velocity": tip_v, "tip_slope_velocity": tip_slope_v}
+
+    def start_state(self, x):
+        return self.state(x, 0.0)
+
+    def end_state(self, x):
+        return self.state(x, self.T)
+
+    def summary(self) -> dict[str, float]:
+        t = np.linspace(0, self.T, 3001)
+        s = self.signals(t)
+        return {"N": self.N, "truncation": self.truncation, "max_abs_f": float(np.abs(s.f).max()),
+                "max_abs_f_dot": float(np.abs(s.f_dot).max()), "max_abs_f_ddot": float(np.abs(s.f_ddot).max()),
+                "f_start": float(s.f[0]), "f_end": float(s.f[-1])}
+
+
+def _scaled(values, T: float, N: int):
+    """c_l T^(-2l) at the coefficients' precision, l = 0..N."""
+    with mpmath.workdps(30):
+        T2 = mpmath.mpf(T) ** 2
+        return [values[l] / T2**l for l in range(N + 1)]
+
+
+def _leibniz(source: FlatOutputSource, t_arg: np.ndarray, T: float, step: np.ndarray, order: int,
+             sign: int) -> np.ndarray:
+    """d^n/dtau^n [q(t_arg(tau)) step(tau)], t_arg = T tau (sign +1) or T (1 - tau) (sign -1)."""
+    if isinstance(source, Constant):
+        return source.value * step
+    q = source.derivatives(t_arg, order)
+    q = q * ((sign * T) ** np.arange(order + 1))[:, None]  # chain rule into tau
+    out = np.zeros_like(step)
+    for n in range(order + 1):
+        binom = np.array([math.comb(n, i) for i in range(n + 1)], dtype=float)
+        out[n] = (binom[:, None] * q[: n + 1] * step[n::-1]).sum(axis=0)
+    return out
+
+
+def _term_sizes(c_scaled: np.ndarray, P: np.ndarray) -> np.ndarray:
+    return np.abs(c_scaled[:, None] * P[0::2][: len(c_scaled)]).max(axis=1)
+
+
+def make_plan(beam: Beam, transfer: Transfer, gf: GeneratingFunctions | None = None,
+              n_max: int = AUTO_N_MAX) -> MotionPlan:
+    """Plan the transfer. N = "auto" picks the smallest N whose omitted terms are below
+    transfer.tol * max|f|, and raises PlanError if that takes more than ``n_max`` terms."""
+    N_req = transfer.N
+    N_top = n_max if N_req == "auto" else int(N_req)
+    if gf is None or gf.N < N_top:
+        gf = generating_functions(beam, N=N_top, digits=30)
+    co = gf.coefficients()
+    T = transfer.T
+    probe = MotionPlan(beam, transfer, co, N_top, float("nan"), np.zeros(0))
+    grid = np.linspace(0.0, T, 1201)
+    P = probe.flat_output(grid, 2 * N_top)
+    sizes = _term_sizes(probe._c["input"], P)
+    f_max = np.abs((probe._c["input"][:, None] * P[0::2][: N_top + 1]).sum(axis=0)).max()
+    if not np.all(np.isfinite(sizes)) or f_max == 0:
+        raise PlanError(f"the series for T = {T}, s = {transfer.s} overflows: choose a longer T or a larger s")
+    # remainder after N: the omitted computed terms plus a geometric tail from the last ratio
+    ratio = sizes[-1] / sizes[-2] if sizes[-2] > 0 else 0.0
+    tail = sizes[-1] * ratio / (1 - ratio) if ratio < 1 else math.inf
+    remainder = np.append(np.cumsum(sizes[::-1])[::-1][1:], 0.0) + tail  # remainder[N] = sum_{l>N}
+    rel = remainder / f_max
+    if N_req == "auto":
+        ok = np.nonzero(rel <= transfer.tol)[0]
+        if ok.size == 0:
+            raise PlanError(f"the series does not converge to tol = {transfer.tol:g} within N <= {n_max} "
+                            f"for T = {T}, s = {transfer.s} (estimated remainder {rel[-1]:.2g} of max|f| = "
+                            f"{f_max:.3g}): choose a longer T or a larger s, or allow more terms")
+        N = int(ok[0])
+    else:
+        N = int(N_req)
+        if not np.isfinite(rel[N]) or rel[N] > 1e-3:
+            raise PlanError(f"transfer.N = {N} leaves a remainder of about {rel[N]:.2g} of max|f| for T = {T}, "
+                            f"s = {transfer.s}: the series has not converged; choose a longer T or a larger s")
+    return MotionPlan(beam, transfer, co, N, float(rel[N]), sizes)

@@ -1,0 +1,64 @@
+"""CSV output and the paper's figures (matplotlib, no display needed)."""
+
+from __future__ import annotations
+
+import csv
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+
+def _atomic(path: str | Path, write) -> None:
+    """Write via a temporary file in the same folder, so nothing is half-written."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=path.suffix)
+    os.close(fd)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        os.unlink(tmp)
+        raise
+
+
+def write_csv(path, columns: dict[str, np.ndarray]) -> None:
+    names = list(columns)
+    rows = np.column_stack([np.asarray(columns[n], dtype=float) for n in names])
+
+    def write(tmp):
+        with open(tmp, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(names)
+            w.writerows([[repr(float(v)) for v in row] for row in rows])
+
+    _atomic(path, write)
+
+
+def _figure(nrows: int):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(nrows, 1, figsize=(7, 2.6 * nrows + 0.6), sharex=True, squeeze=False)
+    return plt, fig, axes[:, 0]
+
+
+def plot_plan(path, labelled_signals) -> None:
+    """Figure 2 of the paper: the inputs f, and the planned tip positions w(0, t)."""
+    plt, fig, (ax_f, ax_tip) = _figure(2)
+    for label, sig in labelled_signals:
+        ax_f.plot(sig.t, sig.f, label=f"f ({label})")
+        ax_tip.plot(sig.t, sig.tip, label=f"tip w(0,t) ({label})")
+    ax_f.set_ylabel("cart position f [m]")
+    ax_tip.set_ylabel("planned tip [m]")
+    ax_tip.set_xlabel("t [s]")
+    for ax in (ax_f, ax_tip):
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="best", fontsize=8)
+    fig.tight_layout()
+    _atomic(path, lambda tmp: fig.savefig(tmp, dpi=120, format="png"))
+    plt.close(fig)

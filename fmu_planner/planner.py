@@ -8,7 +8,8 @@ derivatives of p: the tip w(0, t), its slope, and the profile w(x, t).
 
 Time is scaled internally to tau = t / T in [0, 1], so the coefficients used are
 c_l T^(-2l): this keeps c_l p^(2l) within float64 range for any T.
-Outside [0, T] the plan holds its end values (rest states: the beam at rest).
+Outside [0, T] every output holds its value at the nearer end, so all stay continuous;
+for rest states (the usual case) that is the beam at rest with zero velocities.
 """
 
 from __future__ import annotations
@@ -146,8 +147,7 @@ class MotionPlan:
         T = self.T
         even = lambda c, k: (c[:, None] * P[k::2][: self.N + 1]).sum(axis=0) / T**k  # noqa: E731
         c, tip, slope = self._c["input"], self._c["tip"], self._c["tip_slope"]
-        inside = (t >= 0) & (t <= T)  # outside, the plan holds its end values: velocities are zero there
-        return Signals(t=t, f=even(c, 0), f_dot=even(c, 1) * inside, f_ddot=even(c, 2) * inside,
+        return Signals(t=t, f=even(c, 0), f_dot=even(c, 1), f_ddot=even(c, 2),
                        tip=even(tip, 0), tip_slope=even(slope, 0))
 
     def f(self, t) -> np.ndarray:

@@ -1,0 +1,38 @@
+"""`flatbeam plan`: CSV columns over [0, T], a plot, clear errors."""
+
+import csv
+
+import numpy as np
+
+from fmu_planner.planner import make_plan, problem
+from integration.cli import main
+
+
+def test_csv_and_plot(tmp_path, capsys):
+    out, png = tmp_path / "p2.csv", tmp_path / "p2.png"
+    assert main(["plan", "--problem", "2", "--dt", "0.01", "--csv", str(out), "--plot", str(png)]) == 0
+    text = capsys.readouterr().out
+    assert "N = 20" in text and "max|f| = 0.4 m" in text
+    with open(out) as fh:
+        rows = list(csv.reader(fh))
+    assert rows[0] == ["t", "f", "f_dot", "f_ddot", "tip"]
+    data = np.array(rows[1:], dtype=float)
+    assert data.shape == (301, 5) and data[0, 0] == 0 and data[-1, 0] == 3.0
+    sig = make_plan(*problem(2)).signals(data[:, 0])
+    assert np.array_equal(data[:, 1], sig.f) and np.array_equal(data[:, 4], sig.tip)
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_config_and_errors(tmp_path, capsys):
+    cfg = tmp_path / "t.toml"
+    cfg.write_text("[transfer]\nT = 2.5\nend = 0.1\nstart = 0\n")
+    out = tmp_path / "t.csv"
+    assert main(["plan", "--config", str(cfg), "--csv", str(out)]) == 0
+    assert len(out.read_text().splitlines()) == 2502
+    assert main(["plan", "--dt", "-1"]) == 2
+    assert "--dt = -1.0" in capsys.readouterr().err
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[transfer]\ns = 2.2\n")
+    assert main(["plan", "--config", str(bad), "--csv", str(tmp_path / "x.csv")]) == 2
+    assert "transfer.s = 2.2" in capsys.readouterr().err
+    assert not (tmp_path / "x.csv").exists()

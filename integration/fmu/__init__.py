@@ -1,0 +1,17 @@
+"""The FMU packaging toolkit shared by the planner and plant FMUs.
+
+Declare the variables once in a :class:`ModelTable`, write a small model C
+file against the contract in ``c/fmu_model.h``, and :func:`build_fmu` generates
+config.h and modelDescription.xml, compiles the model with the shared FMI 2/3
+entry points (``c/``), zips the FMU with its sources and validates it with
+fmpy. ``examples/oscillator.py`` is the template for a new model.
+"""
+from .build import FmuBuildError, build_fmu, compile_sources
+from .codegen import config_header
+from .describe import build_description, model_description
+from .table import DefaultExperiment, InternalField, ModelTable, Variable
+
+__all__ = [
+    "DefaultExperiment", "FmuBuildError", "InternalField", "ModelTable", "Variable",
+    "build_description", "build_fmu", "compile_sources", "config_header", "model_description",
+]

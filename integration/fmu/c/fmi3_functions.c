@@ -1,0 +1,502 @@
+/* FMI 3.0 entry points (Model Exchange and Co-Simulation) on top of fmu_core. */
+#include "fmi3Functions.h"
+#include "fmu_core.h"
+
+#define INST ((FmuInstance *)instance)
+
+static fmi3Status status3(FmuStatus s) { return (fmi3Status)s; }
+
+static void log_fmi3(const FmuInstance *inst, FmuStatus status, const char *category, const char *message) {
+    fmi3LogMessageCallback logMessage = (fmi3LogMessageCallback)inst->logger;
+    if (logMessage) logMessage(inst->environment, (fmi3Status)status, category, message);
+}
+
+/* All variables are scalars, so every value reference has exactly one value. */
+static bool scalar_values(FmuInstance *inst, const char *f, size_t nValueReferences, size_t nValues) {
+    if (nValues == nValueReferences) return true;
+    fmu_error(inst, "%s: nValues = %zu, expected %zu (all variables are scalars)", f, nValues, nValueReferences);
+    return false;
+}
+
+const char *fmi3GetVersion(void) { return fmi3Version; }
+
+fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, size_t nCategories,
+                               const fmi3String categories[]) {
+    return status3(fmu_set_debug_logging(INST, "fmi3SetDebugLogging", loggingOn, nCategories, categories));
+}
+
+fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String instantiationToken,
+                                          fmi3String resourcePath, fmi3Boolean visible, fmi3Boolean loggingOn,
+                                          fmi3InstanceEnvironment instanceEnvironment,
+                                          fmi3LogMessageCallback logMessage) {
+    (void)resourcePath;
+    (void)visible;
+    return fmu_instantiate("fmi3InstantiateModelExchange", instanceName, instantiationToken,
+                           FMU_MODEL_EXCHANGE, loggingOn, log_fmi3, (void (*)(void))logMessage,
+                           instanceEnvironment);
+}
+
+fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String instantiationToken,
+                                         fmi3String resourcePath, fmi3Boolean visible, fmi3Boolean loggingOn,
+                                         fmi3Boolean eventModeUsed, fmi3Boolean earlyReturnAllowed,
+                                         const fmi3ValueReference requiredIntermediateVariables[],
+                                         size_t nRequiredIntermediateVariables,
+                                         fmi3InstanceEnvironment instanceEnvironment,
+                                         fmi3LogMessageCallback logMessage,
+                                         fmi3IntermediateUpdateCallback intermediateUpdate) {
+    FmuInstance *inst;
+    (void)resourcePath;
+    (void)visible;
+    (void)earlyReturnAllowed;  /* doStep never returns early */
+    (void)requiredIntermediateVariables;
+    (void)nRequiredIntermediateVariables;
+    (void)intermediateUpdate;
+    inst = fmu_instantiate("fmi3InstantiateCoSimulation", instanceName, instantiationToken,
+                           FMU_CO_SIMULATION, loggingOn, log_fmi3, (void (*)(void))logMessage,
+                           instanceEnvironment);
+    if (inst && eventModeUsed) {  /* the description says hasEventMode="false" */
+        fmu_error(inst, "fmi3InstantiateCoSimulation: eventModeUsed is not supported");
+        fmu_free(inst);
+        return NULL;
+    }
+    return inst;
+}
+
+fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3String instantiationToken,
+                                               fmi3String resourcePath, fmi3Boolean visible,
+                                               fmi3Boolean loggingOn, fmi3InstanceEnvironment instanceEnvironment,
+                                               fmi3LogMessageCallback logMessage,
+                                               fmi3ClockUpdateCallback clockUpdate,
+                                               fmi3LockPreemptionCallback lockPreemption,
+                                               fmi3UnlockPreemptionCallback unlockPreemption) {
+    (void)instanceName;
+    (void)instantiationToken;
+    (void)resourcePath;
+    (void)visible;
+    (void)loggingOn;
+    (void)clockUpdate;
+    (void)lockPreemption;
+    (void)unlockPreemption;
+    if (logMessage)
+        logMessage(instanceEnvironment, fmi3Error, "logStatusError",
+                   "fmi3InstantiateScheduledExecution: this FMU does not provide Scheduled Execution");
+    return NULL;
+}
+
+void fmi3FreeInstance(fmi3Instance instance) { fmu_free(INST); }
+
+fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean toleranceDefined, fmi3Float64 tolerance,
+                                       fmi3Float64 startTime, fmi3Boolean stopTimeDefined, fmi3Float64 stopTime) {
+    FmuStatus s = fmu_setup_experiment(INST, "fmi3EnterInitializationMode", startTime, stopTimeDefined, stopTime);
+    (void)toleranceDefined;
+    (void)tolerance;
+    return status3(s == FMU_OK ? fmu_enter_initialization_mode(INST, "fmi3EnterInitializationMode") : s);
+}
+
+fmi3Status fmi3ExitInitializationMode(fmi3Instance instance) {
+    return status3(fmu_exit_initialization_mode(INST, "fmi3ExitInitializationMode"));
+}
+
+fmi3Status fmi3EnterEventMode(fmi3Instance instance) {
+    return status3(fmu_enter_event_mode(INST, "fmi3EnterEventMode"));
+}
+
+fmi3Status fmi3Terminate(fmi3Instance instance) { return status3(fmu_terminate(INST, "fmi3Terminate")); }
+
+fmi3Status fmi3Reset(fmi3Instance instance) { return status3(fmu_reset(INST, "fmi3Reset")); }
+
+/* ---- values ---- */
+
+fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                          size_t nValueReferences, fmi3Float64 values[], size_t nValues) {
+    if (!fmu_begin_get(INST, "fmi3GetFloat64") || !scalar_values(INST, "fmi3GetFloat64", nValueReferences, nValues))
+        return fmi3Error;
+    for (size_t i = 0; i < nValueReferences; i++)
+        if (!fmu_get_real(INST, "fmi3GetFloat64", valueReferences[i], &values[i])) return fmi3Error;
+    return fmi3OK;
+}
+
+fmi3Status fmi3GetInt32(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                        size_t nValueReferences, fmi3Int32 values[], size_t nValues) {
+    if (!fmu_begin_get(INST, "fmi3GetInt32") || !scalar_values(INST, "fmi3GetInt32", nValueReferences, nValues))
+        return fmi3Error;
+    for (size_t i = 0; i < nValueReferences; i++) {
+        int v;
+        if (!fmu_get_integer(INST, "fmi3GetInt32", valueReferences[i], &v)) return fmi3Error;
+        values[i] = (fmi3Int32)v;
+    }
+    return fmi3OK;
+}
+
+fmi3Status fmi3GetBoolean(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                          size_t nValueReferences, fmi3Boolean values[], size_t nValues) {
+    if (!fmu_begin_get(INST, "fmi3GetBoolean") || !scalar_values(INST, "fmi3GetBoolean", nValueReferences, nValues))
+        return fmi3Error;
+    for (size_t i = 0; i < nValueReferences; i++)
+        if (!fmu_get_boolean(INST, "fmi3GetBoolean", valueReferences[i], &values[i])) return fmi3Error;
+    return fmi3OK;
+}
+
+fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                          size_t nValueReferences, const fmi3Float64 values[], size_t nValues) {
+    bool ok = fmu_begin_set(INST, "fmi3SetFloat64") &&
+              scalar_values(INST, "fmi3SetFloat64", nValueReferences, nValues);
+    for (size_t i = 0; ok && i < nValueReferences; i++)
+        ok = fmu_set_real(INST, "fmi3SetFloat64", valueReferences[i], values[i]);
+    return status3(fmu_end_set(INST, "fmi3SetFloat64", ok));
+}
+
+fmi3Status fmi3SetInt32(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                        size_t nValueReferences, const fmi3Int32 values[], size_t nValues) {
+    bool ok = fmu_begin_set(INST, "fmi3SetInt32") &&
+              scalar_values(INST, "fmi3SetInt32", nValueReferences, nValues);
+    for (size_t i = 0; ok && i < nValueReferences; i++)
+        ok = fmu_set_integer(INST, "fmi3SetInt32", valueReferences[i], (int)values[i]);
+    return status3(fmu_end_set(INST, "fmi3SetInt32", ok));
+}
+
+fmi3Status fmi3SetBoolean(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                          size_t nValueReferences, const fmi3Boolean values[], size_t nValues) {
+    bool ok = fmu_begin_set(INST, "fmi3SetBoolean") &&
+              scalar_values(INST, "fmi3SetBoolean", nValueReferences, nValues);
+    for (size_t i = 0; ok && i < nValueReferences; i++)
+        ok = fmu_set_boolean(INST, "fmi3SetBoolean", valueReferences[i], values[i]);
+    return status3(fmu_end_set(INST, "fmi3SetBoolean", ok));
+}
+
+/* The FMU has only Float64, Int32 and Boolean variables: for every other type
+ * any value reference is wrong, and an empty call is fine. */
+static fmi3Status no_variables(fmi3Instance instance, const char *f, size_t nValueReferences) {
+    if (!fmu_allowed(INST, f, MODES_ANY)) return fmi3Error;
+    if (nValueReferences == 0) return fmi3OK;
+    fmu_error(INST, "%s: this FMU has no variables of this type", f);
+    return fmi3Error;
+}
+
+#define NO_VARIABLES_OF_TYPE(T)                                                                         \
+    fmi3Status fmi3Get##T(fmi3Instance instance, const fmi3ValueReference valueReferences[],          \
+                          size_t nValueReferences, fmi3##T values[], size_t nValues) {                \
+        (void)valueReferences;                                                                        \
+        (void)values;                                                                                 \
+        (void)nValues;                                                                                \
+        return no_variables(instance, "fmi3Get" #T, nValueReferences);                                \
+    }                                                                                                 \
+    fmi3Status fmi3Set##T(fmi3Instance instance, const fmi3ValueReference valueReferences[],          \
+                          size_t nValueReferences, const fmi3##T values[], size_t nValues) {          \
+        (void)valueReferences;                                                                        \
+        (void)values;                                                                                 \
+        (void)nValues;                                                                                \
+        return no_variables(instance, "fmi3Set" #T, nValueReferences);                                \
+    }
+
+NO_VARIABLES_OF_TYPE(Float32)
+NO_VARIABLES_OF_TYPE(Int8)
+NO_VARIABLES_OF_TYPE(UInt8)
+NO_VARIABLES_OF_TYPE(Int16)
+NO_VARIABLES_OF_TYPE(UInt16)
+NO_VARIABLES_OF_TYPE(UInt32)
+NO_VARIABLES_OF_TYPE(Int64)
+NO_VARIABLES_OF_TYPE(UInt64)
+NO_VARIABLES_OF_TYPE(String)
+
+fmi3Status fmi3GetBinary(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                         size_t nValueReferences, size_t valueSizes[], fmi3Binary values[], size_t nValues) {
+    (void)valueReferences;
+    (void)valueSizes;
+    (void)values;
+    (void)nValues;
+    return no_variables(instance, "fmi3GetBinary", nValueReferences);
+}
+
+fmi3Status fmi3SetBinary(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                         size_t nValueReferences, const size_t valueSizes[], const fmi3Binary values[],
+                         size_t nValues) {
+    (void)valueReferences;
+    (void)valueSizes;
+    (void)values;
+    (void)nValues;
+    return no_variables(instance, "fmi3SetBinary", nValueReferences);
+}
+
+fmi3Status fmi3GetClock(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                        size_t nValueReferences, fmi3Clock values[]) {
+    (void)valueReferences;
+    (void)values;
+    return no_variables(instance, "fmi3GetClock", nValueReferences);
+}
+
+fmi3Status fmi3SetClock(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                        size_t nValueReferences, const fmi3Clock values[]) {
+    (void)valueReferences;
+    (void)values;
+    return no_variables(instance, "fmi3SetClock", nValueReferences);
+}
+
+/* ---- dependencies, FMU state, derivatives ---- */
+
+fmi3Status fmi3GetNumberOfVariableDependencies(fmi3Instance instance, fmi3ValueReference valueReference,
+                                               size_t *nDependencies) {
+    (void)valueReference;
+    (void)nDependencies;
+    return status3(fmu_unsupported(INST, "fmi3GetNumberOfVariableDependencies"));
+}
+
+fmi3Status fmi3GetVariableDependencies(fmi3Instance instance, fmi3ValueReference dependent,
+                                       size_t elementIndicesOfDependent[], fmi3ValueReference independents[],
+                                       size_t elementIndicesOfIndependents[], fmi3DependencyKind dependencyKinds[],
+                                       size_t nDependencies) {
+    (void)dependent;
+    (void)elementIndicesOfDependent;
+    (void)independents;
+    (void)elementIndicesOfIndependents;
+    (void)dependencyKinds;
+    (void)nDependencies;
+    return status3(fmu_unsupported(INST, "fmi3GetVariableDependencies"));
+}
+
+fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *FMUState) {
+    return status3(fmu_get_state(INST, "fmi3GetFMUState", FMUState));
+}
+
+fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState FMUState) {
+    return status3(fmu_set_state(INST, "fmi3SetFMUState", FMUState));
+}
+
+fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState *FMUState) {
+    return status3(fmu_free_state(INST, "fmi3FreeFMUState", FMUState));
+}
+
+fmi3Status fmi3SerializedFMUStateSize(fmi3Instance instance, fmi3FMUState FMUState, size_t *size) {
+    return status3(fmu_serialized_state_size(INST, "fmi3SerializedFMUStateSize", FMUState, size));
+}
+
+fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState FMUState, fmi3Byte serializedState[],
+                                 size_t size) {
+    return status3(fmu_serialize_state(INST, "fmi3SerializeFMUState", FMUState, serializedState, size));
+}
+
+fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte serializedState[], size_t size,
+                                   fmi3FMUState *FMUState) {
+    return status3(fmu_deserialize_state(INST, "fmi3DeserializeFMUState", serializedState, size, FMUState));
+}
+
+fmi3Status fmi3GetDirectionalDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[],
+                                        size_t nUnknowns, const fmi3ValueReference knowns[], size_t nKnowns,
+                                        const fmi3Float64 seed[], size_t nSeed, fmi3Float64 sensitivity[],
+                                        size_t nSensitivity) {
+    (void)unknowns;
+    (void)nUnknowns;
+    (void)knowns;
+    (void)nKnowns;
+    (void)seed;
+    (void)nSeed;
+    (void)sensitivity;
+    (void)nSensitivity;
+    return status3(fmu_unsupported(INST, "fmi3GetDirectionalDerivative"));
+}
+
+fmi3Status fmi3GetAdjointDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[],
+                                    size_t nUnknowns, const fmi3ValueReference knowns[], size_t nKnowns,
+                                    const fmi3Float64 seed[], size_t nSeed, fmi3Float64 sensitivity[],
+                                    size_t nSensitivity) {
+    (void)unknowns;
+    (void)nUnknowns;
+    (void)knowns;
+    (void)nKnowns;
+    (void)seed;
+    (void)nSeed;
+    (void)sensitivity;
+    (void)nSensitivity;
+    return status3(fmu_unsupported(INST, "fmi3GetAdjointDerivative"));
+}
+
+/* ---- configuration mode and clocks: not provided ---- */
+
+fmi3Status fmi3EnterConfigurationMode(fmi3Instance instance) {
+    return status3(fmu_unsupported(INST, "fmi3EnterConfigurationMode (no structural parameters)"));
+}
+
+fmi3Status fmi3ExitConfigurationMode(fmi3Instance instance) {
+    return status3(fmu_unsupported(INST, "fmi3ExitConfigurationMode (no structural parameters)"));
+}
+
+fmi3Status fmi3GetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                                  size_t nValueReferences, fmi3Float64 intervals[],
+                                  fmi3IntervalQualifier qualifiers[]) {
+    (void)valueReferences;
+    (void)intervals;
+    (void)qualifiers;
+    return no_variables(instance, "fmi3GetIntervalDecimal", nValueReferences);
+}
+
+fmi3Status fmi3GetIntervalFraction(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                                   size_t nValueReferences, fmi3UInt64 counters[], fmi3UInt64 resolutions[],
+                                   fmi3IntervalQualifier qualifiers[]) {
+    (void)valueReferences;
+    (void)counters;
+    (void)resolutions;
+    (void)qualifiers;
+    return no_variables(instance, "fmi3GetIntervalFraction", nValueReferences);
+}
+
+fmi3Status fmi3GetShiftDecimal(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                               size_t nValueReferences, fmi3Float64 shifts[]) {
+    (void)valueReferences;
+    (void)shifts;
+    return no_variables(instance, "fmi3GetShiftDecimal", nValueReferences);
+}
+
+fmi3Status fmi3GetShiftFraction(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                                size_t nValueReferences, fmi3UInt64 counters[], fmi3UInt64 resolutions[]) {
+    (void)valueReferences;
+    (void)counters;
+    (void)resolutions;
+    return no_variables(instance, "fmi3GetShiftFraction", nValueReferences);
+}
+
+fmi3Status fmi3SetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                                  size_t nValueReferences, const fmi3Float64 intervals[]) {
+    (void)valueReferences;
+    (void)intervals;
+    return no_variables(instance, "fmi3SetIntervalDecimal", nValueReferences);
+}
+
+fmi3Status fmi3SetIntervalFraction(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                                   size_t nValueReferences, const fmi3UInt64 counters[],
+                                   const fmi3UInt64 resolutions[]) {
+    (void)valueReferences;
+    (void)counters;
+    (void)resolutions;
+    return no_variables(instance, "fmi3SetIntervalFraction", nValueReferences);
+}
+
+fmi3Status fmi3SetShiftDecimal(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                               size_t nValueReferences, const fmi3Float64 shifts[]) {
+    (void)valueReferences;
+    (void)shifts;
+    return no_variables(instance, "fmi3SetShiftDecimal", nValueReferences);
+}
+
+fmi3Status fmi3SetShiftFraction(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                                size_t nValueReferences, const fmi3UInt64 counters[],
+                                const fmi3UInt64 resolutions[]) {
+    (void)valueReferences;
+    (void)counters;
+    (void)resolutions;
+    return no_variables(instance, "fmi3SetShiftFraction", nValueReferences);
+}
+
+fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance instance) {
+    return status3(fmu_unsupported(INST, "fmi3EvaluateDiscreteStates"));
+}
+
+fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discreteStatesNeedUpdate,
+                                    fmi3Boolean *terminateSimulation, fmi3Boolean *nominalsOfContinuousStatesChanged,
+                                    fmi3Boolean *valuesOfContinuousStatesChanged, fmi3Boolean *nextEventTimeDefined,
+                                    fmi3Float64 *nextEventTime) {
+    FmuStatus s = fmu_update_discrete_states(INST, "fmi3UpdateDiscreteStates");
+    if (s != FMU_OK) return status3(s);
+    if (discreteStatesNeedUpdate) *discreteStatesNeedUpdate = false;
+    if (terminateSimulation) *terminateSimulation = false;
+    if (nominalsOfContinuousStatesChanged) *nominalsOfContinuousStatesChanged = false;
+    if (valuesOfContinuousStatesChanged) *valuesOfContinuousStatesChanged = false;
+    if (nextEventTimeDefined) *nextEventTimeDefined = false;
+    if (nextEventTime) *nextEventTime = 0.0;
+    return fmi3OK;
+}
+
+/* ---- Model Exchange ---- */
+
+fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance instance) {
+    return status3(fmu_enter_continuous_time_mode(INST, "fmi3EnterContinuousTimeMode"));
+}
+
+fmi3Status fmi3CompletedIntegratorStep(fmi3Instance instance, fmi3Boolean noSetFMUStatePriorToCurrentPoint,
+                                       fmi3Boolean *enterEventMode, fmi3Boolean *terminateSimulation) {
+    FmuStatus s = fmu_completed_integrator_step(INST, "fmi3CompletedIntegratorStep");
+    (void)noSetFMUStatePriorToCurrentPoint;
+    if (s == FMU_OK && enterEventMode) *enterEventMode = false;
+    if (s == FMU_OK && terminateSimulation) *terminateSimulation = false;
+    return status3(s);
+}
+
+fmi3Status fmi3SetTime(fmi3Instance instance, fmi3Float64 time) {
+    return status3(fmu_set_time(INST, "fmi3SetTime", time));
+}
+
+fmi3Status fmi3SetContinuousStates(fmi3Instance instance, const fmi3Float64 continuousStates[],
+                                   size_t nContinuousStates) {
+    return status3(fmu_set_continuous_states(INST, "fmi3SetContinuousStates", continuousStates, nContinuousStates));
+}
+
+fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance instance, fmi3Float64 derivatives[],
+                                             size_t nContinuousStates) {
+    return status3(fmu_get_derivatives(INST, "fmi3GetContinuousStateDerivatives", derivatives, nContinuousStates));
+}
+
+fmi3Status fmi3GetEventIndicators(fmi3Instance instance, fmi3Float64 eventIndicators[], size_t nEventIndicators) {
+    (void)eventIndicators;
+    return status3(fmu_get_event_indicators(INST, "fmi3GetEventIndicators", nEventIndicators));
+}
+
+fmi3Status fmi3GetContinuousStates(fmi3Instance instance, fmi3Float64 continuousStates[],
+                                   size_t nContinuousStates) {
+    return status3(fmu_get_continuous_states(INST, "fmi3GetContinuousStates", continuousStates, nContinuousStates));
+}
+
+fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance instance, fmi3Float64 nominals[],
+                                             size_t nContinuousStates) {
+    return status3(fmu_get_nominals(INST, "fmi3GetNominalsOfContinuousStates", nominals, nContinuousStates));
+}
+
+fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance instance, size_t *nEventIndicators) {
+    if (!fmu_allowed(INST, "fmi3GetNumberOfEventIndicators", MODES_ANY) || !nEventIndicators) return fmi3Error;
+    *nEventIndicators = 0;
+    return fmi3OK;
+}
+
+fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance instance, size_t *nContinuousStates) {
+    if (!fmu_allowed(INST, "fmi3GetNumberOfContinuousStates", MODES_ANY) || !nContinuousStates) return fmi3Error;
+    *nContinuousStates = FMU_N_STATES;
+    return fmi3OK;
+}
+
+/* ---- Co-Simulation ---- */
+
+fmi3Status fmi3EnterStepMode(fmi3Instance instance) {
+    return status3(fmu_unsupported(INST, "fmi3EnterStepMode (no event mode in Co-Simulation)"));
+}
+
+fmi3Status fmi3GetOutputDerivatives(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                                    size_t nValueReferences, const fmi3Int32 orders[], fmi3Float64 values[],
+                                    size_t nValues) {
+    if (!scalar_values(INST, "fmi3GetOutputDerivatives", nValueReferences, nValues)) return fmi3Error;
+    for (size_t i = 0; i < nValueReferences; i++) {
+        FmuStatus s = fmu_get_output_derivative(INST, "fmi3GetOutputDerivatives", valueReferences[i],
+                                                (int)orders[i], &values[i]);
+        if (s != FMU_OK) return status3(s);
+    }
+    return fmu_allowed(INST, "fmi3GetOutputDerivatives", MODES_ANY) ? fmi3OK : fmi3Error;
+}
+
+fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoint,
+                      fmi3Float64 communicationStepSize, fmi3Boolean noSetFMUStatePriorToCurrentPoint,
+                      fmi3Boolean *eventHandlingNeeded, fmi3Boolean *terminateSimulation, fmi3Boolean *earlyReturn,
+                      fmi3Float64 *lastSuccessfulTime) {
+    FmuStatus s = fmu_do_step(INST, "fmi3DoStep", currentCommunicationPoint, communicationStepSize);
+    (void)noSetFMUStatePriorToCurrentPoint;
+    if (eventHandlingNeeded) *eventHandlingNeeded = false;
+    if (terminateSimulation) *terminateSimulation = false;
+    if (earlyReturn) *earlyReturn = false;
+    if (lastSuccessfulTime && INST) *lastSuccessfulTime = INST->data.time;
+    return status3(s);
+}
+
+/* ---- Scheduled Execution: not provided ---- */
+
+fmi3Status fmi3ActivateModelPartition(fmi3Instance instance, fmi3ValueReference clockReference,
+                                      fmi3Float64 activationTime) {
+    (void)clockReference;
+    (void)activationTime;
+    return status3(fmu_unsupported(INST, "fmi3ActivateModelPartition"));
+}

@@ -1,0 +1,714 @@
+/* See fmu_core.h. */
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmu_core.h"
+
+static const FmuVariable VARIABLES[FMU_N_VARIABLES] = FMU_VARIABLE_TABLE;
+static const char *const LOG_CATEGORY_NAMES[FMU_N_LOG_CATEGORIES] = FMU_LOG_CATEGORY_NAMES;
+
+#if FMU_N_STATES > 0
+static const unsigned int STATE_VRS[FMU_N_STATES] = FMU_STATE_VRS;
+static const unsigned int DERIVATIVE_VRS[FMU_N_STATES] = FMU_DERIVATIVE_VRS;
+#endif
+
+#define MODES_READY (MODE_EVENT | MODE_CONTINUOUS_TIME | MODE_STEP)
+
+/* Communication points are compared with this tolerance, relative to |t|. */
+#define TIME_TOLERANCE(t) (1e-9 * (1.0 + fabs(t)))
+
+static const char *mode_name(FmuMode mode) {
+    switch (mode) {
+    case MODE_INSTANTIATED:    return "instantiated mode";
+    case MODE_INITIALIZATION:  return "initialization mode";
+    case MODE_EVENT:           return "event mode";
+    case MODE_CONTINUOUS_TIME: return "continuous-time mode";
+    case MODE_STEP:            return "step mode";
+    case MODE_TERMINATED:      return "terminated mode";
+    default:                   return "error mode";
+    }
+}
+
+static const char *kind_name(const FmuVariable *v) {
+    switch (v->causality) {
+    case FMU_PARAMETER:
+        return v->variability == FMU_TUNABLE ? "tunable parameter" : "fixed parameter";
+    case FMU_CALCULATED_PARAMETER: return "calculated parameter";
+    case FMU_INPUT:                return "input";
+    case FMU_OUTPUT:               return "output";
+    case FMU_LOCAL:                return "local variable";
+    default:                       return "independent variable";
+    }
+}
+
+static const char *type_name(FmuType type) {
+    switch (type) {
+    case FMU_REAL:    return "Real";
+    case FMU_INTEGER: return "Integer";
+    default:          return "Boolean";
+    }
+}
+
+static void *slot(ModelData *m, size_t offset) { return (char *)m + offset; }
+
+#if FMU_N_STATES > 0
+static double *real_slot(ModelData *m, unsigned int vr) { return slot(m, VARIABLES[vr].offset); }
+#endif
+
+/* ---- logging and mode checks ------------------------------------------- */
+
+void fmu_log(const FmuInstance *inst, FmuLogCategory category, FmuStatus status,
+             const char *fmt, ...) {
+    char message[FMU_MSG_SIZE];
+    va_list args;
+    if (!inst || !inst->log_enabled[category]) return;
+    va_start(args, fmt);
+    vsnprintf(message, sizeof message, fmt, args);
+    va_end(args);
+    inst->log(inst, status, LOG_CATEGORY_NAMES[category], message);
+}
+
+bool fmu_allowed(FmuInstance *inst, const char *f, unsigned modes) {
+    if (!inst) return false;
+    if (inst->mode & modes) return true;
+    fmu_error(inst, "%s must not be called in %s", f, mode_name(inst->mode));
+    return false;
+}
+
+/* Mode check for functions that exist only for Model Exchange. */
+static bool allowed_me(FmuInstance *inst, const char *f, unsigned modes) {
+    if (inst && inst->interface != FMU_MODEL_EXCHANGE) {
+        fmu_error(inst, "%s is a Model Exchange function, but this is a Co-Simulation instance", f);
+        return false;
+    }
+    return fmu_allowed(inst, f, modes);
+}
+
+FmuStatus fmu_unsupported(FmuInstance *inst, const char *f) {
+    fmu_error(inst, "%s is not supported by this FMU", f);
+    return FMU_ERROR;
+}
+
+/* A model function failed: the instance cannot continue until it is reset. */
+static FmuStatus fail(FmuInstance *inst, const char *f, const char *what, const char *msg) {
+    inst->mode = MODE_ERROR;
+    fmu_error(inst, "%s: %s at t = %g: %s", f, what, inst->data.time, msg);
+    return FMU_ERROR;
+}
+
+/* ---- life cycle ---------------------------------------------------------- */
+
+static void set_start_values(ModelData *m) {
+    memset(m, 0, sizeof *m);
+    for (unsigned int vr = 0; vr < FMU_N_VARIABLES; vr++) {
+        const FmuVariable *v = &VARIABLES[vr];
+        if (!v->has_start) continue;
+        switch (v->type) {
+        case FMU_REAL:    *(double *)slot(m, v->offset) = v->start; break;
+        case FMU_INTEGER: *(int *)slot(m, v->offset) = (int)v->start; break;
+        case FMU_BOOLEAN: *(bool *)slot(m, v->offset) = v->start != 0.0; break;
+        }
+    }
+}
+
+static void reset_instance(FmuInstance *inst) {
+    set_start_values(&inst->data);
+    inst->mode = MODE_INSTANTIATED;
+    inst->dirty = true;
+    inst->setting = false;
+    inst->has_stop_time = false;
+    inst->stop_time = 0.0;
+}
+
+FmuInstance *fmu_instantiate(const char *f, const char *name, const char *token,
+                             FmuInterface interface, bool logging_on, FmuLogFunction log,
+                             void (*logger)(void), void *environment) {
+    FmuInstance *inst;
+    if (!name) name = "";
+    inst = calloc(1, sizeof *inst);
+    if (!inst) return NULL;
+    inst->name = malloc(strlen(name) + 1);
+    if (!inst->name) {
+        free(inst);
+        return NULL;
+    }
+    strcpy(inst->name, name);
+    inst->interface = interface;
+    inst->log = log;
+    inst->logger = logger;
+    inst->environment = environment;
+    inst->log_enabled[LOG_EVENTS] = logging_on;
+    inst->log_enabled[LOG_STATUS_WARNING] = true;
+    inst->log_enabled[LOG_STATUS_ERROR] = true;
+
+    if (!token || strcmp(token, FMU_INSTANTIATION_TOKEN) != 0) {
+        fmu_error(inst, "%s: the instantiation token \"%s\" does not match \"%s\" of this binary",
+                  f, token ? token : "(null)", FMU_INSTANTIATION_TOKEN);
+        fmu_free(inst);
+        return NULL;
+    }
+    if (interface == FMU_MODEL_EXCHANGE && !FMU_HAS_MODEL_EXCHANGE) {
+        fmu_error(inst, "%s: this FMU does not provide Model Exchange", f);
+        fmu_free(inst);
+        return NULL;
+    }
+    reset_instance(inst);
+    fmu_log(inst, LOG_EVENTS, FMU_OK, "%s: instantiated %s for %s", f, FMU_MODEL_IDENTIFIER,
+            interface == FMU_MODEL_EXCHANGE ? "Model Exchange" : "Co-Simulation");
+    return inst;
+}
+
+void fmu_free(FmuInstance *inst) {
+    if (!inst) return;
+    free(inst->name);
+    free(inst);
+}
+
+FmuStatus fmu_set_debug_logging(FmuInstance *inst, const char *f, bool on, size_t n,
+                                const char *const categories[]) {
+    if (!fmu_allowed(inst, f, MODES_ANY)) return FMU_ERROR;
+    if (n == 0) {
+        for (int c = 0; c < FMU_N_LOG_CATEGORIES; c++) inst->log_enabled[c] = on;
+        return FMU_OK;
+    }
+    for (size_t i = 0; i < n; i++) {
+        int c = 0;
+        if (!categories || !categories[i]) {
+            fmu_error(inst, "%s: log category %zu is NULL", f, i);
+            return FMU_ERROR;
+        }
+        while (c < FMU_N_LOG_CATEGORIES && strcmp(categories[i], LOG_CATEGORY_NAMES[c]) != 0) c++;
+        if (c == FMU_N_LOG_CATEGORIES) {
+            fmu_error(inst, "%s: unknown log category \"%s\"", f, categories[i]);
+            return FMU_ERROR;
+        }
+        inst->log_enabled[c] = on;
+    }
+    return FMU_OK;
+}
+
+FmuStatus fmu_setup_experiment(FmuInstance *inst, const char *f, double start_time,
+                               bool has_stop_time, double stop_time) {
+    if (!fmu_allowed(inst, f, MODE_INSTANTIATED)) return FMU_ERROR;
+    if (!isfinite(start_time) || (has_stop_time && !(stop_time >= start_time))) {
+        fmu_error(inst, "%s: invalid experiment (start time %g, stop time %g)", f, start_time, stop_time);
+        return FMU_ERROR;
+    }
+    inst->data.time = start_time;
+    inst->has_stop_time = has_stop_time;
+    inst->stop_time = stop_time;
+    return FMU_OK;
+}
+
+FmuStatus fmu_enter_initialization_mode(FmuInstance *inst, const char *f) {
+    if (!fmu_allowed(inst, f, MODE_INSTANTIATED)) return FMU_ERROR;
+    inst->mode = MODE_INITIALIZATION;
+    inst->dirty = true;
+    return FMU_OK;
+}
+
+static bool check_and_initialize(FmuInstance *inst, const char *f) {
+    char msg[FMU_MSG_SIZE] = "";
+    if (!model_check(&inst->data, msg)) {
+        fmu_error(inst, "%s: invalid parameters: %s", f, msg);
+        return false;
+    }
+    if (!model_initialize(&inst->data, msg)) {
+        fmu_error(inst, "%s: initialization failed: %s", f, msg);
+        return false;
+    }
+    return true;
+}
+
+FmuStatus fmu_exit_initialization_mode(FmuInstance *inst, const char *f) {
+    if (!fmu_allowed(inst, f, MODE_INITIALIZATION)) return FMU_ERROR;
+    if (!check_and_initialize(inst, f)) return FMU_ERROR;  /* stay: parameters may be corrected */
+    inst->mode = inst->interface == FMU_MODEL_EXCHANGE ? MODE_EVENT : MODE_STEP;
+    inst->dirty = true;
+    fmu_log(inst, LOG_EVENTS, FMU_OK, "%s: entering %s at t = %g", f, mode_name(inst->mode),
+            inst->data.time);
+    return FMU_OK;
+}
+
+/* Recompute derivatives and outputs if inputs, states or time changed. Outside
+ * the running modes the stored values are returned as they are (start values
+ * before initialization, last values after termination or an error). */
+static bool evaluate(FmuInstance *inst, const char *f) {
+    if (!inst->dirty) return true;
+    if (inst->mode == MODE_INITIALIZATION) {
+        if (!check_and_initialize(inst, f)) return false;
+    } else if (!(inst->mode & MODES_READY)) {
+        return true;
+    }
+#if FMU_N_STATES > 0
+    model_derivatives(&inst->data);
+#endif
+    model_update_outputs(&inst->data);
+    inst->dirty = false;
+    return true;
+}
+
+FmuStatus fmu_terminate(FmuInstance *inst, const char *f) {
+    if (!fmu_allowed(inst, f, MODES_READY)) return FMU_ERROR;
+    evaluate(inst, f);  /* so that the final values can still be read */
+    inst->mode = MODE_TERMINATED;
+    return FMU_OK;
+}
+
+FmuStatus fmu_reset(FmuInstance *inst, const char *f) {
+    if (!fmu_allowed(inst, f, MODES_ANY)) return FMU_ERROR;
+    reset_instance(inst);
+    return FMU_OK;
+}
+
+/* ---- getting and setting values ------------------------------------------ */
+
+static const FmuVariable *lookup(FmuInstance *inst, const char *f, unsigned int vr, FmuType type) {
+    if (vr >= FMU_N_VARIABLES) {
+        fmu_error(inst, "%s: unknown value reference %u", f, vr);
+        return NULL;
+    }
+    if (VARIABLES[vr].type != type) {
+        fmu_error(inst, "%s: \"%s\" (value reference %u) is a %s variable, not %s", f,
+                  VARIABLES[vr].name, vr, type_name(VARIABLES[vr].type), type_name(type));
+        return NULL;
+    }
+    return &VARIABLES[vr];
+}
+
+bool fmu_begin_get(FmuInstance *inst, const char *f) {
+    return fmu_allowed(inst, f, MODES_ANY) && evaluate(inst, f);
+}
+
+bool fmu_get_real(FmuInstance *inst, const char *f, unsigned int vr, double *value) {
+    const FmuVariable *v = lookup(inst, f, vr, FMU_REAL);
+    if (!v) return false;
+    *value = *(const double *)slot(&inst->data, v->offset);
+    return true;
+}
+
+bool fmu_get_integer(FmuInstance *inst, const char *f, unsigned int vr, int *value) {
+    const FmuVariable *v = lookup(inst, f, vr, FMU_INTEGER);
+    if (!v) return false;
+    *value = *(const int *)slot(&inst->data, v->offset);
+    return true;
+}
+
+bool fmu_get_boolean(FmuInstance *inst, const char *f, unsigned int vr, bool *value) {
+    const FmuVariable *v = lookup(inst, f, vr, FMU_BOOLEAN);
+    if (!v) return false;
+    *value = *(const bool *)slot(&inst->data, v->offset);
+    return true;
+}
+
+/* Which variables may be set in which mode (FMI 2.0.4 tables 4.2.4/4.3.4). */
+static bool settable(const FmuInstance *inst, const FmuVariable *v) {
+    switch (inst->mode) {
+    case MODE_INSTANTIATED:
+    case MODE_INITIALIZATION:
+        return v->has_start;
+    case MODE_EVENT:
+    case MODE_STEP:
+        return v->causality == FMU_INPUT ||
+               (v->causality == FMU_PARAMETER && v->variability == FMU_TUNABLE);
+    case MODE_CONTINUOUS_TIME:
+        return v->causality == FMU_INPUT && v->variability == FMU_CONTINUOUS;
+    default:
+        return false;
+    }
+}
+
+bool fmu_begin_set(FmuInstance *inst, const char *f) {
+    if (!fmu_allowed(inst, f, MODE_INSTANTIATED | MODE_INITIALIZATION | MODES_READY)) return false;
+    inst->backup = inst->data;
+    inst->setting = true;
+    inst->tuned = false;
+    return true;
+}
+
+static const FmuVariable *settable_variable(FmuInstance *inst, const char *f, unsigned int vr,
+                                            FmuType type) {
+    const FmuVariable *v = lookup(inst, f, vr, type);
+    if (!v) return NULL;
+    if (!settable(inst, v)) {
+        fmu_error(inst, "%s: %s \"%s\" cannot be set in %s", f, kind_name(v), v->name,
+                  mode_name(inst->mode));
+        return NULL;
+    }
+    if (v->causality == FMU_PARAMETER && (inst->mode & MODES_READY)) inst->tuned = true;
+    return v;
+}
+
+bool fmu_set_real(FmuInstance *inst, const char *f, unsigned int vr, double value) {
+    const FmuVariable *v = settable_variable(inst, f, vr, FMU_REAL);
+    if (!v) return false;
+    if (!isfinite(value)) {
+        fmu_error(inst, "%s: %s \"%s\" must be a finite number, not %g", f, kind_name(v), v->name, value);
+        return false;
+    }
+    if (value < v->min || value > v->max) {
+        fmu_error(inst, "%s: %s \"%s\" = %g is outside [%g, %g]", f, kind_name(v), v->name, value,
+                  v->min, v->max);
+        return false;
+    }
+    *(double *)slot(&inst->data, v->offset) = value;
+    return true;
+}
+
+bool fmu_set_integer(FmuInstance *inst, const char *f, unsigned int vr, int value) {
+    const FmuVariable *v = settable_variable(inst, f, vr, FMU_INTEGER);
+    if (!v) return false;
+    if (value < v->min || value > v->max) {
+        fmu_error(inst, "%s: %s \"%s\" = %d is outside [%g, %g]", f, kind_name(v), v->name, value,
+                  v->min, v->max);
+        return false;
+    }
+    *(int *)slot(&inst->data, v->offset) = value;
+    return true;
+}
+
+bool fmu_set_boolean(FmuInstance *inst, const char *f, unsigned int vr, bool value) {
+    const FmuVariable *v = settable_variable(inst, f, vr, FMU_BOOLEAN);
+    if (!v) return false;
+    *(bool *)slot(&inst->data, v->offset) = value;
+    return true;
+}
+
+FmuStatus fmu_end_set(FmuInstance *inst, const char *f, bool ok) {
+    if (!inst || !inst->setting) return FMU_ERROR;  /* fmu_begin_set failed and logged why */
+    inst->setting = false;
+    if (ok && inst->tuned) {
+        char msg[FMU_MSG_SIZE] = "";
+        if (!model_check(&inst->data, msg)) {
+            fmu_error(inst, "%s: rejected, the parameters would be invalid: %s", f, msg);
+            ok = false;
+        }
+    }
+    if (!ok) {
+        inst->data = inst->backup;
+        return FMU_ERROR;
+    }
+    inst->dirty = true;
+    return FMU_OK;
+}
+
+/* ---- Co-Simulation --------------------------------------------------------- */
+
+static void clear_input_derivatives(ModelData *m) {
+    for (unsigned int vr = 0; vr < FMU_N_VARIABLES; vr++)
+        if (VARIABLES[vr].has_derivatives)
+            memset(slot(m, VARIABLES[vr].derivatives_offset), 0,
+                   FMU_MAX_INPUT_DERIVATIVE_ORDER * sizeof(double));
+}
+
+/* A diverging integrator shows up as non-finite states; stop there. */
+static FmuStatus check_states(FmuInstance *inst, const char *f) {
+#if FMU_N_STATES > 0
+    for (int i = 0; i < FMU_N_STATES; i++) {
+        if (!isfinite(*real_slot(&inst->data, STATE_VRS[i])))
+            return fail(inst, f, "a state became non-finite", VARIABLES[STATE_VRS[i]].name);
+    }
+#else
+    (void)inst;
+    (void)f;
+#endif
+    return FMU_OK;
+}
+
+FmuStatus fmu_do_step(FmuInstance *inst, const char *f, double t, double h) {
+    char msg[FMU_MSG_SIZE] = "";
+    ModelData *m;
+    if (!fmu_allowed(inst, f, MODE_STEP)) return FMU_ERROR;
+    m = &inst->data;
+    if (!isfinite(t) || !(h >= 0.0) || !isfinite(h)) {
+        fmu_error(inst, "%s: invalid communication point %g or step size %g", f, t, h);
+        return FMU_ERROR;
+    }
+    if (fabs(t - m->time) > TIME_TOLERANCE(t)) {
+        fmu_error(inst, "%s: the communication point %.17g differs from the FMU time %.17g", f, t, m->time);
+        return FMU_ERROR;
+    }
+    if (inst->has_stop_time && t + h > inst->stop_time + TIME_TOLERANCE(inst->stop_time)) {
+        fmu_error(inst, "%s: the step to %g would pass the stop time %g", f, t + h, inst->stop_time);
+        return FMU_ERROR;
+    }
+    m->time = t;
+    if (!model_do_step(m, h, msg)) return fail(inst, f, "the step failed", msg);
+    m->time = t + h;
+    clear_input_derivatives(m);
+    inst->dirty = true;
+    return check_states(inst, f);
+}
+
+FmuStatus fmu_set_input_derivative(FmuInstance *inst, const char *f, unsigned int vr,
+                                   int order, double value) {
+    const FmuVariable *v;
+    if (!fmu_allowed(inst, f, MODE_INITIALIZATION | MODE_STEP)) return FMU_ERROR;
+    if (inst->interface != FMU_CO_SIMULATION) {  /* nothing would ever clear them */
+        fmu_error(inst, "%s is a Co-Simulation function, but this is a Model Exchange instance", f);
+        return FMU_ERROR;
+    }
+    if (!(v = lookup(inst, f, vr, FMU_REAL))) return FMU_ERROR;
+    if (!v->has_derivatives) {
+        fmu_error(inst, "%s: \"%s\" is not a continuous input", f, v->name);
+        return FMU_ERROR;
+    }
+    if (order < 1 || order > FMU_MAX_INPUT_DERIVATIVE_ORDER) {
+        fmu_error(inst, "%s: derivative order %d of \"%s\" is not in [1, %d]", f, order, v->name,
+                  FMU_MAX_INPUT_DERIVATIVE_ORDER);
+        return FMU_ERROR;
+    }
+    if (!isfinite(value)) {
+        fmu_error(inst, "%s: derivative of \"%s\" must be a finite number, not %g", f, v->name, value);
+        return FMU_ERROR;
+    }
+    ((double *)slot(&inst->data, v->derivatives_offset))[order - 1] = value;
+    return FMU_OK;
+}
+
+FmuStatus fmu_get_output_derivative(FmuInstance *inst, const char *f, unsigned int vr,
+                                    int order, double *value) {
+    const FmuVariable *v;
+    if (!fmu_allowed(inst, f, MODE_STEP | MODE_TERMINATED | MODE_ERROR) || !evaluate(inst, f))
+        return FMU_ERROR;
+    if (!(v = lookup(inst, f, vr, FMU_REAL))) return FMU_ERROR;
+#if FMU_MAX_OUTPUT_DERIVATIVE_ORDER > 0
+    if (v->causality == FMU_OUTPUT && order >= 1 && order <= FMU_MAX_OUTPUT_DERIVATIVE_ORDER &&
+        model_output_derivative(&inst->data, vr, order, value))
+        return FMU_OK;
+#else
+    (void)value;
+#endif
+    fmu_error(inst, "%s: the derivative of order %d of \"%s\" is not available", f, order, v->name);
+    return FMU_ERROR;
+}
+
+/* ---- Model Exchange -------------------------------------------------------- */
+
+FmuStatus fmu_enter_event_mode(FmuInstance *inst, const char *f) {
+    if (!allowed_me(inst, f, MODE_EVENT | MODE_CONTINUOUS_TIME)) return FMU_ERROR;
+    inst->mode = MODE_EVENT;
+    return FMU_OK;
+}
+
+FmuStatus fmu_update_discrete_states(FmuInstance *inst, const char *f) {
+    return allowed_me(inst, f, MODE_EVENT) ? FMU_OK : FMU_ERROR;  /* there are none */
+}
+
+FmuStatus fmu_enter_continuous_time_mode(FmuInstance *inst, const char *f) {
+    if (!allowed_me(inst, f, MODE_EVENT)) return FMU_ERROR;
+    inst->mode = MODE_CONTINUOUS_TIME;
+    return FMU_OK;
+}
+
+FmuStatus fmu_completed_integrator_step(FmuInstance *inst, const char *f) {
+    return allowed_me(inst, f, MODE_CONTINUOUS_TIME) ? FMU_OK : FMU_ERROR;
+}
+
+FmuStatus fmu_set_time(FmuInstance *inst, const char *f, double time) {
+    if (!allowed_me(inst, f, MODE_EVENT | MODE_CONTINUOUS_TIME)) return FMU_ERROR;
+    if (!isfinite(time)) {
+        fmu_error(inst, "%s: time must be finite, not %g", f, time);
+        return FMU_ERROR;
+    }
+    inst->data.time = time;
+    inst->dirty = true;
+    return FMU_OK;
+}
+
+static bool check_n_states(FmuInstance *inst, const char *f, size_t n) {
+    if (n == FMU_N_STATES) return true;
+    fmu_error(inst, "%s: expected %d continuous states, got %zu", f, FMU_N_STATES, n);
+    return false;
+}
+
+FmuStatus fmu_set_continuous_states(FmuInstance *inst, const char *f, const double x[], size_t n) {
+    if (!allowed_me(inst, f, MODE_CONTINUOUS_TIME) || !check_n_states(inst, f, n)) return FMU_ERROR;
+#if FMU_N_STATES > 0
+    for (int i = 0; i < FMU_N_STATES; i++) {
+        if (!isfinite(x[i])) {
+            fmu_error(inst, "%s: state \"%s\" must be finite, not %g", f, VARIABLES[STATE_VRS[i]].name, x[i]);
+            return FMU_ERROR;
+        }
+    }
+    for (int i = 0; i < FMU_N_STATES; i++) *real_slot(&inst->data, STATE_VRS[i]) = x[i];
+#else
+    (void)x;
+#endif
+    inst->dirty = true;
+    return FMU_OK;
+}
+
+#define MODES_ME_READ (MODE_INITIALIZATION | MODES_READY | MODE_TERMINATED | MODE_ERROR)
+
+FmuStatus fmu_get_continuous_states(FmuInstance *inst, const char *f, double x[], size_t n) {
+    if (!allowed_me(inst, f, MODES_ME_READ) || !check_n_states(inst, f, n) || !evaluate(inst, f))
+        return FMU_ERROR;
+#if FMU_N_STATES > 0
+    for (int i = 0; i < FMU_N_STATES; i++) x[i] = *real_slot(&inst->data, STATE_VRS[i]);
+#else
+    (void)x;
+#endif
+    return FMU_OK;
+}
+
+FmuStatus fmu_get_derivatives(FmuInstance *inst, const char *f, double dx[], size_t n) {
+    if (!allowed_me(inst, f, MODES_ME_READ) || !check_n_states(inst, f, n) || !evaluate(inst, f))
+        return FMU_ERROR;
+#if FMU_N_STATES > 0
+    for (int i = 0; i < FMU_N_STATES; i++) dx[i] = *real_slot(&inst->data, DERIVATIVE_VRS[i]);
+#else
+    (void)dx;
+#endif
+    return FMU_OK;
+}
+
+FmuStatus fmu_get_nominals(FmuInstance *inst, const char *f, double nominals[], size_t n) {
+    if (!allowed_me(inst, f, MODES_ANY) || !check_n_states(inst, f, n)) return FMU_ERROR;
+    for (size_t i = 0; i < n; i++) nominals[i] = 1.0;
+    return FMU_OK;
+}
+
+FmuStatus fmu_get_event_indicators(FmuInstance *inst, const char *f, size_t n) {
+    if (!allowed_me(inst, f, MODES_ME_READ)) return FMU_ERROR;
+    if (n != 0) {
+        fmu_error(inst, "%s: this FMU has no event indicators, got n = %zu", f, n);
+        return FMU_ERROR;
+    }
+    return FMU_OK;
+}
+
+#if FMU_N_STATES > 0
+void fmu_rk4(ModelData *m, double h, int n) {
+    static const double c[4] = {0.0, 0.5, 0.5, 1.0}, w[4] = {1.0, 2.0, 2.0, 1.0};
+    double x0[FMU_N_STATES], k[FMU_N_STATES], sum[FMU_N_STATES];
+    const double t0 = m->time, dt = h / n;
+    for (int step = 0; step < n; step++) {
+        const double ts = t0 + step * dt;
+        for (int i = 0; i < FMU_N_STATES; i++) {
+            x0[i] = *real_slot(m, STATE_VRS[i]);
+            sum[i] = 0.0;
+        }
+        for (int stage = 0; stage < 4; stage++) {
+            m->time = ts + c[stage] * dt;
+            for (int i = 0; stage > 0 && i < FMU_N_STATES; i++)
+                *real_slot(m, STATE_VRS[i]) = x0[i] + c[stage] * dt * k[i];
+            model_derivatives(m);
+            for (int i = 0; i < FMU_N_STATES; i++) {
+                k[i] = *real_slot(m, DERIVATIVE_VRS[i]);
+                sum[i] += w[stage] * k[i];
+            }
+        }
+        for (int i = 0; i < FMU_N_STATES; i++) *real_slot(m, STATE_VRS[i]) = x0[i] + dt / 6.0 * sum[i];
+    }
+    m->time = t0 + h;
+}
+#endif
+
+/* ---- FMU state ------------------------------------------------------------- */
+
+typedef struct {
+    char token[sizeof FMU_INSTANTIATION_TOKEN];  /* identifies the build the snapshot belongs to */
+    ModelData data;
+    FmuMode mode;
+    bool dirty;
+    bool has_stop_time;
+    double stop_time;
+} Snapshot;
+
+#define MODES_STATE (MODE_INSTANTIATED | MODE_INITIALIZATION | MODES_READY | MODE_TERMINATED)
+
+static bool valid_snapshot(FmuInstance *inst, const char *f, const Snapshot *s) {
+    if (s && memcmp(s->token, FMU_INSTANTIATION_TOKEN, sizeof s->token) == 0) return true;
+    fmu_error(inst, "%s: not an FMU state of %s", f, FMU_MODEL_IDENTIFIER);
+    return false;
+}
+
+FmuStatus fmu_get_state(FmuInstance *inst, const char *f, void **state) {
+    Snapshot *s;
+    if (!fmu_allowed(inst, f, MODES_STATE)) return FMU_ERROR;
+    if (!state) {
+        fmu_error(inst, "%s: the FMU state pointer is NULL", f);
+        return FMU_ERROR;
+    }
+    s = *state ? *state : calloc(1, sizeof *s);  /* calloc: padding bytes serialize as zeros */
+    if (!s) {
+        fmu_error(inst, "%s: out of memory", f);
+        return FMU_ERROR;
+    }
+    memcpy(s->token, FMU_INSTANTIATION_TOKEN, sizeof s->token);
+    memcpy(&s->data, &inst->data, sizeof s->data);
+    s->mode = inst->mode;
+    s->dirty = inst->dirty;
+    s->has_stop_time = inst->has_stop_time;
+    s->stop_time = inst->stop_time;
+    *state = s;
+    return FMU_OK;
+}
+
+FmuStatus fmu_set_state(FmuInstance *inst, const char *f, const void *state) {
+    const Snapshot *s = state;
+    if (!fmu_allowed(inst, f, MODES_STATE) || !valid_snapshot(inst, f, s)) return FMU_ERROR;
+    memcpy(&inst->data, &s->data, sizeof inst->data);
+    inst->mode = s->mode;
+    inst->dirty = s->dirty;
+    inst->has_stop_time = s->has_stop_time;
+    inst->stop_time = s->stop_time;
+    return FMU_OK;
+}
+
+FmuStatus fmu_free_state(FmuInstance *inst, const char *f, void **state) {
+    if (!fmu_allowed(inst, f, MODES_ANY)) return FMU_ERROR;
+    if (state) {
+        free(*state);
+        *state = NULL;
+    }
+    return FMU_OK;
+}
+
+FmuStatus fmu_serialized_state_size(FmuInstance *inst, const char *f, const void *state, size_t *size) {
+    if (!fmu_allowed(inst, f, MODES_ANY) || !valid_snapshot(inst, f, state)) return FMU_ERROR;
+    if (!size) {
+        fmu_error(inst, "%s: the size pointer is NULL", f);
+        return FMU_ERROR;
+    }
+    *size = sizeof(Snapshot);
+    return FMU_OK;
+}
+
+FmuStatus fmu_serialize_state(FmuInstance *inst, const char *f, const void *state,
+                              unsigned char buffer[], size_t size) {
+    if (!fmu_allowed(inst, f, MODES_ANY) || !valid_snapshot(inst, f, state)) return FMU_ERROR;
+    if (!buffer || size != sizeof(Snapshot)) {
+        fmu_error(inst, "%s: the buffer has %zu bytes, the FMU state needs %zu", f, size, sizeof(Snapshot));
+        return FMU_ERROR;
+    }
+    memcpy(buffer, state, size);
+    return FMU_OK;
+}
+
+FmuStatus fmu_deserialize_state(FmuInstance *inst, const char *f, const unsigned char buffer[],
+                                size_t size, void **state) {
+    Snapshot *s;
+    if (!fmu_allowed(inst, f, MODES_ANY)) return FMU_ERROR;
+    if (!state) {
+        fmu_error(inst, "%s: the FMU state pointer is NULL", f);
+        return FMU_ERROR;
+    }
+    if (!buffer || size != sizeof(Snapshot) || memcmp(buffer, FMU_INSTANTIATION_TOKEN, sizeof s->token) != 0) {
+        fmu_error(inst, "%s: the %zu bytes are not a serialized FMU state of %s", f, size,
+                  FMU_MODEL_IDENTIFIER);
+        return FMU_ERROR;
+    }
+    s = *state ? *state : malloc(sizeof *s);
+    if (!s) {
+        fmu_error(inst, "%s: out of memory", f);
+        return FMU_ERROR;
+    }
+    memcpy(s, buffer, size);
+    *state = s;
+    return FMU_OK;
+}

@@ -1,0 +1,153 @@
+/* The version-independent part of the FMI layer: the instance and its state
+ * machine, value access with range checks, FMU state snapshots and logging.
+ * fmi2_functions.c and fmi3_functions.c are thin adapters on top of it.
+ *
+ * Every function takes the name of the calling FMI function (f) for its log
+ * messages. A call that is rejected (wrong mode, bad value reference, value
+ * out of range) logs an error, returns FMU_ERROR / false and leaves the
+ * instance unchanged; only a failing model function moves it to MODE_ERROR.
+ */
+#ifndef FMU_CORE_H
+#define FMU_CORE_H
+
+#include <stdbool.h>
+#include <stddef.h>
+
+typedef enum { FMU_REAL, FMU_INTEGER, FMU_BOOLEAN } FmuType;
+
+typedef enum {
+    FMU_PARAMETER, FMU_CALCULATED_PARAMETER, FMU_INPUT, FMU_OUTPUT, FMU_LOCAL, FMU_INDEPENDENT
+} FmuCausality;
+
+typedef enum { FMU_FIXED, FMU_TUNABLE, FMU_DISCRETE, FMU_CONTINUOUS } FmuVariability;
+
+/* One row of the generated FMU_VARIABLE_TABLE (config.h); row i has value reference i. */
+typedef struct {
+    const char *name;
+    FmuType type;
+    FmuCausality causality;
+    FmuVariability variability;
+    bool has_start;             /* initial="exact": may be set before initialization */
+    double start, min, max;     /* min/max are +-HUGE_VAL when unbounded */
+    size_t offset;              /* of the value in ModelData */
+    bool has_derivatives;       /* continuous input with fmi2SetRealInputDerivatives slots */
+    size_t derivatives_offset;  /* of those slots in ModelData */
+} FmuVariable;
+
+#include "fmu_model.h"
+
+/* Same numbers as fmi2Status and fmi3Status. */
+typedef enum { FMU_OK, FMU_WARNING, FMU_DISCARD, FMU_ERROR, FMU_FATAL } FmuStatus;
+
+typedef enum { FMU_MODEL_EXCHANGE, FMU_CO_SIMULATION } FmuInterface;
+
+/* Bit flags, so that a set of allowed modes is one mask. */
+typedef enum {
+    MODE_INSTANTIATED    = 1 << 0,
+    MODE_INITIALIZATION  = 1 << 1,
+    MODE_EVENT           = 1 << 2,
+    MODE_CONTINUOUS_TIME = 1 << 3,
+    MODE_STEP            = 1 << 4,
+    MODE_TERMINATED      = 1 << 5,
+    MODE_ERROR           = 1 << 6
+} FmuMode;
+
+#define MODES_ANY 0x7F
+
+typedef struct FmuInstance FmuInstance;
+
+/* Passes a formatted message to the host; supplied by the FMI 2 or FMI 3 adapter. */
+typedef void (*FmuLogFunction)(const FmuInstance *inst, FmuStatus status,
+                               const char *category, const char *message);
+
+struct FmuInstance {
+    ModelData data;
+    ModelData backup;         /* data before the current set call, to undo it */
+    FmuMode mode;
+    FmuInterface interface;
+    bool dirty;               /* outputs and derivatives must be recomputed before reading */
+    bool setting;             /* between fmu_begin_set and fmu_end_set */
+    bool tuned;               /* the current set call changed a tunable parameter */
+    bool log_enabled[FMU_N_LOG_CATEGORIES];
+    char *name;
+    FmuLogFunction log;
+    void (*logger)(void);     /* the host's callback, cast back by the adapter */
+    void *environment;        /* the host's component/instance environment */
+    bool has_stop_time;
+    double stop_time;
+};
+
+#if defined(__GNUC__)
+#define FMU_PRINTF(fmt, args) __attribute__((format(printf, fmt, args)))
+#else
+#define FMU_PRINTF(fmt, args)
+#endif
+
+void fmu_log(const FmuInstance *inst, FmuLogCategory category, FmuStatus status,
+             const char *fmt, ...) FMU_PRINTF(4, 5);
+#define fmu_error(inst, ...) fmu_log((inst), LOG_STATUS_ERROR, FMU_ERROR, __VA_ARGS__)
+
+/* True if inst is in one of the modes; logs an error otherwise. */
+bool fmu_allowed(FmuInstance *inst, const char *f, unsigned modes);
+FmuStatus fmu_unsupported(FmuInstance *inst, const char *f);
+
+FmuInstance *fmu_instantiate(const char *f, const char *name, const char *token,
+                             FmuInterface interface, bool logging_on, FmuLogFunction log,
+                             void (*logger)(void), void *environment);
+void fmu_free(FmuInstance *inst);
+FmuStatus fmu_set_debug_logging(FmuInstance *inst, const char *f, bool on, size_t n,
+                                const char *const categories[]);
+
+FmuStatus fmu_setup_experiment(FmuInstance *inst, const char *f, double start_time,
+                               bool has_stop_time, double stop_time);
+FmuStatus fmu_enter_initialization_mode(FmuInstance *inst, const char *f);
+FmuStatus fmu_exit_initialization_mode(FmuInstance *inst, const char *f);
+FmuStatus fmu_terminate(FmuInstance *inst, const char *f);
+FmuStatus fmu_reset(FmuInstance *inst, const char *f);
+
+/* Reading: fmu_begin_get once per call (recomputes outputs if needed), then one
+ * fmu_get_* per value reference. */
+bool fmu_begin_get(FmuInstance *inst, const char *f);
+bool fmu_get_real(FmuInstance *inst, const char *f, unsigned int vr, double *value);
+bool fmu_get_integer(FmuInstance *inst, const char *f, unsigned int vr, int *value);
+bool fmu_get_boolean(FmuInstance *inst, const char *f, unsigned int vr, bool *value);
+
+/* Writing: fmu_begin_set, one fmu_set_* per value reference while they succeed,
+ * then fmu_end_set(ok), which undoes the whole call unless all succeeded. */
+bool fmu_begin_set(FmuInstance *inst, const char *f);
+bool fmu_set_real(FmuInstance *inst, const char *f, unsigned int vr, double value);
+bool fmu_set_integer(FmuInstance *inst, const char *f, unsigned int vr, int value);
+bool fmu_set_boolean(FmuInstance *inst, const char *f, unsigned int vr, bool value);
+FmuStatus fmu_end_set(FmuInstance *inst, const char *f, bool ok);
+
+/* Co-Simulation */
+FmuStatus fmu_do_step(FmuInstance *inst, const char *f, double t, double h);
+FmuStatus fmu_set_input_derivative(FmuInstance *inst, const char *f, unsigned int vr,
+                                   int order, double value);
+FmuStatus fmu_get_output_derivative(FmuInstance *inst, const char *f, unsigned int vr,
+                                    int order, double *value);
+
+/* Model Exchange */
+FmuStatus fmu_enter_event_mode(FmuInstance *inst, const char *f);
+FmuStatus fmu_update_discrete_states(FmuInstance *inst, const char *f);
+FmuStatus fmu_enter_continuous_time_mode(FmuInstance *inst, const char *f);
+FmuStatus fmu_completed_integrator_step(FmuInstance *inst, const char *f);
+FmuStatus fmu_set_time(FmuInstance *inst, const char *f, double time);
+FmuStatus fmu_set_continuous_states(FmuInstance *inst, const char *f, const double x[], size_t n);
+FmuStatus fmu_get_continuous_states(FmuInstance *inst, const char *f, double x[], size_t n);
+FmuStatus fmu_get_derivatives(FmuInstance *inst, const char *f, double dx[], size_t n);
+FmuStatus fmu_get_nominals(FmuInstance *inst, const char *f, double nominals[], size_t n);
+FmuStatus fmu_get_event_indicators(FmuInstance *inst, const char *f, size_t n);
+
+/* FMU state: a snapshot of ModelData and the mode; serialized as raw bytes,
+ * so only valid for the same build on the same platform. */
+FmuStatus fmu_get_state(FmuInstance *inst, const char *f, void **state);
+FmuStatus fmu_set_state(FmuInstance *inst, const char *f, const void *state);
+FmuStatus fmu_free_state(FmuInstance *inst, const char *f, void **state);
+FmuStatus fmu_serialized_state_size(FmuInstance *inst, const char *f, const void *state, size_t *size);
+FmuStatus fmu_serialize_state(FmuInstance *inst, const char *f, const void *state,
+                              unsigned char buffer[], size_t size);
+FmuStatus fmu_deserialize_state(FmuInstance *inst, const char *f, const unsigned char buffer[],
+                                size_t size, void **state);
+
+#endif /* FMU_CORE_H */

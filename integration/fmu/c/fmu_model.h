@@ -1,0 +1,70 @@
+/* The contract between a model and the shared FMI 2/3 layer.
+ *
+ * A model is a small C file that includes this header and implements the
+ * functions below. The generated config.h (included here) supplies everything
+ * that comes from the Python variable table: the ValueReference enum, the
+ * ModelData struct with one member per variable (families such as w[1]..w[n]
+ * become arrays, with N_w = n), and the variable metadata.
+ *
+ * Everything an instance needs lives in ModelData, so the shared layer can
+ * copy it for fmi2GetFMUstate/fmi3GetFMUState: keep internal work arrays in
+ * ModelData (ModelTable.internal), never behind pointers or in globals.
+ *
+ * Functions that can fail return false and write a message of at most
+ * FMU_MSG_SIZE bytes into msg; the shared layer logs it and returns an error.
+ *
+ *  1. model_check(m, msg)      Validate the parameters beyond their [min, max]
+ *                              (the shared layer already rejects NaN and values
+ *                              outside [min, max]). Called on leaving
+ *                              initialization mode and after a tunable
+ *                              parameter is set; a failure there undoes the set.
+ *  2. model_initialize(m, msg) Compute calculated parameters and internal data
+ *                              from the parameters; may overwrite start values
+ *                              of states. Called when leaving initialization
+ *                              mode (and when values are read during it), so it
+ *                              must give the same result when called twice.
+ *                              It is not called again when a tunable parameter
+ *                              changes: use tunable parameters directly.
+ *  3. model_do_step(m, h, msg) Co-Simulation: advance from m->time by h. How is
+ *                              the model's business (fmu_rk4 is available for
+ *                              ODE models). The shared layer sets m->time to the
+ *                              end of the step afterwards and zeroes the input
+ *                              derivatives (<input>_ders).
+ *  4. model_derivatives(m)     Only if FMU_N_STATES > 0: fill the der_ members
+ *                              from time, states, inputs and parameters.
+ *  5. model_update_outputs(m)  Compute outputs and locals; called after
+ *                              model_derivatives, so the der_ members are valid.
+ *  6. model_output_derivative(m, vr, order, value)
+ *                              Only if FMU_MAX_OUTPUT_DERIVATIVE_ORDER > 0: the
+ *                              order-th time derivative of output vr (order >= 1);
+ *                              return false if it is not available.
+ *
+ * Input derivatives: if FMU_MAX_INPUT_DERIVATIVE_ORDER > 0, each continuous
+ * Real input u has a member u_ders[FMU_MAX_INPUT_DERIVATIVE_ORDER] with
+ * u_ders[k - 1] = d^k u / dt^k at the start of the current step.
+ */
+#ifndef FMU_MODEL_H
+#define FMU_MODEL_H
+
+#include "config.h"
+
+#define FMU_MSG_SIZE 512
+
+bool model_check(const ModelData *m, char *msg);
+bool model_initialize(ModelData *m, char *msg);
+bool model_do_step(ModelData *m, double h, char *msg);
+void model_update_outputs(ModelData *m);
+
+#if FMU_N_STATES > 0
+void model_derivatives(ModelData *m);
+
+/* Helper for model_do_step: n >= 1 classical Runge-Kutta steps over [m->time,
+ * m->time + h], calling model_derivatives at the stage times. */
+void fmu_rk4(ModelData *m, double h, int n);
+#endif
+
+#if FMU_MAX_OUTPUT_DERIVATIVE_ORDER > 0
+bool model_output_derivative(const ModelData *m, unsigned int vr, int order, double *value);
+#endif
+
+#endif /* FMU_MODEL_H */

@@ -1,0 +1,1 @@
+"""Runnable example models of the FMU toolkit."""

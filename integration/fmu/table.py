@@ -1,0 +1,334 @@
+"""The variable table: the one place where an FMU's variables are declared.
+
+modelDescription.xml (FMI 2 and 3) and the C header config.h are both generated
+from a :class:`ModelTable`, so names, value references and C identifiers cannot
+disagree. Value references are assigned in declaration order, starting with
+``time`` = 0; an array-like family ``w[1]..w[n]`` gets consecutive value
+references and becomes one C array ``w[n]`` in ``ModelData``.
+"""
+from __future__ import annotations
+
+import hashlib
+import math
+import re
+import uuid
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+TYPES = ("Real", "Integer", "Boolean")
+#: Causalities a variable can be declared with; "independent" is only ``time``.
+CAUSALITIES = ("parameter", "calculatedParameter", "input", "output", "local")
+
+#: FMI log categories of every FMU: (C enum constant, FMI name, description).
+LOG_CATEGORIES = (
+    ("LOG_EVENTS", "logEvents", "Mode changes and other events (debug logging)"),
+    ("LOG_STATUS_WARNING", "logStatusWarning", "Calls that returned a warning"),
+    ("LOG_STATUS_ERROR", "logStatusError", "Calls that returned an error, with the reason"),
+)
+
+# The (causality, variability, initial) combinations this toolkit emits: the
+# FMI 2/3 tables without constants, structural parameters and initial="approx".
+_LEGAL = {
+    ("parameter", "fixed", "exact"),
+    ("parameter", "tunable", "exact"),
+    ("calculatedParameter", "fixed", "calculated"),
+    ("input", "discrete", "exact"),
+    ("input", "continuous", "exact"),
+    ("output", "discrete", "calculated"),
+    ("output", "discrete", "exact"),
+    ("output", "continuous", "calculated"),
+    ("output", "continuous", "exact"),
+    ("local", "discrete", "calculated"),
+    ("local", "discrete", "exact"),
+    ("local", "continuous", "calculated"),
+    ("local", "continuous", "exact"),
+}
+
+_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*\Z")
+_C_IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
+_C_RESERVED = {
+    "auto", "bool", "break", "case", "char", "const", "continue", "default", "do", "double",
+    "else", "enum", "extern", "false", "float", "for", "goto", "if", "inline", "int", "long",
+    "register", "restrict", "return", "short", "signed", "sizeof", "static", "struct",
+    "switch", "true", "typedef", "union", "unsigned", "void", "volatile", "while",
+}
+
+
+@dataclass(frozen=True)
+class Variable:
+    """One scalar FMI variable; a family member has ``index`` set."""
+
+    name: str
+    vr: int
+    causality: str
+    variability: str
+    type: str = "Real"
+    start: float | int | bool | None = None
+    min: float | int | None = None
+    max: float | int | None = None
+    unit: str | None = None
+    description: str = ""
+    field: str = ""  # member of ModelData
+    index: int | None = None  # 0-based position in the family's C array
+    derivative_of: int | None = None  # value reference of the state
+
+    @property
+    def initial(self) -> str | None:
+        """FMI ``initial``: a start value makes it "exact", otherwise "calculated"."""
+        if self.causality == "independent":
+            return None
+        return "exact" if self.start is not None else "calculated"
+
+
+@dataclass(frozen=True)
+class InternalField:
+    """A C-only member of ModelData (work arrays, precomputed constants).
+
+    Part of the FMU state like every variable, so it must hold values, not
+    pointers.
+    """
+
+    name: str
+    ctype: str = "double"
+    shape: tuple[int, ...] = ()
+    description: str = ""
+
+
+@dataclass(frozen=True)
+class DefaultExperiment:
+    start_time: float = 0.0
+    stop_time: float | None = None
+    tolerance: float | None = None
+    step_size: float | None = None
+
+
+@dataclass
+class ModelTable:
+    """Variables and capabilities of one FMU.
+
+    ``max_output_derivative_order`` > 0 requires ``model_output_derivative`` in
+    the model and enables fmi2GetRealOutputDerivatives/fmi3GetOutputDerivatives;
+    ``max_input_derivative_order`` > 0 sets canInterpolateInputs (FMI 2) and
+    gives each continuous Real input ``u`` a C member ``u_ders``.
+    """
+
+    model_identifier: str
+    description: str = ""
+    model_name: str | None = None
+    author: str = ""
+    version: str = ""
+    model_exchange: bool = True
+    max_output_derivative_order: int = 0
+    max_input_derivative_order: int = 0
+    default_experiment: DefaultExperiment | None = None
+    variables: list[Variable] = field(default_factory=list, init=False)
+    internals: list[InternalField] = field(default_factory=list, init=False)
+    _field_sizes: dict[str, int | None] = field(default_factory=dict, init=False, repr=False)
+
+    def __post_init__(self):
+        if not _C_IDENTIFIER.match(self.model_identifier):
+            raise ValueError(f"model identifier {self.model_identifier!r} is not a C identifier")
+        if self.max_output_derivative_order < 0 or self.max_input_derivative_order < 0:
+            raise ValueError("derivative orders must be >= 0")
+        if self.model_name is None:
+            self.model_name = self.model_identifier
+        self._add_elements("time", [("time", None, None)], causality="independent",
+                           variability="continuous", unit="s", description="Simulation time")
+
+    # ---- declaring variables -------------------------------------------------
+
+    def add(self, name: str, causality: str, *, type: str = "Real", variability: str | None = None,
+            start=None, min=None, max=None, unit: str | None = None, description: str = "",
+            size: int | None = None) -> Variable | list[Variable]:
+        """Add a scalar, or with ``size=n`` the family ``name[1]..name[n]``.
+
+        ``start`` may be a sequence of length ``n`` for a family. Returns the
+        Variable, or the list of family members.
+        """
+        if not _NAME.match(name):
+            raise ValueError(f"variable name {name!r} must be an identifier (dots allowed)")
+        if causality not in CAUSALITIES:
+            raise ValueError(f"{name}: causality must be one of {CAUSALITIES}")
+        if variability is None:
+            variability = _default_variability(causality, type)
+        if size is None:
+            elements = [(name, None, start)]
+        else:
+            if not isinstance(size, int) or size < 1:
+                raise ValueError(f"{name}: size must be a positive integer")
+            starts = list(start) if isinstance(start, Sequence) else [start] * size
+            if len(starts) != size:
+                raise ValueError(f"{name}: {len(starts)} start values for size {size}")
+            elements = [(f"{name}[{i + 1}]", i, s) for i, s in enumerate(starts)]
+        added = self._add_elements(name.replace(".", "_"), elements, causality=causality,
+                                   variability=variability, type=type, min=min, max=max,
+                                   unit=unit, description=description)
+        return added if size is not None else added[0]
+
+    def parameter(self, name: str, start, *, tunable: bool = False, **kw):
+        """A parameter; fixed unless ``tunable`` (settable between steps)."""
+        return self.add(name, "parameter", start=start,
+                        variability="tunable" if tunable else "fixed", **kw)
+
+    def calculated_parameter(self, name: str, **kw):
+        """A fixed value computed by model_initialize from the parameters."""
+        return self.add(name, "calculatedParameter", **kw)
+
+    def input(self, name: str, start, **kw):
+        return self.add(name, "input", start=start, **kw)
+
+    def output(self, name: str, **kw):
+        return self.add(name, "output", **kw)
+
+    def local(self, name: str, **kw):
+        return self.add(name, "local", **kw)
+
+    def state(self, name: str, start=None, *, causality: str = "local", unit: str | None = None,
+              derivative_unit: str | None = None, description: str = "", size: int | None = None,
+              **kw):
+        """A continuous state (or family of states) and its derivative ``der(name)``.
+
+        The derivative lives in the C member ``der_<name>``. Returns the pair
+        (state, derivative), each a Variable or a list for a family.
+        """
+        states = self.add(name, causality, start=start, unit=unit, description=description,
+                          size=size, **kw)
+        members = states if size is not None else [states]
+        elements = [(f"der({v.name})", v.index, None) for v in members]
+        if derivative_unit is None and unit is not None:
+            derivative_unit = f"{unit}/s"
+        ders = self._add_elements("der_" + members[0].field, elements, causality="local",
+                                  variability="continuous", unit=derivative_unit,
+                                  description=f"Time derivative of {name}",
+                                  derivative_of=[v.vr for v in members])
+        return states, (ders if size is not None else ders[0])
+
+    def internal(self, name: str, *, ctype: str = "double", shape: int | tuple[int, ...] = (),
+                 description: str = "") -> InternalField:
+        """A C-only ModelData member, e.g. ``internal("K", shape=(n, n))``."""
+        shape = (shape,) if isinstance(shape, int) else tuple(shape)
+        if any(not isinstance(d, int) or d < 1 for d in shape):
+            raise ValueError(f"{name}: shape must hold positive integers")
+        self._claim_field(name)
+        self._field_sizes[name] = None
+        internal = InternalField(name, ctype, shape, description)
+        self.internals.append(internal)
+        return internal
+
+    # ---- reading the table ---------------------------------------------------
+
+    def __getitem__(self, name: str) -> Variable:
+        for v in self.variables:
+            if v.name == name:
+                return v
+        raise KeyError(name)
+
+    def vr(self, name: str) -> int:
+        return self[name].vr
+
+    @property
+    def states(self) -> list[tuple[Variable, Variable]]:
+        """(state, derivative) pairs in the order of the ME state vector."""
+        return [(self.variables[d.derivative_of], d) for d in self.variables
+                if d.derivative_of is not None]
+
+    @property
+    def fields(self) -> list[tuple[str, list[Variable]]]:
+        """ModelData members backed by variables, with their elements, in VR order."""
+        groups: dict[str, list[Variable]] = {}
+        for v in self.variables:
+            groups.setdefault(v.field, []).append(v)
+        return list(groups.items())
+
+    def family_size(self, field_name: str) -> int | None:
+        return self._field_sizes[field_name]
+
+    def has_input_derivatives(self, v: Variable) -> bool:
+        return (self.max_input_derivative_order > 0 and v.causality == "input"
+                and v.type == "Real" and v.variability == "continuous")
+
+    @property
+    def units(self) -> list[str]:
+        return sorted({v.unit for v in self.variables if v.unit})
+
+    @property
+    def instantiation_token(self) -> str:
+        """A GUID derived from the whole table.
+
+        The same table always gives the same token and any change gives a new
+        one, so a binary or serialized FMU state that does not belong to this
+        description is rejected at instantiation or deserialization.
+        """
+        key = repr((self.model_identifier, self.variables, self.internals, self.model_exchange,
+                    self.max_output_derivative_order, self.max_input_derivative_order))
+        return "{" + str(uuid.UUID(hashlib.sha256(key.encode()).hexdigest()[:32])) + "}"
+
+    # ---- internals -----------------------------------------------------------
+
+    def _claim_field(self, name: str) -> None:
+        if not _C_IDENTIFIER.match(name) or name in _C_RESERVED:
+            raise ValueError(f"{name!r} cannot be a C member name")
+        if name in self._field_sizes:
+            raise ValueError(f"the C member {name!r} is already taken")
+
+    def _add_elements(self, field_name, elements, *, causality, variability, type="Real",
+                      min=None, max=None, unit=None, description="", derivative_of=None):
+        self._claim_field(field_name)
+        if type not in TYPES:
+            raise ValueError(f"{field_name}: type must be one of {TYPES}")
+        if type != "Real" and variability == "continuous":
+            raise ValueError(f"{field_name}: {type} variables cannot be continuous")
+        if type == "Boolean" and (min is not None or max is not None):
+            raise ValueError(f"{field_name}: Boolean variables have no min/max")
+        if type != "Real" and unit is not None:
+            raise ValueError(f"{field_name}: only Real variables have units")
+        if min is not None and max is not None and not min <= max:
+            raise ValueError(f"{field_name}: min {min} > max {max}")
+        names = [name for name, _, _ in elements]
+        taken = {v.name for v in self.variables}.intersection(names)
+        if taken:
+            raise ValueError(f"variable {sorted(taken)[0]!r} is already declared")
+        added = []
+        for i, (name, index, start) in enumerate(elements):
+            start = _check_value(name, type, start, min, max)
+            v = Variable(name=name, vr=len(self.variables), causality=causality,
+                         variability=variability, type=type, start=start, min=min, max=max,
+                         unit=unit, description=description, field=field_name, index=index,
+                         derivative_of=None if derivative_of is None else derivative_of[i])
+            if causality != "independent" and (causality, variability, v.initial) not in _LEGAL:
+                hint = " (parameters and inputs need a start value)" if start is None else ""
+                raise ValueError(f"{name}: causality={causality!r}, variability={variability!r}, "
+                                 f"initial={v.initial!r} is not allowed{hint}")
+            self.variables.append(v)
+            added.append(v)
+        self._field_sizes[field_name] = None if elements[0][1] is None else len(elements)
+        return added
+
+
+def _default_variability(causality: str, type: str) -> str:
+    if causality in ("parameter", "calculatedParameter"):
+        return "fixed"
+    return "continuous" if type == "Real" else "discrete"
+
+
+def _check_value(name, type, value, lo, hi):
+    """Normalize a start value to the Python type of its FMI type and check it."""
+    if value is None:
+        return None
+    if type == "Boolean":
+        if not isinstance(value, bool):
+            raise ValueError(f"{name}: Boolean start value must be True or False")
+        return value
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"{name}: start value {value!r} is not a number")
+    if type == "Integer":
+        if value != int(value):
+            raise ValueError(f"{name}: Integer start value {value!r} is not an integer")
+        value = int(value)
+    else:
+        value = float(value)
+        if not math.isfinite(value):
+            raise ValueError(f"{name}: start value must be finite")
+    if (lo is not None and value < lo) or (hi is not None and value > hi):
+        raise ValueError(f"{name}: start value {value} is outside [{lo}, {hi}]")
+    return value

@@ -105,21 +105,9 @@ def cmd_plan(args) -> int:
 
 
 def cmd_reproduce(args) -> int:
-    """The paper's main job, as far as the layers have landed: coefficients first."""
-    import time
-    from pathlib import Path
+    from integration.reproduce import run
 
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    beam = _beam(args)
-    t0 = time.perf_counter()
-    gf = generating_functions(beam, N=20, digits=30)
-    co = gf.coefficients()
-    path = out / "coefficients.json"
-    path.write_text(json.dumps({"c": [decimal(v, 30) for v in co.input], "method": gf.methods}, indent=1))
-    print(f"beam: {beam.describe()}")
-    print(f"generating functions k <= 20 ({', '.join(sorted(set(gf.methods)))}) and c_l in "
-          f"{time.perf_counter() - t0:.2f} s -> {path}")
+    run(args.out, args.config)
     return 0
 
 

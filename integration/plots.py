@@ -62,3 +62,30 @@ def plot_plan(path, labelled_signals) -> None:
     fig.tight_layout()
     _atomic(path, lambda tmp: fig.savefig(tmp, dpi=120, format="png"))
     plt.close(fig)
+
+
+def plot_profile(path, x, t, w, title="w(x, t)") -> None:
+    """Figure 3 of the paper: the displacement profile w(x, t) as a heat map (t down, x across)."""
+    plt, fig, (ax,) = _figure(1)
+    mesh = ax.pcolormesh(x, t, w, shading="auto", cmap="viridis")
+    fig.colorbar(mesh, ax=ax, label="w [m]")
+    ax.set_xlabel("x [m] (tip at 0, cart at L)")
+    ax.set_ylabel("t [s]")
+    ax.set_title(title, fontsize=10)
+    fig.tight_layout()
+    _atomic(path, lambda tmp: fig.savefig(tmp, dpi=120, format="png"))
+    plt.close(fig)
+
+
+def plot_tip(path, curves) -> None:
+    """Figure 4 of the paper: tip-mass position w(0, t); curves are (label, t, tip)."""
+    plt, fig, (ax,) = _figure(1)
+    for label, t, tip in curves:
+        ax.plot(t, tip, label=label)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("tip position w(0,t) [m]")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+    fig.tight_layout()
+    _atomic(path, lambda tmp: fig.savefig(tmp, dpi=120, format="png"))
+    plt.close(fig)

@@ -158,6 +158,11 @@ class GevreyStep:
         return self._cumulative[j] + self._gauss(self._ends[j], tau)
 
     # -- public evaluation ---------------------------------------------------
+    def transition_points(self) -> np.ndarray:
+        """Scaled times tau in [0, 1] that resolve where psi changes (the quadrature panel ends,
+        mirrored): a grid for sampling the step that cannot miss a sharp transition (s near 1)."""
+        return np.unique(np.concatenate((self._ends, 1.0 - self._ends)))
+
 
     def derivatives(self, t, order):
         """psi^(k)(t) for k = 0..order, shape (order+1,) + shape(t).

@@ -26,7 +26,7 @@ from symbolic.beam import Beam, load_toml
 from symbolic.generating import GeneratingFunctions, SeriesCoefficients, generating_functions
 
 from .flat_output import Constant, FlatOutputSource, PlanError, as_source
-from .gevrey import gevrey_step
+from .gevrey import GevreyStep, gevrey_step
 
 DEFAULT_TOL = 1e-12
 AUTO_N_MAX = 30
@@ -220,12 +220,16 @@ def make_plan(beam: Beam, transfer: Transfer, gf: GeneratingFunctions | None = N
     co = gf.coefficients()
     T = transfer.T
     probe = MotionPlan(beam, transfer, co, N_top, float("nan"), np.zeros(0))
-    grid = np.linspace(0.0, T, 1201)
-    P = probe.flat_output(grid, 2 * N_top)
-    sizes = _term_sizes(probe._c["input"], P)
-    f_max = np.abs((probe._c["input"][:, None] * P[0::2][: N_top + 1]).sum(axis=0)).max()
-    if not np.all(np.isfinite(sizes)) or f_max == 0:
+    # a uniform grid plus the step's own transition points, which a sharp step (s near 1) needs
+    tau = np.union1d(np.linspace(0.0, 1.0, 1201), GevreyStep(1.0, transfer.s).transition_points())
+    with np.errstate(over="ignore", invalid="ignore"):  # overflow is reported below, as an error
+        P = probe.flat_output(tau * T, 2 * N_top)
+        sizes = _term_sizes(probe._c["input"], P)
+        f_max = np.abs((probe._c["input"][:, None] * P[0::2][: N_top + 1]).sum(axis=0)).max()
+    if not np.all(np.isfinite(sizes)):
         raise PlanError(f"the series for T = {T}, s = {transfer.s} overflows: choose a longer T or a larger s")
+    if f_max == 0:  # nothing moves: the empty transfer is exact with one term
+        return MotionPlan(beam, transfer, co, 0 if N_req == "auto" else int(N_req), 0.0, sizes)
     # remainder after N: the omitted computed terms plus a geometric tail from the last ratio
     ratio = sizes[-1] / sizes[-2] if sizes[-2] > 0 else 0.0
     tail = sizes[-1] * ratio / (1 - ratio) if ratio < 1 else math.inf
@@ -241,6 +245,7 @@ def make_plan(beam: Beam, transfer: Transfer, gf: GeneratingFunctions | None = N
     else:
         N = int(N_req)
         if not np.isfinite(rel[N]) or rel[N] > 1e-3:
-            raise PlanError(f"transfer.N = {N} leaves a remainder of about {rel[N]:.2g} of max|f| for T = {T}, "
-                            f"s = {transfer.s}: the series has not converged; choose a longer T or a larger s")
+            what = f"a remainder of about {rel[N]:.2g} of max|f|" if np.isfinite(rel[N]) else "terms that do not decrease"
+            raise PlanError(f"transfer.N = {N} leaves {what} for T = {T}, s = {transfer.s}: the series has not "
+                            "converged; choose a longer T or a larger s")
     return MotionPlan(beam, transfer, co, N, float(rel[N]), sizes)

@@ -104,6 +104,17 @@ def cmd_plan(args) -> int:
     return 0
 
 
+def cmd_export(args) -> int:
+    if args.what == "planner-fmu":
+        from integration.planner_fmu import export_planner_fmu
+
+        beam, transfer = _plan_inputs(args)
+        path = export_planner_fmu(args.out, beam, transfer, fmi_version=args.fmi)
+        print(f"wrote {path} (FMI {args.fmi}, validated with fmpy)")
+        return 0
+    raise ValueError(f"export {args.what!r}: not available")
+
+
 def cmd_reproduce(args) -> int:
     from integration.reproduce import run
 
@@ -131,6 +142,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--csv", help="write t,f,f_dot,f_ddot,tip to this CSV file")
     p.add_argument("--plot", help="draw f and the planned tip position to this PNG")
     p.set_defaults(func=cmd_plan)
+
+    p = sub.add_parser("export", help="export an FMU")
+    p.add_argument("what", choices=("planner-fmu",), help="what to export")
+    p.add_argument("out", help="output file (.fmu)")
+    src = p.add_mutually_exclusive_group()
+    src.add_argument("--problem", type=int, choices=(1, 2), help="the paper's Problem 1 or 2 (default 2)")
+    src.add_argument("--config", help="TOML file with [beam] and [transfer] tables")
+    p.add_argument("--fmi", type=int, choices=(2, 3), default=2, help="FMI version (default 2: CS + ME)")
+    p.set_defaults(func=cmd_export)
 
     p = sub.add_parser("reproduce", help="the paper's problems end to end")
     p.add_argument("--config", help="TOML file with [beam] (and [transfer]) tables")

@@ -36,3 +36,14 @@ def test_config_and_errors(tmp_path, capsys):
     assert main(["plan", "--config", str(bad), "--csv", str(tmp_path / "x.csv")]) == 2
     assert "transfer.s = 2.2" in capsys.readouterr().err
     assert not (tmp_path / "x.csv").exists()
+
+
+def test_export_planner_fmu(tmp_path, capsys):
+    from fmpy.validation import validate_fmu
+
+    out = tmp_path / "p2.fmu"
+    assert main(["export", "planner-fmu", str(out), "--problem", "2"]) == 0
+    assert "FMI 2" in capsys.readouterr().out
+    assert validate_fmu(str(out)) == []
+    assert main(["export", "planner-fmu", str(tmp_path / "bad.fmu"), "--config", str(tmp_path / "no.toml")]) == 2
+    assert "does not exist" in capsys.readouterr().err and not (tmp_path / "bad.fmu").exists()

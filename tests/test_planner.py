@@ -207,3 +207,17 @@ def test_paper_problems_match_independent_50_digit_plan(plans, number):
     if number == 2:  # the shape of the paper's Figure 2: holds 0.4 near 0, reaches 0 well before 3
         assert plan.f(np.array([0.25]))[0] == pytest.approx(0.4, abs=1e-9)
         assert abs(plan.f(np.array([2.5]))[0]) < 1e-8
+
+
+def test_sharp_step_near_s_one_is_refused_not_planned():
+    """For s near 1 the step rises within ~1e-7 T: the size check must see it (regression)."""
+    beam, _ = problem(2)
+    for s in (1.03, 1.05, 1.1):
+        with pytest.raises(PlanError, match=f"s = {s}"):
+            make_plan(beam, Transfer(s=s, N=20))
+
+
+def test_transfer_that_moves_nothing():
+    beam, _ = problem(2)
+    plan = make_plan(beam, Transfer(start=0, end=0))
+    assert plan.N == 0 and np.all(plan.f(np.linspace(-1, 4, 11)) == 0)

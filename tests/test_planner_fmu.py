@@ -1,0 +1,516 @@
+"""The planner FMU (integration.planner_fmu): validated, simulated by three masters
+(fmpy, a C host without Python, libcosim), compared with the Python planner."""
+from __future__ import annotations
+
+import functools
+import json
+import math
+import re
+import subprocess
+import sys
+import textwrap
+import zipfile
+from ctypes import byref, c_double, c_void_p
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy import calloc, extract, free, read_model_description, simulate_fmu
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+from fmpy.fmi3 import FMU3Slave
+from fmpy.logging import addLoggerProxy
+from fmpy.validation import validate_fmu
+
+from fmu_planner.flat_output import PlanError
+from fmu_planner.planner import PROBLEMS, Transfer, make_plan, problem
+from integration.fmu.build import CFLAGS
+from integration.planner_fmu import OUTPUTS, export_planner_fmu
+from symbolic.generating import generating_functions
+
+TOL = 1e-12  # relative to max |signal|
+CHANGED = {"T": 2.5, "p_end": -0.3}  # set as parameters, compared with a plan built with them
+
+
+@pytest.fixture(scope="module")
+def fmus(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("planner")
+    return {(k, v): export_planner_fmu(folder / f"planner{k}_fmi{v}.fmu", *problem(k), fmi_version=v)
+            for k in (1, 2) for v in (2, 3)}
+
+
+@functools.lru_cache(maxsize=None)
+def _gf():
+    return generating_functions(problem(2)[0], N=20, digits=30)
+
+
+def reference(k, T=None, s=None, p_start=None, p_end=None):
+    """The Python plan of Problem k with the values of the FMU parameters given."""
+    spec = dict(PROBLEMS[k])
+    for key, value in (("T", T), ("s", s), ("start", p_start), ("end", p_end)):
+        if value is not None:
+            spec[key] = value
+    return _plan(tuple(sorted(spec.items())))
+
+
+@functools.lru_cache(maxsize=None)
+def _plan(spec):
+    return make_plan(problem(2)[0], Transfer(**dict(spec)), gf=_gf())
+
+
+def series_derivative(plan, t, k, name="input"):
+    """d^k/dt^k of the series of ``name`` at times t in [0, T] (the planner's formula, any k)."""
+    P = plan.flat_output(t, 2 * plan.N + k)
+    c = np.array([float(v) / plan.T ** (2 * l) for l, v in enumerate(getattr(plan.coefficients, name)[: plan.N + 1])])
+    return (c[:, None] * P[k::2][: plan.N + 1]).sum(axis=0) / plan.T**k
+
+
+def assert_close(got, want, what):
+    err = np.max(np.abs(np.asarray(got) - want)) / np.max(np.abs(want))
+    assert err <= TOL, f"{what}: relative error {err:.2e}"
+
+
+def vrs(fmu):
+    return {v.name: v.valueReference for v in read_model_description(fmu).modelVariables}
+
+
+# ---- low-level instances with captured log messages ---------------------------
+
+def slave2(fmu, tmp_path):
+    md = read_model_description(fmu)
+    s = FMU2Slave(guid=md.guid, unzipDirectory=extract(fmu, tmp_path / "x2"),
+                  modelIdentifier=md.coSimulation.modelIdentifier, instanceName="planner")
+    s.log = []
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = fmi2CallbackLoggerTYPE(
+        lambda env, name, status, category, message: s.log.append((status, message.decode())))
+    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+    addLoggerProxy(byref(callbacks))
+    s.callbacks_keepalive = callbacks
+    s.instantiate(callbacks=callbacks, loggingOn=True)
+    return s
+
+
+def slave3(fmu, tmp_path):
+    md = read_model_description(fmu)
+    s = FMU3Slave(guid=md.guid, unzipDirectory=extract(fmu, tmp_path / "x3"),
+                  modelIdentifier=md.coSimulation.modelIdentifier, instanceName="planner")
+    s.log = []
+    s.instantiate(loggingOn=True, logMessage=lambda env, status, category, message:
+                  s.log.append((status, message.decode())))
+    return s
+
+
+def start(s, **params):
+    """Set parameters in initialization mode and leave it."""
+    fmu3 = isinstance(s, FMU3Slave)
+    if fmu3:
+        s.enterInitializationMode(startTime=0.0)
+    else:
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+    for name, value in params.items():
+        (s.setFloat64 if fmu3 else s.setReal)([s.vr[name]], [value])
+    s.exitInitializationMode()
+    return s
+
+
+def rejected(s, call, *args):
+    """Call, expect an error status, and return the error messages it logged."""
+    before = len(s.log)
+    with pytest.raises(FMICallException) as e:
+        call(*args)
+    assert e.value.status == 3
+    messages = [m for status, m in s.log[before:] if status == 3]
+    assert messages, "an error must come with a log message"
+    return "\n".join(messages)
+
+
+# ---- the model description and what the FMU ships -------------------------------
+
+def test_every_variant_validates_and_declares_its_interface(fmus):
+    for (k, version), fmu in fmus.items():
+        assert validate_fmu(str(fmu)) == [], (k, version)
+        md = read_model_description(fmu)
+        assert (md.modelExchange is not None) == (version == 2)
+        assert md.coSimulation.maxOutputDerivativeOrder == 3
+        assert md.coSimulation.canGetAndSetFMUstate and md.coSimulation.canSerializeFMUstate
+        v = {x.name: x for x in md.modelVariables}
+        assert {n: v[n].causality for n in OUTPUTS} == dict.fromkeys(OUTPUTS, "output")
+        assert v["T"].variability == v["s"].variability == v["t_start"].variability == "tunable"
+        assert (float(v["s"].min), float(v["s"].max), float(v["s"].start)) == (1.03, 2.0, 1.5)
+        assert float(v["T"].min) == 0.0 and float(v["T"].start) == 3.0
+        # Problem 1 starts from a non-rest state: that piece is baked in, only p_end is a parameter
+        assert ("p_start" in v) == (k == 2) and float(v["p_end"].start) == 0.0
+        with zipfile.ZipFile(fmu) as zf:
+            names = set(zf.namelist())
+            header = zf.read("sources/plan_data.h").decode()
+        assert {"sources/planner.c", "sources/gevrey.c", "sources/gevrey.h", "sources/config.h"} <= names
+        assert ("sources/buildDescription.xml" in names) == (version == 3)
+        # the c_l baked in are the doubles nearest to them, written as mantissa * 2^exponent
+        block = header[header.index("PLAN_INPUT["):header.index("};")]
+        baked = [math.ldexp(float(m), int(e)) for m, e in re.findall(r"\{([-0-9.e]+), (-?\d+)\}", block)]
+        assert baked == [float(c) for c in reference(k).coefficients.input[:21]]
+        assert ("PLAN_START_TERMS" in header) == (k == 1)
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_sources_compile_with_warnings_as_errors(fmus, tmp_path, version):
+    folder = Path(extract(fmus[1, version], tmp_path / "fmu"))
+    md = read_model_description(fmus[1, version])
+    files = md.buildConfigurations[0].sourceFileSets[0].sourceFiles
+    assert files == ["planner.c", "gevrey.c", "fmu_core.c", f"fmi{version}_functions.c"]
+    subprocess.run(["cc", *CFLAGS, *files, "-o", str(tmp_path / "rebuilt.so"), "-lm"], cwd=folder / "sources",
+                   check=True, capture_output=True)
+
+
+def test_export_rejects_what_cannot_be_baked_in(tmp_path):
+    class Cubic:
+        def derivatives(self, t, order):
+            return np.zeros((order + 1, np.size(t)))
+
+    beam, _ = problem(2)
+    with pytest.raises(PlanError, match="only numbers .* and exponential polynomials"):
+        export_planner_fmu(tmp_path / "x.fmu", beam, Transfer(start=Cubic(), end=0.0))
+    with pytest.raises(PlanError, match="needs 1.03 <= s < 2"):
+        export_planner_fmu(tmp_path / "x.fmu", beam, Transfer(s=1.02))
+    with pytest.raises(ValueError, match="fmi_version"):
+        export_planner_fmu(tmp_path / "x.fmu", beam, Transfer(), fmi_version=1)
+    assert not (tmp_path / "x.fmu").exists()
+
+
+# ---- outputs against the Python planner ------------------------------------------
+
+VARIANTS = [(2, "CoSimulation"), (2, "ModelExchange"), (3, "CoSimulation")]
+
+
+@pytest.mark.parametrize("params", [{}, CHANGED, {"T": 2.0, "s": 1.8, "t_start": 0.5}],
+                         ids=["as-built", "T-and-end", "T-s-start-time"])
+@pytest.mark.parametrize("version, fmi_type", VARIANTS)
+@pytest.mark.parametrize("k", [1, 2])
+def test_outputs_match_the_python_planner(fmus, k, version, fmi_type, params):
+    t_start = params.get("t_start", 0.0)
+    stop = t_start + params.get("T", 3.0) + 0.5  # past the end: the outputs hold
+    r = simulate_fmu(fmus[k, version], fmi_type=fmi_type, start_values=params, stop_time=stop,
+                     output_interval=0.005, output=list(OUTPUTS))
+    assert r["time"][0] == 0.0 and r["time"][-1] == pytest.approx(stop) and len(r) > 600
+    plan = reference(k, **{n: v for n, v in params.items() if n != "t_start"})
+    want = plan.signals(r["time"] - t_start)
+    for name in OUTPUTS:
+        assert_close(r[name], getattr(want, name), f"{name} at the communication points")
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_output_derivatives_are_those_of_the_outputs(fmus, tmp_path, version):
+    fmu = fmus[1, version]
+    s = slave2(fmu, tmp_path) if version == 2 else slave3(fmu, tmp_path)
+    s.vr = vrs(fmu)
+    start(s, t_start=0.3)
+    get = s.getReal if version == 2 else s.getFloat64
+    derivatives = s.getRealOutputDerivatives if version == 2 else s.getOutputDerivatives
+    asked = [("f", 1), ("f", 2), ("f", 3), ("f_dot", 3), ("f_ddot", 1), ("f_ddot", 3), ("tip", 2),
+             ("tip_slope", 3)]
+    plan, h = reference(1), 0.02
+    got, outputs = [], []
+    for n in range(200):  # to t = 4: before, during and after the motion
+        s.doStep(n * h, h)
+        got.append(derivatives([s.vr[name] for name, _ in asked], [k for _, k in asked]))
+        outputs.append(get([s.vr[name] for name in ("time", "f_dot", "f_ddot")]))
+    got, outputs = np.array(got), np.array(outputs)
+    t = outputs[:, 0] - 0.3  # as the FMU computes it: the derivatives jump at t = 0 (non-rest start)
+    moving = (t >= 0) & (t < plan.T)
+    shift = {"f": 0, "f_dot": 1, "f_ddot": 2, "tip": 0, "tip_slope": 0}
+    for j, (name, k) in enumerate(asked):
+        series = {"tip": "tip", "tip_slope": "tip_slope"}.get(name, "input")
+        assert_close(got[moving, j], series_derivative(plan, t[moving], k + shift[name], series), f"{name}^({k})")
+        assert np.all(got[~moving, j] == 0.0)  # the outputs are held there
+    assert np.array_equal(got[moving, :2], outputs[moving, 1:])  # der(f) = f_dot, der(f, 2) = f_ddot
+    assert "not available" in rejected(s, derivatives, [s.vr["f"]], [4])
+    assert "not available" in rejected(s, derivatives, [s.vr["T"]], [1])
+    s.terminate()
+    s.freeInstance()
+
+
+def test_fmu_state_round_trip_and_tunable_parameters_between_steps(fmus, tmp_path):
+    fmu = fmus[2, 2]
+    s = slave2(fmu, tmp_path)
+    s.vr = vr = vrs(fmu)
+    start(s)
+    out = [vr[n] for n in ("time",) + OUTPUTS]
+
+    def advance(t0, t1, h=0.05):
+        for n in range(round((t1 - t0) / h)):
+            s.doStep(t0 + n * h, h)
+        return s.getReal(out)
+
+    def planned(plan, t):
+        return [t] + [getattr(plan.signals([t]), n)[0] for n in OUTPUTS]
+
+    at_1 = advance(0.0, 1.0)
+    state = s.getFMUstate()
+    s.setReal([vr["p_end"], vr["T"]], [-0.3, 2.5])  # tunable: the new plan holds from the next point on
+    assert advance(1.0, 2.0) == pytest.approx(planned(reference(2, **CHANGED), 2.0), rel=1e-13)
+    s.setFMUstate(state)  # restores the parameters too
+    assert s.getReal(out) == at_1 and s.getReal([vr["p_end"], vr["T"]]) == [0.0, 3.0]
+    restored = s.deSerializeFMUstate(s.serializeFMUstate(state))
+    at_2 = advance(1.0, 2.0)
+    assert at_2 == pytest.approx(planned(reference(2), 2.0), rel=1e-13)
+    s.setFMUstate(restored)
+    assert s.getReal(out) == at_1
+    assert advance(1.0, 2.0) == at_2  # and the continuation is bit for bit the same
+    s.freeFMUstate(restored)
+    s.freeFMUstate(state)
+    s.terminate()
+    s.freeInstance()
+
+
+# ---- errors: bad values and wrong call sequences ------------------------------------
+
+def test_bad_parameters_are_rejected_with_a_message(fmus, tmp_path):
+    fmu = fmus[2, 2]
+    s = slave2(fmu, tmp_path)
+    s.vr = vr = vrs(fmu)
+    s.setupExperiment(startTime=0.0)
+    assert "must be a finite number" in rejected(s, s.setReal, [vr["T"]], [math.nan])
+    assert "outside [0, inf]" in rejected(s, s.setReal, [vr["T"]], [-1.0])
+    assert "outside [1.03, 2]" in rejected(s, s.setReal, [vr["s"]], [1.02])
+    assert "must be a finite number" in rejected(s, s.setReal, [vr["p_end"]], [math.inf])
+    assert "calculated parameter \"N\"" in rejected(s, s.setInteger, [vr["N"]], [3])
+    s.enterInitializationMode()
+    s.setReal([vr["T"]], [0.0])  # inside [min, max]; model_check wants T > 0
+    assert "the duration T must be > 0" in rejected(s, s.exitInitializationMode)
+    s.setReal([vr["T"], vr["s"]], [3.0, 2.0])
+    assert "must be < 2" in rejected(s, s.exitInitializationMode)
+    s.setReal([vr["s"]], [1.5])
+    s.exitInitializationMode()
+    assert s.getInteger([vr["N"]]) == [20]
+
+    s.doStep(0.0, 0.5)
+    before = s.getReal([vr["f"]])
+    assert "has not converged for T = 3, s = 1.1" in rejected(s, s.setReal, [vr["s"]], [1.1])
+    assert "has not converged for T = 0.1, s = 1.9" in rejected(s, s.setReal, [vr["T"], vr["s"]], [0.1, 1.9])
+    # s near 1: the step rises within ~1e-7 T, a uniform grid would miss it
+    assert "overflows for T = 3, s = 1.05" in rejected(s, s.setReal, [vr["s"]], [1.05])
+    assert s.getReal([vr["T"], vr["s"], vr["f"]]) == [3.0, 1.5] + before  # a rejected call changes nothing
+    s.terminate()
+    assert "must not be called in terminated mode" in rejected(s, s.doStep, 0.5, 0.1)
+    s.reset()
+    assert "fmi2DoStep must not be called in instantiated mode" in rejected(s, s.doStep, 0.0, 0.1)
+    assert s.dll.fmi2SetTime(c_void_p(s.component), c_double(1.0)) == 3  # a Model Exchange function
+    assert "is a Model Exchange function" in s.log[-1][1]
+    s.freeInstance()
+
+
+FUZZ = r'''
+import faulthandler, json, math, random, sys
+from ctypes import byref, c_double, c_void_p
+from fmpy import calloc, extract, free, read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+from fmpy.logging import addLoggerProxy
+
+faulthandler.enable()
+fmu, sequences, seed = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
+md = read_model_description(fmu)
+names = {v.name: v.valueReference for v in md.modelVariables}
+reals = [v.valueReference for v in md.modelVariables if v.type == "Real"]
+s = FMU2Slave(guid=md.guid, unzipDirectory=extract(fmu), modelIdentifier=md.coSimulation.modelIdentifier)
+log = []
+callbacks = fmi2CallbackFunctions()
+callbacks.logger = fmi2CallbackLoggerTYPE(lambda env, name, status, category, message: log.append(status))
+callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+addLoggerProxy(byref(callbacks))
+rng = random.Random(seed)
+SPECIAL = [math.nan, math.inf, -math.inf, 0.0, -0.0, 5e-324, 1e-300, -1.0, 1e300, -1e300, 0.1, 0.4, 1.0, 1.02,
+           1.03, 1.05, 1.1, 1.5, 1.999, 2.0, 3.0, 1e9]
+
+
+def value():
+    return rng.choice(SPECIAL) if rng.random() < 0.6 else rng.uniform(-4.0, 4.0)
+
+
+def vr():
+    return rng.choice(reals) if rng.random() < 0.85 else rng.choice([len(names), 2**31, 4294967295])
+
+
+def pairs(first, second, most=4):
+    return zip(*[(first(), second()) for _ in range(rng.randint(1, most))])
+
+
+def logging():
+    global errors_logged
+    on, categories = rng.random() < 0.5, rng.choice([[], ["logEvents"], ["nope"]])
+    s.setDebugLogging(on, categories)
+    if not categories:  # all categories, the error one too
+        errors_logged = on
+
+
+# (weight, call); the FMU time t and the list of live FMU states are kept up to date below
+CALLS = {
+    "setup": (1, lambda: s.setupExperiment(startTime=rng.choice([0.0, value()]),
+                                           stopTime=rng.choice([None, 10.0, value()]))),
+    "enter": (1, lambda: s.enterInitializationMode()),
+    "exit": (1, lambda: s.exitInitializationMode()),
+    "terminate": (1, lambda: s.terminate()),
+    "reset": (1, lambda: s.reset()),
+    "set": (2, lambda: s.setReal(*pairs(vr, value))),
+    "tune": (2, lambda: s.setReal([names[rng.choice(["T", "s", "p_end", "t_start"])]], [value()])),
+    "get": (3, lambda: s.getReal([vr() for _ in range(rng.randint(0, 4))])),
+    "get N": (1, lambda: s.getInteger([rng.choice([names["N"], vr()])])),
+    "set N": (1, lambda: s.setInteger([rng.choice([names["N"], vr()])], [rng.randint(-5, 5)])),
+    "boolean": (1, lambda: s.getBoolean([vr()])),
+    "step": (10, lambda: s.doStep(t, rng.choice([0.01, 0.05, 0.5]) if rng.random() < 0.8 else value())),
+    "step elsewhere": (1, lambda: s.doStep(value(), 0.1)),
+    "derivatives": (3, lambda: s.getRealOutputDerivatives(*pairs(vr, lambda: rng.randint(-1, 5), 3))),
+    "get state": (1, lambda: states.append(s.getFMUstate())),
+    "set state": (1, lambda: states and s.setFMUstate(rng.choice(states))),
+    "free state": (1, lambda: states and s.freeFMUstate(states.pop(rng.randrange(len(states))))),
+    "serialize": (1, lambda: states and states.append(s.deSerializeFMUstate(s.serializeFMUstate(rng.choice(states))))),
+    "garbage state": (1, lambda: s.deSerializeFMUstate(bytes(rng.getrandbits(8) for _ in range(rng.choice([0, 64]))))),
+    "logging": (1, logging),
+    "ME set time": (1, lambda: s.dll.fmi2SetTime(c_void_p(s.component), c_double(value())) and None),
+    "ME event mode": (1, lambda: s.dll.fmi2EnterEventMode(c_void_p(s.component)) and None),
+}
+NAMES = list(CALLS)
+WEIGHTS = [w for w, _ in CALLS.values()]
+
+counts = {"sequences": 0, "calls": 0, "errors": 0, "silent_errors": 0, "steps": 0, "other": {}}
+for _ in range(sequences):
+    states, errors_logged, t = [], True, 0.0
+    s.instantiate(callbacks=callbacks, loggingOn=rng.random() < 0.5)
+    # mostly through initialization first, so that step mode gets fuzzed as much as the rest
+    prefix = ["setup", "enter", "tune", "exit"] if rng.random() < 0.7 else []
+    for n in range(rng.randint(3, 40)):
+        name = prefix[n] if n < len(prefix) else rng.choices(NAMES, WEIGHTS)[0]
+        before = len(log)
+        counts["calls"] += 1
+        try:
+            CALLS[name][1]()
+            counts["steps"] += name == "step"
+        except FMICallException as e:
+            counts["errors"] += 1
+            if e.status >= 3 and errors_logged and not any(status >= 3 for status in log[before:]):
+                counts["silent_errors"] += 1
+        except Exception as e:  # fmpy's own argument checks, not the FMU's
+            counts["other"][type(e).__name__] = counts["other"].get(type(e).__name__, 0) + 1
+        try:
+            t = s.getReal([names["time"]])[0]
+        except FMICallException:
+            pass
+    for state in states:
+        s.freeFMUstate(state)
+    s.fmi2FreeInstance(s.component)
+    counts["sequences"] += 1
+print(json.dumps(counts))
+'''
+
+
+def test_random_call_sequences_never_crash_the_process(fmus, tmp_path):
+    script = tmp_path / "fuzz.py"
+    script.write_text(textwrap.dedent(FUZZ))
+    run = subprocess.run([sys.executable, str(script), str(fmus[1, 2]), "1200", "5"], capture_output=True,
+                         text=True, timeout=240)
+    assert run.returncode == 0, f"the process died ({run.returncode}):\n{run.stderr[-3000:]}"
+    counts = json.loads(run.stdout.strip().splitlines()[-1])
+    assert counts["sequences"] == 1200 and counts["calls"] > 20000, counts
+    assert counts["errors"] > 2000 and counts["steps"] > 1500, counts  # both paths well covered
+    assert counts["silent_errors"] == 0 and not counts["other"], counts
+
+
+# ---- other masters: a C program without Python, libcosim ------------------------------
+
+HOST_C = r"""
+#include <dlfcn.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include "fmi2Functions.h"
+
+static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
+                   fmi2String category, fmi2String message, ...) {
+    va_list args;
+    (void)env; (void)name; (void)status;
+    va_start(args, message);
+    fprintf(stderr, "[%s] ", category);
+    vfprintf(stderr, message, args);
+    fputc('\n', stderr);
+    va_end(args);
+}
+
+#define LOAD(f) f##TYPE *f; *(void **)&f = dlsym(lib, #f); if (!f) return 2
+
+int main(int argc, char **argv) {
+    void *lib = argc == 3 ? dlopen(argv[1], RTLD_NOW | RTLD_LOCAL) : NULL;
+    fmi2CallbackFunctions callbacks = {logger, NULL, NULL, NULL, NULL};
+    const fmi2ValueReference params[2] = {VR_T, VR_P_END}, out = VR_F;
+    const fmi2Real values[2] = {2.5, -0.3};
+    fmi2Real f;
+    fmi2Component c;
+    if (!lib) return 1;
+    LOAD(fmi2Instantiate); LOAD(fmi2SetupExperiment); LOAD(fmi2EnterInitializationMode);
+    LOAD(fmi2ExitInitializationMode); LOAD(fmi2SetReal); LOAD(fmi2DoStep); LOAD(fmi2GetReal);
+    LOAD(fmi2Terminate); LOAD(fmi2FreeInstance);
+    c = fmi2Instantiate("host", fmi2CoSimulation, argv[2], "", &callbacks, fmi2False, fmi2False);
+    if (!c || fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2True, 3.0) != fmi2OK ||
+        fmi2EnterInitializationMode(c) != fmi2OK || fmi2SetReal(c, params, 2, values) != fmi2OK ||
+        fmi2ExitInitializationMode(c) != fmi2OK) return 3;
+    for (int n = 0; n < 300; n++) {
+        if (fmi2DoStep(c, n * 0.01, 0.01, fmi2True) != fmi2OK || fmi2GetReal(c, &out, 1, &f) != fmi2OK) return 4;
+        printf("%.17g %.17g\n", (n + 1) * 0.01, f);
+    }
+    fmi2Terminate(c);
+    fmi2FreeInstance(c);
+    dlclose(lib);
+    return 0;
+}
+"""
+
+
+@pytest.mark.parametrize("k", [1, 2])
+def test_c_host_without_python_steps_the_fmu(fmus, tmp_path, k):
+    fmu = fmus[k, 2]
+    folder = Path(extract(fmu, tmp_path / "fmu"))
+    vr = vrs(fmu)
+    (tmp_path / "host.c").write_text(HOST_C)
+    host = tmp_path / "host"
+    subprocess.run(["cc", "-std=c99", "-Wall", "-Wextra", "-Werror", f"-DVR_T={vr['T']}",
+                    f"-DVR_P_END={vr['p_end']}", f"-DVR_F={vr['f']}", "-I", str(folder / "sources"),
+                    str(tmp_path / "host.c"), "-o", str(host), "-ldl"], check=True, capture_output=True)
+    run = subprocess.run([str(host), str(folder / "binaries/linux64/flatbeam_planner.so"),
+                          read_model_description(fmu).guid], capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    t, f = np.loadtxt(run.stdout.splitlines()).T
+    assert len(t) == 300
+    assert_close(f, reference(k, **CHANGED).signals(t).f, "f in the C host")
+
+
+@pytest.mark.parametrize("k", [1, 2])
+def test_libcosim_runs_the_fmu(fmus, k):
+    pytest.importorskip("libcosimpy", reason="libcosimpy (the Open Simulation Platform's libcosim, FMI 2) "
+                                             "is not installed: pip install libcosimpy")
+    from libcosimpy.CosimEnums import CosimVariableType
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+    from libcosimpy.CosimSlave import CosimLocalSlave
+
+    log_output_level(CosimLogLevel.FATAL)  # libcosim's FMI Library logs every XML detail it reads
+    execution = CosimExecution.from_step_size(step_size=10_000_000)  # ns
+    index = execution.add_local_slave(CosimLocalSlave(fmu_path=str(fmus[k, 2]), instance_name="planner"))
+    vr = {v.name.decode(): v.reference for v in execution.slave_variables(index)}
+    for name, value in CHANGED.items():
+        assert execution.real_initial_value(index, vr[name], value)
+    observer = CosimObserver.create_time_series()
+    execution.add_observer(observer)
+    for name in OUTPUTS:
+        assert observer.start_time_series(index, vr[name], CosimVariableType.REAL)
+    assert execution.simulate_until(target_time=3_000_000_000)
+    plan = reference(k, **CHANGED)
+    for name in OUTPUTS:
+        times, _, values = observer.time_series_real_samples(index, vr[name], from_step=0, sample_count=400)
+        t = np.array(times) * 1e-9
+        assert len(t) >= 299 and t[-1] > 2.9
+        assert_close(values, getattr(plan.signals(t), name), f"{name} in libcosim")

@@ -1,0 +1,114 @@
+r"""Second-order finite-difference model of the beam (the paper's validation model).
+
+Mesh: N intervals, h = L/N, nodes x_i = i h (i = 0..N); rho_i = rho(x_i),
+EI_i = EI(x_i). Unknowns are the node displacements w_0..w_{N-1} and the tip
+slope theta; the clamp gives w_N = f(t) and the ghost node w_{N+1} = w_{N-1}
+(central difference of w_x(L) = 0); the tip ghost node is
+w_{-1} = w_1 - 2 h theta (central difference of w_x(0) = theta).
+
+Nodal bending moments (M_i ~ EI(x_i) w_xx(x_i)):
+
+    M_0 = 2 EI_0 (w_1 - w_0 - h theta) / h^2
+    M_i = EI_i (w_{i-1} - 2 w_i + w_{i+1}) / h^2          i = 1..N-1  (w_N = f)
+    M_N = 2 EI_N (w_{N-1} - f) / h^2
+
+Equations of motion:
+
+    J theta''                 =  M_0                                  (tip inertia)
+    (m + rho_0 h/2) w_0''     = -(M_1 - M_0) / h                      (tip mass)
+    rho_i h w_i''             = -(M_{i-1} - 2 M_i + M_{i+1}) / h      i = 1..N-1
+
+The node-0 equation carries the half cell [0, h/2] of beam mass; that makes it
+consistent to O(h^2) with m w_tt(0) + (EI w_xx)_x(0) = 0. The scheme is the
+Euler-Lagrange system of the trapezoidal energies
+
+    T = 1/2 J theta'^2 + 1/2 (m + rho_0 h/2) w_0'^2 + 1/2 sum_{i=1}^{N-1} rho_i h w_i'^2
+    U = 1/2 h sum_{i=0}^{N} c_i M_i^2 / EI_i,     c_0 = c_N = 1/2, c_i = 1 otherwise,
+
+so M = diag(J, m + rho_0 h/2, rho_1 h, ..., rho_{N-1} h) is diagonal. The
+strains of the base class are the curvatures kappa_i = M_i / EI_i = (G q + g f)_i
+with weights h c_i EI_i; K = G^T W G is symmetric pentadiagonal, and the cart
+enters through f only:
+
+    M q'' + K q = b0 f,    b2 = 0,    q = (theta, w_0, ..., w_{N-1}).
+
+Only the rows i = N-2, N-1 of b0 are non-zero. With J = 0 the tip equation is
+the constraint M_0 = 0, theta = (w_1 - w_0)/h is eliminated (static
+condensation) and q = (w_0, ..., w_{N-1}).
+
+Outputs (all O(h^2)):
+
+    tip = w_0,  tip_slope = theta,  clamp_moment = M_N,
+    clamp_shear = (M_N - M_{N-1}) / h - rho_N h/2 f''.
+
+The shear is the discrete total momentum balance: the half cell [L - h/2, L]
+moves with the cart, hence the f'' term.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse
+
+from .model import BeamModel, LinearOutput
+
+
+class FiniteDifferenceBeam(BeamModel):
+    """The finite-difference model on ``n_intervals`` equal intervals (default: the paper's h = 1/300 for L = 0.5)."""
+
+    def __init__(self, beam, n_intervals: int = 150):
+        super().__init__(beam, n_intervals)
+        N, h = self.n_intervals, self.h
+        rho = self.sample("rho", self.x)
+        EI = self.sample("EI", self.x)
+
+        # curvature kappa = D q + d f on the full coordinates (theta, w_0..w_{N-1}); column of w_i is i + 1
+        D = scipy.sparse.lil_matrix((N + 1, N + 1))
+        d = np.zeros(N + 1)
+        D[0, 0], D[0, 1], D[0, 2] = -2.0 / h, -2.0 / h**2, 2.0 / h**2
+        for i in range(1, N):
+            D[i, i], D[i, i + 1] = 1.0 / h**2, -2.0 / h**2
+            if i + 1 < N:
+                D[i, i + 2] = 1.0 / h**2
+            else:
+                d[i] = 1.0 / h**2
+        D[N, N], d[N] = 2.0 / h**2, -2.0 / h**2
+        D = D.tocsr()
+        weights = h * EI * np.r_[0.5, np.ones(N - 1), 0.5]
+
+        masses = np.r_[self.J, self.m + rho[0] * h / 2, rho[1:N] * h]
+        moment = EI[:, None] * D.toarray()  # rows: M_i = EI_i kappa_i as functions of q
+        moment_f = EI * d
+        shear = LinearOutput((moment[N] - moment[N - 1]) / h, (moment_f[N] - moment_f[N - 1]) / h,
+                             -rho[N] * h / 2)
+        outputs = {
+            "tip": LinearOutput(np.eye(N + 1)[1]),
+            "tip_slope": LinearOutput(np.eye(N + 1)[0]),
+            "clamp_shear": shear,
+            "clamp_moment": LinearOutput(moment[N], moment_f[N]),
+        }
+
+        # theta is condensed when J = 0 (kappa_0 = 0); T maps the kept coordinates to the full ones
+        if self.J > 0:
+            T = scipy.sparse.identity(N + 1, format="csr")
+        else:
+            T = scipy.sparse.vstack([-D[0, 1:] / D[0, 0], scipy.sparse.identity(N)]).tocsr()
+        self._offset = 1 if self.J > 0 else 0
+        self.M = (T.T @ scipy.sparse.diags(masses) @ T).tocsr()
+        self.G = (D @ T).tocsr()
+        self.g = d
+        self.strain_weights = weights
+        self.b2 = np.zeros(self.n)
+        self.r = np.r_[np.zeros(self._offset), np.ones(N)]
+        self.outputs = {name: LinearOutput(T.T @ out.c, out.d0, out.d2) for name, out in outputs.items()}
+
+    def node_output(self, i: int) -> LinearOutput:
+        i = self.check_node(i)
+        if i == self.n_intervals:
+            return LinearOutput(np.zeros(self.n), 1.0)
+        return LinearOutput(np.eye(self.n)[i + self._offset])
+
+    def coordinates(self, w, w_x) -> np.ndarray:
+        w = np.asarray(w, dtype=float)
+        head = [float(np.asarray(w_x)[0])] if self._offset else []
+        return np.r_[head, w[: self.n_intervals]]

@@ -112,6 +112,13 @@ def cmd_export(args) -> int:
         path = export_planner_fmu(args.out, beam, transfer, fmi_version=args.fmi)
         print(f"wrote {path} (FMI {args.fmi}, validated with fmpy)")
         return 0
+    if args.what == "modelica":
+        from plant.modelica import export_modelica
+
+        beam, _ = _plan_inputs(args)
+        path = export_modelica(args.out, beam, n_intervals=args.n)
+        print(f"wrote {path} (package FlatBeam: Plant, Examples.RestToRest)")
+        return 0
     raise ValueError(f"export {args.what!r}: not available")
 
 
@@ -144,12 +151,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_plan)
 
     p = sub.add_parser("export", help="export an FMU")
-    p.add_argument("what", choices=("planner-fmu",), help="what to export")
+    p.add_argument("what", choices=("planner-fmu", "modelica"), help="what to export")
     p.add_argument("out", help="output file (.fmu)")
     src = p.add_mutually_exclusive_group()
     src.add_argument("--problem", type=int, choices=(1, 2), help="the paper's Problem 1 or 2 (default 2)")
     src.add_argument("--config", help="TOML file with [beam] and [transfer] tables")
     p.add_argument("--fmi", type=int, choices=(2, 3), default=2, help="FMI version (default 2: CS + ME)")
+    p.add_argument("-n", type=int, default=150, help="plant mesh intervals (default 150: h = 1/300 for L = 0.5)")
     p.set_defaults(func=cmd_export)
 
     p = sub.add_parser("reproduce", help="the paper's problems end to end")

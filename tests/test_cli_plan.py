@@ -47,3 +47,12 @@ def test_export_planner_fmu(tmp_path, capsys):
     assert validate_fmu(str(out)) == []
     assert main(["export", "planner-fmu", str(tmp_path / "bad.fmu"), "--config", str(tmp_path / "no.toml")]) == 2
     assert "does not exist" in capsys.readouterr().err and not (tmp_path / "bad.fmu").exists()
+
+
+def test_export_modelica(tmp_path, capsys):
+    out = tmp_path / "beam.mo"
+    assert main(["export", "modelica", str(out), "-n", "12"]) == 0
+    text = out.read_text()
+    assert "package FlatBeam" in text and "parameter Integer n(min = 4) = 12" in text
+    assert main(["export", "modelica", str(tmp_path / "bad.mo"), "-n", "1"]) == 2
+    assert "n_intervals = 1" in capsys.readouterr().err and not (tmp_path / "bad.mo").exists()

@@ -122,6 +122,12 @@ def cmd_export(args) -> int:
     raise ValueError(f"export {args.what!r}: not available")
 
 
+def cmd_regression(args) -> int:
+    from integration.regression import run
+
+    return run(update=args.update)
+
+
 def cmd_reproduce(args) -> int:
     from integration.reproduce import run
 
@@ -159,6 +165,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fmi", type=int, choices=(2, 3), default=2, help="FMI version (default 2: CS + ME)")
     p.add_argument("-n", type=int, default=150, help="plant mesh intervals (default 150: h = 1/300 for L = 0.5)")
     p.set_defaults(func=cmd_export)
+
+    p = sub.add_parser("regression", help="co-simulate both problems from fresh FMUs against the stored references")
+    p.add_argument("--update", action="store_true", help="rewrite the references, reporting what changed")
+    p.set_defaults(func=cmd_regression)
 
     p = sub.add_parser("reproduce", help="the paper's problems end to end")
     p.add_argument("--config", help="TOML file with [beam] (and [transfer]) tables")

@@ -1,7 +1,9 @@
 """`flatbeam reproduce`: the paper's Section 5, end to end.
 
-Steps: generating functions and c_l; Problems 1 and 2 planned; (as they are
-available) both FMUs built and co-simulated; a summary table and Figures 2-4.
+For each case (Problems 1 and 2, or the user's config): plan it, build the
+planner FMU and the plant FMU, co-simulate them with fmpy past T, drive the same
+plan through the Python reference plant, and report the figures of merit; then
+draw the paper's Figures 2-4.
 """
 
 from __future__ import annotations
@@ -14,67 +16,88 @@ from pathlib import Path
 
 import numpy as np
 
-from fmu_planner.planner import MotionPlan, Transfer, make_plan, problem
+from fmu_planner.planner import Transfer, load_config, make_plan, problem
+from plant import simulate
 from symbolic.beam import Beam
 from symbolic.generating import generating_functions
 
 from .plots import plot_plan, plot_profile, plot_tip
+from .scenario import cart_signal, run_python_plant
+from .system import build_system, export_ssp, run_system
+
+AFTER = 2.0  # seconds simulated past T, where residual vibration shows
 
 
 @contextmanager
-def step(label: str, stream=sys.stdout):
+def step(label: str):
     """Print a step as it starts and how long it took, so a long run shows progress."""
-    print(f"  {label} ...", end="", flush=True, file=stream)
+    print(f"  {label} ...", end="", flush=True)
     t0 = time.perf_counter()
     yield
-    print(f" {time.perf_counter() - t0:.2f} s", file=stream, flush=True)
+    print(f" {time.perf_counter() - t0:.2f} s", flush=True)
 
 
-def scenarios(config: str | None) -> list[tuple[str, Beam, Transfer]]:
+def cases(config: str | None) -> list[tuple[str, Beam, Transfer]]:
     if config is None:
         return [(f"problem {n}", *problem(n)) for n in (1, 2)]
-    from fmu_planner.planner import load_config
-
     beam, transfer = load_config(config)
     return [(Path(config).stem, beam, transfer)]
 
 
-def run(out: str | Path = "out", config: str | None = None) -> dict:
+def run(out: str | Path = "out", config: str | None = None, n_intervals: int = 150) -> dict:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    cases = scenarios(config)
-    beam = cases[0][1]
-    print(f"beam: {beam.describe()}")
+    todo = cases(config)
+    print(f"beam: {todo[0][1].describe()}")
     with step("generating functions k <= 30 and series coefficients"):
-        gf = generating_functions(beam, N=30, digits=30)
-        co = gf.coefficients()
-    plans: dict[str, MotionPlan] = {}
-    for name, b, tr in cases:
-        with step(f"plan {name} (T = {tr.T} s, s = {tr.s}, N = {tr.N})"):
-            plans[name] = make_plan(b, tr, gf=gf)
-    summary = {}
-    for name, plan in plans.items():
-        t = np.linspace(0, plan.T, 3001)
-        sig = plan.signals(t)
-        summary[name] = {"max_abs_f": float(np.abs(sig.f).max()), "planned_tip_at_T": float(sig.tip[-1]),
-                         "N": plan.N, "truncation": plan.truncation}
-    with step("figures"):
-        sigs = [(name, plan.signals(np.linspace(0, plan.T, 3001))) for name, plan in plans.items()]
-        plot_plan(out / "figure2_inputs.png", sigs)
-        first = next(iter(plans.values()))
-        x = np.linspace(0, float(first.beam.L), 61)
-        t = np.linspace(0, first.T, 301)
-        plot_profile(out / "figure3_profile.png", x, t, first.profile(x, t), title=f"planned w(x,t), {next(iter(plans))}")
-        last_name, last = list(plans.items())[-1]
-        tl = np.linspace(0, last.T, 3001)
-        plot_tip(out / "figure4_tip.png", [(f"planned, {last_name}", tl, last.signals(tl).tip)])
-    (out / "coefficients.json").write_text(json.dumps({"c": [str(v) for v in co.input], "method": gf.methods}))
+        gf = generating_functions(todo[0][1], N=30, digits=30)
+    summary, plans, cosims = {}, {}, {}
+    for name, beam, transfer in todo:
+        t0 = time.perf_counter()
+        slug = name.replace(" ", "")
+        with step(f"{name}: plan (T = {transfer.T} s, s = {transfer.s}, N = {transfer.N})"):
+            plan = make_plan(beam, transfer, gf=gf)
+        with step(f"{name}: build planner and plant FMUs ({n_intervals} intervals)"):
+            fmus = build_system(plan, out, n_intervals, name=slug)
+        with step(f"{name}: co-simulate with fmpy to T + {AFTER:g} s, 1 ms steps"):
+            cosim, m = run_system(plan, fmus, AFTER)
+        with step(f"{name}: same plan on the Python reference plant"):
+            _, ref = run_python_plant(plan, fmus.model, AFTER)
+        export_ssp(plan, fmus, out / f"{slug}_system.ssp", AFTER)
+        plans[name], cosims[name] = plan, cosim
+        summary[name] = {"max_abs_f": m.max_abs_f, "tip_at_T": m.tip_at_T, "residual_after_T": m.residual,
+                         "residual_python_plant": ref.residual, "energy_ratio": m.energy_ratio, "N": plan.N,
+                         "wall_time": time.perf_counter() - t0}
+    with step("figures 2-4"):
+        figures(out, plans, cosims, n_intervals)
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     print_summary(summary)
+    print(f"\nwrote {out}/: figure2_inputs.png figure3_profile.png figure4_tip.png summary.json, FMUs, SSP")
     return summary
 
 
+def figures(out: Path, plans: dict, cosims: dict, n_intervals: int) -> None:
+    sigs = [(name, plan.signals(np.linspace(0, plan.T, 3001))) for name, plan in plans.items()]
+    plot_plan(out / "figure2_inputs.png", sigs)
+    # Figure 3: w(x, t) of the first case, simulated (the paper's figure is a simulation)
+    name, plan = next(iter(plans.items()))
+    from plant import FiniteDifferenceBeam
+
+    model = FiniteDifferenceBeam(plan.beam, n_intervals)
+    z0 = plan.start_state(model.x)
+    sim = simulate(model, cart_signal(plan), plan.T, 0.01, w0=z0["w"], w0_t=z0["w_t"], nodes=True)
+    plot_profile(out / "figure3_profile.png", sim.x, sim.t, sim.w, title=f"w(x, t), {name} (finite differences)")
+    # Figure 4: tip of the last case: planned, and the plant FMU driven by the planner FMU
+    name, plan = list(plans.items())[-1]
+    cosim = cosims[name]
+    plot_tip(out / "figure4_tip.png", [("planned", cosim.t, plan.signals(cosim.t).tip),
+                                        ("plant FMU driven by planner FMU", cosim.t, cosim["plant.tip"])])
+
+
 def print_summary(summary: dict) -> None:
-    print(f"\n{'case':<14}{'max|f| [m]':>12}{'tip at T [m]':>15}{'N':>4}{'truncation':>12}")
-    for name, row in summary.items():
-        print(f"{name:<14}{row['max_abs_f']:>12.4f}{row['planned_tip_at_T']:>15.2e}{row['N']:>4}{row['truncation']:>12.1e}")
+    head = (f"{'case':<12}{'max|f| m':>10}{'tip at T m':>13}{'residual m':>13}{'(Python plant)':>16}"
+            f"{'E(T)/Emax':>11}{'N':>4}{'wall s':>8}")
+    print("\n" + head)
+    for name, r in summary.items():
+        print(f"{name:<12}{r['max_abs_f']:>10.4f}{r['tip_at_T']:>13.2e}{r['residual_after_T']:>13.2e}"
+              f"{r['residual_python_plant']:>16.2e}{r['energy_ratio']:>11.1e}{r['N']:>4}{r['wall_time']:>8.2f}")

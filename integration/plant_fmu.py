@@ -1,0 +1,156 @@
+"""The plant FMU: the finite-difference beam of plant/fd.py as a self-contained C FMU
+(FMI 2.0 Co-Simulation and Model Exchange in one FMU, or FMI 3.0 Co-Simulation).
+
+The mesh (``n_intervals`` = N, so N + 1 nodes x_i = i h, h = L/N) is fixed at
+export; everything else is a parameter whose start value comes from the beam:
+
+- ``L``, ``m``, ``J``, ``rho[i]``, ``EI[i]`` (i = 1..N+1: node x_(i-1)); fixed.
+  J = 0 is allowed (the tip slope is then condensed, as in plant/fd.py).
+- the start state in the cart frame, so that the default (all zero) is the beam
+  at rest wherever the cart is at initialization (input ``f``, start value
+  ``f0``): ``deflection_start[i]`` = w(x_(i-1), 0) - f(0) and
+  ``deflection_dot_start[i]`` = w_t(x_(i-1), 0) - f_t(0) for i = 1..N,
+  ``slope_start`` = w_x(0, 0), ``slope_dot_start`` = w_xt(0, 0) (ignored if J = 0);
+  :func:`start_parameters` fills them from a profile.
+- ``dt``: the largest internal sub-step (tunable; s); ``node``: the node index
+  0..N whose displacement is the output ``w_node`` (tunable).
+
+Inputs ``f``, ``f_dot``, ``f_ddot``: the cart position and its first two
+derivatives, which must belong together (a planner FMU's outputs). In
+Co-Simulation the beam follows f'' within a step as the Taylor polynomial of the
+inputs and of their input derivatives (up to order 3, e.g. d^k f_ddot/dt^k), and
+after a step the inputs hold their extrapolation to the step end. In Model
+Exchange the beam is driven by ``f`` (M q'' + K q = b0 f); ``f_dot`` and
+``f_ddot`` enter the energy and the clamp shear only.
+
+Outputs: ``tip`` w(0, t), ``tip_slope`` w_x(0, t), ``w_node`` w(x_node, t),
+``clamp_shear``, ``clamp_moment`` (signs as plant/model.py) and ``energy`` (the
+cart-frame energy of BeamModel.energy). States: ``slope``, ``w[i]``
+(= w(x_(i-1)), i = 1..N), ``slope_dot``, ``w_dot[i]``. Calculated parameter
+``omega[k]``: the lowest N natural angular frequencies with the cart held.
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+import plant
+from plant import FiniteDifferenceBeam
+from symbolic.beam import Beam
+
+from .fmu import DefaultExperiment, ModelTable, build_fmu
+
+MODEL_IDENTIFIER = "flatbeam_plant"
+C_DIR = Path(plant.__file__).with_name("c")
+MODEL_FILES = ("plant.c", "jacobi_svd.c", "jacobi_svd.h")
+OUTPUTS = ("tip", "tip_slope", "w_node", "clamp_shear", "clamp_moment", "energy")
+INPUTS = ("f", "f_dot", "f_ddot")
+INPUT_DERIVATIVE_ORDER = 3  # f'' is a cubic within a step, as in plant.simulate
+
+
+def plant_table(model: FiniteDifferenceBeam, fmi_version: int = 2, *, dt: float = 1e-3,
+                f0: float = 0.0) -> ModelTable:
+    """The variables of the plant FMU for ``model``: Co-Simulation, plus Model Exchange for FMI 2."""
+    N = model.n_intervals
+    t = ModelTable(MODEL_IDENTIFIER,
+                   description=f"Finite-difference model ({N} intervals) of a non-uniform beam with tip mass "
+                               "clamped to a moving cart; input: cart position f(t)",
+                   model_exchange=fmi_version == 2, max_input_derivative_order=INPUT_DERIVATIVE_ORDER,
+                   default_experiment=DefaultExperiment(stop_time=3.0, step_size=dt))
+    t.parameter("L", model.L, min=0.0, unit="m", description="Beam length (> 0)")
+    t.parameter("m", model.m, min=0.0, unit="kg", description="Tip mass (>= 0)")
+    t.parameter("J", model.J, min=0.0, unit="kg.m2", description="Rotary inertia of the tip mass (>= 0)")
+    t.parameter("rho", list(model.sample("rho", model.x)), size=N + 1, min=0.0, unit="kg/m",
+                description="Mass per length at node x_(i-1) = (i-1) L/N (> 0)")
+    t.parameter("EI", list(model.sample("EI", model.x)), size=N + 1, min=0.0, unit="N.m2",
+                description="Bending stiffness at node x_(i-1) = (i-1) L/N (> 0)")
+    t.parameter("deflection_start", 0.0, size=N, unit="m",
+                description="w(x_(i-1), 0) - f(0): start displacement relative to the cart")
+    t.parameter("deflection_dot_start", 0.0, size=N, unit="m/s",
+                description="w_t(x_(i-1), 0) - f_t(0): start velocity relative to the cart")
+    t.parameter("slope_start", 0.0, description="Tip slope w_x(0, 0) (ignored if J = 0)")
+    t.parameter("slope_dot_start", 0.0, unit="1/s", description="Tip slope rate w_xt(0, 0) (ignored if J = 0)")
+    t.parameter("dt", dt, tunable=True, min=0.0, unit="s",
+                description="Largest internal sub-step of a Co-Simulation step (> 0)")
+    t.parameter("node", N, type="Integer", tunable=True, min=0, max=N,
+                description=f"Node index i (x_i = i L/N, 0..{N}) of the output w_node")
+    t.calculated_parameter("omega", size=N, unit="rad/s",
+                           description="Lowest natural angular frequencies with the cart held")
+    t.input("f", f0, unit="m", description="Cart position")
+    t.input("f_dot", 0.0, unit="m/s", description="Cart velocity (the derivative of f)")
+    t.input("f_ddot", 0.0, unit="m/s2", description="Cart acceleration (the derivative of f_dot)")
+    t.output("tip", unit="m", description="Tip position w(0, t)")
+    t.output("tip_slope", description="Tip slope w_x(0, t)")
+    t.output("w_node", unit="m", description="Displacement w(x_node, t) at the node chosen by the parameter node")
+    t.output("clamp_shear", unit="N", description="Shear (EI w_xx)_x(L, t); the cart exerts -clamp_shear")
+    t.output("clamp_moment", unit="N.m", description="Bending moment EI(L) w_xx(L, t)")
+    t.output("energy", unit="J", description="Kinetic plus strain energy in the cart frame")
+    t.state("slope", description="Tip slope w_x(0, t) (= (w[2] - w[1])/h if J = 0)")
+    t.state("w", size=N, unit="m", description="Displacement w(x_(i-1), t) of node i - 1")
+    t.state("slope_dot", unit="1/s", derivative_unit="1/s2", description="Tip slope rate")
+    t.state("w_dot", size=N, unit="m/s", derivative_unit="m/s2", description="Velocity of node i - 1")
+    n = N + 1
+    t.internal("modes_valid", ctype="int", description="The modes belong to the beam_* parameters")
+    t.internal("beam_L", description="L the modes were computed for")
+    t.internal("beam_m", description="m the modes were computed for")
+    t.internal("beam_J", description="J the modes were computed for")
+    t.internal("beam_rho", shape=n, description="rho the modes were computed for")
+    t.internal("beam_EI", shape=n, description="EI the modes were computed for")
+    t.internal("h", description="Mesh spacing L/N")
+    t.internal("mass", shape=n, description="Diagonal of M")
+    t.internal("weight", shape=n, description="Strain weights W")
+    t.internal("band", shape=(n, 3), description="Curvature rows: kappa_i = band[i] . (q_i, q_i+1, q_i+2)")
+    t.internal("n_modes", ctype="int", description="N + 1, or N if the slope is condensed")
+    t.internal("freq", shape=n, description="omega_k ascending")
+    t.internal("shape", shape=(n, n + n % 2),  # even rows: plant.c's reconstruction vectorizes
+               description="Mode shapes phi_k (M-orthonormal), one per row, zero-padded")
+    t.internal("gamma", shape=n, description="-phi_k^T M r: the modal load of f''")
+    t.internal("z_re", shape=n, description="Re z_k = omega_k eta_k")
+    t.internal("z_im", shape=n, description="Im z_k = eta_k'")
+    t.internal("u", shape=n + 2, description="Cart-frame coordinates q - r f, padded with the clamp's two zeros")
+    t.internal("u_dot", shape=n, description="Their rates q' - r f'")
+    t.internal("modal", ctype="int", description="z is the state (Co-Simulation after a step)")
+    t.internal("table_dt", description="Sub-step the tables are for (0: none)")
+    t.internal("rotation", shape=(n, 2), description="exp(-i omega_k dt)")
+    t.internal("response_re", shape=(n, 4), description="Re of the responses to s^p/p! over a sub-step")
+    t.internal("response_im", shape=(n, 4), description="Im of the responses to s^p/p! over a sub-step")
+    return t
+
+
+def start_parameters(model: FiniteDifferenceBeam, w, w_t, slope: float, slope_t: float) -> dict[str, float]:
+    """The start-state parameters of the profile w, w_t at the N + 1 nodes model.x (the
+    clamp node x_N carries the cart's f(0), f_t(0)) with tip slope w_x(0, 0) and its rate."""
+    n = model.n_intervals + 1
+    w, w_t = np.asarray(w, dtype=float), np.asarray(w_t, dtype=float)
+    if w.shape != (n,) or w_t.shape != (n,):
+        raise ValueError(f"w and w_t have shapes {w.shape}, {w_t.shape}: need ({n},), the nodes x_0..x_N")
+    values = {"slope_start": float(slope), "slope_dot_start": float(slope_t)}
+    for i in range(n - 1):
+        values[f"deflection_start[{i + 1}]"] = float(w[i] - w[-1])
+        values[f"deflection_dot_start[{i + 1}]"] = float(w_t[i] - w_t[-1])
+    return values
+
+
+def build_plant_fmu(model: FiniteDifferenceBeam, out_path: str | os.PathLike, fmi_version: int = 2, *,
+                    dt: float = 1e-3, f0: float = 0.0) -> Path:
+    """Build, package and validate the plant FMU of a finite-difference model."""
+    return build_fmu(plant_table(model, fmi_version, dt=dt, f0=f0), [C_DIR / f for f in MODEL_FILES],
+                     out_path, fmi_version)
+
+
+def export_plant_fmu(out_path: str | os.PathLike, beam: Beam, n_intervals: int = 150, fmi_version: int = 2, *,
+                     dt: float = 1e-3, f0: float = 0.0) -> Path:
+    """Export the finite-difference beam as a plant FMU (FMI 2: CS + ME, FMI 3: CS); returns its path.
+
+    dt: start value of the internal sub-step (s); f0: start value of the cart position input (m).
+    """
+    if fmi_version not in (2, 3):
+        raise ValueError(f"fmi_version = {fmi_version!r}: must be 2 or 3")
+    for name, value in (("dt", dt), ("f0", f0)):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
+            raise ValueError(f"{name} = {value!r}: must be a finite number")
+    if not dt > 0:
+        raise ValueError(f"dt = {dt!r}: must be > 0 (seconds)")
+    return build_plant_fmu(FiniteDifferenceBeam(beam, n_intervals), out_path, fmi_version, dt=dt, f0=f0)

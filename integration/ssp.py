@@ -1,0 +1,152 @@
+"""The coupled planner -> plant system as an SSP 1.0 archive (SystemStructure.ssd + both FMUs).
+
+Each component carries its parameter values inline (ssd:ParameterBindings), and
+the connections tie the planner's outputs to the plant's inputs, so any SSP tool
+(FMPy, libcosim, ...) can run the system with no flatbeam code.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import zipfile
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+import numpy as np
+
+from fmpy import read_model_description
+
+NS = ('xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" '
+      'xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" '
+      'xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues"')
+TYPES = {"Real": "ssc:Real", "Integer": "ssc:Integer", "Boolean": "ssc:Boolean"}
+
+
+def _component(name: str, fmu: Path, connectors: list[str], kinds: dict[str, str], params: dict) -> str:
+    md = read_model_description(str(fmu))
+    variables = {v.name: v for v in md.modelVariables}
+    lines = [f'      <ssd:Component name="{name}" source="resources/{fmu.name}" '
+             'type="application/x-fmu-sharedlibrary">', "        <ssd:Connectors>"]
+    for c in connectors:
+        lines.append(f'          <ssd:Connector name={quoteattr(c)} kind="{kinds[c]}"><{TYPES[variables[c].type]}/>'
+                     "</ssd:Connector>")
+    lines.append("        </ssd:Connectors>")
+    if params:
+        lines += ["        <ssd:ParameterBindings>", "          <ssd:ParameterBinding>",
+                  "            <ssd:ParameterValues>",
+                  f'              <ssv:ParameterSet version="1.0" name="{name}_parameters">',
+                  "                <ssv:Parameters>"]
+        for pname, value in params.items():
+            if pname not in variables:
+                raise ValueError(f"{fmu.name}: no parameter {pname!r}")
+            kind = variables[pname].type
+            text = repr(float(value)) if kind == "Real" else str(int(value))
+            lines.append(f'                  <ssv:Parameter name={quoteattr(pname)}><ssv:{kind} value="{text}"/>'
+                         "</ssv:Parameter>")
+        lines += ["                </ssv:Parameters>", "              </ssv:ParameterSet>",
+                  "            </ssd:ParameterValues>", "          </ssd:ParameterBinding>",
+                  "        </ssd:ParameterBindings>"]
+    lines.append("      </ssd:Component>")
+    return "\n".join(lines)
+
+
+def system_structure(planner: Path, plant: Path, connections: dict[str, str], planner_parameters: dict,
+                     plant_parameters: dict, t_end: float, outputs: dict[str, list[str]]) -> str:
+    """The SystemStructure.ssd text."""
+    p_conn = list(dict.fromkeys(list(connections) + outputs.get("planner", [])))
+    q_conn = list(dict.fromkeys(list(connections.values()) + outputs.get("plant", [])))
+    p_kind = {c: "output" for c in p_conn}
+    q_kind = {c: ("input" if c in connections.values() else "output") for c in q_conn}
+    body = "\n".join([
+        '<?xml version="1.0" encoding="UTF-8"?>',
+        f'<ssd:SystemStructureDescription {NS} version="1.0" name="flatbeam">',
+        '  <ssd:System name="flatbeam_system">',
+        "    <ssd:Elements>",
+        _component("planner", planner, p_conn, p_kind, planner_parameters),
+        _component("plant", plant, q_conn, q_kind, plant_parameters),
+        "    </ssd:Elements>",
+        "    <ssd:Connections>",
+        *[f'      <ssd:Connection startElement="planner" startConnector={quoteattr(a)} '
+          f'endElement="plant" endConnector={quoteattr(b)}/>' for a, b in connections.items()],
+        "    </ssd:Connections>",
+        "  </ssd:System>",
+        f'  <ssd:DefaultExperiment startTime="0.0" stopTime="{float(t_end)!r}"/>',
+        "</ssd:SystemStructureDescription>",
+        ""])
+    return body
+
+
+def export_system(out_path: str | os.PathLike, planner: str | os.PathLike, plant: str | os.PathLike,
+                  connections: dict[str, str], planner_parameters: dict | None = None,
+                  plant_parameters: dict | None = None, t_end: float = 5.0,
+                  outputs: dict[str, list[str]] | None = None) -> Path:
+    """Write the .ssp archive (written to a temporary file first: nothing half-written)."""
+    planner, plant, out = Path(planner), Path(plant), Path(out_path)
+    if planner.name == plant.name:
+        raise ValueError(f"planner and plant FMUs must have different file names, both are {planner.name!r}")
+    ssd = system_structure(planner, plant, connections, planner_parameters or {}, plant_parameters or {},
+                           t_end, outputs or {})
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=out.parent, suffix=".ssp")
+    os.close(fd)
+    try:
+        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+            z.writestr("SystemStructure.ssd", ssd)
+            z.write(planner, f"resources/{planner.name}")
+            z.write(plant, f"resources/{plant.name}")
+        os.replace(tmp, out)
+    except BaseException:
+        os.unlink(tmp)
+        raise
+    return out
+
+
+def _bound_parameters(ssp_path: str | os.PathLike):
+    """The components' inline parameter values as one fmpy ParameterSet with 'component.name' keys.
+
+    FMPy's SSP master applies only a ParameterSet handed to it, not the bindings in the .ssd."""
+    from fmpy.ssp.ssd import Parameter, ParameterSet, find_components, read_ssd
+
+    out = ParameterSet(name="bindings")
+    for component in find_components(read_ssd(str(ssp_path)).system):
+        for binding in component.parameterBindings:
+            for pset in binding.parameterValues:
+                for p in pset.parameters:
+                    out.parameters.append(Parameter(name=f"{component.name}.{p.name}", type=p.type, value=p.value))
+    return out
+
+
+def simulate_with_fmpy(ssp_path: str | os.PathLike, t_end: float, step: float):
+    """Run the archive in FMPy's SSP master; returns its structured array (column 'time' is the
+    start of each step, the values are those after it)."""
+    from fmpy.ssp.simulation import simulate_ssp
+
+    return simulate_ssp(str(ssp_path), stop_time=t_end, step_size=step, parameter_set=_bound_parameters(ssp_path))
+
+
+def simulate_with_libcosim(ssp_path: str | os.PathLike, t_end: float, step: float, component: str,
+                           names: list[str]) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """Run the archive in libcosim (libcosimpy); returns t and the named outputs of one component."""
+    from libcosimpy.CosimEnums import CosimVariableType
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+
+    log_output_level(CosimLogLevel.FATAL)  # its FMI Library logs XML details as errors
+    ns = 1_000_000_000
+    execution = CosimExecution.from_ssp_file(str(ssp_path), step_size=int(round(step * ns)))
+    index = execution.slave_index_from_instance_name(component)
+    vr = {v.name.decode(): v.reference for v in execution.slave_variables(index)}
+    n = int(round(t_end / step)) + 2
+    observer = CosimObserver.create_time_series(buffer_size=n)
+    execution.add_observer(observer)
+    for name in names:
+        observer.start_time_series(index, vr[name], CosimVariableType.REAL)
+    if not execution.simulate_until(target_time=int(round(t_end * ns))):
+        raise RuntimeError(f"libcosim stopped before t = {t_end} s running {ssp_path}")
+    out, t = {}, None
+    for name in names:
+        times, _, values = observer.time_series_real_samples(index, vr[name], from_step=0, sample_count=n)
+        t, out[name] = np.array(times) / ns, np.array(values)
+    return t, out

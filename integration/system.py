@@ -1,0 +1,60 @@
+"""The coupled system: a plan's planner FMU driving the plant FMU, and its figures of merit."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from fmu_planner.planner import MotionPlan
+from plant import FiniteDifferenceBeam
+
+from .cosim import CosimResult, cosimulate
+from .planner_fmu import build_planner_fmu
+from .plant_fmu import build_plant_fmu, start_parameters
+from .scenario import TransferMetrics, metrics
+from .ssp import export_system
+
+CONNECTIONS = {"f": "f", "f_dot": "f_dot", "f_ddot": "f_ddot"}
+RECORD = {"planner": ["f", "f_dot", "f_ddot", "tip"],
+          "plant": ["tip", "tip_slope", "clamp_shear", "clamp_moment", "energy"]}
+
+
+def plant_start(plan: MotionPlan, model: FiniteDifferenceBeam) -> dict[str, float]:
+    """Plant FMU parameters that start the beam in the plan's start state z(0)."""
+    z0 = plan.start_state(model.x)
+    slope = float(plan.profile([0.0], [0.0], x_derivative=1)[0, 0])
+    return start_parameters(model, z0["w"], z0["w_t"], slope, float(z0["tip_slope_velocity"]))
+
+
+@dataclass
+class SystemFmus:
+    planner: Path
+    plant: Path
+    model: FiniteDifferenceBeam
+
+
+def build_system(plan: MotionPlan, out_dir: str | Path, n_intervals: int = 150, name: str = "system",
+                 fmi_version: int = 2) -> SystemFmus:
+    """Build the planner FMU of ``plan`` and the plant FMU of its beam into out_dir."""
+    out_dir = Path(out_dir)
+    model = FiniteDifferenceBeam(plan.beam, n_intervals)
+    planner = build_planner_fmu(plan, out_dir / f"{name}_planner.fmu", fmi_version)
+    plant = build_plant_fmu(model, out_dir / f"{name}_plant.fmu", fmi_version,
+                            f0=float(plan.signals(np.array([0.0])).f[0]))
+    return SystemFmus(planner, plant, model)
+
+
+def run_system(plan: MotionPlan, fmus: SystemFmus, after: float = 2.0, step: float = 1e-3
+               ) -> tuple[CosimResult, TransferMetrics]:
+    """Co-simulate planner -> plant from 0 to T + after; metrics on the plant's tip and energy."""
+    result = cosimulate(fmus.planner, fmus.plant, plan.T + after, step, connections=CONNECTIONS, record=RECORD,
+                        plant_parameters=plant_start(plan, fmus.model))
+    return result, metrics(plan, result.t, result["plant.tip"], result["plant.energy"], result["planner.f"])
+
+
+def export_ssp(plan: MotionPlan, fmus: SystemFmus, out_path: str | Path, after: float = 2.0) -> Path:
+    """The coupled system with the plant's start state bound as parameters."""
+    return export_system(out_path, fmus.planner, fmus.plant, CONNECTIONS,
+                         plant_parameters=plant_start(plan, fmus.model), t_end=plan.T + after, outputs=RECORD)

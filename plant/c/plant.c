@@ -1,0 +1,390 @@
+/* The plant FMU's model: the finite-difference beam of plant/fd.py,
+ *
+ *   M q'' + K q = b0 f,   q = (slope, w_0, ..., w_{N-1}),   K = D^T W D,  b0 = -D^T W g,
+ *
+ * with the curvatures kappa = D q + g f (D upper triangular with two
+ * superdiagonals), the diagonal M = diag(J, m + rho_0 h/2, rho_i h) and the
+ * strain weights W = h EI_i (1/2 at both ends). With J = 0 the slope is
+ * condensed, slope = (w_1 - w_0)/h, which makes kappa_0 = 0.
+ *
+ * Model Exchange: the states are q and q' as they are; the derivatives are
+ * M^-1 (-D^T W kappa), O(N) through the band.
+ *
+ * Co-Simulation: the exact modal propagation of plant/simulate.py. In the cart
+ * frame, u = q - r f, every M-orthonormal mode (omega_k, phi_k) is an
+ * oscillator eta_k'' + omega_k^2 eta_k = gamma_k f'', gamma = -Phi^T M r, and
+ * z_k = omega_k eta_k + i eta_k' advances over a sub-step dt exactly as
+ *
+ *   z_k <- exp(-i omega_k dt) z_k + i gamma_k sum_p a_p dt^(p+1) phi_(p+1)(-i omega_k dt)
+ *
+ * for f'' = sum_p a_p s^p / p! on the sub-step (phi_p the phi-functions). f''
+ * within a step is the Taylor polynomial of the inputs and their derivatives
+ * at the step start (a cubic; a zero-order hold if no derivatives are set), so
+ * there is no stability limit and no error beyond that of the input. The modes
+ * come from a one-sided Jacobi SVD of W^1/2 D M^-1/2 (see jacobi_svd.h) and are
+ * recomputed only when the beam parameters change.
+ *
+ * The contract is in fmu_model.h; the members of ModelData come from
+ * plant_table() in integration/plant_fmu.py. */
+#include <limits.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+
+#include "fmu_model.h"
+#include "jacobi_svd.h"
+
+#define N_INTERVALS N_w             /* nodes x_i = i h, i = 0..N; w_N = f is the clamp */
+#define N_COORDS (N_w + 1)          /* q = (slope, w_0..w_{N-1}) */
+#define MAX_SWEEPS 60               /* the Jacobi SVD takes about 15 for N = 150 */
+#define N_TAYLOR 6                  /* f, f', ..., f^(5) at the step start */
+#define SERIES_LIMIT 1.0            /* phi-functions from their series below this omega dt */
+#define SERIES_TERMS 20             /* 1/20! < 1e-18 */
+/* rows of the mode shapes, padded to an even length (see physical_state) */
+#define SHAPE_WIDTH ((int)(sizeof ((ModelData *)0)->shape[0] / sizeof(double)))
+
+#if FMU_MAX_INPUT_DERIVATIVE_ORDER != 3
+#error "plant.c expects input derivatives up to order 3 (f'' a cubic within a step)"
+#endif
+
+/* With J = 0 the slope is not a degree of freedom (see above). */
+static bool rotary(const ModelData *m) { return m->J > 0.0; }
+
+/* ---- the finite-difference operators --------------------------------------- */
+
+/* kappa = D q + g f = D u from the cart-frame coordinates u = q - r f: u is
+ * small where q is near f, so second differences of u keep their digits
+ * (the clamp shear is a third difference). u is padded with the clamp's
+ * u_N = 0 (twice), where the band of the last rows runs past q. */
+static void curvatures(const ModelData *m, double kappa[N_COORDS]) {
+    const double *u = m->u;
+    for (int i = 0; i < N_COORDS; i++)
+        kappa[i] = m->band[i][0] * u[i] + m->band[i][1] * u[i + 1] + m->band[i][2] * u[i + 2];
+    if (!rotary(m)) kappa[0] = 0.0;  /* exactly, not up to rounding */
+}
+
+/* q'' = M^-1 (-D^T W kappa); with J = 0 the condensed slope's (w_1'' - w_0'')/h. */
+static void accelerations(const ModelData *m, const double kappa[N_COORDS], double a[N_COORDS]) {
+    double moment[N_COORDS];
+    for (int i = 0; i < N_COORDS; i++) moment[i] = m->weight[i] * kappa[i];
+    for (int j = 0; j < N_COORDS; j++) {
+        double force = 0.0;
+        for (int c = 0; c < 3 && c <= j; c++) force -= m->band[j - c][c] * moment[j - c];
+        a[j] = force / m->mass[j];
+    }
+    if (!rotary(m)) a[0] = (a[2] - a[1]) / m->h;
+}
+
+/* ---- the modes --------------------------------------------------------------- */
+
+static bool same_beam(const ModelData *m) {
+    if (!m->modes_valid || m->L != m->beam_L || m->m != m->beam_m || m->J != m->beam_J) return false;
+    for (int i = 0; i < N_rho; i++)
+        if (m->rho[i] != m->beam_rho[i] || m->EI[i] != m->beam_EI[i]) return false;
+    return true;
+}
+
+/* The operators of plant/fd.py for the current parameters. */
+static void assemble(ModelData *m) {
+    const double h = m->L / N_INTERVALS, h2 = h * h;
+    m->h = h;
+    m->mass[0] = m->J;
+    m->mass[1] = m->m + m->rho[0] * h / 2.0;
+    for (int j = 2; j < N_COORDS; j++) m->mass[j] = m->rho[j - 1] * h;
+    for (int i = 0; i < N_COORDS; i++) {
+        m->weight[i] = h * m->EI[i] * (i == 0 || i == N_INTERVALS ? 0.5 : 1.0);
+        m->band[i][0] = 1.0 / h2;
+        m->band[i][1] = -2.0 / h2;
+        m->band[i][2] = 1.0 / h2;
+    }
+    m->band[0][0] = -2.0 / h;  /* M_0 = 2 EI_0 (w_1 - w_0 - h slope) / h^2 */
+    m->band[0][1] = -2.0 / h2;
+    m->band[0][2] = 2.0 / h2;
+    m->band[N_INTERVALS][0] = 2.0 / h2;  /* M_N = 2 EI_N (w_{N-1} - f) / h^2 */
+    m->band[N_INTERVALS][1] = -2.0 / h2;
+    m->band[N_INTERVALS][2] = 0.0;
+}
+
+/* (omega_k, phi_k) ascending from the SVD of B = W^1/2 D M^-1/2 (rows and columns
+ * from 1 if the slope is condensed): B = U Sigma V^T gives omega = sigma and
+ * phi = M^-1/2 V. */
+static bool compute_modes(ModelData *m, char *msg) {
+    const int off = rotary(m) ? 0 : 1, n = N_COORDS - off;
+    double *a = calloc((size_t)n * n, sizeof *a), *v = calloc((size_t)n * n, sizeof *v);
+    double sigma[N_COORDS];
+    int order[N_COORDS], sweeps;
+    if (!a || !v) {
+        free(a);
+        free(v);
+        snprintf(msg, FMU_MSG_SIZE, "out of memory for the %d x %d mode computation", n, n);
+        return false;
+    }
+    assemble(m);
+    for (int i = off; i < N_COORDS; i++)
+        for (int c = 0; c < 3 && i + c < N_COORDS; c++)
+            a[(i + c - off) * n + (i - off)] = sqrt(m->weight[i]) * m->band[i][c] / sqrt(m->mass[i + c]);
+    sweeps = jacobi_svd(n, n, a, v, sigma, MAX_SWEEPS);
+    free(a);
+    if (sweeps < 0) {
+        free(v);
+        snprintf(msg, FMU_MSG_SIZE, "the Jacobi SVD of the %d x %d stiffness factor did not converge in %d "
+                 "sweeps", n, n, MAX_SWEEPS);
+        return false;
+    }
+    for (int k = 0; k < n; k++) {  /* insertion sort, ascending */
+        int j = k;
+        for (; j > 0 && sigma[order[j - 1]] > sigma[k]; j--) order[j] = order[j - 1];
+        order[j] = k;
+    }
+    for (int k = 0; k < N_COORDS; k++) {
+        double *phi = m->shape[k];
+        m->freq[k] = k < n ? sigma[order[k]] : 0.0;
+        m->gamma[k] = 0.0;
+        for (int j = 0; j < N_COORDS; j++)
+            phi[j] = k < n && j >= off ? v[order[k] * n + j - off] / sqrt(m->mass[j]) : 0.0;
+        if (!rotary(m)) phi[0] = (phi[2] - phi[1]) / m->h;  /* the condensed slope moves along */
+        for (int j = 1; j < N_COORDS; j++) m->gamma[k] -= phi[j] * m->mass[j];  /* r = 1 on the w_i */
+    }
+    free(v);
+    m->n_modes = n;
+    for (int k = 0; k < N_omega; k++) m->omega[k] = m->freq[k];
+    m->beam_L = m->L;
+    m->beam_m = m->m;
+    m->beam_J = m->J;
+    for (int i = 0; i < N_rho; i++) {
+        m->beam_rho[i] = m->rho[i];
+        m->beam_EI[i] = m->EI[i];
+    }
+    m->table_dt = 0.0;  /* the step tables belong to the old frequencies */
+    m->modes_valid = 1;
+    return true;
+}
+
+/* z = omega Phi^T M u + i Phi^T M u' of the cart-frame state (u, u'). */
+static void project(ModelData *m, const double u[N_COORDS], const double u_dot[N_COORDS]) {
+    for (int k = 0; k < m->n_modes; k++) {
+        double x = 0.0, y = 0.0;
+        for (int j = 0; j < N_COORDS; j++) {
+            x += m->shape[k][j] * m->mass[j] * u[j];
+            y += m->shape[k][j] * m->mass[j] * u_dot[j];
+        }
+        m->z_re[k] = m->freq[k] * x;
+        m->z_im[k] = y;
+    }
+}
+
+/* u = Phi Re(z)/omega, u' = Phi Im(z), and the states q = u + r f, q' = u' + r f'
+ * at the current inputs. This is the O(N^2) part of a step: two modes per pass,
+ * local sums and rows of even length let gcc -O2 vectorize it, so that it runs
+ * at the speed of reading the mode shapes. */
+static void physical_state(ModelData *m) {
+    double u[SHAPE_WIDTH] = {0.0}, u_dot[SHAPE_WIDTH] = {0.0};
+    int k = 0;
+    for (; k + 1 < m->n_modes; k += 2) {
+        const double *p0 = m->shape[k], *p1 = m->shape[k + 1];
+        const double x0 = m->z_re[k] / m->freq[k], x1 = m->z_re[k + 1] / m->freq[k + 1];
+        const double y0 = m->z_im[k], y1 = m->z_im[k + 1];
+        for (int j = 0; j < SHAPE_WIDTH; j++) {
+            u[j] += p0[j] * x0 + p1[j] * x1;
+            u_dot[j] += p0[j] * y0 + p1[j] * y1;
+        }
+    }
+    for (; k < m->n_modes; k++) {
+        const double *phi = m->shape[k], x = m->z_re[k] / m->freq[k], y = m->z_im[k];
+        for (int j = 0; j < SHAPE_WIDTH; j++) {
+            u[j] += phi[j] * x;
+            u_dot[j] += phi[j] * y;
+        }
+    }
+    for (int j = 0; j < N_COORDS; j++) {
+        m->u[j] = u[j];
+        m->u_dot[j] = u_dot[j];
+    }
+    m->slope = u[0];
+    m->slope_dot = u_dot[0];
+    for (int i = 0; i < N_INTERVALS; i++) {
+        m->w[i] = u[i + 1] + m->f;
+        m->w_dot[i] = u_dot[i + 1] + m->f_dot;
+    }
+}
+
+/* u, u' of the states (Model Exchange, and Co-Simulation before the first step). */
+static void cart_frame_state(ModelData *m) {
+    m->u[0] = m->slope;
+    m->u_dot[0] = m->slope_dot;
+    for (int i = 0; i < N_INTERVALS; i++) {
+        m->u[i + 1] = m->w[i] - m->f;
+        m->u_dot[i + 1] = m->w_dot[i] - m->f_dot;
+    }
+}
+
+/* ---- the step ------------------------------------------------------------------ */
+
+/* phi_p(-i theta), p = 0..4: phi_0 = e^(-i theta), phi_(p+1) = (phi_p - 1/p!) / (-i theta),
+ * a recursion that cancels for small theta, where the series sum_j (-i theta)^j/(j+p)! is used. */
+static void phi_functions(double theta, double re[5], double im[5]) {
+    re[0] = cos(theta);
+    im[0] = -sin(theta);
+    if (theta < SERIES_LIMIT) {
+        for (int p = 1; p < 5; p++) {
+            double term = 1.0;  /* theta^j / (j + p)! */
+            re[p] = im[p] = 0.0;
+            for (int k = 1; k <= p; k++) term /= k;
+            for (int j = 0; j < SERIES_TERMS; j++) {
+                switch (j % 4) {  /* (-i)^j */
+                case 0: re[p] += term; break;
+                case 1: im[p] -= term; break;
+                case 2: re[p] -= term; break;
+                default: im[p] += term; break;
+                }
+                term *= theta / (j + p + 1);
+            }
+        }
+    } else {
+        double factorial = 1.0;  /* p! */
+        for (int p = 0; p < 4; p++) {
+            re[p + 1] = -im[p] / theta;
+            im[p + 1] = (re[p] - 1.0 / factorial) / theta;
+            factorial *= p + 1;
+        }
+    }
+}
+
+/* exp(-i omega dt) and the responses i gamma dt^(p+1) phi_(p+1) to s^p/p!, for one sub-step. */
+static void step_tables(ModelData *m, double dt) {
+    for (int k = 0; k < m->n_modes; k++) {
+        double re[5], im[5], scale = m->gamma[k];
+        phi_functions(m->freq[k] * dt, re, im);
+        m->rotation[k][0] = re[0];
+        m->rotation[k][1] = im[0];
+        for (int p = 0; p < 4; p++) {
+            scale *= dt;
+            m->response_re[k][p] = -scale * im[p + 1];
+            m->response_im[k][p] = scale * re[p + 1];
+        }
+    }
+    m->table_dt = dt;
+}
+
+/* f^(k)(t0), k = 0..5: the inputs f, f_dot, f_ddot, then the input derivatives
+ * the master set for this step (zero if none). An order carried by several
+ * inputs is taken from f_ddot's derivatives, then f_dot's, then f's: a master
+ * may connect and interpolate any of the three. */
+static void cart_taylor(const ModelData *m, double c[N_TAYLOR]) {
+    c[0] = m->f;
+    c[1] = m->f_dot;
+    c[2] = m->f_ddot;
+    for (int k = 3; k < N_TAYLOR; k++) {
+        const double from_ddot = m->f_ddot_ders[k - 3];
+        const double from_dot = k - 2 < FMU_MAX_INPUT_DERIVATIVE_ORDER ? m->f_dot_ders[k - 2] : 0.0;
+        const double from_f = k - 1 < FMU_MAX_INPUT_DERIVATIVE_ORDER ? m->f_ders[k - 1] : 0.0;
+        c[k] = from_ddot != 0.0 ? from_ddot : from_dot != 0.0 ? from_dot : from_f;
+    }
+}
+
+/* f^(from)(t0 + tau) of the Taylor polynomial. */
+static double cart_at(const double c[N_TAYLOR], int from, double tau) {
+    double sum = 0.0;
+    for (int k = N_TAYLOR - 1; k >= from; k--) sum = c[k] + sum * tau / (k - from + 1);
+    return sum;
+}
+
+/* ---- the model functions ---------------------------------------------------------- */
+
+static bool positive(const char *name, int index, double value, char *msg) {
+    if (value > 0.0) return true;
+    if (index > 0)
+        snprintf(msg, FMU_MSG_SIZE, "%s[%d] = %g must be > 0", name, index, value);
+    else
+        snprintf(msg, FMU_MSG_SIZE, "%s = %g must be > 0", name, value);
+    return false;
+}
+
+bool model_check(const ModelData *m, char *msg) {
+    if (!positive("L", 0, m->L, msg) || !positive("dt", 0, m->dt, msg)) return false;
+    for (int i = 0; i < N_rho; i++)
+        if (!positive("rho", i + 1, m->rho[i], msg) || !positive("EI", i + 1, m->EI[i], msg)) return false;
+    return true;  /* m, J >= 0 and node in 0..N are the variables' [min, max] */
+}
+
+bool model_initialize(ModelData *m, char *msg) {
+    double u[N_COORDS], u_dot[N_COORDS];
+    if (!same_beam(m) && !compute_modes(m, msg)) return false;
+    for (int i = 0; i < N_INTERVALS; i++) {
+        u[i + 1] = m->deflection_start[i];
+        u_dot[i + 1] = m->deflection_dot_start[i];
+    }
+    u[0] = rotary(m) ? m->slope_start : (u[2] - u[1]) / m->h;
+    u_dot[0] = rotary(m) ? m->slope_dot_start : (u_dot[2] - u_dot[1]) / m->h;
+    m->slope = u[0];
+    m->slope_dot = u_dot[0];
+    for (int i = 0; i < N_INTERVALS; i++) {
+        m->w[i] = m->f + u[i + 1];
+        m->w_dot[i] = m->f_dot + u_dot[i + 1];
+    }
+    project(m, u, u_dot);
+    m->modal = 0;  /* the states are the start state; z takes over with the first step */
+    return true;
+}
+
+bool model_do_step(ModelData *m, double step, char *msg) {
+    const double n = ceil(step / m->dt - 1e-9);  /* step = 10 dt must not give 11 */
+    double c[N_TAYLOR];
+    if (n > INT_MAX) {
+        snprintf(msg, FMU_MSG_SIZE, "a step of %g s needs %g sub-steps of dt = %g s", step, n, m->dt);
+        return false;
+    }
+    cart_taylor(m, c);
+    if (n > 0) {
+        const double dt = step / n;
+        if (dt != m->table_dt) step_tables(m, dt);
+        for (int s = 0; s < (int)n; s++) {
+            double a[4];  /* f^(2+p) at the sub-step start */
+            for (int p = 0; p < 4; p++) a[p] = cart_at(c, p + 2, s * dt);
+            for (int k = 0; k < m->n_modes; k++) {
+                const double *rot = m->rotation[k], *fr = m->response_re[k], *fi = m->response_im[k];
+                const double re = m->z_re[k], im = m->z_im[k];
+                m->z_re[k] = rot[0] * re - rot[1] * im + a[0] * fr[0] + a[1] * fr[1] + a[2] * fr[2] + a[3] * fr[3];
+                m->z_im[k] = rot[0] * im + rot[1] * re + a[0] * fi[0] + a[1] * fi[1] + a[2] * fi[2] + a[3] * fi[3];
+            }
+        }
+    }
+    /* the inputs as the FMU extrapolated them, so that outputs read before the
+     * master sets new inputs belong to the end of the step */
+    m->f = cart_at(c, 0, step);
+    m->f_dot = cart_at(c, 1, step);
+    m->f_ddot = cart_at(c, 2, step);
+    m->modal = 1;
+    return true;
+}
+
+void model_derivatives(ModelData *m) {
+    double kappa[N_COORDS], a[N_COORDS];
+    if (m->modal)
+        physical_state(m);
+    else
+        cart_frame_state(m);
+    curvatures(m, kappa);
+    accelerations(m, kappa, a);
+    m->der_slope = m->slope_dot;
+    m->der_slope_dot = a[0];
+    for (int i = 0; i < N_INTERVALS; i++) {
+        m->der_w[i] = m->w_dot[i];
+        m->der_w_dot[i] = a[i + 1];
+    }
+}
+
+void model_update_outputs(ModelData *m) {
+    const int N = N_INTERVALS;
+    double kappa[N_COORDS], twice_energy = 0.0;
+    curvatures(m, kappa);
+    m->tip = m->w[0];
+    m->tip_slope = rotary(m) ? m->slope : (m->u[2] - m->u[1]) / m->h;
+    m->w_node = m->node < N ? m->w[m->node] : m->f;
+    m->clamp_moment = m->EI[N] * kappa[N];
+    m->clamp_shear = (m->EI[N] * kappa[N] - m->EI[N - 1] * kappa[N - 1]) / m->h
+                     - m->rho[N] * m->h / 2.0 * m->f_ddot;
+    for (int i = 0; i < N_COORDS; i++)  /* kinetic energy in the cart frame plus strain energy */
+        twice_energy += m->mass[i] * m->u_dot[i] * m->u_dot[i] + m->weight[i] * kappa[i] * kappa[i];
+    m->energy = 0.5 * twice_energy;
+}

@@ -1,0 +1,449 @@
+"""The plant FMU (integration.plant_fmu): validated, driven by fmpy in Co-Simulation and
+Model Exchange, compared with the Python reference plant.simulate on the same model."""
+from __future__ import annotations
+
+import functools
+import math
+import subprocess
+import zipfile
+from ctypes import byref, c_double, c_int, c_uint, c_void_p
+from pathlib import Path
+
+import numpy as np
+import pytest
+import scipy.sparse
+from fmpy import calloc, extract, free, read_model_description, simulate_fmu
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import (FMU2Model, FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+from fmpy.logging import addLoggerProxy
+from fmpy.validation import validate_fmu
+from scipy.integrate import solve_ivp
+from scipy.interpolate import BPoly
+
+from fmu_planner.planner import make_plan, problem
+from integration.fmu.build import CFLAGS
+from integration.plant_fmu import INPUTS, OUTPUTS, export_plant_fmu, start_parameters
+from plant import CartSamples, FiniteDifferenceBeam, simulate
+from plant.inputs import smoothstep_cart
+from plant.simulate import _initial_state
+from symbolic.beam import Beam
+
+N = 150
+STEP = 1e-3
+T_END = 3.0
+GRID = np.linspace(0.0, T_END, round(T_END / STEP) + 1)
+TOL = 1e-9  # CS against the reference, relative to max |signal|
+
+
+@pytest.fixture(scope="module")
+def fmus(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("plant")
+    return {v: export_plant_fmu(folder / f"plant_fmi{v}.fmu", Beam.experiment(), fmi_version=v) for v in (2, 3)}
+
+
+@pytest.fixture(scope="module")
+def fmu(fmus):
+    return fmus[2]
+
+
+@pytest.fixture(scope="module")
+def unzipped(fmu, tmp_path_factory):
+    return extract(fmu, tmp_path_factory.mktemp("unzipped"))
+
+
+@functools.lru_cache(maxsize=None)
+def fd_model(**beam) -> FiniteDifferenceBeam:
+    return FiniteDifferenceBeam(Beam(**beam) if beam else Beam.experiment(), N)
+
+
+@functools.lru_cache(maxsize=None)
+def plan(k):
+    return make_plan(*problem(k))
+
+
+def vrs(fmu):
+    return {v.name: v.valueReference for v in read_model_description(fmu).modelVariables}
+
+
+# ---- instances with captured log messages, driven by hand --------------------------
+
+def instance(fmu, unzipped, model=False):
+    """An instantiated FMU2Slave (or FMU2Model); .log collects (status, category, message)."""
+    md = read_model_description(fmu)
+    cls = FMU2Model if model else FMU2Slave
+    inst = cls(guid=md.guid, unzipDirectory=unzipped, modelIdentifier=md.coSimulation.modelIdentifier,
+               instanceName="plant")
+    inst.log = []
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = fmi2CallbackLoggerTYPE(
+        lambda env, name, status, category, message: inst.log.append((status, message.decode())))
+    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+    addLoggerProxy(byref(callbacks))  # formats the printf-style FMI 2 messages
+    inst.callbacks_keepalive = callbacks
+    inst.instantiate(callbacks=callbacks, loggingOn=True)
+    inst.vr = vrs(fmu)
+    return inst
+
+
+def rejected(inst, call, *args):
+    """Call, expect fmi2Error, and return the error messages it logged."""
+    before = len(inst.log)
+    with pytest.raises(FMICallException) as e:
+        call(*args)
+    assert e.value.status == 3
+    messages = [m for s, m in inst.log[before:] if s == 3]
+    assert messages, "an error must come with a log message"
+    return "\n".join(messages)
+
+
+def set_values(inst, values):
+    for name, value in values.items():
+        if isinstance(value, int):
+            inst.setInteger([inst.vr[name]], [value])
+        else:
+            inst.setReal([inst.vr[name]], [value])
+
+
+def start(inst, cart0, parameters=None):
+    """Initialize with the cart state cart0 = (f, f_t, f_tt) and parameters set in initialization mode."""
+    inst.setupExperiment(startTime=0.0)
+    inst.enterInitializationMode()
+    set_values(inst, parameters or {})
+    inst.setReal([inst.vr[n] for n in INPUTS], [float(v) for v in cart0])
+    inst.exitInitializationMode()
+    return inst
+
+
+def run_cs(inst, cart, derivatives=None, outputs=OUTPUTS, parameters=None):
+    """Outputs on GRID[:len(f)] with the inputs set at every communication point.
+
+    cart = (f, f_t, f_tt) on the grid; derivatives: d^k f_ddot/dt^k, k = 1..3, at the
+    step starts (None: zero-order hold of f_ddot).
+    """
+    f, f_t, f_tt = cart
+    start(inst, (f[0], f_t[0], f_tt[0]), parameters)
+    in_vr, out_vr = [inst.vr[n] for n in INPUTS], [inst.vr[n] for n in outputs]
+    values = [inst.getReal(out_vr)]
+    for j in range(len(f) - 1):
+        inst.setReal(in_vr, [f[j], f_t[j], f_tt[j]])
+        if derivatives is not None:
+            inst.setRealInputDerivatives([inst.vr["f_ddot"]] * 3, [1, 2, 3], [d[j] for d in derivatives])
+        inst.doStep(GRID[j], STEP)
+        values.append(inst.getReal(out_vr))
+    inst.terminate()
+    return dict(zip(outputs, np.array(values).T))
+
+
+def hermite_derivatives(cart):
+    """f''', f'''', f''''' at the step starts of the quintic Hermite interpolant of (f, f', f''):
+    the input plant.simulate sees between grid points (an independent implementation)."""
+    spline = BPoly.from_derivatives(GRID[: len(cart[0])], np.c_[cart])
+    return [spline.derivative(k)(GRID[: len(cart[0])]) for k in (3, 4, 5)]
+
+
+def plan_signals(k):
+    """(f, f_t, f_tt) of Problem k on GRID and f''' .. f''''' from the series (what a planner FMU passes)."""
+    p = plan(k)
+    s = p.signals(GRID)
+    P = p.flat_output(GRID, 2 * p.N + 5)
+    c = np.array([float(v) / p.T ** (2 * l) for l, v in enumerate(p.coefficients.input[: p.N + 1])])
+    taylor = [(c[:, None] * P[j::2][: p.N + 1]).sum(axis=0) / p.T**j for j in (3, 4, 5)]
+    return (s.f, s.f_dot, s.f_ddot), taylor
+
+
+def relative_error(got, want):
+    return np.max(np.abs(np.asarray(got) - want)) / np.max(np.abs(want))
+
+
+def problem1_start(model):
+    """Problem 1's planned start state: parameters for the FMU and (w0, w0_t) for plant.simulate.
+
+    The tip slope is the one plant.simulate derives from the node values, so that both
+    start from the same coordinates."""
+    p = plan(1)
+    state = p.start_state(model.x)
+    s0 = p.signals([0.0])
+    q0, q0_t = _initial_state(model, state["w"], state["w_t"], s0.f[0], s0.f_dot[0])
+    return start_parameters(model, state["w"], state["w_t"], q0[0], q0_t[0]), state["w"], state["w_t"]
+
+
+# ---- the description ------------------------------------------------------------------
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_validate_fmu_reports_no_problems_and_the_interface_is_declared(fmus, version):
+    assert validate_fmu(str(fmus[version])) == []
+    md = read_model_description(fmus[version])
+    assert (md.modelExchange is not None) == (version == 2)
+    variables = {v.name: v for v in md.modelVariables}
+    assert [v.name for v in md.modelVariables if v.causality == "input"] == list(INPUTS)
+    assert [v.name for v in md.modelVariables if v.causality == "output"] == list(OUTPUTS)
+    model = fd_model()
+    assert float(variables["rho[1]"].start) == model.sample("rho", model.x)[0]
+    assert float(variables[f"EI[{N + 1}]"].start) == model.sample("EI", model.x)[-1]
+    assert variables["node"].type in ("Integer", "Int32") and variables["dt"].variability == "tunable"
+    if version == 2:
+        assert md.coSimulation.canInterpolateInputs and not md.coSimulation.maxOutputDerivativeOrder
+        assert len(md.derivatives) == 2 * N + 2
+    with zipfile.ZipFile(fmus[version]) as zf:
+        assert {"sources/plant.c", "sources/jacobi_svd.c", "sources/jacobi_svd.h"} <= set(zf.namelist())
+    # the same model behind both versions' entry points (f'' = 1, the FMU extrapolates f)
+    runs = [simulate_fmu(fmus[v], stop_time=0.1, output_interval=STEP, start_values={"f_ddot": 1.0},
+                         output=["tip", "energy"]) for v in (2, version)]
+    assert np.array_equal(runs[0]["tip"], runs[1]["tip"]) and runs[1]["energy"][-1] > 0
+
+
+def test_frequencies_match_the_python_model(fmu, unzipped):
+    inst = start(instance(fmu, unzipped), (0.0, 0.0, 0.0))
+    omega = np.array(inst.getReal([inst.vr[f"omega[{k}]"] for k in range(1, N + 1)]))
+    inst.terminate()
+    inst.freeInstance()
+    reference = fd_model().modes[0][:N]
+    # the lowest from the SVD of the stiffness factor: both have errors ~ eps omega_max
+    assert np.max(np.abs(omega - reference) / reference) < 1e-10
+
+
+# ---- Co-Simulation against the reference --------------------------------------------
+
+def test_cs_matches_the_reference_for_a_rest_to_rest_plan(fmu, unzipped):
+    cart, taylor = plan_signals(2)
+    ref = simulate(fd_model(), CartSamples(GRID, *cart), T_END, STEP)
+    got = run_cs(instance(fmu, unzipped), cart, hermite_derivatives(cart))
+    for name in ("tip", "tip_slope", "clamp_moment", "energy"):
+        assert relative_error(got[name], getattr(ref, name)) < TOL, name
+    # a third difference of the displacements: 1/h times the moments' rounding
+    assert relative_error(got["clamp_shear"], ref.clamp_shear) < 300 * TOL
+    assert relative_error(got["w_node"], cart[0]) < 1e-14  # node N is the clamp, at the extrapolated f
+    assert abs(got["tip"][-1]) < 1e-5 and got["energy"][-1] < 1e-9  # the plan comes to rest
+
+    # the series' own derivatives differ from the quintic interpolant by O(dt^4) in f'';
+    # a zero-order hold of f'' is first order
+    planner_fed = run_cs(instance(fmu, unzipped), cart, taylor, outputs=["tip"])["tip"]
+    held = run_cs(instance(fmu, unzipped), cart, None, outputs=["tip"])["tip"]
+    assert relative_error(planner_fed, ref.tip) < 1e-9
+    assert 1e-6 < relative_error(held, ref.tip) < 1e-2
+
+
+def test_cs_matches_the_reference_from_a_non_rest_start(fmu, unzipped):
+    model = fd_model()
+    cart, _ = plan_signals(1)
+    parameters, w0, w0_t = problem1_start(model)
+    ref = simulate(model, CartSamples(GRID, *cart), T_END, STEP, w0=w0, w0_t=w0_t)
+    got = run_cs(instance(fmu, unzipped), cart, hermite_derivatives(cart), parameters=parameters)
+    assert got["energy"][0] == pytest.approx(ref.energy[0], rel=1e-10) and ref.energy[0] > 1e-3
+    for name in ("tip", "tip_slope", "clamp_moment", "energy"):
+        assert relative_error(got[name], getattr(ref, name)) < TOL, name
+
+
+def test_beam_parameters_and_the_node_output_are_honoured(fmu, unzipped):
+    """Another beam set through the parameters (and J = 0, where the slope is condensed)."""
+    for beam in (dict(L=0.6, m=0.2, J=5e-5, rho="0.3", EI="0.5*(1+x)"), dict(J=0)):
+        model = fd_model(**beam)
+        parameters = {"L": model.L, "m": model.m, "J": model.J, "node": 40}
+        for name in ("rho", "EI"):
+            parameters.update({f"{name}[{i + 1}]": v for i, v in enumerate(model.sample(name, model.x))})
+        steps = 800
+        cart = smoothstep_cart(0.0, 0.3, 0.5)(GRID[: steps + 1])
+        ref = simulate(model, CartSamples(GRID[: steps + 1], *cart), GRID[steps], STEP, nodes=True)
+        got = run_cs(instance(fmu, unzipped), cart, hermite_derivatives(cart), parameters=parameters)
+        for name in ("tip", "tip_slope", "clamp_moment", "energy"):
+            assert relative_error(got[name], getattr(ref, name)) < TOL, (beam, name)
+        assert relative_error(got["w_node"], ref.w[:, 40]) < TOL
+
+
+def test_inputs_are_extrapolated_to_the_step_end(fmu, unzipped):
+    """Outputs read before the master sets new inputs belong to the end of the step."""
+    inst = start(instance(fmu, unzipped), (0.1, 0.2, 0.3))
+    inst.setRealInputDerivatives([inst.vr["f_ddot"]] * 3 + [inst.vr["f"]], [1, 2, 3, 1], [4.0, 5.0, 6.0, 9.0])
+    inst.doStep(0.0, 0.5)
+    h = 0.5
+    taylor = [0.1, 0.2, 0.3, 4.0, 5.0, 6.0]  # f's own first derivative is f_dot's value
+    expected = [sum(c * h ** (k - i) / math.factorial(k - i) for k, c in enumerate(taylor) if k >= i)
+                for i in range(3)]
+    assert inst.getReal([inst.vr[n] for n in INPUTS]) == pytest.approx(expected, rel=1e-15)
+    assert inst.getReal([inst.vr["w_node"]]) == pytest.approx([expected[0]], rel=1e-15)
+    inst.terminate()
+    inst.freeInstance()
+
+
+def test_energy_is_conserved_while_the_cart_stands_still(fmu, unzipped):
+    parameters, _, _ = problem1_start(fd_model())
+    hold = np.full(1001, 0.7), np.zeros(1001), np.zeros(1001)
+    energy = run_cs(instance(fmu, unzipped), hold, parameters=parameters, outputs=["energy"])["energy"]
+    assert energy[0] > 1e-3 and np.ptp(energy) < 1e-11 * energy[0]
+
+
+def test_fmu_state_round_trip(fmu, unzipped):
+    """A snapshot holds the modal state: restoring it replays the same steps exactly."""
+    cart, _ = plan_signals(2)
+    inst = start(instance(fmu, unzipped), (cart[0][0], 0.0, 0.0))
+    in_vr, tip_vr = [inst.vr[n] for n in INPUTS], [inst.vr["tip"]]
+
+    def steps(first, last):
+        for j in range(first, last):
+            inst.setReal(in_vr, [c[j] for c in cart])
+            inst.doStep(GRID[j], STEP)
+        return inst.getReal(tip_vr)[0]
+
+    steps(0, 1200)
+    state = inst.getFMUstate()
+    tip = steps(1200, 1300)
+    inst.setFMUstate(state)
+    assert steps(1200, 1300) == tip and abs(tip - cart[0][1300]) > 1e-4
+    inst.freeFMUstate(state)
+    inst.terminate()
+    inst.freeInstance()
+
+
+# ---- Model Exchange -----------------------------------------------------------------
+
+def test_me_derivatives_are_the_python_models(fmu, unzipped):
+    model = fd_model()
+    rng = np.random.default_rng(1)
+    q, q_t, f = 0.4 + 1e-3 * rng.standard_normal(N + 1), rng.standard_normal(N + 1), 0.4
+    me = start(instance(fmu, unzipped, model=True), (f, 0.0, 0.0))
+    me.enterContinuousTimeMode()
+    x, dx = (c_double * (2 * N + 2))(*q, *q_t), (c_double * (2 * N + 2))()
+    me.setContinuousStates(x, 2 * N + 2)
+    me.getDerivatives(dx, 2 * N + 2)
+    # the derivatives through the factored stiffness, as plant/model.py defines K and b0
+    u = q - model.r * f
+    want = -(model.G.T @ (model.strain_weights * (model.G @ u))) / model.M.diagonal()
+    assert np.array_equal(np.array(dx)[: N + 1], q_t)
+    assert relative_error(np.array(dx)[N + 1:], want) < 1e-12
+    energy = me.getReal([me.vr["energy"]])[0]
+    assert energy == pytest.approx(float(model.energy(q, q_t, f, 0.0)), rel=1e-12)
+    me.terminate()
+    me.freeInstance()
+
+
+def test_me_matches_the_reference_within_the_solver_tolerance(fmu, unzipped):
+    """FMU2Model driven by scipy's Radau with the input evaluated at every stage (fmpy's
+    simulate_fmu would hold it between output points)."""
+    model, cart, t_end, rtol = fd_model(), smoothstep_cart(0.4, 0.0, 1.0), 1.5, 1e-6
+    ref = simulate(model, cart, t_end, STEP)
+    me = start(instance(fmu, unzipped, model=True), cart(np.array(0.0)))
+    me.enterContinuousTimeMode()
+    n, in_vr = 2 * N + 2, [me.vr[k] for k in INPUTS]
+    x, dx = (c_double * n)(), (c_double * n)()
+    me.getContinuousStates(x, n)
+
+    def rhs(t, y):
+        me.setTime(t)
+        me.setReal(in_vr, [float(v) for v in cart(np.array(t))])
+        x[:] = y
+        me.setContinuousStates(x, n)
+        me.getDerivatives(dx, n)
+        return np.array(dx)
+
+    jac = scipy.sparse.bmat([[None, scipy.sparse.identity(N + 1)],
+                             [-scipy.sparse.diags(1 / model.M.diagonal()) @ model.K, None]], format="csc")
+    sol = solve_ivp(rhs, (0.0, t_end), np.array(x), method="Radau", jac=jac, rtol=rtol, atol=1e-3 * rtol,
+                    t_eval=ref.t)
+    me.terminate()
+    me.freeInstance()
+    assert sol.success
+    assert relative_error(sol.y[1], ref.tip) < 10 * rtol
+
+
+# ---- fmpy's simulate_fmu -----------------------------------------------------------
+
+def test_simulate_fmu_runs_both_interfaces(fmu, unzipped):
+    model = fd_model()
+    cart, _ = plan_signals(2)
+    signal = np.array(list(zip(GRID, *cart)), dtype=[("time", float)] + [(n, float) for n in INPUTS])
+    ref = simulate(model, CartSamples(GRID, *cart), T_END, STEP)
+    # CS: fmpy interpolates the inputs linearly and holds them within a step (no derivatives)
+    cs = simulate_fmu(fmu, fmi_type="CoSimulation", stop_time=T_END, output_interval=STEP, input=signal,
+                      start_values={"f": cart[0][0]}, output=["tip", "energy"])
+    assert relative_error(cs["tip"], ref.tip) < 1e-3
+
+    # ME with the cart held, from the first mode shape (CVode's BDF would crawl through any
+    # excitation of the highest modes): energy is conserved, and the tip follows the mode, to
+    # the solver's global error (fmpy gives CVode atol = rtol)
+    omega, phi = model.modes
+    shape = 0.01 * phi[:, 0] / abs(phi[1, 0])
+    profile = np.r_[shape[1:], 0.0]
+    start_values = {**start_parameters(model, profile, np.zeros(N + 1), shape[0], 0.0), "f": 0.7}
+    me = simulate_fmu(fmu, fmi_type="ModelExchange", stop_time=1.0, output_interval=1e-3, relative_tolerance=1e-8,
+                      start_values=start_values, output=["tip", "energy"])
+    exact = 0.7 + shape[1] * np.cos(omega[0] * me["time"])
+    assert np.ptp(me["energy"]) < 1e-4 * me["energy"][0]
+    assert np.max(np.abs(me["tip"] - exact)) < 1e-4 * abs(shape[1])
+
+
+# ---- errors ---------------------------------------------------------------------------
+
+def test_invalid_parameters_are_rejected_with_a_message(fmu, unzipped):
+    inst = instance(fmu, unzipped)
+    vr = inst.vr
+    assert "must be a finite number" in rejected(inst, inst.setReal, [vr["rho[2]"]], [math.nan])
+    assert "\"m\" = -1 is outside [0, inf]" in rejected(inst, inst.setReal, [vr["m"]], [-1.0])
+    assert "\"J\" = -1e-05 is outside" in rejected(inst, inst.setReal, [vr["J"]], [-1e-5])
+    assert "\"EI[7]\" = -2 is outside" in rejected(inst, inst.setReal, [vr["EI[7]"]], [-2.0])
+    assert f"\"node\" = {N + 1} is outside [0, {N}]" in rejected(inst, inst.setInteger, [vr["node"]], [N + 1])
+    assert "calculated parameter \"omega[1]\" cannot be set" in rejected(inst, inst.setReal, [vr["omega[1]"]], [1.0])
+    inst.setupExperiment(startTime=0.0)
+    inst.enterInitializationMode()
+    for name, value, message in (("rho[3]", 0.0, "rho[3] = 0 must be > 0"), ("EI[151]", 0.0, "EI[151] = 0 must be > 0"),
+                                 ("L", 0.0, "L = 0 must be > 0"), ("dt", 0.0, "dt = 0 must be > 0")):
+        good = inst.getReal([vr[name]])
+        inst.setReal([vr[name]], [value])  # inside [min, max], but model_check wants > 0
+        assert message in rejected(inst, inst.exitInitializationMode)
+        inst.setReal([vr[name]], good)  # still in initialization mode: fix it and go on
+    inst.exitInitializationMode()
+    assert "fixed parameter \"L\" cannot be set in step mode" in rejected(inst, inst.setReal, [vr["L"]], [1.0])
+    assert "dt = 0 must be > 0" in rejected(inst, inst.setReal, [vr["dt"]], [0.0])  # tunable, checked, undone
+    assert inst.getReal([vr["dt"]]) == [STEP]
+    inst.setReal([vr["dt"]], [2.5e-4])
+    inst.setInteger([vr["node"]], [0])
+    inst.doStep(0.0, STEP)
+    assert inst.getReal([vr["w_node"]]) == inst.getReal([vr["tip"]])
+    inst.terminate()
+    inst.freeInstance()
+
+
+def test_calls_in_the_wrong_state_are_rejected_with_a_message(fmu, unzipped):
+    inst = instance(fmu, unzipped)
+    assert "fmi2DoStep must not be called in instantiated mode" in rejected(inst, inst.doStep, 0.0, STEP)
+    assert "must not be called in instantiated mode" in rejected(inst, inst.exitInitializationMode)
+    start(inst, (0.0, 0.0, 0.0))
+    assert "must not be called in step mode" in rejected(inst, inst.enterInitializationMode)
+    assert "differs from the FMU time" in rejected(inst, inst.doStep, 1.0, STEP)
+    assert "order 4 of \"f_ddot\" is not in [1, 3]" in rejected(
+        inst, inst.setRealInputDerivatives, [inst.vr["f_ddot"]], [4], [0.0])
+    assert inst.dll.fmi2EnterEventMode(c_void_p(inst.component)) == 3  # FMU2Slave has no ME methods
+    assert "fmi2EnterEventMode is a Model Exchange function" in inst.log[-1][1]
+    inst.terminate()
+    assert "must not be called in terminated mode" in rejected(inst, inst.doStep, 0.0, STEP)
+    inst.freeInstance()
+
+    me = instance(fmu, unzipped, model=True)
+    me.setupExperiment(startTime=0.0)
+    me.enterInitializationMode()
+    assert me.dll.fmi2SetRealInputDerivatives(c_void_p(me.component), (c_uint * 1)(me.vr["f"]), 1,
+                                              (c_int * 1)(1), (c_double * 1)(1.0)) == 3  # no ME wrapper
+    assert "is a Co-Simulation function, but this is a Model Exchange instance" in me.log[-1][1]
+    me.exitInitializationMode()
+    me.enterContinuousTimeMode()
+    assert f"expected {2 * N + 2} continuous states, got 3" in rejected(
+        me, me.getContinuousStates, (c_double * 3)(), 3)
+    me.terminate()
+    me.freeInstance()
+
+
+# ---- the sources in the FMU -------------------------------------------------------------
+
+def test_sources_in_the_fmu_rebuild_standalone(fmu, tmp_path):
+    folder = Path(extract(fmu, tmp_path / "fmu"))
+    md = read_model_description(fmu)
+    files = md.buildConfigurations[0].sourceFileSets[0].sourceFiles
+    binary = next((folder / "binaries").rglob("flatbeam_plant.so"))
+    original = simulate_fmu(fmu, stop_time=0.2, output_interval=STEP, start_values={"f_ddot": 1.0}, output=["tip"])
+    binary.unlink()
+    subprocess.run(["cc", *CFLAGS, *files, "-o", str(binary), "-lm"], cwd=folder / "sources",
+                   check=True, capture_output=True)
+    rebuilt = simulate_fmu(folder, stop_time=0.2, output_interval=STEP, start_values={"f_ddot": 1.0},
+                           output=["tip"])
+    assert np.array_equal(rebuilt["tip"], original["tip"]) and np.ptp(original["tip"]) > 1e-3

@@ -119,6 +119,26 @@ def cmd_export(args) -> int:
         path = export_modelica(args.out, beam, n_intervals=args.n)
         print(f"wrote {path} (package FlatBeam: Plant, Examples.RestToRest)")
         return 0
+    if args.what == "plant-fmu":
+        from integration.plant_fmu import export_plant_fmu
+
+        beam, _ = _plan_inputs(args)
+        path = export_plant_fmu(args.out, beam, n_intervals=args.n, fmi_version=args.fmi)
+        print(f"wrote {path} (FMI {args.fmi}, {args.n} intervals, validated with fmpy)")
+        return 0
+    if args.what == "system":
+        import tempfile
+
+        from fmu_planner.planner import make_plan
+        from integration.system import build_system, export_ssp
+
+        beam, transfer = _plan_inputs(args)
+        plan = make_plan(beam, transfer)
+        with tempfile.TemporaryDirectory() as work:
+            fmus = build_system(plan, work, args.n)
+            path = export_ssp(plan, fmus, args.out)
+        print(f"wrote {path} (SystemStructure.ssd, planner and plant FMUs, plant start state bound)")
+        return 0
     raise ValueError(f"export {args.what!r}: not available")
 
 
@@ -157,7 +177,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_plan)
 
     p = sub.add_parser("export", help="export an FMU")
-    p.add_argument("what", choices=("planner-fmu", "modelica"), help="what to export")
+    p.add_argument("what", choices=("planner-fmu", "plant-fmu", "modelica", "system"),
+                   help="planner-fmu, plant-fmu, modelica (.mo), or system (.ssp: both FMUs coupled)")
     p.add_argument("out", help="output file (.fmu)")
     src = p.add_mutually_exclusive_group()
     src.add_argument("--problem", type=int, choices=(1, 2), help="the paper's Problem 1 or 2 (default 2)")

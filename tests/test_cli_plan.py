@@ -56,3 +56,17 @@ def test_export_modelica(tmp_path, capsys):
     assert "package FlatBeam" in text and "parameter Integer n(min = 4) = 12" in text
     assert main(["export", "modelica", str(tmp_path / "bad.mo"), "-n", "1"]) == 2
     assert "n_intervals = 1" in capsys.readouterr().err and not (tmp_path / "bad.mo").exists()
+
+
+def test_export_plant_fmu_and_system(tmp_path, capsys):
+    import zipfile
+
+    from fmpy.validation import validate_fmu
+
+    assert main(["export", "plant-fmu", str(tmp_path / "plant.fmu"), "-n", "20"]) == 0
+    assert validate_fmu(str(tmp_path / "plant.fmu")) == []
+    assert main(["export", "system", str(tmp_path / "s.ssp"), "--problem", "2", "-n", "20"]) == 0
+    names = zipfile.ZipFile(tmp_path / "s.ssp").namelist()
+    assert "SystemStructure.ssd" in names and sum(n.endswith(".fmu") for n in names) == 2
+    assert main(["export", "plant-fmu", str(tmp_path / "bad.fmu"), "-n", "2"]) == 2
+    assert not (tmp_path / "bad.fmu").exists()

@@ -25,14 +25,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from fmu_planner.planner import make_plan, problem  # noqa: E402
 from reference_plan import plan_reference  # noqa: E402
 
+from _timing import best_of  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
 
-def best_of(fn, repeat):
-    out = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        out.append(time.perf_counter() - t0)
-    return min(out)
 
 
 def _naive_worker(order, conn):

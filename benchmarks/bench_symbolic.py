@@ -15,19 +15,12 @@ import time
 
 import sympy as sp
 
+from _timing import best_of  # benchmarks/ is on sys.path when run as a script
 from symbolic.beam import Beam, x
 from symbolic.generating import generating_functions
 from symbolic.numeric import numeric_generating_functions
 from symbolic.sympy_route import _first_tips, nested_integrals
 
-
-def best_of(fn, repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
 
 
 def _baseline_worker(K, conn):

@@ -22,7 +22,7 @@ from typing import Any
 import mpmath
 import numpy as np
 
-from symbolic.beam import Beam, load_toml
+from symbolic.beam import Beam, load_toml, reject_unknown_keys
 from symbolic.generating import GeneratingFunctions, SeriesCoefficients, generating_functions
 
 from .flat_output import Constant, FlatOutputSource, PlanError, as_source
@@ -58,9 +58,7 @@ class Transfer:
 
     @classmethod
     def from_mapping(cls, table: dict) -> "Transfer":
-        unknown = sorted(set(table) - set(TRANSFER_KEYS))
-        if unknown:
-            raise PlanError(f"[transfer] has unknown key(s) {', '.join(unknown)}; allowed: {', '.join(TRANSFER_KEYS)}")
+        reject_unknown_keys(table, TRANSFER_KEYS, "transfer", PlanError)
         return cls(**table)
 
     @property

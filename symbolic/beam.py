@@ -185,9 +185,7 @@ class Beam:
     @classmethod
     def from_mapping(cls, table: dict) -> "Beam":
         """From a dict with keys L, m, J, rho, EI; a missing key takes the experiment's value."""
-        unknown = sorted(set(table) - set(BEAM_KEYS))
-        if unknown:
-            raise BeamError(f"[beam] has unknown key(s) {', '.join(unknown)}; allowed: {', '.join(BEAM_KEYS)}")
+        reject_unknown_keys(table, BEAM_KEYS, "beam", BeamError)
         return cls(**table)
 
     @classmethod
@@ -200,6 +198,13 @@ class Beam:
 
     def describe(self) -> str:
         return f"L={self.L}, m={self.m}, J={self.J}, rho(x)={self.rho}, EI(x)={self.EI}"
+
+
+def reject_unknown_keys(table: dict, allowed: tuple[str, ...], section: str, error: type[Exception]) -> None:
+    """A config table may hold only the allowed keys: a typo is an error, not a silent default."""
+    unknown = sorted(set(table) - set(allowed))
+    if unknown:
+        raise error(f"[{section}] has unknown key(s) {', '.join(unknown)}; allowed: {', '.join(allowed)}")
 
 
 def load_toml(path: str | Path) -> dict:

@@ -12,14 +12,18 @@ export; everything else is a parameter whose start value comes from the beam:
   ``deflection_dot_start[i]`` = w_t(x_(i-1), 0) - f_t(0) for i = 1..N,
   ``slope_start`` = w_x(0, 0), ``slope_dot_start`` = w_xt(0, 0) (ignored if J = 0);
   :func:`start_parameters` fills them from a profile.
-- ``dt``: the largest internal sub-step (tunable; s); ``node``: the node index
-  0..N whose displacement is the output ``w_node`` (tunable).
+- ``dt``: the largest internal sub-step (tunable; s). A step is propagated exactly
+  for its polynomial input (the modal propagation of plant.simulate, in C), so dt
+  changes results only by rounding.
+- ``node``: the node index 0..N whose displacement is the output ``w_node``
+  (tunable; start value N/2, mid-span).
 
 Inputs ``f``, ``f_dot``, ``f_ddot``: the cart position and its first two
 derivatives, which must belong together (a planner FMU's outputs). In
 Co-Simulation the beam follows f'' within a step as the Taylor polynomial of the
 inputs and of their input derivatives (up to order 3, e.g. d^k f_ddot/dt^k), and
-after a step the inputs hold their extrapolation to the step end. In Model
+after a step the inputs hold their extrapolation to the step end (FMI 3 has no
+input derivatives: f'' is held within a step there). In Model
 Exchange the beam is driven by ``f`` (M q'' + K q = b0 f); ``f_dot`` and
 ``f_ddot`` enter the energy and the clamp shear only.
 
@@ -74,7 +78,7 @@ def plant_table(model: FiniteDifferenceBeam, fmi_version: int = 2, *, dt: float 
     t.parameter("slope_dot_start", 0.0, unit="1/s", description="Tip slope rate w_xt(0, 0) (ignored if J = 0)")
     t.parameter("dt", dt, tunable=True, min=0.0, unit="s",
                 description="Largest internal sub-step of a Co-Simulation step (> 0)")
-    t.parameter("node", N, type="Integer", tunable=True, min=0, max=N,
+    t.parameter("node", N // 2, type="Integer", tunable=True, min=0, max=N,
                 description=f"Node index i (x_i = i L/N, 0..{N}) of the output w_node")
     t.calculated_parameter("omega", size=N, unit="rad/s",
                            description="Lowest natural angular frequencies with the cart held")

@@ -208,13 +208,13 @@ def test_frequencies_match_the_python_model(fmu, unzipped):
 
 def test_cs_matches_the_reference_for_a_rest_to_rest_plan(fmu, unzipped):
     cart, taylor = plan_signals(2)
-    ref = simulate(fd_model(), CartSamples(GRID, *cart), T_END, STEP)
+    ref = simulate(fd_model(), CartSamples(GRID, *cart), T_END, STEP, nodes=True)
     got = run_cs(instance(fmu, unzipped), cart, hermite_derivatives(cart))
     for name in ("tip", "tip_slope", "clamp_moment", "energy"):
         assert relative_error(got[name], getattr(ref, name)) < TOL, name
     # a third difference of the displacements: 1/h times the moments' rounding
     assert relative_error(got["clamp_shear"], ref.clamp_shear) < 300 * TOL
-    assert relative_error(got["w_node"], cart[0]) < 1e-14  # node N is the clamp, at the extrapolated f
+    assert relative_error(got["w_node"], ref.w[:, N // 2]) < TOL  # the default node: mid-span
     assert abs(got["tip"][-1]) < 1e-5 and got["energy"][-1] < 1e-9  # the plan comes to rest
 
     # the series' own derivatives differ from the quintic interpolant by O(dt^4) in f'';
@@ -223,6 +223,9 @@ def test_cs_matches_the_reference_for_a_rest_to_rest_plan(fmu, unzipped):
     held = run_cs(instance(fmu, unzipped), cart, None, outputs=["tip"])["tip"]
     assert relative_error(planner_fed, ref.tip) < 1e-9
     assert 1e-6 < relative_error(held, ref.tip) < 1e-2
+    # the propagation is exact for the step's polynomial input: sub-steps change only rounding
+    split = run_cs(instance(fmu, unzipped), cart, taylor, outputs=["tip"], parameters={"dt": 2.5e-4})["tip"]
+    assert relative_error(split, planner_fed) < 1e-12
 
 
 def test_cs_matches_the_reference_from_a_non_rest_start(fmu, unzipped):
@@ -252,9 +255,21 @@ def test_beam_parameters_and_the_node_output_are_honoured(fmu, unzipped):
         assert relative_error(got["w_node"], ref.w[:, 40]) < TOL
 
 
+def test_a_coarse_mesh_builds_and_matches_its_reference(tmp_path):
+    """N = 5: six coordinates, so the mode shapes need no padding (N = 150 has 151)."""
+    fmu = export_plant_fmu(tmp_path / "coarse.fmu", Beam.experiment(), n_intervals=5)
+    model = FiniteDifferenceBeam(Beam.experiment(), 5)
+    steps = 500
+    cart = smoothstep_cart(0.0, 0.3, 0.4)(GRID[: steps + 1])
+    ref = simulate(model, CartSamples(GRID[: steps + 1], *cart), GRID[steps], STEP)
+    got = run_cs(instance(fmu, extract(fmu, tmp_path / "x")), cart, hermite_derivatives(cart))
+    for name in ("tip", "tip_slope", "clamp_shear", "clamp_moment", "energy"):
+        assert relative_error(got[name], getattr(ref, name)) < TOL, name
+
+
 def test_inputs_are_extrapolated_to_the_step_end(fmu, unzipped):
     """Outputs read before the master sets new inputs belong to the end of the step."""
-    inst = start(instance(fmu, unzipped), (0.1, 0.2, 0.3))
+    inst = start(instance(fmu, unzipped), (0.1, 0.2, 0.3), {"node": N})  # node N is the clamp
     inst.setRealInputDerivatives([inst.vr["f_ddot"]] * 3 + [inst.vr["f"]], [1, 2, 3, 1], [4.0, 5.0, 6.0, 9.0])
     inst.doStep(0.0, 0.5)
     h = 0.5

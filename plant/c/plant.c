@@ -36,7 +36,7 @@
 
 #define N_INTERVALS N_w             /* nodes x_i = i h, i = 0..N; w_N = f is the clamp */
 #define N_COORDS (N_w + 1)          /* q = (slope, w_0..w_{N-1}) */
-#define MAX_SWEEPS 60               /* the Jacobi SVD takes about 15 for N = 150 */
+#define MAX_SWEEPS 60               /* the Jacobi SVD takes about 11 for N = 150 */
 #define N_TAYLOR 6                  /* f, f', ..., f^(5) at the step start */
 #define SERIES_LIMIT 1.0            /* phi-functions from their series below this omega dt */
 #define SERIES_TERMS 20             /* 1/20! < 1e-18 */
@@ -67,7 +67,7 @@ static void curvatures(const ModelData *m, double kappa[N_COORDS]) {
 static void accelerations(const ModelData *m, const double kappa[N_COORDS], double a[N_COORDS]) {
     double moment[N_COORDS];
     for (int i = 0; i < N_COORDS; i++) moment[i] = m->weight[i] * kappa[i];
-    for (int j = 0; j < N_COORDS; j++) {
+    for (int j = rotary(m) ? 0 : 1; j < N_COORDS; j++) {
         double force = 0.0;
         for (int c = 0; c < 3 && c <= j; c++) force -= m->band[j - c][c] * moment[j - c];
         a[j] = force / m->mass[j];

@@ -15,7 +15,6 @@ from pathlib import Path
 
 import numpy as np
 from fmpy import extract, read_model_description
-from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2Integer, fmi2Real, fmi2ValueReference
 
 
@@ -37,7 +36,12 @@ class Slave:
                              modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=instance)
         self.can_interpolate = bool(self.md.coSimulation.canInterpolateInputs)
         self.max_output_derivative = int(self.md.coSimulation.maxOutputDerivativeOrder or 0)
+        self.initialized = False
         self.fmu.instantiate()
+
+    def exit_initialization(self) -> None:
+        self.fmu.exitInitializationMode()
+        self.initialized = True
 
     def vr(self, name: str) -> int:
         if name not in self.vars:
@@ -62,9 +66,8 @@ class Slave:
 
     def close(self) -> None:
         try:
-            self.fmu.terminate()
-        except FMICallException:
-            pass  # not initialized (an error during set-up): freeing is all that is allowed
+            if self.initialized:  # fmi2Terminate is only allowed after initialization
+                self.fmu.terminate()
         finally:
             self.fmu.freeInstance()
             shutil.rmtree(self._dir, ignore_errors=True)
@@ -123,10 +126,10 @@ def cosimulate(planner: str | Path, plant: str | Path, t_end: float, step: float
             s.fmu.enterInitializationMode()
             if params:
                 s.set(params)
-        src.fmu.exitInitializationMode()
+        src.exit_initialization()
         outs, ins = list(connections), list(connections.values())
         dst.set(dict(zip(ins, src.get(outs))))
-        dst.fmu.exitInitializationMode()
+        dst.exit_initialization()
         t = np.linspace(0.0, t_end, n + 1)
         rec_src, rec_dst = record.get("planner", []), record.get("plant", [])
         names = [f"planner.{k}" for k in rec_src] + [f"plant.{k}" for k in rec_dst]

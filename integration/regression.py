@@ -21,8 +21,14 @@ from .system import build_system, run_system
 DATA = Path(__file__).resolve().parents[1] / "tests" / "data"
 EVERY = 10  # keep every 10th 1 ms sample
 # tolerance per column, relative to the column's largest magnitude: the runs are deterministic,
-# so this only absorbs compiler and libm differences between machines
+# so this only absorbs compiler, libm and eigen-solver rounding differences; the clamp shear is a
+# third difference over h and magnifies rounding ~160 times (integration/plant_fmu.py)
 RTOL = 1e-9
+RTOL_COLUMN = {"plant.clamp_shear": 1e-7}
+
+
+def tolerance(name: str) -> float:
+    return RTOL_COLUMN.get(name, RTOL)
 
 
 def reference_path(number: int) -> Path:
@@ -68,9 +74,9 @@ def run(update: bool = False) -> int:
             dev = compare(fresh, read_reference(path)) if path.exists() else {}
             print(f"problem {number}: {path}")
             for name, d in dev.items():
-                flag = "" if d <= RTOL else ("  CHANGED" if update else "  OUT OF TOLERANCE")
-                print(f"  {name:<22} max deviation {d:.2e} of max|value|{flag}")
-                failed |= d > RTOL
+                flag = "" if d <= tolerance(name) else ("  CHANGED" if update else "  OUT OF TOLERANCE")
+                print(f"  {name:<22} max deviation {d:.2e} of max|value| (tolerance {tolerance(name):.0e}){flag}")
+                failed |= d > tolerance(name)
             if update:
                 DATA.mkdir(parents=True, exist_ok=True)
                 write_csv(path, fresh)

@@ -10,3 +10,28 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 # the independent references in tests/ (reference.py, reference_plan.py) import as plain modules
 sys.path.insert(0, str(Path(__file__).parent))
+
+
+
+import pytest  # noqa: E402
+
+_PRINTER: list = []  # fmpy's own printer as a C callback, created once and never freed
+
+
+@pytest.fixture(autouse=True)
+def _fmpy_logger_proxy_restored():
+    """fmpy's logger proxy forwards every FMU message to ONE process-wide Python logger, the one
+    registered last (fmpy.logging.addLoggerProxy). Tests that register their own would leave it
+    pointing at a dead callback, and the next message through fmpy's default callbacks would crash
+    the process: after each test, point it back at fmpy's own printer."""
+    yield
+    from ctypes import byref
+
+    from fmpy.fmi2 import fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, printLogMessage
+    from fmpy.logging import addLoggerProxy
+
+    if not _PRINTER:
+        _PRINTER.append(fmi2CallbackLoggerTYPE(printLogMessage))
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = _PRINTER[0]  # the proxy adopts this as its target (and swaps in itself)
+    addLoggerProxy(byref(callbacks))

@@ -35,6 +35,8 @@ bool model_do_step(ModelData *m, double h, char *msg) { (void)m; (void)h; (void)
 void model_update_outputs(ModelData *m) { m->y = m->slope * m->time; }
 """
 
+LOGGERS_KEPT_ALIVE = []  # see the note where the loggers are registered
+
 
 def ramp_table() -> ModelTable:
     t = ModelTable("ramp", model_exchange=False)
@@ -65,7 +67,9 @@ def slave2(fmu, tmp_path, guid=None, model=False, log=None):
     callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
     callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
     addLoggerProxy(byref(callbacks))  # formats the printf-style FMI 2 messages
-    instance.callbacks_keepalive = callbacks
+    # fmpy's proxy keeps the last registered logger in a process-wide global, which fmpy's default
+    # callbacks route through too: the logger must outlive the instance, or a later log crashes
+    LOGGERS_KEPT_ALIVE.append(callbacks)
     try:
         instance.instantiate(callbacks=callbacks, loggingOn=True)
     except Exception:

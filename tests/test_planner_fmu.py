@@ -33,6 +33,9 @@ TOL = 1e-12  # relative to max |signal|
 CHANGED = {"T": 2.5, "p_end": -0.3}  # set as parameters, compared with a plan built with them
 
 
+LOGGERS_KEPT_ALIVE = []  # see the note where the loggers are registered
+
+
 @pytest.fixture(scope="module")
 def fmus(tmp_path_factory):
     folder = tmp_path_factory.mktemp("planner")
@@ -88,7 +91,9 @@ def slave2(fmu, tmp_path):
     callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
     callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
     addLoggerProxy(byref(callbacks))
-    s.callbacks_keepalive = callbacks
+    # fmpy's proxy keeps the last registered logger in a process-wide global, which fmpy's default
+    # callbacks route through too: the logger must outlive the instance, or a later log crashes
+    LOGGERS_KEPT_ALIVE.append(callbacks)
     s.instantiate(callbacks=callbacks, loggingOn=True)
     return s
 

@@ -4,7 +4,7 @@ references (tests/data, regenerated only by `flatbeam regression --update`)."""
 import numpy as np
 import pytest
 
-from integration.regression import RTOL, compare, fresh_run, read_reference, reference_path
+from integration.regression import RTOL, compare, fresh_run, read_reference, reference_path, tolerance
 
 
 @pytest.mark.parametrize("number", [1, 2])
@@ -13,8 +13,8 @@ def test_fresh_fmus_reproduce_the_stored_trajectories(number, tmp_path):
     assert len(stored["t"]) == 501 and stored["t"][-1] == pytest.approx(5.0)
     deviations = compare(fresh_run(number, tmp_path), stored)
     assert set(deviations) >= {"t", "planner.f", "plant.tip", "plant.energy"}
-    bad = {k: v for k, v in deviations.items() if v > RTOL}
-    assert not bad, f"out of tolerance {RTOL:g} (relative to max|value|): {bad}"
+    bad = {k: v for k, v in deviations.items() if v > tolerance(k)}
+    assert not bad, f"out of tolerance (relative to max|value|): {bad}"
 
 
 def test_compare_sees_a_change():

@@ -54,7 +54,7 @@ def cmd_coefficients(args) -> int:
     for k in range(gf.N + 1):
         vals = "".join(f"{decimal(v[k], d):>{w}}" for v in (gf.g_L, gf.dg_L, gf.h_L, gf.dh_L))
         print(f"{k:>3}  {gf.methods[k]:<15}{vals}")
-    print(f"\nseries f(t) = Σ c_l p^(2l)(t); tip w(0,t) and tip slope w_x(0,t) likewise\n")
+    print("\nseries f(t) = Σ c_l p^(2l)(t); tip w(0,t) and tip slope w_x(0,t) likewise\n")
     print(f"{'l':>3}  {'c_l (cart input)':>{w}}{'tip':>{w}}{'tip slope':>{w}}")
     for l in range(gf.N + 1):
         vals = "".join(f"{decimal(v[l], d):>{w}}" for v in (co.input, co.tip, co.tip_slope))

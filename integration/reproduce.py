@@ -9,7 +9,6 @@ draw the paper's Figures 2-4.
 from __future__ import annotations
 
 import json
-import sys
 import time
 from contextlib import contextmanager
 from pathlib import Path

@@ -5,7 +5,7 @@ import pytest
 import sympy as sp
 
 from fmu_planner.flat_output import Constant, ExponentialPolynomial, PlanError, as_source, t_sym
-from fmu_planner.planner import MotionPlan, Transfer, load_config, make_plan, problem
+from fmu_planner.planner import Transfer, load_config, make_plan, problem
 from symbolic.beam import x as x_sym
 
 

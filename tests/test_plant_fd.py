@@ -1,7 +1,6 @@
 """The finite-difference model: the documented equations, structure, and O(h^2) convergence to the FE reference."""
 
 import numpy as np
-import pytest
 
 from plant import FiniteDifferenceBeam, HermiteBeam, natural_frequencies, simulate
 from plant.inputs import smoothstep_cart

@@ -1,6 +1,5 @@
 """The paper's plans on the Python reference plants: no residual vibration beyond the plant's own error."""
 
-import numpy as np
 import pytest
 
 from fmu_planner.planner import MotionPlan, make_plan, problem

@@ -27,28 +27,9 @@ from fmu_planner.planner import make_plan, problem
 from integration.fmu import ModelTable, build_fmu
 from integration.planner_fmu import OUTPUTS, build_planner_fmu
 
-HOST_C = r"""
-#define _POSIX_C_SOURCE 199309L
-#include <dlfcn.h>
-#include <stdio.h>
-#include <stdlib.h>
-#include <time.h>
-#include "fmi2Functions.h"
+from _c_host import HOST_PREAMBLE  # benchmarks/ is on sys.path when run as a script
 
-static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
-                   fmi2String category, fmi2String message, ...) {
-    (void)env; (void)name; (void)status;
-    fprintf(stderr, "[%s] %s\n", category, message);
-}
-
-static double now(void) {
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return ts.tv_sec + 1e-9 * ts.tv_nsec;
-}
-
-#define LOAD(f) f##TYPE *f; *(void **)&f = dlsym(lib, #f); if (!f) return 2
-
+HOST_C = HOST_PREAMBLE + r"""
 /* host LIB GUID STEPS DURATION VR...: steps of DURATION / STEPS, reading the VRs after each */
 int main(int argc, char **argv) {
     void *lib = argc >= 6 ? dlopen(argv[1], RTLD_NOW | RTLD_LOCAL) : NULL;

@@ -46,33 +46,14 @@ from fmu_planner.planner import make_plan, problem  # noqa: E402
 from integration.plant_fmu import INPUTS, OUTPUTS, export_plant_fmu  # noqa: E402
 from plant import CartSamples, FiniteDifferenceBeam, simulate  # noqa: E402
 
+from _c_host import HOST_PREAMBLE  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
+
 T_END, STEP = 3.0, 1e-3
 N_STEPS = round(T_END / STEP)
 # rtol = atol in cart-frame coordinates: a tighter atol, or absolute coordinates, only slow Radau down
 RADAU_TOLERANCES = (1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-11, 1e-12)
 
-HOST_C = r"""
-#define _POSIX_C_SOURCE 199309L
-#include <dlfcn.h>
-#include <stdio.h>
-#include <stdlib.h>
-#include <time.h>
-#include "fmi2Functions.h"
-
-static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
-                   fmi2String category, fmi2String message, ...) {
-    (void)env; (void)name; (void)status;
-    fprintf(stderr, "[%s] %s\n", category, message);
-}
-
-static double now(void) {
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return ts.tv_sec + 1e-9 * ts.tv_nsec;
-}
-
-#define LOAD(f) f##TYPE *f; *(void **)&f = dlsym(lib, #f); if (!f) return 2
-
+HOST_C = HOST_PREAMBLE + r"""
 /* host LIB GUID INPUTS.bin TIP.bin STEPS H REPEATS VR_F VR_F_DOT VR_F_DDOT VR_OUT1..VR_OUT6
  * INPUTS.bin: (STEPS + 1) rows of f, f', f'', f''', f'''', f'''''; TIP.bin: the first output. */
 int main(int argc, char **argv) {

@@ -10,44 +10,22 @@ measured here: plain sympy.integrate of the paper's nested integrals for k <= 6.
 from __future__ import annotations
 
 import argparse
-import multiprocessing as mp
 import time
 
-import sympy as sp
-
 from _timing import best_of  # benchmarks/ is on sys.path when run as a script
-from symbolic.beam import Beam, x
+from symbolic.beam import Beam
 from symbolic.generating import generating_functions
 from symbolic.numeric import numeric_generating_functions
-from symbolic.sympy_route import _first_tips, nested_integrals
+from symbolic.sympy_route import sympy_closed_forms
 
-
-
-def _baseline_worker(K, conn):
-    beam = Beam.experiment()
-    t0 = time.perf_counter()
-    g, h = sp.Integer(1), x
-    g_tip, h_tip = _first_tips(beam)
-    for k in range(1, K + 1):
-        g = nested_integrals(beam, k, g, g_tip if k == 1 else 0)
-        h = nested_integrals(beam, k, h, h_tip if k == 1 else 0)
-        vals = [sp.N(e.subs(x, beam.L), 30) for e in (g, sp.diff(g, x), h, sp.diff(h, x))]
-        conn.send((k, time.perf_counter() - t0, vals))
 
 
 def sympy_baseline(K: int, limit: float):
-    """(highest k reached, seconds to reach it) for plain sympy.integrate, stopped after ``limit``."""
-    ctx = mp.get_context("fork")
-    parent, child = ctx.Pipe(duplex=False)
-    proc = ctx.Process(target=_baseline_worker, args=(K, child), daemon=True)
-    proc.start()
-    reached, elapsed = 0, 0.0
-    deadline = time.monotonic() + limit
-    while reached < K and parent.poll(max(0.0, deadline - time.monotonic())):
-        reached, elapsed, _ = parent.recv()
-    proc.terminate()
-    proc.join()
-    return reached, elapsed
+    """(highest k reached, seconds) for plain sympy.integrate of the nested integrals, k <= K,
+    stopped after ``limit`` s: the package's own sympy route, which runs exactly that."""
+    t0 = time.perf_counter()
+    forms = sympy_closed_forms(Beam.experiment(), K, budget=limit)
+    return len(forms), time.perf_counter() - t0
 
 
 def main() -> None:

@@ -18,6 +18,7 @@ from fmpy.fmi3 import FMU3Slave
 from fmpy.logging import addLoggerProxy
 from fmpy.validation import validate_fmu
 
+from c_host import HOST_PREAMBLE  # tests/ is on sys.path (conftest)
 from integration.fmu import FmuBuildError, ModelTable, build_fmu, config_header
 from integration.fmu.build import CFLAGS
 from integration.fmu.examples.oscillator import build, free_response, oscillator_table
@@ -391,25 +392,7 @@ def test_sources_in_the_fmu_rebuild_standalone(fmus, tmp_path, version):
     assert np.max(np.abs(r["x[2]"] - free_response(r["time"], 4.0)[0])) < 1e-9
 
 
-HOST_C = r"""
-#include <dlfcn.h>
-#include <stdarg.h>
-#include <stdio.h>
-#include "fmi2Functions.h"
-
-static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
-                   fmi2String category, fmi2String message, ...) {
-    va_list args;
-    (void)env; (void)name; (void)status;
-    va_start(args, message);
-    fprintf(stderr, "[%s] ", category);
-    vfprintf(stderr, message, args);
-    fputc('\n', stderr);
-    va_end(args);
-}
-
-#define LOAD(f) f##TYPE *f; *(void **)&f = dlsym(lib, #f); if (!f) return 2
-
+HOST_C = HOST_PREAMBLE + r"""
 int main(int argc, char **argv) {
     void *lib = argc == 3 ? dlopen(argv[1], RTLD_NOW | RTLD_LOCAL) : NULL;
     fmi2CallbackFunctions callbacks = {logger, NULL, NULL, NULL, NULL};

@@ -23,6 +23,7 @@ from fmpy.fmi3 import FMU3Slave
 from fmpy.logging import addLoggerProxy
 from fmpy.validation import validate_fmu
 
+from c_host import HOST_PREAMBLE  # tests/ is on sys.path (conftest)
 from fmu_planner.flat_output import PlanError
 from fmu_planner.planner import PROBLEMS, Transfer, make_plan, problem
 from integration.fmu.build import CFLAGS
@@ -428,25 +429,7 @@ def test_random_call_sequences_never_crash_the_process(fmus, tmp_path):
 
 # ---- other masters: a C program without Python, libcosim ------------------------------
 
-HOST_C = r"""
-#include <dlfcn.h>
-#include <stdarg.h>
-#include <stdio.h>
-#include "fmi2Functions.h"
-
-static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
-                   fmi2String category, fmi2String message, ...) {
-    va_list args;
-    (void)env; (void)name; (void)status;
-    va_start(args, message);
-    fprintf(stderr, "[%s] ", category);
-    vfprintf(stderr, message, args);
-    fputc('\n', stderr);
-    va_end(args);
-}
-
-#define LOAD(f) f##TYPE *f; *(void **)&f = dlsym(lib, #f); if (!f) return 2
-
+HOST_C = HOST_PREAMBLE + r"""
 int main(int argc, char **argv) {
     void *lib = argc == 3 ? dlopen(argv[1], RTLD_NOW | RTLD_LOCAL) : NULL;
     fmi2CallbackFunctions callbacks = {logger, NULL, NULL, NULL, NULL};

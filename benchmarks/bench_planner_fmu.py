@@ -1,40 +1,64 @@
-"""Planner FMU speed: the time per doStep plus reading the five outputs.
+"""Planner FMU speed (issue 15): the time per doStep plus reading the five outputs, the table against
+the direct evaluation it replaces, measured in the same run.
 
-Prints, in one run, for Problems 1 and 2 (N = 20, steps inside the motion):
-- a C host without Python (compiled here, -O2), the goal being <= 5 us per step;
-- fmpy driving the planner FMU;
-- fmpy driving a Python-in-FMU implementation of the same plan (pythonfmu 0.7.0:
-  its doStep calls fmu_planner.planner.MotionPlan.signals); if pythonfmu is
-  missing or its FMU cannot be built, the same Python call is timed directly;
-- fmpy's own per-call overhead and that of the C host, from a trivial FMU of
-  the same toolkit with the same five outputs (y = t).
+Prints, for Problems 1 and 2 (N = 20, steps inside the motion, T = 3 s):
+- a C host without Python (compiled here, -O2): the FMU as built (outputs from the piecewise
+  Chebyshev table) and the baseline, the same sources compiled with -DPLANNER_DIRECT (the series
+  evaluated at every step, as before the table), runs interleaved, best of --repeats, wall and CPU
+  time, their ratio; the goal is <= 1 us per step;
+- instructions per step (valgrind callgrind, the difference of two run lengths), load-independent,
+  if valgrind is installed (--no-instructions skips it);
+- the table: pieces, bytes, the ModelData size (copied as the FMU state), build time (the exit of
+  initialization in the C host, and the build alone in fmu_planner/fmu/probe.c);
+- the toolkit's own per-step cost: a trivial FMU of the same toolkit with the same five outputs (y = t);
+- fmpy driving the planner FMU and the trivial one;
+- the Problem 2 co-simulation (planner -> plant, n = 150, 5000 steps of 1 ms) with tools/cosim_host.c,
+  the whole process (load, instantiate, initialize, steps), with the table and with the direct planner.
+The machine's load average is printed with the results: the machine is shared, CPU time and
+instruction counts are the figures to compare.
 
-    python benchmarks/bench_planner_fmu.py [--c-steps 300000] [--fmpy-steps 20000]
+    python benchmarks/bench_planner_fmu.py [--c-steps 200000] [--repeats 5] [--fmpy-steps 20000]
 """
 from __future__ import annotations
 
 import argparse
+import os
+import shutil
 import subprocess
 import tempfile
-import textwrap
 import time
 from pathlib import Path
 
-from _c_host import HOST_PREAMBLE  # benchmarks/ is on sys.path when run as a script
-from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Slave
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("FLATBEAM_PLATFORMS", "host")
 
-from fmu_planner.fmu import OUTPUTS, build_planner_fmu
-from fmu_planner.planner import make_plan, problem
-from fmukit import ModelTable, build_fmu
+from _c_host import HOST_PREAMBLE  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
+from fmpy import extract, read_model_description  # noqa: E402
+from fmpy.fmi2 import FMU2Slave  # noqa: E402
+
+from fmu_planner.fmu import OUTPUTS, build_planner_fmu  # noqa: E402
+from fmu_planner.planner import make_plan, problem  # noqa: E402
+from fmukit import ModelTable, build_fmu  # noqa: E402
+from fmukit.build import CFLAGS  # noqa: E402
+
+REPO = Path(__file__).resolve().parent.parent
+PROBE = REPO / "fmu_planner" / "fmu" / "probe.c"
+COSIM_HOST = REPO / "tools" / "cosim_host.c"
 
 HOST_C = HOST_PREAMBLE + r"""
-/* host LIB GUID STEPS DURATION VR...: steps of DURATION / STEPS, reading the VRs after each */
+static double cpu_now(void) {
+    struct timespec ts;
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return ts.tv_sec + 1e-9 * ts.tv_nsec;
+}
+
+/* host LIB GUID STEPS DURATION VR...: steps of DURATION / STEPS, reading the VRs after each. Prints the
+ * exit of initialization (wall, CPU), the time per step (wall, CPU) and a checksum of the first VR. */
 int main(int argc, char **argv) {
     void *lib = argc >= 6 ? dlopen(argv[1], RTLD_NOW | RTLD_LOCAL) : NULL;
     fmi2CallbackFunctions callbacks = {logger, NULL, NULL, NULL, NULL};
     fmi2ValueReference vr[16];
-    fmi2Real y[16], checksum = 0.0, t0;
+    fmi2Real y[16], checksum = 0.0, t0, c0;
     const int steps = atoi(argv[3]), n_vr = argc - 5;
     const double h = atof(argv[4]) / steps;
     fmi2Component c;
@@ -46,14 +70,16 @@ int main(int argc, char **argv) {
     if (!c || fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0) != fmi2OK ||
         fmi2EnterInitializationMode(c) != fmi2OK) return 3;
     t0 = now();
+    c0 = cpu_now();
     if (fmi2ExitInitializationMode(c) != fmi2OK) return 3;
-    printf("%.9g ", now() - t0);
+    printf("%.9g %.9g ", now() - t0, cpu_now() - c0);
     t0 = now();
+    c0 = cpu_now();
     for (int n = 0; n < steps; n++) {
         if (fmi2DoStep(c, n * h, h, fmi2True) != fmi2OK || fmi2GetReal(c, vr, n_vr, y) != fmi2OK) return 4;
         checksum += y[0];
     }
-    printf("%.9g %.17g\n", (now() - t0) / steps, checksum);
+    printf("%.9g %.9g %.17g\n", (now() - t0) / steps, (cpu_now() - c0) / steps, checksum);
     fmi2FreeInstance(c);
     return 0;
 }
@@ -67,28 +93,12 @@ bool model_do_step(ModelData *m, double h, char *msg) { (void)m; (void)h; (void)
 void model_update_outputs(ModelData *m) { m->f = m->f_dot = m->f_ddot = m->tip = m->tip_slope = m->time; }
 """
 
-PYTHONFMU_SLAVE = '''
-from pythonfmu import Fmi2Causality, Fmi2Slave, Real
 
-from fmu_planner.planner import make_plan, problem
-
-
-class PythonPlanner(Fmi2Slave):
-    """Problem {k} by the Python planner behind a PythonFMU."""
-
-    def __init__(self, **kwargs):
-        super().__init__(**kwargs)
-        self.plan = make_plan(*problem({k}))
-        self.f = self.f_dot = self.f_ddot = self.tip = self.tip_slope = 0.0
-        for name in ("f", "f_dot", "f_ddot", "tip", "tip_slope"):
-            self.register_variable(Real(name, causality=Fmi2Causality.output))
-
-    def do_step(self, current_time, step_size):
-        s = self.plan.signals([current_time + step_size])
-        self.f, self.f_dot, self.f_ddot = s.f[0], s.f_dot[0], s.f_ddot[0]
-        self.tip, self.tip_slope = s.tip[0], s.tip_slope[0]
-        return True
-'''
+def run(cmd, **kw) -> str:
+    out = subprocess.run([str(c) for c in cmd], capture_output=True, text=True, **kw)
+    if out.returncode != 0:
+        raise RuntimeError(f"{cmd[0]} failed ({out.returncode}): {out.stderr[-2000:]}")
+    return out.stdout
 
 
 def trivial_fmu(folder: Path) -> Path:
@@ -104,20 +114,57 @@ def output_vrs(fmu: Path) -> list[int]:
     return [by_name[n] for n in OUTPUTS]
 
 
-def c_host(folder: Path, fmu: Path, steps: int, duration: float) -> tuple[float, float]:
-    """(exit initialization, doStep + getReal) in seconds, from the C host."""
-    unzipped = Path(extract(fmu, folder / fmu.stem))
-    host = folder / "host"
-    if not host.exists():
-        (folder / "host.c").write_text(HOST_C)
-        subprocess.run(["cc", "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-I", str(unzipped / "sources"),
-                        str(folder / "host.c"), "-o", str(host), "-ldl"], check=True)
-    md = read_model_description(fmu)
-    binary = unzipped / "binaries" / "linux64" / f"{md.coSimulation.modelIdentifier}.so"
-    out = subprocess.run([str(host), str(binary), md.guid, str(steps), repr(duration),
-                          *map(str, output_vrs(fmu))], capture_output=True, text=True, check=True)
-    init, per_step, _ = out.stdout.split()
-    return float(init), float(per_step)
+class Unpacked:
+    """An FMU extracted: its binary, guid, sources, and (planner) the -DPLANNER_DIRECT baseline binary."""
+
+    def __init__(self, fmu: Path, folder: Path, direct: bool = False):
+        self.fmu, self.root = fmu, Path(extract(fmu, folder))
+        md = read_model_description(fmu)
+        self.guid, self.sources = md.guid, self.root / "sources"
+        self.binary = next((self.root / "binaries").rglob("*.so"))
+        self.direct = None
+        if direct:
+            files = md.buildConfigurations[0].sourceFileSets[0].sourceFiles
+            self.direct = folder / "direct" / self.binary.name
+            self.direct.parent.mkdir()
+            run(["cc", *CFLAGS, "-DPLANNER_DIRECT", "-I", self.sources, *(self.sources / f for f in files), "-o",
+                 self.direct, "-lm"])
+
+
+def compile_host(folder: Path, include: Path) -> Path:
+    (folder / "host.c").write_text(HOST_C)
+    run(["cc", "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-I", include, folder / "host.c", "-o",
+         folder / "host", "-ldl"])
+    return folder / "host"
+
+
+def c_host(host: Path, lib: Path, guid: str, vrs, steps: int, duration: float) -> tuple[float, ...]:
+    """(init wall, init CPU, step wall, step CPU, checksum) of one run."""
+    return tuple(float(v) for v in run([host, lib, guid, steps, repr(duration), *vrs]).split())
+
+
+def instructions(cmd, folder: Path) -> int:
+    out = folder / "callgrind.out"
+    run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}", *cmd])
+    for line in out.read_text().splitlines():
+        if line.startswith(("summary:", "totals:")):
+            return int(line.split()[1])
+    raise RuntimeError("no callgrind summary")
+
+
+def per_step_instructions(host: Path, lib: Path, guid: str, vrs, duration: float, folder: Path) -> float:
+    counts = [instructions([host, lib, guid, n, repr(duration), *vrs], folder) for n in (2000, 4000)]
+    return (counts[1] - counts[0]) / 2000
+
+
+def probe(sources: Path, folder: Path, T: float, s: float) -> dict[str, float]:
+    """The table's build alone (fmu_planner/fmu/probe.c): pieces, tolerance, build seconds, bytes."""
+    exe = folder / "probe"
+    if not exe.exists():
+        run(["cc", "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-I", sources, PROBE, sources / "gevrey.c",
+             "-o", exe, "-lm"])
+    words = run([exe, repr(T), repr(s)], input="", cwd=folder).splitlines()[0].split()
+    return {words[i]: float(words[i + 1]) for i in range(0, len(words), 2)}
 
 
 def fmpy_loop(folder: Path, fmu: Path, steps: int, duration: float) -> float:
@@ -140,56 +187,125 @@ def fmpy_loop(folder: Path, fmu: Path, steps: int, duration: float) -> float:
     return per_step
 
 
-def python_in_fmu(folder: Path, k: int, steps: int, duration: float) -> tuple[str, float]:
-    """(what was timed, seconds per step): the pythonfmu FMU, or the bare Python call if it cannot be built."""
-    try:
-        from pythonfmu.builder import FmuBuilder
+def timed_process(cmd) -> tuple[float, float]:
+    """(wall, CPU of the child) of one run of cmd."""
+    t0 = time.perf_counter()
+    proc = subprocess.Popen([str(c) for c in cmd], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    _, status, usage = os.wait4(proc.pid, 0)
+    wall = time.perf_counter() - t0
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    if proc.returncode != 0:
+        raise RuntimeError(f"{cmd[0]} failed ({proc.returncode}): {proc.stderr.read()[-2000:]}")
+    return wall, usage.ru_utime + usage.ru_stime
 
-        script = folder / f"python_planner{k}.py"
-        script.write_text(textwrap.dedent(PYTHONFMU_SLAVE).replace("{k}", str(k)))
-        fmu = Path(FmuBuilder.build_FMU(script, dest=folder / f"python_planner{k}.fmu"))
-        return "pythonfmu FMU via fmpy", fmpy_loop(folder, fmu, steps, duration)
-    except Exception as e:  # pythonfmu missing, or its build/loading failed here
-        print(f"  (pythonfmu FMU not available: {type(e).__name__}: {e}; timing plan.signals([t]) instead)")
-        plan, h = make_plan(*problem(k)), duration / steps
-        t0 = time.perf_counter()
-        for n in range(steps):
-            plan.signals([(n + 1) * h])
-        return "Python plan.signals([t]) per step", (time.perf_counter() - t0) / steps
+
+def cosim_rows(folder: Path, repeats: int) -> dict[str, tuple[float, float]]:
+    """Problem 2 through tools/cosim_host.c (5000 steps of 1 ms): best (wall, CPU) per planner variant."""
+    from integration.system import build_system
+
+    plan = make_plan(*problem(2))
+    fmus = build_system(plan, folder / "system", name="bench")
+    planner = Unpacked(fmus.planner, folder / "cosim_planner", direct=True)
+    plant = Unpacked(fmus.plant, folder / "cosim_plant")
+    host = folder / "cosim_host"
+    run(["cc", "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-I", planner.sources, COSIM_HOST, "-o", host, "-ldl"])
+    vr_p = {v.name: v.valueReference for v in read_model_description(fmus.planner).modelVariables}
+    vr_q = {v.name: v.valueReference for v in read_model_description(fmus.plant).modelVariables}
+    vrs = [*(vr_p[n] for n in ("f", "f_dot", "f_ddot")), *(vr_q[n] for n in ("f", "f_dot", "f_ddot", "tip"))]
+    best = {}
+    for _ in range(repeats):
+        for label, lib in (("table", planner.binary), ("direct", planner.direct)):
+            wall, cpu = timed_process([host, lib, planner.guid, plant.binary, plant.guid, 5000, "0.001",
+                                       folder / f"tip_{label}.bin", *vrs])
+            w, c = best.get(label, (float("inf"), float("inf")))
+            best[label] = (min(w, wall), min(c, cpu))
+    tips = {label: (folder / f"tip_{label}.bin").read_bytes() for label in best}
+    best["same tip"] = (float(tips["table"] == tips["direct"]),) * 2
+    return best
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--c-steps", type=int, default=300_000)
+    ap.add_argument("--c-steps", type=int, default=200_000)
+    ap.add_argument("--direct-steps", type=int, default=20_000)
+    ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--fmpy-steps", type=int, default=20_000)
-    ap.add_argument("--python-steps", type=int, default=1_000)
+    ap.add_argument("--no-instructions", action="store_true", help="skip the callgrind counts")
+    ap.add_argument("--no-cosim", action="store_true", help="skip the co-simulation row")
     args = ap.parse_args()
+    count = not args.no_instructions and shutil.which("valgrind") is not None
     with tempfile.TemporaryDirectory(prefix="bench-planner-fmu-") as tmp:
         folder = Path(tmp)
-        trivial = trivial_fmu(folder)
-        _, c_trivial = c_host(folder, trivial, args.c_steps, 3.0)
-        fmpy_trivial = fmpy_loop(folder, trivial, args.fmpy_steps, 3.0)
-        print("time per doStep + getReal of the 5 outputs (steps inside the motion, T = 3 s)\n")
-        print(f"{'':34} {'Problem 1':>12} {'Problem 2':>12}")
-        rows = {}
+        trivial = Unpacked(trivial_fmu(folder), folder / "trivial")
+        host = compile_host(folder, trivial.sources)
+        tvrs = output_vrs(trivial.fmu)
+        results, tables = {}, {}
         for k in (1, 2):
             plan = make_plan(*problem(k))
-            fmu = build_planner_fmu(plan, folder / f"planner{k}.fmu")
-            init, per_step = c_host(folder, fmu, args.c_steps, plan.T)
-            rows.setdefault("planner FMU, C host", []).append(per_step)
-            rows.setdefault("  (exit initialization, once)", []).append(init)
-            rows.setdefault("planner FMU via fmpy", []).append(fmpy_loop(folder, fmu, args.fmpy_steps, plan.T))
-            python_label, seconds = python_in_fmu(folder, k, args.python_steps, plan.T)
-            rows.setdefault(python_label, []).append(seconds)
-        rows["trivial FMU, C host (overhead)"] = [c_trivial] * 2
-        rows["trivial FMU via fmpy (overhead)"] = [fmpy_trivial] * 2
-        for label, (p1, p2) in rows.items():
-            print(f"{label:34} {p1 * 1e6:9.2f} us {p2 * 1e6:9.2f} us")
-        c_worst = max(rows["planner FMU, C host"])
-        ratio = [py / c for py, c in zip(rows[python_label], rows["planner FMU via fmpy"])]
-        print(f"\nC host: at most {c_worst * 1e6:.2f} us per step (goal <= 5 us: "
-              f"{'met' if c_worst <= 5e-6 else 'NOT met'}); through fmpy the Python-in-FMU plan is "
-              f"{min(ratio):.0f}-{max(ratio):.0f}x slower than the C FMU")
+            work = folder / f"planner{k}"
+            work.mkdir()
+            p = Unpacked(build_planner_fmu(plan, work / "planner.fmu"), work / "fmu", direct=True)
+            vrs = output_vrs(p.fmu)
+            best = {}
+            for _ in range(args.repeats):  # interleaved: the machine's load falls on both alike
+                for label, lib, steps in (("table", p.binary, args.c_steps), ("direct", p.direct, args.direct_steps)):
+                    r = c_host(host, lib, p.guid, vrs, steps, plan.T)
+                    old = best.get(label, (float("inf"),) * 4)
+                    best[label] = tuple(min(a, b) for a, b in zip(old, r[:4]))
+            if count:
+                for label, lib in (("table", p.binary), ("direct", p.direct)):
+                    best[label + " instructions"] = per_step_instructions(host, lib, p.guid, vrs, plan.T, work)
+            best["fmpy"] = fmpy_loop(work, p.fmu, args.fmpy_steps, plan.T)
+            results[k] = best
+            tables[k] = probe(p.sources, work, plan.T, plan.transfer.s)
+        overhead = min((c_host(host, trivial.binary, trivial.guid, tvrs, args.c_steps, 3.0)
+                        for _ in range(args.repeats)), key=lambda r: r[3])
+        overhead_instr = per_step_instructions(host, trivial.binary, trivial.guid, tvrs, 3.0, folder) if count else None
+        fmpy_trivial = fmpy_loop(folder, trivial.fmu, args.fmpy_steps, 3.0)
+        cosim = None if args.no_cosim else cosim_rows(folder, args.repeats)
+        load = os.getloadavg()
+
+    print("planner FMU: doStep + getReal of the 5 outputs, C host (steps inside the motion, T = 3 s)")
+    print(f"load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} on {os.cpu_count()} cores; best of "
+          f"{args.repeats} interleaved runs\n")
+    print(f"{'':44} {'Problem 1':>12} {'Problem 2':>12}")
+
+    def row(label, values, unit="us", scale=1e6, fmt="9.3f"):
+        cells = " ".join(f"{v * scale:{fmt}} {unit}" for v in values)
+        print(f"{label:44} {cells}")
+
+    r1, r2 = results[1], results[2]
+    row("table, wall", [r1["table"][2], r2["table"][2]])
+    row("table, CPU", [r1["table"][3], r2["table"][3]])
+    row("direct (baseline), wall", [r1["direct"][2], r2["direct"][2]])
+    row("direct (baseline), CPU", [r1["direct"][3], r2["direct"][3]])
+    row("ratio table / direct, CPU", [r["table"][3] / r["direct"][3] for r in (r1, r2)], "", 1.0)
+    if count:
+        row("instructions per step, table", [r1["table instructions"], r2["table instructions"]], "", 1.0, "9.0f")
+        row("instructions per step, direct", [r1["direct instructions"], r2["direct instructions"]], "", 1.0, "9.0f")
+        row("  of which the toolkit (trivial FMU)", [overhead_instr] * 2, "", 1.0, "9.0f")
+    row("trivial FMU (toolkit overhead), CPU", [overhead[3]] * 2)
+    row("exit initialization (table build), CPU", [r1["table"][1], r2["table"][1]], "ms", 1e3)
+    row("exit initialization, direct, CPU", [r1["direct"][1], r2["direct"][1]], "ms", 1e3)
+    row("table build alone (probe.c), CPU", [tables[1]["build_seconds"], tables[2]["build_seconds"]], "ms", 1e3)
+    row("table pieces (16 coefficients x 14 signals)", [tables[1]["pieces"], tables[2]["pieces"]], "", 1.0, "9.0f")
+    row("table in use", [tables[1]["table_bytes"], tables[2]["table_bytes"]], "kB", 1e-3, "9.1f")
+    row("ModelData (capacity; copied as FMU state)", [tables[1]["model_data_bytes"], tables[2]["model_data_bytes"]],
+        "kB", 1e-3, "9.1f")
+    row("planner FMU via fmpy (table)", [r1["fmpy"], r2["fmpy"]])
+    row("trivial FMU via fmpy (overhead)", [fmpy_trivial] * 2)
+    worst = max(r1["table"][3], r2["table"][3])
+    print(f"\nC host, table: at most {worst * 1e6:.3f} us CPU per step (goal <= 1 us: "
+          f"{'met' if worst <= 1e-6 else 'NOT met'}); the direct evaluation is "
+          f"{r1['direct'][3] / r1['table'][3]:.1f}x / {r2['direct'][3] / r2['table'][3]:.1f}x slower")
+    if cosim:
+        print("\nProblem 2 co-simulation, tools/cosim_host.c, 5000 steps of 1 ms, whole process (load, "
+              "instantiate, initialize, steps):")
+        for label in ("table", "direct"):
+            wall, cpu = cosim[label]
+            print(f"  planner {label:6}  wall {wall * 1e3:7.2f} ms   CPU {cpu * 1e3:7.2f} ms")
+        print(f"  goal <= 25 ms: {'met' if cosim['table'][1] <= 25e-3 else 'NOT met'} (CPU); the plant's tip is "
+              f"{'bit for bit the same' if cosim['same tip'][0] else 'NOT bit for bit the same'} with both planners")
 
 
 if __name__ == "__main__":

@@ -8,16 +8,22 @@ slope (they depend on the beam only, not on T or s), and the start and end
 pieces of the flat output that are not rest states (exponential polynomials,
 e.g. Problem 1's start). Tunable parameters (start values from the transfer):
 
-- ``T``       duration, > 0; ``t_start`` start time of the motion;
-- ``s``       Gevrey order in [1.03, 2) (gevrey.py's range, 2 excluded);
+- ``T``       duration, ``s`` Gevrey order: both in a box [T_min, T_max] x [s_min, s_max] computed at
+  export (:func:`parameter_box`) in which the baked-in series of N terms converges for every pair;
+  the declared min and max are the box, so they are exactly what the FMU accepts;
+- ``t_start`` start time of the motion;
 - ``p_start`` / ``p_end`` rest positions of a start / end that is a rest
   state; a non-rest start or end is baked in as built and has no parameter.
 
 A change between steps takes effect at once: the outputs jump to the new plan.
-Every change is checked in C: a series that has clearly not converged
-(estimated remainder after N above 1e-3 of max|f|, sampled on a coarse grid
-and at the level sets of the Gevrey exponent, so that a narrow transition is
-not missed) or that overflows is rejected with a logger message.
+Every change is checked in C: the box, and (a safety net, it cannot fail inside the box) a series
+that has clearly not converged (estimated remainder after N above 1e-3 of max|f|, sampled on a
+coarse grid and at the level sets of the Gevrey exponent) or that overflows is rejected with a
+logger message.
+
+The outputs and their derivatives are read from a piecewise Chebyshev table of every signal in the
+scaled time, built from the direct evaluation of the series when the plan (T, s, p_start, p_end)
+changes and checked against it (planner.c): a step costs a table look-up instead of the series.
 
 Outputs ``f``, ``f_dot``, ``f_ddot``, ``tip``, ``tip_slope``: before t_start
 they hold their start values, after t_start + T their end values (the Python
@@ -28,6 +34,7 @@ from __future__ import annotations
 
 import math
 import os
+from dataclasses import dataclass
 import tempfile
 from pathlib import Path
 
@@ -40,6 +47,7 @@ from fmukit.docs import Documentation
 from symbolic.beam import Beam
 
 from ..flat_output import Constant, ExponentialPolynomial, PlanError
+from ..gevrey import GevreyStep
 from ..planner import MotionPlan, Transfer, make_plan
 
 MODEL_IDENTIFIER = "flatbeam_planner"
@@ -49,11 +57,21 @@ PLAN_HEADER = "plan_data.h"
 OUTPUTS = ("f", "f_dot", "f_ddot", "tip", "tip_slope")
 OUTPUT_DERIVATIVE_ORDER = 3
 S_MIN, S_MAX = 1.03, 2.0
-#: The [min, max] of the tunable parameters, enforced by the FMU (fmukit's core rejects a value outside
-#: them). s < 2 is exclusive: its max is the double below 2. T and s are also checked together: a series
-#: that has not converged for the pair is rejected with a message, whatever the bounds allow.
-S_TABLE_MAX = math.nextafter(S_MAX, 0.0)
-T_RANGE = (1e-3, 1e6)  # s
+#: The widest range of s the box may take (the Gevrey step's own range is [1.03, 2); near 2 the
+#: series stops converging for any T).
+S_BOX_LIMITS = (1.03, 1.99)
+T_RANGE = (1e-3, 1e6)  # s: what export accepts as the plan's T; the box's T_max is T_RANGE[1]
+#: The box's T_min is T / T_SHORTEN of the exported plan (or longer if the series needs it) ...
+T_SHORTEN = 4.0
+#: ... and the series must converge for every s of the box at T_min / T_MARGIN: the C check and
+#: this one sample slightly different points, so the box keeps away from where either would refuse.
+T_MARGIN = 1.25
+CONVERGENCE_TOL = 1e-3  # as planner.c: the estimated remainder after N, relative to max|f|
+N_CHECK_POINTS = 121  # as planner.c: the uniform part of the check's points
+#: The table of the outputs (planner.c): Chebyshev coefficients per piece and signal, and the most
+#: pieces an instance holds (Problem 2 needs ~26; the box's corners more).
+TABLE_ORDER = 16
+TABLE_PIECES = 160
 T_START_RANGE = (-1e9, 1e9)  # s
 POSITION_RANGE = (-1e6, 1e6)  # m
 #: Quadrature panel ends kept per instance; gevrey.py needs at most 197 on [1.03, 2).
@@ -69,7 +87,92 @@ def _rest(source) -> bool:
                     "can be baked into the planner FMU")
 
 
-def planner_table(plan: MotionPlan, fmi_version: int = 2) -> ModelTable:
+@dataclass(frozen=True)
+class ParameterBox:
+    """The declared [min, max] of T and s: the series converges for every (T, s) in the box."""
+
+    T_min: float
+    T_max: float
+    s_min: float
+    s_max: float
+
+
+def remainder(plan: MotionPlan, T: float, s: float) -> float:
+    """The C check's estimate (planner.c, converged()) for the plan's series at (T, s): the geometric
+    tail after term N from the ratio of the last two term sizes max|c_l p^(2l)|, relative to max|f|, on
+    the same points (a uniform grid and the Gevrey step's panel ends, mirrored); inf if the terms do not
+    decrease or overflow."""
+    tr, N = plan.transfer, plan.N
+    probe = MotionPlan(plan.beam, Transfer(T=T, s=s, N=N, start=tr.start, end=tr.end), plan.coefficients, N,
+                       math.nan, np.zeros(0))
+    tau = np.concatenate((np.linspace(0.0, 1.0, N_CHECK_POINTS), GevreyStep(1.0, s).transition_points()))
+    with np.errstate(over="ignore", invalid="ignore"):
+        P = probe.flat_output(tau * T, 2 * N)
+        terms = probe._c["input"][:, None] * P[0::2][: N + 1]
+        sizes, f_max = np.abs(terms).max(axis=1), float(np.abs(terms.sum(axis=0)).max())
+    if not (np.all(np.isfinite(sizes)) and math.isfinite(f_max)):
+        return math.inf
+    if N == 0:
+        return 0.0
+    ratio = sizes[N] / sizes[N - 1] if sizes[N - 1] > 0 else 0.0
+    tail = sizes[N] * ratio / (1.0 - ratio) if ratio < 1.0 else math.inf
+    return tail / f_max if f_max > 0 else (0.0 if tail == 0 else math.inf)
+
+
+def _converges(plan: MotionPlan, T: float, s: float) -> bool:
+    return remainder(plan, T, s) <= CONVERGENCE_TOL
+
+
+_BOXES: dict[tuple, ParameterBox] = {}  # a few per process: the same plan is often exported for FMI 2 and 3
+
+
+def parameter_box(plan: MotionPlan) -> ParameterBox:
+    """The box [T_min, T_max] x [s_min, s_max] of the planner FMU's T and s, from the plan's coefficients.
+
+    T_max = 1e6 s. T_min = T / T_SHORTEN of the plan, lengthened (bisection) if the series at the plan's
+    s needs it, rounded up to 3 digits. [s_min, s_max]: the widest interval around the plan's s within
+    S_BOX_LIMITS in which the series converges at T_min / T_MARGIN (bisection to 1e-3, rounded inwards).
+    A longer T only helps (each term c_l p^(2l) shrinks like T^-2l relative to the first), so the box's
+    worst pairs are at T_min; the tests check a grid of the box and its corners with the C check."""
+    tr = plan.transfer
+    T0, s0 = float(tr.T), float(tr.s)
+    key = (plan.N, *(float(getattr(plan.coefficients, name)[l]) for name in ("input", "tip", "tip_slope")
+                     for l in range(plan.N + 1)), repr(tr.p0), repr(tr.pT), T0, s0)
+    if key not in _BOXES:
+        _BOXES[key] = _box(plan, T0, s0)
+    return _BOXES[key]
+
+
+def _box(plan: MotionPlan, T0: float, s0: float) -> ParameterBox:
+    if not _converges(plan, T0 / T_MARGIN, s0):
+        raise PlanError(f"transfer.T = {T0!r}, transfer.s = {s0!r}: the planner FMU needs a T at which the series "
+                        f"of N = {plan.N} terms converges with a margin (also at T / {T_MARGIN}): choose a longer T")
+    T_min = T0 / T_SHORTEN
+    if not _converges(plan, T_min / T_MARGIN, s0):
+        bad, good = T_min, T0
+        while good / bad > 1.0 + 1e-4:
+            mid = math.sqrt(bad * good)
+            bad, good = (bad, mid) if _converges(plan, mid / T_MARGIN, s0) else (mid, good)
+        T_min = good
+    digits = 2 - math.floor(math.log10(T_min))  # 3 significant digits, rounded up: still converges
+    T_min = min(math.ceil(T_min * 10.0**digits) / 10.0**digits, T0)
+    T_check = T_min / T_MARGIN
+
+    def widest(limit: float, direction: int) -> float:
+        if _converges(plan, T_check, limit):
+            return limit
+        good, bad = s0, limit
+        while abs(bad - good) > 1e-4:
+            mid = 0.5 * (good + bad)
+            good, bad = (mid, bad) if _converges(plan, T_check, mid) else (good, mid)
+        rounded = (math.ceil(good * 1000.0) if direction < 0 else math.floor(good * 1000.0)) / 1000.0
+        return min(rounded, s0) if direction < 0 else max(rounded, s0)
+
+    return ParameterBox(T_min=T_min, T_max=T_RANGE[1], s_min=widest(S_BOX_LIMITS[0], -1),
+                        s_max=widest(S_BOX_LIMITS[1], 1))
+
+
+def planner_table(plan: MotionPlan, fmi_version: int = 2, box: ParameterBox | None = None) -> ModelTable:
     """The variables of the planner FMU for ``plan``: Co-Simulation, plus Model Exchange for FMI 2."""
     tr = plan.transfer
     start_rest, end_rest = _rest(tr.p0), _rest(tr.pT)
@@ -78,9 +181,12 @@ def planner_table(plan: MotionPlan, fmi_version: int = 2) -> ModelTable:
                                "trajectory f(t) and planned tip motion",
                    model_exchange=fmi_version == 2, max_output_derivative_order=OUTPUT_DERIVATIVE_ORDER,
                    default_experiment=DefaultExperiment(stop_time=1.25 * tr.T, step_size=tr.T / 600))
-    t.parameter("T", tr.T, tunable=True, min=T_RANGE[0], max=T_RANGE[1], unit="s",
-                description="Duration of the motion (a T too short for s, where the series has not "
-                            "converged, is rejected)")
+    box = box or parameter_box(plan)
+    t.parameter("T", tr.T, tunable=True, min=box.T_min, max=box.T_max, unit="s",
+                description=f"Duration of the motion. Bounds: the series of N = {plan.N} terms converges for "
+                            f"every T >= min and every s in [{box.s_min}, {box.s_max}] (checked at export with "
+                            f"a margin of {T_MARGIN}: min = max(T_start / {T_SHORTEN:g}, what s_start needs)); "
+                            "outside, the plan would not exist")
     t.parameter("t_start", 0.0, tunable=True, min=T_START_RANGE[0], max=T_START_RANGE[1], unit="s",
                 description="Start time of the motion")
     if start_rest:
@@ -89,9 +195,11 @@ def planner_table(plan: MotionPlan, fmi_version: int = 2) -> ModelTable:
     if end_rest:
         t.parameter("p_end", tr.pT.value, tunable=True, min=POSITION_RANGE[0], max=POSITION_RANGE[1], unit="m",
                     display_unit="mm", description="Cart position of the rest state at the end")
-    t.parameter("s", tr.s, tunable=True, min=S_MIN, max=S_TABLE_MAX,
-                description="Gevrey order of the step, 1.03 <= s < 2 (a pair T, s where the series "
-                            "has not converged is rejected)")
+    t.parameter("s", tr.s, tunable=True, min=box.s_min, max=box.s_max,
+                description=f"Gevrey order of the step. Bounds: the widest range around s_start within "
+                            f"[{S_BOX_LIMITS[0]}, {S_BOX_LIMITS[1]}] in which the series of N = {plan.N} terms "
+                            f"converges for every T in [{box.T_min}, {box.T_max}] s (smaller s: a sharper step, "
+                            "larger s: faster-growing derivatives; both need a longer T)")
     t.calculated_parameter("N", type="Integer", description="Index of the last series term c_N p^(2N) (baked in)")
     t.output("f", unit="m", display_unit="mm", description="Cart position")
     t.output("f_dot", unit="m/s", display_unit="mm/s", description="Cart velocity")
@@ -113,15 +221,26 @@ def planner_table(plan: MotionPlan, fmi_version: int = 2) -> ModelTable:
     t.internal("coef_T", description="T the scaled coefficients are for (0: none)")
     for name in ("c_input", "c_tip", "c_slope"):
         t.internal(name, shape=plan.N + 1, description="c_l T^-2l of the series")
+    signals = (3 + OUTPUT_DERIVATIVE_ORDER) + 2 * (1 + OUTPUT_DERIVATIVE_ORDER)
+    for name, what in (("tab_T", "T"), ("tab_s", "s"), ("tab_p_start", "p_start"), ("tab_p_end", "p_end")):
+        t.internal(name, description=f"{what} the table of the signals was built for")
+    t.internal("tab_tol", description="Tolerance the table was built to, relative to each signal's largest value")
+    t.internal("tab_n", ctype="int", description="Pieces of the table (0: none yet, -1: direct evaluation)")
+    t.internal("tab_edges", shape=TABLE_PIECES + 1, description="Left edges of the table's pieces in tau, then 1")
+    t.internal("tab_coef", shape=TABLE_PIECES * TABLE_ORDER * signals,
+               description="Chebyshev coefficients [piece][order][signal]")
+    t.internal("tab_hold0", shape=signals, description="The signals at tau = 0 (held before the motion)")
+    t.internal("tab_hold1", shape=signals, description="The signals at tau = 1 (held after the motion)")
     t.internal("f_ders", shape=3 + OUTPUT_DERIVATIVE_ORDER, description="f^(k) at the current time")
     t.internal("tip_ders", shape=1 + OUTPUT_DERIVATIVE_ORDER, description="Tip derivatives")
     t.internal("slope_ders", shape=1 + OUTPUT_DERIVATIVE_ORDER, description="Tip slope derivatives")
     return t
 
 
-def plan_header(plan: MotionPlan) -> str:
-    """plan_data.h: N, the c_l as exact (mantissa, exponent) pairs and the non-rest pieces."""
+def plan_header(plan: MotionPlan, box: ParameterBox | None = None) -> str:
+    """plan_data.h: N, the c_l as exact (mantissa, exponent) pairs, the box of (T, s) and the non-rest pieces."""
     tr = plan.transfer
+    box = box or parameter_box(plan)
     lines = [
         f"/* {PLAN_HEADER}: the motion plan baked into {MODEL_IDENTIFIER}, generated by",
         " * fmu_planner.fmu from the Python plan. Do not edit; export again. */",
@@ -130,6 +249,12 @@ def plan_header(plan: MotionPlan) -> str:
         "",
         f"/* T = {tr.T!r}, s = {tr.s!r} at export (the start values of the parameters) */",
         f"#define PLAN_N {plan.N}",
+        f"#define PLAN_TABLE_ORDER {TABLE_ORDER}",
+        "/* the box of (T, s) in which the series converges (export.parameter_box) */",
+        f"#define PLAN_T_MIN {box.T_min!r}",
+        f"#define PLAN_T_MAX {box.T_max!r}",
+        f"#define PLAN_S_MIN {box.s_min!r}",
+        f"#define PLAN_S_MAX {box.s_max!r}",
         "",
     ]
     for c_name, attr in (("PLAN_INPUT", "input"), ("PLAN_TIP", "tip"), ("PLAN_TIP_SLOPE", "tip_slope")):
@@ -153,9 +278,10 @@ def plan_header(plan: MotionPlan) -> str:
     return "\n".join(lines)
 
 
-def planner_documentation(plan: MotionPlan) -> Documentation:
+def planner_documentation(plan: MotionPlan, box: ParameterBox | None = None) -> Documentation:
     """documentation/index.html of the planner FMU: the plan it carries and a plot from the Python planner."""
     tr = plan.transfer
+    box = box or parameter_box(plan)
     summary = plan.summary()
     t = np.linspace(0.0, 1.25 * tr.T, 601)
     sig = plan.signals(t)
@@ -174,9 +300,10 @@ def planner_documentation(plan: MotionPlan) -> Documentation:
         carries=carries,
         plot={"f": (t, sig.f), "f_dot": (t, sig.f_dot), "f_ddot": (t, sig.f_ddot), "tip": (t, sig.tip)},
         plot_title="Outputs at the start values (Python planner)",
-        notes="Parameters T and s are checked together when either changes: a pair for which the baked-in "
-              f"series of N = {plan.N} terms has not converged is rejected with a logger message (the FMU "
-              "stays at the previous values).")
+        notes=f"Parameters T and s take values in the box T in [{box.T_min}, {box.T_max}] s, s in [{box.s_min}, "
+              f"{box.s_max}] (their declared min and max), in which the baked-in series of N = {plan.N} terms "
+              "converges for every pair; a value outside is rejected with a logger message (the FMU stays at "
+              "the previous values).")
 
 
 def build_planner_fmu(plan: MotionPlan, out_path: str | os.PathLike, fmi_version: int = 2, *,
@@ -184,10 +311,11 @@ def build_planner_fmu(plan: MotionPlan, out_path: str | os.PathLike, fmi_version
     """Build, package and check the planner FMU of an existing plan (platforms: see fmukit.build_fmu)."""
     with tempfile.TemporaryDirectory(prefix="planner-fmu-") as tmp:
         header = Path(tmp, PLAN_HEADER)
-        header.write_text(plan_header(plan))
-        return build_fmu(planner_table(plan, fmi_version), [*(C_DIR / f for f in MODEL_FILES), header],
-                         out_path, fmi_version, platforms=platforms, documentation=planner_documentation(plan),
-                         icon="planner")
+        box = parameter_box(plan)
+        header.write_text(plan_header(plan, box))
+        return build_fmu(planner_table(plan, fmi_version, box), [*(C_DIR / f for f in MODEL_FILES), header],
+                         out_path, fmi_version, platforms=platforms,
+                         documentation=planner_documentation(plan, box), icon="planner")
 
 
 def export_planner_fmu(out_path: str | os.PathLike, beam: Beam, transfer: Transfer, fmi_version: int = 2, *,

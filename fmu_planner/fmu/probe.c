@@ -1,0 +1,86 @@
+/* probe.c: the planner FMU's model code without the FMI layer, for tests and benchmarks (not shipped
+ * in the FMU). It includes planner.c, so it sees the direct evaluation and the table side by side.
+ * Compile it against an FMU's sources (config.h, plan_data.h):
+ *
+ *   cc -O2 -I SOURCES probe.c SOURCES/gevrey.c -lm -o probe
+ *   probe T s [NAME=VALUE ...] < TAU.bin > OUT.bin
+ *
+ * Parameters start at their start values (NAME=VALUE sets p_start, p_end, t_start). Runs model_check
+ * (exit 3 with its message on stderr if it refuses), then model_initialize (the table's build, timed),
+ * and prints on stdout a line "pieces P tolerance R build_seconds B model_data_bytes M table_bytes X
+ * signals S", then a line of the pieces' left edges and 1. For each double tau read from TAU.bin,
+ * writes N_SIGNALS doubles of the table (the FMU's outputs), N_SIGNALS of the direct evaluation and
+ * N_SIGNALS of its sums of |terms| (the scale of its rounding) to the file named by PROBE_OUT
+ * (default probe.bin). */
+#define _POSIX_C_SOURCE 199309L
+#include <stdlib.h>
+#include <time.h>
+
+#include "planner.c"
+#include "fmu_core.h"  /* FmuVariable, for the start values of FMU_VARIABLE_TABLE */
+
+static double cpu_now(void) {
+    struct timespec ts;
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return ts.tv_sec + 1e-9 * ts.tv_nsec;
+}
+
+static const FmuVariable VARIABLES_[] = FMU_VARIABLE_TABLE;
+
+static bool set(ModelData *m, const char *name, double value) {
+    for (size_t i = 0; i < sizeof VARIABLES_ / sizeof VARIABLES_[0]; i++)
+        if (strcmp(VARIABLES_[i].name, name) == 0 && VARIABLES_[i].type == FMU_REAL) {
+            *(double *)(void *)((char *)m + VARIABLES_[i].offset) = value;
+            return true;
+        }
+    return false;
+}
+
+int main(int argc, char **argv) {
+    static ModelData m;  /* static: it holds the table */
+    char msg[FMU_MSG_SIZE] = "";
+    const char *out_name = getenv("PROBE_OUT") ? getenv("PROBE_OUT") : "probe.bin";
+    double tau, t0, build;
+    FILE *out;
+    if (argc < 3) return 4;
+    for (size_t i = 0; i < sizeof VARIABLES_ / sizeof VARIABLES_[0]; i++)
+        if (VARIABLES_[i].has_start && VARIABLES_[i].type == FMU_REAL)
+            *(double *)(void *)((char *)&m + VARIABLES_[i].offset) = VARIABLES_[i].start;
+    m.T = atof(argv[1]);
+    m.s = atof(argv[2]);
+    for (int i = 3; i < argc; i++) {
+        char name[64];
+        const char *eq = strchr(argv[i], '=');
+        if (!eq || eq - argv[i] >= (long)sizeof name) return 4;
+        memcpy(name, argv[i], (size_t)(eq - argv[i]));
+        name[eq - argv[i]] = '\0';
+        if (!set(&m, name, atof(eq + 1))) return 4;
+    }
+    if (!model_check(&m, msg)) {
+        fprintf(stderr, "%s\n", msg);
+        return 3;
+    }
+    t0 = cpu_now();
+    if (!model_initialize(&m, msg)) {
+        fprintf(stderr, "%s\n", msg);
+        return 3;
+    }
+    build = cpu_now() - t0;
+    printf("pieces %d tolerance %g build_seconds %.9g model_data_bytes %lu table_bytes %lu signals %d\n", m.tab_n,
+           m.tab_tol, build, (unsigned long)sizeof m,
+           (unsigned long)(m.tab_n > 0 ? m.tab_n * TAB_ORDER * N_SIGNALS * sizeof(double) : 0), N_SIGNALS);
+    for (int i = 0; i <= m.tab_n; i++) printf("%.17g ", m.tab_edges[i]);
+    printf("\n");
+    if (!(out = fopen(out_name, "wb"))) return 5;
+    while (fread(&tau, sizeof tau, 1, stdin) == 1) {
+        double table[N_SIGNALS], reference[N_SIGNALS], sizes[N_SIGNALS], P[N_ORDERS];
+        const Plan v = plan_of(&m);
+        if (m.tab_n > 0) table_signals(&m, tau, table);
+        else direct(&v, fmin(fmax(tau, 0.0), 1.0), table, NULL, P);
+        direct(&v, fmin(fmax(tau, 0.0), 1.0), reference, sizes, P);
+        if (fwrite(table, sizeof table, 1, out) != 1 || fwrite(reference, sizeof reference, 1, out) != 1 ||
+            fwrite(sizes, sizeof sizes, 1, out) != 1) return 5;
+    }
+    fclose(out);
+    return 0;
+}

@@ -32,6 +32,7 @@ from pathlib import Path
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("FLATBEAM_PLATFORMS", "host")
 
+import numpy as np  # noqa: E402
 from _c_host import HOST_PREAMBLE  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
 from fmpy import extract, read_model_description  # noqa: E402
 from fmpy.fmi2 import FMU2Slave  # noqa: E402
@@ -204,6 +205,7 @@ def cosim_rows(folder: Path, repeats: int) -> dict[str, tuple[float, float]]:
     from integration.system import build_system
 
     plan = make_plan(*problem(2))
+    (folder / "system").mkdir()
     fmus = build_system(plan, folder / "system", name="bench")
     planner = Unpacked(fmus.planner, folder / "cosim_planner", direct=True)
     plant = Unpacked(fmus.plant, folder / "cosim_plant")
@@ -219,8 +221,8 @@ def cosim_rows(folder: Path, repeats: int) -> dict[str, tuple[float, float]]:
                                        folder / f"tip_{label}.bin", *vrs])
             w, c = best.get(label, (float("inf"), float("inf")))
             best[label] = (min(w, wall), min(c, cpu))
-    tips = {label: (folder / f"tip_{label}.bin").read_bytes() for label in best}
-    best["same tip"] = (float(tips["table"] == tips["direct"]),) * 2
+    tips = {label: np.fromfile(folder / f"tip_{label}.bin") for label in best}
+    best["tip deviation"] = (float(np.abs(tips["table"] - tips["direct"]).max() / np.abs(tips["direct"]).max()),) * 2
     return best
 
 
@@ -304,8 +306,8 @@ def main():
         for label in ("table", "direct"):
             wall, cpu = cosim[label]
             print(f"  planner {label:6}  wall {wall * 1e3:7.2f} ms   CPU {cpu * 1e3:7.2f} ms")
-        print(f"  goal <= 25 ms: {'met' if cosim['table'][1] <= 25e-3 else 'NOT met'} (CPU); the plant's tip is "
-              f"{'bit for bit the same' if cosim['same tip'][0] else 'NOT bit for bit the same'} with both planners")
+        print(f"  goal <= 25 ms: {'met' if cosim['table'][1] <= 25e-3 else 'NOT met'} (CPU); the plant's tip with the "
+              f"table differs from the one with the direct planner by {cosim['tip deviation'][0]:.1e} of max|tip|")
 
 
 if __name__ == "__main__":

@@ -22,6 +22,7 @@ from fmpy.validation import validate_fmu
 
 from fmu_planner.flat_output import PlanError
 from fmu_planner.fmu import OUTPUTS, export_planner_fmu
+from fmu_planner.fmu.export import T_MARGIN, parameter_box, remainder
 from fmu_planner.planner import PROBLEMS, Transfer, make_plan, problem
 from fmukit.build import CFLAGS
 from symbolic.generating import generating_functions
@@ -82,9 +83,11 @@ def test_every_variant_validates_and_declares_its_interface(fmus):
         v = {x.name: x for x in md.modelVariables}
         assert {n: v[n].causality for n in OUTPUTS} == dict.fromkeys(OUTPUTS, "output")
         assert v["T"].variability == v["s"].variability == v["t_start"].variability == "tunable"
-        # s < 2 is exclusive: max is the double below 2, what the FMU accepts
-        assert (float(v["s"].min), float(v["s"].max), float(v["s"].start)) == (1.03, math.nextafter(2.0, 0), 1.5)
-        assert float(v["T"].min) == 1e-3 and float(v["T"].start) == 3.0
+        # T and s: the box of the plan (parameter_box; test_the_declared_box_is_what_the_c_check_accepts)
+        box = parameter_box(reference(k))
+        assert (float(v["s"].min), float(v["s"].max), float(v["s"].start)) == (box.s_min, box.s_max, 1.5)
+        assert (float(v["T"].min), float(v["T"].max), float(v["T"].start)) == (box.T_min, box.T_max, 3.0)
+        assert box.T_min == 0.75 and box.T_max == 1e6 and 1.1 < box.s_min < 1.2 and box.s_max == 1.99
         # Problem 1 starts from a non-rest state: that piece is baked in, only p_end is a parameter
         assert ("p_start" in v) == (k == 2) and float(v["p_end"].start) == 0.0
         with zipfile.ZipFile(fmu) as zf:
@@ -175,6 +178,147 @@ def test_output_derivatives_are_those_of_the_outputs(fmus, tmp_path, version):
     s.freeInstance()
 
 
+# ---- every output and output derivative at random points; the table against the direct evaluation ----
+
+#: A plan with a non-rest end (the beam still moving at T) besides Problem 1's non-rest start
+NON_REST_END = dict(T=3.0, s=1.5, N=20, start=0.4, end="0.1 + 0.2*t*exp(-3*t)")
+#: The signals of the FMU, in the order of planner.c: f^(0..5), tip^(0..3), tip slope^(0..3)
+SIGNALS = [("input", k) for k in range(6)] + [("tip", k) for k in range(4)] + [("tip_slope", k) for k in range(4)]
+#: How each is read through FMI: (output, derivative order; 0 = getReal)
+READS = [("f", 0), ("f_dot", 0), ("f_ddot", 0), ("f_ddot", 1), ("f_ddot", 2), ("f_ddot", 3),
+         ("tip", 0), ("tip", 1), ("tip", 2), ("tip", 3), ("tip_slope", 0), ("tip_slope", 1), ("tip_slope", 2),
+         ("tip_slope", 3)]
+RANDOM_TOL = 1e-13  # of each signal's largest value on [0, T]
+
+
+@pytest.fixture(scope="module")
+def cases(fmus, tmp_path_factory):
+    """name -> (Python plan, FMI 2 FMU): Problems 1 and 2 as exported, and the non-rest end."""
+    folder = tmp_path_factory.mktemp("non-rest-end")
+    end_plan = make_plan(problem(2)[0], Transfer(**NON_REST_END), gf=_gf())
+    return {"problem 1": (reference(1), fmus[1, 2]), "problem 2": (reference(2), fmus[2, 2]),
+            "non-rest end": (end_plan, export_planner_fmu(folder / "end.fmu", problem(2)[0], Transfer(**NON_REST_END)))}
+
+
+def python_signals(plan, t):
+    """The 14 signals of the Python planner at times t in [0, T], shape (14, len(t))."""
+    return np.array([series_derivative(plan, np.clip(t, 0.0, plan.T), k, name) for name, k in SIGNALS])
+
+
+@pytest.mark.parametrize("case", ["problem 1", "problem 2", "non-rest end"])
+def test_every_output_and_derivative_matches_the_python_planner_at_random_points(cases, tmp_path, case):
+    plan, fmu = cases[case]
+    rng = np.random.default_rng(15)
+    # random points on [0, T], dense near the ends (where the Gevrey step is flat) and some outside
+    times = np.concatenate((rng.uniform(0.0, plan.T, 1500), plan.T * 10.0 ** rng.uniform(-9, -1, 100),
+                            plan.T * (1 - 10.0 ** rng.uniform(-9, -1, 100)), rng.uniform(plan.T, plan.T + 0.5, 20)))
+    times = np.unique(times)
+    s = slave2(fmu, tmp_path)
+    initialized(s)
+    got, t = [], 0.0
+    plain = [s.vr[name] for name, order in READS if order == 0]
+    ders = [(s.vr[name], order) for name, order in READS if order > 0]
+    for t_next in times:
+        s.doStep(t, t_next - t)
+        t = t_next
+        y = s.getReal(plain)
+        d = s.getRealOutputDerivatives([v for v, _ in ders], [o for _, o in ders])
+        got.append(y[:3] + d[:3] + y[3:4] + d[3:6] + y[4:5] + d[6:9])
+    s.terminate()
+    s.freeInstance()
+    got = np.array(got).T
+    moving = times < plan.T
+    want = python_signals(plan, times)
+    scale = np.abs(python_signals(plan, np.linspace(0.0, plan.T, 3001))).max(axis=1)
+    for q, (name, k) in enumerate(SIGNALS):
+        # derivatives are those of the held outputs after T (0); the values hold their end values
+        expected = want[q] if k == 0 or READS[q][1] == 0 else np.where(moving, want[q], 0.0)
+        err = np.max(np.abs(got[q] - expected)) / scale[q]
+        assert err <= RANDOM_TOL, f"{case}: {name}^({k}) off by {err:.2e} of its largest value"
+
+
+PROBE = Path(__file__).resolve().parent.parent / "fmu_planner" / "fmu" / "probe.c"
+
+
+@pytest.fixture(scope="module")
+def probes(cases, tmp_path_factory):
+    """case -> (probe program compiled against the case's FMU sources, its declared box)."""
+    folder = tmp_path_factory.mktemp("probes")
+    out = {}
+    for name, (_, fmu) in cases.items():
+        sources = Path(extract(fmu, folder / name.replace(" ", "-"))) / "sources"
+        exe = sources.parent / "probe"
+        subprocess.run(["cc", "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-I", str(sources), str(PROBE),
+                        str(sources / "gevrey.c"), "-o", str(exe), "-lm"], check=True, capture_output=True)
+        v = {x.name: x for x in read_model_description(fmu).modelVariables}
+        out[name] = exe, (float(v["T"].min), float(v["T"].max), float(v["s"].min), float(v["s"].max))
+    return out
+
+
+def probe_run(exe, T, s, tau=()):
+    """(exit status, header numbers, piece edges, table, direct, direct's |term| sums, stderr)."""
+    folder = exe.parent
+    np.asarray(tau, dtype=np.float64).tofile(folder / "tau.bin")
+    with open(folder / "tau.bin", "rb") as stdin:
+        run = subprocess.run([str(exe), repr(T), repr(s)], stdin=stdin, capture_output=True, text=True,
+                             env={"PROBE_OUT": str(folder / "out.bin")}, timeout=120)
+    if run.returncode != 0:
+        return run.returncode, None, None, None, None, None, run.stderr
+    head, edges = run.stdout.splitlines()[:2]
+    words = head.split()
+    info = {words[i]: float(words[i + 1]) for i in range(0, len(words), 2)}
+    data = np.fromfile(folder / "out.bin").reshape(-1, 3, int(info["signals"]))
+    return 0, info, np.array(edges.split(), dtype=float), data[:, 0].T, data[:, 1].T, data[:, 2].T, run.stderr
+
+
+def corners(box):
+    T_min, T_max, s_min, s_max = box
+    return [(T_min, s_min), (T_min, s_max), (T_max, s_min), (T_max, s_max), (3.0, s_min), (3.0, s_max)]
+
+
+@pytest.mark.parametrize("case", ["problem 1", "problem 2", "non-rest end"])
+def test_the_table_agrees_with_the_direct_evaluation(probes, case):
+    exe, box = probes[case]
+    rng = np.random.default_rng(11)
+    for T, s in [(3.0, 1.5), (box[0], 1.5), *corners(box)]:
+        status, info, edges, *_ = probe_run(exe, T, s)
+        assert status == 0 and info["pieces"] > 0, (T, s)
+        # dense random points, the ends (flat to all orders) approached geometrically, every piece boundary
+        # and its neighbours, and outside [0, 1] (held)
+        near = 10.0 ** np.linspace(-15, -1, 60)
+        tau = np.concatenate((rng.uniform(0, 1, 8000), near, 1 - near, edges, np.nextafter(edges, -1),
+                              np.nextafter(edges, 2), edges + 1e-9, edges - 1e-9, [-0.5, 0.0, 1.0, 1.5]))
+        _, info, _, table, direct, sizes, _ = probe_run(exe, T, s, tau)
+        largest, noise = np.abs(direct).max(axis=1), 32 * np.finfo(float).eps * sizes.max(axis=1)
+        bound = np.maximum(info["tolerance"] * largest, noise)  # what the build checked, per signal
+        err = np.abs(table - direct).max(axis=1)
+        assert np.all(err <= 2 * bound), (T, s, err / largest)
+        held = (tau <= 0) | (tau >= 1)
+        assert np.array_equal(table[:, held], direct[:, held])  # the stored end values are the direct ones
+        if (T, s) == (3.0, 1.5):  # the plan as exported: 1e-14 of each signal's largest value
+            assert info["tolerance"] == 1e-14 and np.all(err <= 2e-14 * largest), err / largest
+            assert info["pieces"] <= 40 and info["build_seconds"] < 0.1
+
+
+@pytest.mark.parametrize("case", ["problem 1", "problem 2", "non-rest end"])
+def test_the_declared_box_is_what_the_c_check_accepts(probes, cases, case):
+    """Every (T, s) on a grid of the declared box, its corners included, passes the FMU's own check
+    (model_check: the box, then the series' convergence) and gets its table; just outside is refused."""
+    exe, (T_min, T_max, s_min, s_max) = probes[case]
+    for T in np.geomspace(T_min, T_max, 6):
+        for s in np.linspace(s_min, s_max, 6):
+            status, info, *_, stderr = probe_run(exe, float(T), float(s))
+            assert status == 0 and info["pieces"] > 0, (T, s, stderr)
+    for T, s, what in [(math.nextafter(T_min, 0), 1.5, "T"), (math.nextafter(T_max, math.inf), 1.5, "T"),
+                       (3.0, math.nextafter(s_min, 0), "s"), (3.0, math.nextafter(s_max, 2), "s")]:
+        status, *_, stderr = probe_run(exe, T, s)
+        assert status == 3 and f"{what} = " in stderr and "is outside" in stderr, (T, s, stderr)
+    # the box ends where the series stops converging (at T_min / T_MARGIN), not before
+    plan = cases[case][0]
+    assert remainder(plan, T_min / T_MARGIN, s_min) <= 1e-3 < remainder(plan, T_min / T_MARGIN, s_min - 2e-3)
+    assert s_max == 1.99  # the upper limit of the box's search: the series converges up to there
+
+
 def test_fmu_state_round_trip_and_tunable_parameters_between_steps(fmus, tmp_path):
     fmu = fmus[2, 2]
     s = slave2(fmu, tmp_path)
@@ -215,24 +359,27 @@ def test_bad_parameters_are_rejected_with_a_message(fmus, tmp_path):
     s = slave2(fmu, tmp_path)
     vr = s.vr
     s.setupExperiment(startTime=0.0)
+    box = parameter_box(reference(2))
     assert "must be a finite number" in rejected(s, s.setReal, [vr["T"]], [math.nan])
-    assert "outside [0.001, 1e+06]" in rejected(s, s.setReal, [vr["T"]], [-1.0])
-    assert "outside [1.03, 2]" in rejected(s, s.setReal, [vr["s"]], [1.02])
+    assert f"outside [{box.T_min:g}, 1e+06]" in rejected(s, s.setReal, [vr["T"]], [-1.0])
+    assert f"outside [{box.s_min:g}, {box.s_max:g}]" in rejected(s, s.setReal, [vr["s"]], [1.02])
     assert "must be a finite number" in rejected(s, s.setReal, [vr["p_end"]], [math.inf])
     assert "calculated parameter \"N\"" in rejected(s, s.setInteger, [vr["N"]], [3])
     s.enterInitializationMode()
     # T = 0 and s = 2 are outside [min, max] (what the FMU accepts), refused at the call itself
     assert "\"T\" = 0 is outside" in rejected(s, s.setReal, [vr["T"]], [0.0])
     assert "\"s\" = 2 is outside" in rejected(s, s.setReal, [vr["s"]], [2.0])
+    assert "\"T\" = 0.7 is outside" in rejected(s, s.setReal, [vr["T"]], [0.7])
     s.exitInitializationMode()
     assert s.getInteger([vr["N"]]) == [20]
 
     s.doStep(0.0, 0.5)
     before = s.getReal([vr["f"]])
-    assert "has not converged for T = 3, s = 1.1" in rejected(s, s.setReal, [vr["s"]], [1.1])
-    assert "has not converged for T = 0.1, s = 1.9" in rejected(s, s.setReal, [vr["T"], vr["s"]], [0.1, 1.9])
-    # s near 1: the step rises within ~1e-7 T, a uniform grid would miss it
-    assert "overflows for T = 3, s = 1.05" in rejected(s, s.setReal, [vr["s"]], [1.05])
+    # pairs where the series has not converged (s = 1.1 at T = 3), or overflows (s = 1.05: the step rises
+    # within ~1e-7 T), are outside the box: refused by the bounds, before any check of the pair
+    assert "\"s\" = 1.1 is outside" in rejected(s, s.setReal, [vr["s"]], [1.1])
+    assert "\"T\" = 0.1 is outside" in rejected(s, s.setReal, [vr["T"], vr["s"]], [0.1, 1.9])
+    assert "\"s\" = 1.05 is outside" in rejected(s, s.setReal, [vr["s"]], [1.05])
     assert s.getReal([vr["T"], vr["s"], vr["f"]]) == [3.0, 1.5] + before  # a rejected call changes nothing
     s.terminate()
     assert "must not be called in terminated mode" in rejected(s, s.doStep, 0.5, 0.1)

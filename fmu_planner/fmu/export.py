@@ -34,8 +34,8 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass
 import tempfile
+from dataclasses import dataclass
 from pathlib import Path
 
 import mpmath

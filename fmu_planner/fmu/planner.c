@@ -70,6 +70,11 @@ typedef struct {
 #define TAB_MIN_WIDTH 1e-10   /* a narrower piece means the table is given up (direct evaluation) */
 #define TAB_STACK 96          /* pending pieces: TAB_INITIAL + depth of the subdivision */
 #define PI 3.14159265358979323846
+#ifdef PLANNER_DIRECT
+#define DIRECT_ONLY 1  /* the reference build: no table, every output from the series */
+#else
+#define DIRECT_ONLY 0
+#endif
 
 /* the table's arrays must hold the pieces the export declared */
 typedef char tab_coef_matches_edges[sizeof ((ModelData *)0)->tab_coef ==
@@ -392,14 +397,10 @@ static bool refresh(ModelData *m) {
         static const double tolerances[] = TAB_TOLERANCES;
         m->tab_n = -1;
         m->tab_tol = 0.0;
-#ifndef PLANNER_DIRECT
-        for (size_t i = 0; i < sizeof tolerances / sizeof tolerances[0] && m->tab_n < 0; i++) {
+        for (size_t i = 0; i < sizeof tolerances / sizeof tolerances[0] && m->tab_n < 0 && !DIRECT_ONLY; i++) {
             m->tab_n = build_table(m, tolerances[i]);
             m->tab_tol = tolerances[i];
         }
-#else
-        (void)tolerances;
-#endif
         m->tab_T = m->T;
         m->tab_s = m->s;
         m->tab_p_start = p_start_of(m);

@@ -276,13 +276,23 @@ def corners(box):
     return [(T_min, s_min), (T_min, s_max), (T_max, s_min), (T_max, s_max), (3.0, s_min), (3.0, s_max)]
 
 
+def table_expected(case, T) -> bool:
+    """Where the table must build: everywhere but a non-rest end with a long T. There the end piece
+    q(T - t) is evaluated at T (1 - tau), and its rounding makes the direct evaluation itself jump by more
+    than 1e-13 of the signals' largest values from T ~ 1e3 s on: the table cannot be checked against it
+    and the FMU evaluates the series at every step instead (still correct, as slow as before)."""
+    return case != "non-rest end" or T <= 300.0
+
+
 @pytest.mark.parametrize("case", ["problem 1", "problem 2", "non-rest end"])
 def test_the_table_agrees_with_the_direct_evaluation(probes, case):
     exe, box = probes[case]
     rng = np.random.default_rng(11)
     for T, s in [(3.0, 1.5), (box[0], 1.5), *corners(box)]:
         status, info, edges, *_ = probe_run(exe, T, s)
-        assert status == 0 and info["pieces"] > 0, (T, s)
+        assert status == 0 and (info["pieces"] > 0) == table_expected(case, T), (T, s, info)
+        if info["pieces"] < 0:
+            continue
         # dense random points, the ends (flat to all orders) approached geometrically, every piece boundary
         # and its neighbours, and outside [0, 1] (held)
         near = 10.0 ** np.linspace(-15, -1, 60)
@@ -308,7 +318,8 @@ def test_the_declared_box_is_what_the_c_check_accepts(probes, cases, case):
     for T in np.geomspace(T_min, T_max, 6):
         for s in np.linspace(s_min, s_max, 6):
             status, info, *_, stderr = probe_run(exe, float(T), float(s))
-            assert status == 0 and info["pieces"] > 0, (T, s, stderr)
+            assert status == 0, (T, s, stderr)
+            assert info["pieces"] > 0 or not table_expected(case, T), (T, s, info)
     for T, s, what in [(math.nextafter(T_min, 0), 1.5, "T"), (math.nextafter(T_max, math.inf), 1.5, "T"),
                        (3.0, math.nextafter(s_min, 0), "s"), (3.0, math.nextafter(s_max, 2), "s")]:
         status, *_, stderr = probe_run(exe, T, s)

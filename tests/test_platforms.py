@@ -339,8 +339,9 @@ def test_base_units_are_dimensionally_right():
 @pytest.mark.slow
 @pytest.mark.parametrize("kind", ["planner", "plant"])
 def test_bounds_are_what_the_fmu_accepts(exported, kind, tmp_path):
-    """Each tunable parameter: a value just outside [min, max] is refused by the FMU itself; values at
-    the bounds that no joint check concerns (T and s are also checked together) are accepted."""
+    """Each tunable parameter: a value just outside [min, max] is refused by the FMU itself; the values
+    at the bounds are accepted (the planner's T and s too: their bounds are a box in which the series
+    converges for every pair, fmu_planner.fmu.export.parameter_box)."""
     fmu = exported[kind, 2]
     md = read_model_description(fmu)
     for v in md.modelVariables:
@@ -348,11 +349,9 @@ def test_bounds_are_what_the_fmu_accepts(exported, kind, tmp_path):
             continue
         lo, hi = float(v.min), float(v.max)
         outside = [math.nextafter(lo, -math.inf), math.nextafter(hi, math.inf)]
-        inside = [] if v.name in ("T", "s") else [lo, hi]
+        inside = [lo, hi]
         if v.type == "Integer":
             outside, inside = [int(lo) - 1, int(hi) + 1], [int(lo), int(hi)]
-        if v.name == "T":
-            inside = [hi]
         for value in outside + inside:
             inst = slave2(fmu, tmp_path / v.name)
             initialized(inst)

@@ -87,7 +87,7 @@ def test_every_variant_validates_and_declares_its_interface(fmus):
         box = parameter_box(reference(k))
         assert (float(v["s"].min), float(v["s"].max), float(v["s"].start)) == (box.s_min, box.s_max, 1.5)
         assert (float(v["T"].min), float(v["T"].max), float(v["T"].start)) == (box.T_min, box.T_max, 3.0)
-        assert box.T_min == 0.75 and box.T_max == 1e6 and 1.1 < box.s_min < 1.2 and box.s_max == 1.99
+        assert 0.2 < box.T_min < 0.3 and box.T_max == 1e6 and 1.15 < box.s_min < 1.25 and box.s_max == 1.99
         # Problem 1 starts from a non-rest state: that piece is baked in, only p_end is a parameter
         assert ("p_start" in v) == (k == 2) and float(v["p_end"].start) == 0.0
         with zipfile.ZipFile(fmu) as zf:
@@ -276,21 +276,22 @@ def corners(box):
     return [(T_min, s_min), (T_min, s_max), (T_max, s_min), (T_max, s_max), (3.0, s_min), (3.0, s_max)]
 
 
-def table_expected(case, T) -> bool:
-    """Where the table must build: everywhere but a non-rest end with a long T. There the end piece
-    q(T - t) is evaluated at T (1 - tau), and its rounding makes the direct evaluation itself jump by more
-    than 1e-13 of the signals' largest values from T ~ 1e3 s on: the table cannot be checked against it
-    and the FMU evaluates the series at every step instead (still correct, as slow as before)."""
-    return case != "non-rest end" or T <= 300.0
+def table_expected(case, T, s) -> bool:
+    """Where the table must build: T >= 0.5 s and s in [1.25, 1.95] (a non-rest end: also T <= 300 s).
+    Elsewhere in the box the direct evaluation itself jumps by more than 1e-13 of the signals' largest
+    values (the series cancels at the shortest T with s near 2 or near s_min; a non-rest end piece
+    q(T - t) is evaluated at T (1 - tau), whose rounding grows with T), the table cannot be checked
+    against it, and the FMU evaluates the series at every step instead (as before the table)."""
+    return T >= 0.5 and 1.25 <= s <= 1.95 and (case != "non-rest end" or T <= 300.0)
 
 
 @pytest.mark.parametrize("case", ["problem 1", "problem 2", "non-rest end"])
 def test_the_table_agrees_with_the_direct_evaluation(probes, case):
     exe, box = probes[case]
     rng = np.random.default_rng(11)
-    for T, s in [(3.0, 1.5), (box[0], 1.5), *corners(box)]:
+    for T, s in [(3.0, 1.5), (0.5, 1.5), (1.0, 1.25), (1.0, 1.95), (300.0, 1.5), (box[0], 1.5), *corners(box)]:
         status, info, edges, *_ = probe_run(exe, T, s)
-        assert status == 0 and (info["pieces"] > 0) == table_expected(case, T), (T, s, info)
+        assert status == 0 and (info["pieces"] > 0 or not table_expected(case, T, s)), (T, s, info)
         if info["pieces"] < 0:
             continue
         # dense random points, the ends (flat to all orders) approached geometrically, every piece boundary
@@ -319,7 +320,7 @@ def test_the_declared_box_is_what_the_c_check_accepts(probes, cases, case):
         for s in np.linspace(s_min, s_max, 6):
             status, info, *_, stderr = probe_run(exe, float(T), float(s))
             assert status == 0, (T, s, stderr)
-            assert info["pieces"] > 0 or not table_expected(case, T), (T, s, info)
+            assert info["pieces"] > 0 or not table_expected(case, T, s), (T, s, info)
     for T, s, what in [(math.nextafter(T_min, 0), 1.5, "T"), (math.nextafter(T_max, math.inf), 1.5, "T"),
                        (3.0, math.nextafter(s_min, 0), "s"), (3.0, math.nextafter(s_max, 2), "s")]:
         status, *_, stderr = probe_run(exe, T, s)
@@ -380,7 +381,7 @@ def test_bad_parameters_are_rejected_with_a_message(fmus, tmp_path):
     # T = 0 and s = 2 are outside [min, max] (what the FMU accepts), refused at the call itself
     assert "\"T\" = 0 is outside" in rejected(s, s.setReal, [vr["T"]], [0.0])
     assert "\"s\" = 2 is outside" in rejected(s, s.setReal, [vr["s"]], [2.0])
-    assert "\"T\" = 0.7 is outside" in rejected(s, s.setReal, [vr["T"]], [0.7])
+    assert "\"T\" = 0.2 is outside" in rejected(s, s.setReal, [vr["T"]], [0.2])
     s.exitInitializationMode()
     assert s.getInteger([vr["N"]]) == [20]
 

@@ -61,10 +61,8 @@ S_MIN, S_MAX = 1.03, 2.0
 #: series stops converging for any T).
 S_BOX_LIMITS = (1.03, 1.99)
 T_RANGE = (1e-3, 1e6)  # s: what export accepts as the plan's T; the box's T_max is T_RANGE[1]
-#: The box's T_min is T / T_SHORTEN of the exported plan (or longer if the series needs it) ...
-T_SHORTEN = 4.0
-#: ... and the series must converge for every s of the box at T_min / T_MARGIN: the C check and
-#: this one sample slightly different points, so the box keeps away from where either would refuse.
+#: The series must converge for every s of the box at T_min / T_MARGIN: the C check and this one
+#: sample slightly different points, so the box keeps away from where either would refuse.
 T_MARGIN = 1.25
 CONVERGENCE_TOL = 1e-3  # as planner.c: the estimated remainder after N, relative to max|f|
 N_CHECK_POINTS = 121  # as planner.c: the uniform part of the check's points
@@ -129,9 +127,12 @@ _BOXES: dict[tuple, ParameterBox] = {}  # a few per process: the same plan is of
 def parameter_box(plan: MotionPlan) -> ParameterBox:
     """The box [T_min, T_max] x [s_min, s_max] of the planner FMU's T and s, from the plan's coefficients.
 
-    T_max = 1e6 s. T_min = T / T_SHORTEN of the plan, lengthened (bisection) if the series at the plan's
-    s needs it, rounded up to 3 digits. [s_min, s_max]: the widest interval around the plan's s within
-    S_BOX_LIMITS in which the series converges at T_min / T_MARGIN (bisection to 1e-3, rounded inwards).
+    T_max = 1e6 s. T_min = the shortest T (bisection, rounded up to 3 digits) at which the series converges
+    at T / T_MARGIN for s = 1.99, the top of S_BOX_LIMITS (or the plan's T if that is shorter), so that
+    the box does not depend on the plan's T (a sweep sets T and s per case on one FMU). [s_min, s_max]:
+    the widest interval around the plan's s within S_BOX_LIMITS in which the series converges at
+    T_min / T_MARGIN (bisection to 5e-4, rounded inwards to 1e-3): s near 1 makes the step sharp, s
+    near 2 its derivatives grow fast, both need a longer T.
     A longer T only helps (each term c_l p^(2l) shrinks like T^-2l relative to the first), so the box's
     worst pairs are at T_min; the tests check a grid of the box and its corners with the C check."""
     tr = plan.transfer
@@ -147,13 +148,17 @@ def _box(plan: MotionPlan, T0: float, s0: float) -> ParameterBox:
     if not _converges(plan, T0 / T_MARGIN, s0):
         raise PlanError(f"transfer.T = {T0!r}, transfer.s = {s0!r}: the planner FMU needs a T at which the series "
                         f"of N = {plan.N} terms converges with a margin (also at T / {T_MARGIN}): choose a longer T")
-    T_min = T0 / T_SHORTEN
-    if not _converges(plan, T_min / T_MARGIN, s0):
-        bad, good = T_min, T0
-        while good / bad > 1.0 + 1e-4:
+    s_top = S_BOX_LIMITS[1]
+    if _converges(plan, T0 / T_MARGIN, s_top):  # the shortest T at s_top, by bisection in log T
+        bad, good = T0 * 1e-6, T0
+        if _converges(plan, bad / T_MARGIN, s_top):
+            good = bad
+        while good / bad > 1.01:
             mid = math.sqrt(bad * good)
-            bad, good = (bad, mid) if _converges(plan, mid / T_MARGIN, s0) else (mid, good)
+            bad, good = (bad, mid) if _converges(plan, mid / T_MARGIN, s_top) else (mid, good)
         T_min = good
+    else:  # the plan's own T is shorter than what s_top needs: the box starts there
+        T_min = T0
     digits = 2 - math.floor(math.log10(T_min))  # 3 significant digits, rounded up: still converges
     T_min = min(math.ceil(T_min * 10.0**digits) / 10.0**digits, T0)
     T_check = T_min / T_MARGIN
@@ -162,7 +167,7 @@ def _box(plan: MotionPlan, T0: float, s0: float) -> ParameterBox:
         if _converges(plan, T_check, limit):
             return limit
         good, bad = s0, limit
-        while abs(bad - good) > 1e-4:
+        while abs(bad - good) > 5e-4:
             mid = 0.5 * (good + bad)
             good, bad = (mid, bad) if _converges(plan, T_check, mid) else (good, mid)
         rounded = (math.ceil(good * 1000.0) if direction < 0 else math.floor(good * 1000.0)) / 1000.0
@@ -185,8 +190,8 @@ def planner_table(plan: MotionPlan, fmi_version: int = 2, box: ParameterBox | No
     t.parameter("T", tr.T, tunable=True, min=box.T_min, max=box.T_max, unit="s",
                 description=f"Duration of the motion. Bounds: the series of N = {plan.N} terms converges for "
                             f"every T >= min and every s in [{box.s_min}, {box.s_max}] (checked at export with "
-                            f"a margin of {T_MARGIN}: min = max(T_start / {T_SHORTEN:g}, what s_start needs)); "
-                            "outside, the plan would not exist")
+                            f"a margin of {T_MARGIN}: min is the shortest such T for s = {S_BOX_LIMITS[1]}); "
+                            "a shorter T is refused")
     t.parameter("t_start", 0.0, tunable=True, min=T_START_RANGE[0], max=T_START_RANGE[1], unit="s",
                 description="Start time of the motion")
     if start_rest:

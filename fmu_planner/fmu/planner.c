@@ -64,7 +64,9 @@ typedef struct {
 /* of each signal's largest sampled |value|: the first that the subdivision reaches within the capacity.
  * Where the series cancels or s is small, the direct evaluation itself jumps by ~1e-14 of a signal's
  * largest value where its internal scaling switches (the Gevrey recurrences' step 2^-m, the quadrature
- * panels), and no interpolant can follow that closer than the jumps. */
+ * panels), and no interpolant can follow that closer than the jumps. Near the edges of the box of T and
+ * s (the shortest T with s near 2, or near s_min) the jumps exceed 1e-13 and the FMU evaluates the
+ * series at every step (tests/test_planner_fmu.py lists where). */
 #define TAB_TOLERANCES {1e-14, 1e-13}
 #define TAB_NOISE 32.0        /* ... or this many ulps of its largest sum of |terms| */
 #define TAB_MIN_WIDTH 1e-10   /* a narrower piece means the table is given up (direct evaluation) */

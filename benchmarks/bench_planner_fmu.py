@@ -13,7 +13,8 @@ Prints, for Problems 1 and 2 (N = 20, steps inside the motion, T = 3 s):
 - the toolkit's own per-step cost: a trivial FMU of the same toolkit with the same five outputs (y = t);
 - fmpy driving the planner FMU and the trivial one;
 - the Problem 2 co-simulation (planner -> plant, n = 150, 5000 steps of 1 ms) with tools/cosim_host.c,
-  the whole process (load, instantiate, initialize, steps), with the table and with the direct planner.
+  the whole process (load, instantiate, initialize, steps), with the table and with the direct planner
+  (--cosim-instructions: also its callgrind instruction count).
 The machine's load average is printed with the results: the machine is shared, CPU time and
 instruction counts are the figures to compare.
 
@@ -162,8 +163,8 @@ def probe(sources: Path, folder: Path, T: float, s: float) -> dict[str, float]:
     """The table's build alone (fmu_planner/fmu/probe.c): pieces, tolerance, build seconds, bytes."""
     exe = folder / "probe"
     if not exe.exists():
-        run(["cc", "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-I", sources, PROBE, sources / "gevrey.c",
-             "-o", exe, "-lm"])
+        run(["cc", "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-DPLANNER_PROBE", "-I", sources, PROBE,
+             sources / "planner.c", sources / "gevrey.c", "-o", exe, "-lm"])
     words = run([exe, repr(T), repr(s)], input="", cwd=folder).splitlines()[0].split()
     return {words[i]: float(words[i + 1]) for i in range(0, len(words), 2)}
 
@@ -200,7 +201,7 @@ def timed_process(cmd) -> tuple[float, float]:
     return wall, usage.ru_utime + usage.ru_stime
 
 
-def cosim_rows(folder: Path, repeats: int) -> dict[str, tuple[float, float]]:
+def cosim_rows(folder: Path, repeats: int, count: bool = False) -> dict[str, tuple[float, float]]:
     """Problem 2 through tools/cosim_host.c (5000 steps of 1 ms): best (wall, CPU) per planner variant."""
     from integration.system import build_system
 
@@ -221,7 +222,12 @@ def cosim_rows(folder: Path, repeats: int) -> dict[str, tuple[float, float]]:
                                        folder / f"tip_{label}.bin", *vrs])
             w, c = best.get(label, (float("inf"), float("inf")))
             best[label] = (min(w, wall), min(c, cpu))
-    tips = {label: np.fromfile(folder / f"tip_{label}.bin") for label in best}
+    if count:  # the whole process under callgrind: load-independent
+        for label, lib in (("table", planner.binary), ("direct", planner.direct)):
+            n = instructions([host, lib, planner.guid, plant.binary, plant.guid, 5000, "0.001",
+                              folder / f"tip_{label}.bin", *vrs], folder)
+            best[label + " instructions"] = (float(n),) * 2
+    tips = {label: np.fromfile(folder / f"tip_{label}.bin") for label in ("table", "direct")}
     best["tip deviation"] = (float(np.abs(tips["table"] - tips["direct"]).max() / np.abs(tips["direct"]).max()),) * 2
     return best
 
@@ -234,6 +240,8 @@ def main():
     ap.add_argument("--fmpy-steps", type=int, default=20_000)
     ap.add_argument("--no-instructions", action="store_true", help="skip the callgrind counts")
     ap.add_argument("--no-cosim", action="store_true", help="skip the co-simulation row")
+    ap.add_argument("--cosim-instructions", action="store_true",
+                    help="also count the co-simulation's instructions (callgrind, ~1 min)")
     args = ap.parse_args()
     count = not args.no_instructions and shutil.which("valgrind") is not None
     with tempfile.TemporaryDirectory(prefix="bench-planner-fmu-") as tmp:
@@ -264,7 +272,7 @@ def main():
                         for _ in range(args.repeats)), key=lambda r: r[3])
         overhead_instr = per_step_instructions(host, trivial.binary, trivial.guid, tvrs, 3.0, folder) if count else None
         fmpy_trivial = fmpy_loop(folder, trivial.fmu, args.fmpy_steps, 3.0)
-        cosim = None if args.no_cosim else cosim_rows(folder, args.repeats)
+        cosim = None if args.no_cosim else cosim_rows(folder, args.repeats, count and args.cosim_instructions)
         load = os.getloadavg()
 
     print("planner FMU: doStep + getReal of the 5 outputs, C host (steps inside the motion, T = 3 s)")
@@ -305,7 +313,9 @@ def main():
               "instantiate, initialize, steps):")
         for label in ("table", "direct"):
             wall, cpu = cosim[label]
-            print(f"  planner {label:6}  wall {wall * 1e3:7.2f} ms   CPU {cpu * 1e3:7.2f} ms")
+            extra = cosim.get(label + " instructions")
+            extra = f"   {extra[0] / 1e6:7.1f} M instructions" if extra else ""
+            print(f"  planner {label:6}  wall {wall * 1e3:7.2f} ms   CPU {cpu * 1e3:7.2f} ms{extra}")
         print(f"  goal <= 25 ms: {'met' if cosim['table'][1] <= 25e-3 else 'NOT met'} (CPU); the plant's tip with the "
               f"table differs from the one with the direct planner by {cosim['tip deviation'][0]:.1e} of max|tip|")
 

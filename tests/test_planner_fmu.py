@@ -248,8 +248,9 @@ def probes(cases, tmp_path_factory):
     for name, (_, fmu) in cases.items():
         sources = Path(extract(fmu, folder / name.replace(" ", "-"))) / "sources"
         exe = sources.parent / "probe"
-        subprocess.run(["cc", "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-I", str(sources), str(PROBE),
-                        str(sources / "gevrey.c"), "-o", str(exe), "-lm"], check=True, capture_output=True)
+        subprocess.run(["cc", "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-DPLANNER_PROBE", "-I", str(sources),
+                        str(PROBE), str(sources / "planner.c"), str(sources / "gevrey.c"), "-o", str(exe), "-lm"],
+                       check=True, capture_output=True)
         v = {x.name: x for x in read_model_description(fmu).modelVariables}
         out[name] = exe, (float(v["T"].min), float(v["T"].max), float(v["s"].min), float(v["s"].max))
     return out

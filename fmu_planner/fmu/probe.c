@@ -1,8 +1,8 @@
 /* probe.c: the planner FMU's model code without the FMI layer, for tests and benchmarks (not shipped
- * in the FMU). It includes planner.c, so it sees the direct evaluation and the table side by side.
- * Compile it against an FMU's sources (config.h, plan_data.h):
+ * in the FMU). planner.c compiled with -DPLANNER_PROBE gives it the table and the direct evaluation
+ * side by side. Compile it against an FMU's sources (config.h, plan_data.h):
  *
- *   cc -O2 -I SOURCES probe.c SOURCES/gevrey.c -lm -o probe
+ *   cc -O2 -DPLANNER_PROBE -I SOURCES probe.c SOURCES/planner.c SOURCES/gevrey.c -lm -o probe
  *   probe T s [NAME=VALUE ...] < TAU.bin > OUT.bin
  *
  * Parameters start at their start values (NAME=VALUE sets p_start, p_end, t_start). Runs model_check
@@ -13,11 +13,19 @@
  * N_SIGNALS of its sums of |terms| (the scale of its rounding) to the file named by PROBE_OUT
  * (default probe.bin). */
 #define _POSIX_C_SOURCE 199309L
+#include <math.h>
+#include <stdio.h>
 #include <stdlib.h>
+#include <string.h>
 #include <time.h>
 
-#include "planner.c"
+#include "fmu_model.h"
 #include "fmu_core.h"  /* FmuVariable, for the start values of FMU_VARIABLE_TABLE */
+
+int planner_probe_signals(const ModelData *m, double tau, double table[], double reference[], double sizes[]);
+int planner_probe_table_order(void);
+
+#define MAX_SIGNALS 64
 
 static double cpu_now(void) {
     struct timespec ts;
@@ -41,6 +49,7 @@ int main(int argc, char **argv) {
     char msg[FMU_MSG_SIZE] = "";
     const char *out_name = getenv("PROBE_OUT") ? getenv("PROBE_OUT") : "probe.bin";
     double tau, t0, build;
+    int n_signals;
     FILE *out;
     if (argc < 3) return 4;
     for (size_t i = 0; i < sizeof VARIABLES_ / sizeof VARIABLES_[0]; i++)
@@ -66,20 +75,21 @@ int main(int argc, char **argv) {
         return 3;
     }
     build = cpu_now() - t0;
+    {
+        double a[MAX_SIGNALS], b[MAX_SIGNALS], c[MAX_SIGNALS];
+        n_signals = planner_probe_signals(&m, 0.5, a, b, c);
+    }
     printf("pieces %d tolerance %g build_seconds %.9g model_data_bytes %lu table_bytes %lu signals %d\n", m.tab_n,
-           m.tab_tol, build, (unsigned long)sizeof m,
-           (unsigned long)(m.tab_n > 0 ? m.tab_n * TAB_ORDER * N_SIGNALS * sizeof(double) : 0), N_SIGNALS);
+           m.tab_tol, build, (unsigned long)sizeof m, (unsigned long)(m.tab_n > 0 ? m.tab_n *
+           planner_probe_table_order() * n_signals * sizeof(double) : 0), n_signals);
     for (int i = 0; i <= m.tab_n; i++) printf("%.17g ", m.tab_edges[i]);
     printf("\n");
     if (!(out = fopen(out_name, "wb"))) return 5;
     while (fread(&tau, sizeof tau, 1, stdin) == 1) {
-        double table[N_SIGNALS], reference[N_SIGNALS], sizes[N_SIGNALS], P[N_ORDERS];
-        const Plan v = plan_of(&m);
-        if (m.tab_n > 0) table_signals(&m, tau, table);
-        else direct(&v, fmin(fmax(tau, 0.0), 1.0), table, NULL, P);
-        direct(&v, fmin(fmax(tau, 0.0), 1.0), reference, sizes, P);
-        if (fwrite(table, sizeof table, 1, out) != 1 || fwrite(reference, sizeof reference, 1, out) != 1 ||
-            fwrite(sizes, sizeof sizes, 1, out) != 1) return 5;
+        double table[MAX_SIGNALS], reference[MAX_SIGNALS], sizes[MAX_SIGNALS];
+        const size_t n = (size_t)planner_probe_signals(&m, tau, table, reference, sizes);
+        if (fwrite(table, sizeof(double), n, out) != n || fwrite(reference, sizeof(double), n, out) != n ||
+            fwrite(sizes, sizeof(double), n, out) != n) return 5;
     }
     fclose(out);
     return 0;

@@ -380,6 +380,9 @@ static void table_signals(const ModelData *m, double tau, double out[N_SIGNALS])
 /* Rebuild what depends on s (Gevrey tables), T (scaled c_l) and the table of the whole plan if they
  * changed: model_initialize is not called again when a tunable parameter is set. */
 static bool refresh(ModelData *m) {
+    /* counts from an FMU state that this code did not write are rebuilt, never trusted as indices */
+    if (m->step_n < 2 || m->step_n > CAPACITY) m->step_s = 0.0;
+    if (m->tab_n < -1 || m->tab_n > TAB_CAPACITY) m->tab_n = 0;
     if (m->step_s != m->s) {
         m->step_s = 0.0;  /* invalid until built */
         m->tab_n = 0;

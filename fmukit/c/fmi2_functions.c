@@ -1,4 +1,15 @@
-/* FMI 2.0 entry points (Model Exchange and Co-Simulation) on top of fmu_core. */
+/* FMI 2.0 entry points (Model Exchange and Co-Simulation) on top of fmu_core.
+ *
+ * After fmi2Error the instance is not moved to an error state, unlike FMI 3 (fmi3_functions.c):
+ * FMI 2.0.5, 2.1.3 says of fmi2Error "The simulation cannot be continued with this FMU instance.
+ * If one of the functions returns fmi2Error, it can be tried to restart the simulation from a
+ * formerly stored FMU state by calling fmi2SetFMUstate [...] It is also possible to reset the
+ * instance of the FMU by calling fmi2Reset." That binds the importer; for calls outside the state
+ * chart 3.2.3 says "Calling sequences not accepted by the state chart are not supported by the
+ * FMI. The behavior of an FMU is undefined for such a calling sequence." So FMI 2 asks nothing of
+ * the FMU after an error beyond accepting fmi2Reset, fmi2SetFMUstate and fmi2FreeInstance (and the
+ * getters, for debugging), which it does; a refused argument leaves the instance as it was, and a
+ * failing model function moves it to MODE_ERROR (fmu_core.h). */
 #include "fmi2Functions.h"
 #include "fmu_core.h"
 

@@ -1,10 +1,16 @@
-/* FMI 3.0 entry points (Model Exchange and Co-Simulation) on top of fmu_core. */
+/* FMI 3.0 entry points (Model Exchange and Co-Simulation) on top of fmu_core.
+ *
+ * Every function that takes an instance returns through done(), which applies the FMI 3.0 rule
+ * (standard 2.3.1, super state FMU State Settable): "If any function called in super state
+ * FMUStateSettable returns fmi3Error, the FMU enters state Terminated." See fmu_fmi3_status. */
 #include "fmi3Functions.h"
 #include "fmu_core.h"
 
 #define INST ((FmuInstance *)instance)
 
-static fmi3Status status3(FmuStatus s) { return (fmi3Status)s; }
+static fmi3Status done(fmi3Instance instance, const char *f, FmuStatus s) {
+    return (fmi3Status)fmu_fmi3_status(INST, f, s);
+}
 
 static void log_fmi3(const FmuInstance *inst, FmuStatus status, const char *category, const char *message) {
     fmi3LogMessageCallback logMessage = (fmi3LogMessageCallback)inst->logger;
@@ -23,7 +29,7 @@ const char *fmi3GetVersion(void) { return fmi3Version; }
 
 fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, size_t nCategories,
                                const fmi3String categories[]) {
-    return status3(fmu_set_debug_logging(INST, "fmi3SetDebugLogging", loggingOn, nCategories, categories));
+    return done(instance, "fmi3SetDebugLogging", fmu_set_debug_logging(INST, "fmi3SetDebugLogging", loggingOn, nCategories, categories));
 }
 
 fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String instantiationToken,
@@ -91,39 +97,41 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean tolera
     FmuStatus s = fmu_setup_experiment(INST, "fmi3EnterInitializationMode", startTime, stopTimeDefined, stopTime);
     (void)toleranceDefined;
     (void)tolerance;
-    return status3(s == FMU_OK ? fmu_enter_initialization_mode(INST, "fmi3EnterInitializationMode") : s);
+    return done(instance, "fmi3EnterInitializationMode",
+                s == FMU_OK ? fmu_enter_initialization_mode(INST, "fmi3EnterInitializationMode") : s);
 }
 
 fmi3Status fmi3ExitInitializationMode(fmi3Instance instance) {
-    return status3(fmu_exit_initialization_mode(INST, "fmi3ExitInitializationMode"));
+    return done(instance, "fmi3ExitInitializationMode", fmu_exit_initialization_mode(INST, "fmi3ExitInitializationMode"));
 }
 
 fmi3Status fmi3EnterEventMode(fmi3Instance instance) {
-    return status3(fmu_enter_event_mode(INST, "fmi3EnterEventMode"));
+    return done(instance, "fmi3EnterEventMode", fmu_enter_event_mode(INST, "fmi3EnterEventMode"));
 }
 
-fmi3Status fmi3Terminate(fmi3Instance instance) { return status3(fmu_terminate(INST, "fmi3Terminate")); }
+fmi3Status fmi3Terminate(fmi3Instance instance) { return done(instance, "fmi3Terminate", fmu_terminate(INST, "fmi3Terminate")); }
 
-fmi3Status fmi3Reset(fmi3Instance instance) { return status3(fmu_reset(INST, "fmi3Reset")); }
+fmi3Status fmi3Reset(fmi3Instance instance) { return done(instance, "fmi3Reset", fmu_reset(INST, "fmi3Reset")); }
 
 /* ---- values ---- */
 
 fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                           size_t nValueReferences, fmi3Float64 values[], size_t nValues) {
     if (!fmu_begin_get(INST, "fmi3GetFloat64") || !scalar_values(INST, "fmi3GetFloat64", nValueReferences, nValues))
-        return fmi3Error;
+        return done(instance, "fmi3GetFloat64", FMU_ERROR);
     for (size_t i = 0; i < nValueReferences; i++)
-        if (!fmu_get_real(INST, "fmi3GetFloat64", valueReferences[i], &values[i])) return fmi3Error;
+        if (!fmu_get_real(INST, "fmi3GetFloat64", valueReferences[i], &values[i]))
+            return done(instance, "fmi3GetFloat64", FMU_ERROR);
     return fmi3OK;
 }
 
 fmi3Status fmi3GetInt32(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                         size_t nValueReferences, fmi3Int32 values[], size_t nValues) {
     if (!fmu_begin_get(INST, "fmi3GetInt32") || !scalar_values(INST, "fmi3GetInt32", nValueReferences, nValues))
-        return fmi3Error;
+        return done(instance, "fmi3GetInt32", FMU_ERROR);
     for (size_t i = 0; i < nValueReferences; i++) {
         int v;
-        if (!fmu_get_integer(INST, "fmi3GetInt32", valueReferences[i], &v)) return fmi3Error;
+        if (!fmu_get_integer(INST, "fmi3GetInt32", valueReferences[i], &v)) return done(instance, "fmi3GetInt32", FMU_ERROR);
         values[i] = (fmi3Int32)v;
     }
     return fmi3OK;
@@ -132,9 +140,10 @@ fmi3Status fmi3GetInt32(fmi3Instance instance, const fmi3ValueReference valueRef
 fmi3Status fmi3GetBoolean(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                           size_t nValueReferences, fmi3Boolean values[], size_t nValues) {
     if (!fmu_begin_get(INST, "fmi3GetBoolean") || !scalar_values(INST, "fmi3GetBoolean", nValueReferences, nValues))
-        return fmi3Error;
+        return done(instance, "fmi3GetBoolean", FMU_ERROR);
     for (size_t i = 0; i < nValueReferences; i++)
-        if (!fmu_get_boolean(INST, "fmi3GetBoolean", valueReferences[i], &values[i])) return fmi3Error;
+        if (!fmu_get_boolean(INST, "fmi3GetBoolean", valueReferences[i], &values[i]))
+            return done(instance, "fmi3GetBoolean", FMU_ERROR);
     return fmi3OK;
 }
 
@@ -144,7 +153,7 @@ fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference valueR
               scalar_values(INST, "fmi3SetFloat64", nValueReferences, nValues);
     for (size_t i = 0; ok && i < nValueReferences; i++)
         ok = fmu_set_real(INST, "fmi3SetFloat64", valueReferences[i], values[i]);
-    return status3(fmu_end_set(INST, "fmi3SetFloat64", ok));
+    return done(instance, "fmi3SetFloat64", fmu_end_set(INST, "fmi3SetFloat64", ok));
 }
 
 fmi3Status fmi3SetInt32(fmi3Instance instance, const fmi3ValueReference valueReferences[],
@@ -153,7 +162,7 @@ fmi3Status fmi3SetInt32(fmi3Instance instance, const fmi3ValueReference valueRef
               scalar_values(INST, "fmi3SetInt32", nValueReferences, nValues);
     for (size_t i = 0; ok && i < nValueReferences; i++)
         ok = fmu_set_integer(INST, "fmi3SetInt32", valueReferences[i], (int)values[i]);
-    return status3(fmu_end_set(INST, "fmi3SetInt32", ok));
+    return done(instance, "fmi3SetInt32", fmu_end_set(INST, "fmi3SetInt32", ok));
 }
 
 fmi3Status fmi3SetBoolean(fmi3Instance instance, const fmi3ValueReference valueReferences[],
@@ -162,16 +171,17 @@ fmi3Status fmi3SetBoolean(fmi3Instance instance, const fmi3ValueReference valueR
               scalar_values(INST, "fmi3SetBoolean", nValueReferences, nValues);
     for (size_t i = 0; ok && i < nValueReferences; i++)
         ok = fmu_set_boolean(INST, "fmi3SetBoolean", valueReferences[i], values[i]);
-    return status3(fmu_end_set(INST, "fmi3SetBoolean", ok));
+    return done(instance, "fmi3SetBoolean", fmu_end_set(INST, "fmi3SetBoolean", ok));
 }
 
 /* The FMU has only Float64, Int32 and Boolean variables: for every other type
- * any value reference is wrong, and an empty call is fine. */
-static fmi3Status no_variables(fmi3Instance instance, const char *f, size_t nValueReferences) {
-    if (!fmu_allowed(INST, f, MODES_ANY)) return fmi3Error;
+ * any value reference is wrong, and an empty call is fine where a get (modes MODES_GET) or a
+ * set (MODES_SET) of that kind is allowed. */
+static fmi3Status no_variables(fmi3Instance instance, const char *f, unsigned modes, size_t nValueReferences) {
+    if (!fmu_allowed(INST, f, modes)) return done(instance, f, FMU_ERROR);
     if (nValueReferences == 0) return fmi3OK;
     fmu_error(INST, "%s: this FMU has no variables of this type", f);
-    return fmi3Error;
+    return done(instance, f, FMU_ERROR);
 }
 
 #define NO_VARIABLES_OF_TYPE(T)                                                                         \
@@ -180,14 +190,14 @@ static fmi3Status no_variables(fmi3Instance instance, const char *f, size_t nVal
         (void)valueReferences;                                                                        \
         (void)values;                                                                                 \
         (void)nValues;                                                                                \
-        return no_variables(instance, "fmi3Get" #T, nValueReferences);                                \
+        return no_variables(instance, "fmi3Get" #T, MODES_GET, nValueReferences);                     \
     }                                                                                                 \
     fmi3Status fmi3Set##T(fmi3Instance instance, const fmi3ValueReference valueReferences[],          \
                           size_t nValueReferences, const fmi3##T values[], size_t nValues) {          \
         (void)valueReferences;                                                                        \
         (void)values;                                                                                 \
         (void)nValues;                                                                                \
-        return no_variables(instance, "fmi3Set" #T, nValueReferences);                                \
+        return no_variables(instance, "fmi3Set" #T, MODES_SET, nValueReferences);                     \
     }
 
 NO_VARIABLES_OF_TYPE(Float32)
@@ -206,7 +216,7 @@ fmi3Status fmi3GetBinary(fmi3Instance instance, const fmi3ValueReference valueRe
     (void)valueSizes;
     (void)values;
     (void)nValues;
-    return no_variables(instance, "fmi3GetBinary", nValueReferences);
+    return no_variables(instance, "fmi3GetBinary", MODES_GET, nValueReferences);
 }
 
 fmi3Status fmi3SetBinary(fmi3Instance instance, const fmi3ValueReference valueReferences[],
@@ -216,21 +226,21 @@ fmi3Status fmi3SetBinary(fmi3Instance instance, const fmi3ValueReference valueRe
     (void)valueSizes;
     (void)values;
     (void)nValues;
-    return no_variables(instance, "fmi3SetBinary", nValueReferences);
+    return no_variables(instance, "fmi3SetBinary", MODES_SET, nValueReferences);
 }
 
 fmi3Status fmi3GetClock(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                         size_t nValueReferences, fmi3Clock values[]) {
     (void)valueReferences;
     (void)values;
-    return no_variables(instance, "fmi3GetClock", nValueReferences);
+    return no_variables(instance, "fmi3GetClock", MODES_GET, nValueReferences);
 }
 
 fmi3Status fmi3SetClock(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                         size_t nValueReferences, const fmi3Clock values[]) {
     (void)valueReferences;
     (void)values;
-    return no_variables(instance, "fmi3SetClock", nValueReferences);
+    return no_variables(instance, "fmi3SetClock", MODES_SET, nValueReferences);
 }
 
 /* ---- dependencies, FMU state, derivatives ---- */
@@ -239,7 +249,7 @@ fmi3Status fmi3GetNumberOfVariableDependencies(fmi3Instance instance, fmi3ValueR
                                                size_t *nDependencies) {
     (void)valueReference;
     (void)nDependencies;
-    return status3(fmu_unsupported(INST, "fmi3GetNumberOfVariableDependencies"));
+    return done(instance, "fmi3GetNumberOfVariableDependencies", fmu_unsupported(INST, "fmi3GetNumberOfVariableDependencies"));
 }
 
 fmi3Status fmi3GetVariableDependencies(fmi3Instance instance, fmi3ValueReference dependent,
@@ -252,33 +262,33 @@ fmi3Status fmi3GetVariableDependencies(fmi3Instance instance, fmi3ValueReference
     (void)elementIndicesOfIndependents;
     (void)dependencyKinds;
     (void)nDependencies;
-    return status3(fmu_unsupported(INST, "fmi3GetVariableDependencies"));
+    return done(instance, "fmi3GetVariableDependencies", fmu_unsupported(INST, "fmi3GetVariableDependencies"));
 }
 
 fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *FMUState) {
-    return status3(fmu_get_state(INST, "fmi3GetFMUState", FMUState));
+    return done(instance, "fmi3GetFMUState", fmu_get_state(INST, "fmi3GetFMUState", FMUState));
 }
 
 fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState FMUState) {
-    return status3(fmu_set_state(INST, "fmi3SetFMUState", FMUState));
+    return done(instance, "fmi3SetFMUState", fmu_set_state(INST, "fmi3SetFMUState", FMUState));
 }
 
 fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState *FMUState) {
-    return status3(fmu_free_state(INST, "fmi3FreeFMUState", FMUState));
+    return done(instance, "fmi3FreeFMUState", fmu_free_state(INST, "fmi3FreeFMUState", FMUState));
 }
 
 fmi3Status fmi3SerializedFMUStateSize(fmi3Instance instance, fmi3FMUState FMUState, size_t *size) {
-    return status3(fmu_serialized_state_size(INST, "fmi3SerializedFMUStateSize", FMUState, size));
+    return done(instance, "fmi3SerializedFMUStateSize", fmu_serialized_state_size(INST, "fmi3SerializedFMUStateSize", FMUState, size));
 }
 
 fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState FMUState, fmi3Byte serializedState[],
                                  size_t size) {
-    return status3(fmu_serialize_state(INST, "fmi3SerializeFMUState", FMUState, serializedState, size));
+    return done(instance, "fmi3SerializeFMUState", fmu_serialize_state(INST, "fmi3SerializeFMUState", FMUState, serializedState, size));
 }
 
 fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte serializedState[], size_t size,
                                    fmi3FMUState *FMUState) {
-    return status3(fmu_deserialize_state(INST, "fmi3DeserializeFMUState", serializedState, size, FMUState));
+    return done(instance, "fmi3DeserializeFMUState", fmu_deserialize_state(INST, "fmi3DeserializeFMUState", serializedState, size, FMUState));
 }
 
 fmi3Status fmi3GetDirectionalDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[],
@@ -293,7 +303,7 @@ fmi3Status fmi3GetDirectionalDerivative(fmi3Instance instance, const fmi3ValueRe
     (void)nSeed;
     (void)sensitivity;
     (void)nSensitivity;
-    return status3(fmu_unsupported(INST, "fmi3GetDirectionalDerivative"));
+    return done(instance, "fmi3GetDirectionalDerivative", fmu_unsupported(INST, "fmi3GetDirectionalDerivative"));
 }
 
 fmi3Status fmi3GetAdjointDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[],
@@ -308,17 +318,17 @@ fmi3Status fmi3GetAdjointDerivative(fmi3Instance instance, const fmi3ValueRefere
     (void)nSeed;
     (void)sensitivity;
     (void)nSensitivity;
-    return status3(fmu_unsupported(INST, "fmi3GetAdjointDerivative"));
+    return done(instance, "fmi3GetAdjointDerivative", fmu_unsupported(INST, "fmi3GetAdjointDerivative"));
 }
 
 /* ---- configuration mode and clocks: not provided ---- */
 
 fmi3Status fmi3EnterConfigurationMode(fmi3Instance instance) {
-    return status3(fmu_unsupported(INST, "fmi3EnterConfigurationMode (no structural parameters)"));
+    return done(instance, "fmi3EnterConfigurationMode (no structural parameters)", fmu_unsupported(INST, "fmi3EnterConfigurationMode (no structural parameters)"));
 }
 
 fmi3Status fmi3ExitConfigurationMode(fmi3Instance instance) {
-    return status3(fmu_unsupported(INST, "fmi3ExitConfigurationMode (no structural parameters)"));
+    return done(instance, "fmi3ExitConfigurationMode (no structural parameters)", fmu_unsupported(INST, "fmi3ExitConfigurationMode (no structural parameters)"));
 }
 
 fmi3Status fmi3GetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference valueReferences[],
@@ -327,7 +337,7 @@ fmi3Status fmi3GetIntervalDecimal(fmi3Instance instance, const fmi3ValueReferenc
     (void)valueReferences;
     (void)intervals;
     (void)qualifiers;
-    return no_variables(instance, "fmi3GetIntervalDecimal", nValueReferences);
+    return no_variables(instance, "fmi3GetIntervalDecimal", MODES_GET, nValueReferences);
 }
 
 fmi3Status fmi3GetIntervalFraction(fmi3Instance instance, const fmi3ValueReference valueReferences[],
@@ -337,14 +347,14 @@ fmi3Status fmi3GetIntervalFraction(fmi3Instance instance, const fmi3ValueReferen
     (void)counters;
     (void)resolutions;
     (void)qualifiers;
-    return no_variables(instance, "fmi3GetIntervalFraction", nValueReferences);
+    return no_variables(instance, "fmi3GetIntervalFraction", MODES_GET, nValueReferences);
 }
 
 fmi3Status fmi3GetShiftDecimal(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                                size_t nValueReferences, fmi3Float64 shifts[]) {
     (void)valueReferences;
     (void)shifts;
-    return no_variables(instance, "fmi3GetShiftDecimal", nValueReferences);
+    return no_variables(instance, "fmi3GetShiftDecimal", MODES_GET, nValueReferences);
 }
 
 fmi3Status fmi3GetShiftFraction(fmi3Instance instance, const fmi3ValueReference valueReferences[],
@@ -352,14 +362,14 @@ fmi3Status fmi3GetShiftFraction(fmi3Instance instance, const fmi3ValueReference 
     (void)valueReferences;
     (void)counters;
     (void)resolutions;
-    return no_variables(instance, "fmi3GetShiftFraction", nValueReferences);
+    return no_variables(instance, "fmi3GetShiftFraction", MODES_GET, nValueReferences);
 }
 
 fmi3Status fmi3SetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                                   size_t nValueReferences, const fmi3Float64 intervals[]) {
     (void)valueReferences;
     (void)intervals;
-    return no_variables(instance, "fmi3SetIntervalDecimal", nValueReferences);
+    return no_variables(instance, "fmi3SetIntervalDecimal", MODES_SET, nValueReferences);
 }
 
 fmi3Status fmi3SetIntervalFraction(fmi3Instance instance, const fmi3ValueReference valueReferences[],
@@ -368,14 +378,14 @@ fmi3Status fmi3SetIntervalFraction(fmi3Instance instance, const fmi3ValueReferen
     (void)valueReferences;
     (void)counters;
     (void)resolutions;
-    return no_variables(instance, "fmi3SetIntervalFraction", nValueReferences);
+    return no_variables(instance, "fmi3SetIntervalFraction", MODES_SET, nValueReferences);
 }
 
 fmi3Status fmi3SetShiftDecimal(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                                size_t nValueReferences, const fmi3Float64 shifts[]) {
     (void)valueReferences;
     (void)shifts;
-    return no_variables(instance, "fmi3SetShiftDecimal", nValueReferences);
+    return no_variables(instance, "fmi3SetShiftDecimal", MODES_SET, nValueReferences);
 }
 
 fmi3Status fmi3SetShiftFraction(fmi3Instance instance, const fmi3ValueReference valueReferences[],
@@ -384,11 +394,11 @@ fmi3Status fmi3SetShiftFraction(fmi3Instance instance, const fmi3ValueReference 
     (void)valueReferences;
     (void)counters;
     (void)resolutions;
-    return no_variables(instance, "fmi3SetShiftFraction", nValueReferences);
+    return no_variables(instance, "fmi3SetShiftFraction", MODES_SET, nValueReferences);
 }
 
 fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance instance) {
-    return status3(fmu_unsupported(INST, "fmi3EvaluateDiscreteStates"));
+    return done(instance, "fmi3EvaluateDiscreteStates", fmu_unsupported(INST, "fmi3EvaluateDiscreteStates"));
 }
 
 fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discreteStatesNeedUpdate,
@@ -396,7 +406,7 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discrete
                                     fmi3Boolean *valuesOfContinuousStatesChanged, fmi3Boolean *nextEventTimeDefined,
                                     fmi3Float64 *nextEventTime) {
     FmuStatus s = fmu_update_discrete_states(INST, "fmi3UpdateDiscreteStates");
-    if (s != FMU_OK) return status3(s);
+    if (s != FMU_OK) return done(instance, "fmi3UpdateDiscreteStates", s);
     if (discreteStatesNeedUpdate) *discreteStatesNeedUpdate = false;
     if (terminateSimulation) *terminateSimulation = false;
     if (nominalsOfContinuousStatesChanged) *nominalsOfContinuousStatesChanged = false;
@@ -409,7 +419,7 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discrete
 /* ---- Model Exchange ---- */
 
 fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance instance) {
-    return status3(fmu_enter_continuous_time_mode(INST, "fmi3EnterContinuousTimeMode"));
+    return done(instance, "fmi3EnterContinuousTimeMode", fmu_enter_continuous_time_mode(INST, "fmi3EnterContinuousTimeMode"));
 }
 
 fmi3Status fmi3CompletedIntegratorStep(fmi3Instance instance, fmi3Boolean noSetFMUStatePriorToCurrentPoint,
@@ -418,46 +428,57 @@ fmi3Status fmi3CompletedIntegratorStep(fmi3Instance instance, fmi3Boolean noSetF
     (void)noSetFMUStatePriorToCurrentPoint;
     if (s == FMU_OK && enterEventMode) *enterEventMode = false;
     if (s == FMU_OK && terminateSimulation) *terminateSimulation = false;
-    return status3(s);
+    return done(instance, "fmi3CompletedIntegratorStep", s);
 }
 
 fmi3Status fmi3SetTime(fmi3Instance instance, fmi3Float64 time) {
-    return status3(fmu_set_time(INST, "fmi3SetTime", time));
+    return done(instance, "fmi3SetTime", fmu_set_time(INST, "fmi3SetTime", time));
 }
 
 fmi3Status fmi3SetContinuousStates(fmi3Instance instance, const fmi3Float64 continuousStates[],
                                    size_t nContinuousStates) {
-    return status3(fmu_set_continuous_states(INST, "fmi3SetContinuousStates", continuousStates, nContinuousStates));
+    return done(instance, "fmi3SetContinuousStates", fmu_set_continuous_states(INST, "fmi3SetContinuousStates", continuousStates, nContinuousStates));
 }
 
 fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance instance, fmi3Float64 derivatives[],
                                              size_t nContinuousStates) {
-    return status3(fmu_get_derivatives(INST, "fmi3GetContinuousStateDerivatives", derivatives, nContinuousStates));
+    return done(instance, "fmi3GetContinuousStateDerivatives", fmu_get_derivatives(INST, "fmi3GetContinuousStateDerivatives", derivatives, nContinuousStates));
 }
 
 fmi3Status fmi3GetEventIndicators(fmi3Instance instance, fmi3Float64 eventIndicators[], size_t nEventIndicators) {
     (void)eventIndicators;
-    return status3(fmu_get_event_indicators(INST, "fmi3GetEventIndicators", nEventIndicators));
+    return done(instance, "fmi3GetEventIndicators", fmu_get_event_indicators(INST, "fmi3GetEventIndicators", nEventIndicators));
 }
 
 fmi3Status fmi3GetContinuousStates(fmi3Instance instance, fmi3Float64 continuousStates[],
                                    size_t nContinuousStates) {
-    return status3(fmu_get_continuous_states(INST, "fmi3GetContinuousStates", continuousStates, nContinuousStates));
+    return done(instance, "fmi3GetContinuousStates", fmu_get_continuous_states(INST, "fmi3GetContinuousStates", continuousStates, nContinuousStates));
 }
 
 fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance instance, fmi3Float64 nominals[],
                                              size_t nContinuousStates) {
-    return status3(fmu_get_nominals(INST, "fmi3GetNominalsOfContinuousStates", nominals, nContinuousStates));
+    return done(instance, "fmi3GetNominalsOfContinuousStates", fmu_get_nominals(INST, "fmi3GetNominalsOfContinuousStates", nominals, nContinuousStates));
+}
+
+/* FMI 3.0, 2.3.2 and 2.3.5: Model Exchange only, in Instantiated and in Event Mode (and in the
+ * configuration modes, which this FMU does not have). */
+static bool count_allowed(fmi3Instance instance, const char *f, const size_t *n) {
+    if (!fmu_allowed_me(INST, f, MODE_INSTANTIATED | MODE_EVENT)) return false;
+    if (n) return true;
+    fmu_error(INST, "%s: the result pointer is NULL", f);
+    return false;
 }
 
 fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance instance, size_t *nEventIndicators) {
-    if (!fmu_allowed(INST, "fmi3GetNumberOfEventIndicators", MODES_ANY) || !nEventIndicators) return fmi3Error;
+    if (!count_allowed(instance, "fmi3GetNumberOfEventIndicators", nEventIndicators))
+        return done(instance, "fmi3GetNumberOfEventIndicators", FMU_ERROR);
     *nEventIndicators = 0;
     return fmi3OK;
 }
 
 fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance instance, size_t *nContinuousStates) {
-    if (!fmu_allowed(INST, "fmi3GetNumberOfContinuousStates", MODES_ANY) || !nContinuousStates) return fmi3Error;
+    if (!count_allowed(instance, "fmi3GetNumberOfContinuousStates", nContinuousStates))
+        return done(instance, "fmi3GetNumberOfContinuousStates", FMU_ERROR);
     *nContinuousStates = FMU_N_STATES;
     return fmi3OK;
 }
@@ -465,19 +486,20 @@ fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance instance, size_t *nConti
 /* ---- Co-Simulation ---- */
 
 fmi3Status fmi3EnterStepMode(fmi3Instance instance) {
-    return status3(fmu_unsupported(INST, "fmi3EnterStepMode (no event mode in Co-Simulation)"));
+    return done(instance, "fmi3EnterStepMode (no event mode in Co-Simulation)", fmu_unsupported(INST, "fmi3EnterStepMode (no event mode in Co-Simulation)"));
 }
 
 fmi3Status fmi3GetOutputDerivatives(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                                     size_t nValueReferences, const fmi3Int32 orders[], fmi3Float64 values[],
                                     size_t nValues) {
-    if (!scalar_values(INST, "fmi3GetOutputDerivatives", nValueReferences, nValues)) return fmi3Error;
+    const char *f = "fmi3GetOutputDerivatives";
+    if (!fmu_allowed(INST, f, MODE_STEP | MODE_TERMINATED) || !scalar_values(INST, f, nValueReferences, nValues))
+        return done(instance, f, FMU_ERROR);
     for (size_t i = 0; i < nValueReferences; i++) {
-        FmuStatus s = fmu_get_output_derivative(INST, "fmi3GetOutputDerivatives", valueReferences[i],
-                                                (int)orders[i], &values[i]);
-        if (s != FMU_OK) return status3(s);
+        FmuStatus s = fmu_get_output_derivative(INST, f, valueReferences[i], (int)orders[i], &values[i]);
+        if (s != FMU_OK) return done(instance, f, s);
     }
-    return fmu_allowed(INST, "fmi3GetOutputDerivatives", MODES_ANY) ? fmi3OK : fmi3Error;
+    return fmi3OK;
 }
 
 fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoint,
@@ -490,7 +512,7 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
     if (terminateSimulation) *terminateSimulation = false;
     if (earlyReturn) *earlyReturn = false;
     if (lastSuccessfulTime && INST) *lastSuccessfulTime = INST->data.time;
-    return status3(s);
+    return done(instance, "fmi3DoStep", s);
 }
 
 /* ---- Scheduled Execution: not provided ---- */
@@ -499,5 +521,5 @@ fmi3Status fmi3ActivateModelPartition(fmi3Instance instance, fmi3ValueReference 
                                       fmi3Float64 activationTime) {
     (void)clockReference;
     (void)activationTime;
-    return status3(fmu_unsupported(INST, "fmi3ActivateModelPartition"));
+    return done(instance, "fmi3ActivateModelPartition", fmu_unsupported(INST, "fmi3ActivateModelPartition"));
 }

@@ -79,12 +79,21 @@ bool fmu_allowed(FmuInstance *inst, const char *f, unsigned modes) {
 }
 
 /* Mode check for functions that exist only for Model Exchange. */
-static bool allowed_me(FmuInstance *inst, const char *f, unsigned modes) {
+bool fmu_allowed_me(FmuInstance *inst, const char *f, unsigned modes) {
     if (inst && inst->interface != FMU_MODEL_EXCHANGE) {
         fmu_error(inst, "%s is a Model Exchange function, but this is a Co-Simulation instance", f);
         return false;
     }
     return fmu_allowed(inst, f, modes);
+}
+
+FmuStatus fmu_fmi3_status(FmuInstance *inst, const char *f, FmuStatus status) {
+    if (status != FMU_ERROR || !inst || inst->mode == MODE_TERMINATED) return status;
+    inst->mode = MODE_TERMINATED;
+    inst->setting = false;
+    fmu_error(inst, "%s returned fmi3Error: the instance is now in Terminated (FMI 3.0, 2.3.1), where only getters, "
+              "the FMU state functions, fmi3Reset and fmi3FreeInstance are allowed", f);
+    return status;
 }
 
 FmuStatus fmu_unsupported(FmuInstance *inst, const char *f) {
@@ -334,7 +343,7 @@ static const FmuVariable *lookup(FmuInstance *inst, const char *f, unsigned int 
 
 bool fmu_begin_get(FmuInstance *inst, const char *f) {
     /* FMI 2 and 3: no values can be read before initialization mode */
-    return fmu_allowed(inst, f, MODES_ANY & ~MODE_INSTANTIATED) && evaluate_for_reading(inst, f);
+    return fmu_allowed(inst, f, MODES_GET) && evaluate_for_reading(inst, f);
 }
 
 /* A local (state, derivative or other local) read after an outputs-only evaluation. */
@@ -401,7 +410,7 @@ static bool settable(const FmuInstance *inst, const FmuVariable *v) {
 }
 
 bool fmu_begin_set(FmuInstance *inst, const char *f) {
-    if (!fmu_allowed(inst, f, MODE_INSTANTIATED | MODE_INITIALIZATION | MODES_READY)) return false;
+    if (!fmu_allowed(inst, f, MODES_SET)) return false;
     inst->n_undo = 0;
     inst->setting = true;
     inst->tuned = false;
@@ -582,28 +591,28 @@ FmuStatus fmu_get_output_derivative(FmuInstance *inst, const char *f, unsigned i
 /* ---- Model Exchange -------------------------------------------------------- */
 
 FmuStatus fmu_enter_event_mode(FmuInstance *inst, const char *f) {
-    if (!allowed_me(inst, f, MODE_EVENT | MODE_CONTINUOUS_TIME)) return FMU_ERROR;
+    if (!fmu_allowed_me(inst, f, MODE_EVENT | MODE_CONTINUOUS_TIME)) return FMU_ERROR;
     inst->mode = MODE_EVENT;
     return FMU_OK;
 }
 
 FmuStatus fmu_update_discrete_states(FmuInstance *inst, const char *f) {
-    return allowed_me(inst, f, MODE_EVENT) ? FMU_OK : FMU_ERROR;  /* there are none */
+    return fmu_allowed_me(inst, f, MODE_EVENT) ? FMU_OK : FMU_ERROR;  /* there are none */
 }
 
 FmuStatus fmu_enter_continuous_time_mode(FmuInstance *inst, const char *f) {
-    if (!allowed_me(inst, f, MODE_EVENT)) return FMU_ERROR;
+    if (!fmu_allowed_me(inst, f, MODE_EVENT)) return FMU_ERROR;
     inst->mode = MODE_CONTINUOUS_TIME;
     return FMU_OK;
 }
 
 FmuStatus fmu_completed_integrator_step(FmuInstance *inst, const char *f) {
-    return allowed_me(inst, f, MODE_CONTINUOUS_TIME) ? FMU_OK : FMU_ERROR;
+    return fmu_allowed_me(inst, f, MODE_CONTINUOUS_TIME) ? FMU_OK : FMU_ERROR;
 }
 
 FmuStatus fmu_set_time(FmuInstance *inst, const char *f, double time) {
     /* FMI 2.0, 3.2.3 footnote 8: in Event Mode only for an FMU without continuous states */
-    if (!allowed_me(inst, f, FMU_N_STATES > 0 ? MODE_CONTINUOUS_TIME : MODE_EVENT | MODE_CONTINUOUS_TIME))
+    if (!fmu_allowed_me(inst, f, FMU_N_STATES > 0 ? MODE_CONTINUOUS_TIME : MODE_EVENT | MODE_CONTINUOUS_TIME))
         return FMU_ERROR;
     if (!isfinite(time)) {
         fmu_error(inst, "%s: time must be finite, not %g", f, time);
@@ -621,7 +630,7 @@ static bool check_n_states(FmuInstance *inst, const char *f, size_t n) {
 }
 
 FmuStatus fmu_set_continuous_states(FmuInstance *inst, const char *f, const double x[], size_t n) {
-    if (!allowed_me(inst, f, MODE_CONTINUOUS_TIME) || !check_n_states(inst, f, n)) return FMU_ERROR;
+    if (!fmu_allowed_me(inst, f, MODE_CONTINUOUS_TIME) || !check_n_states(inst, f, n)) return FMU_ERROR;
 #if FMU_N_STATES > 0
     for (int i = 0; i < FMU_N_STATES; i++) {
         if (!isfinite(x[i])) {
@@ -640,7 +649,7 @@ FmuStatus fmu_set_continuous_states(FmuInstance *inst, const char *f, const doub
 #define MODES_ME_READ (MODE_INITIALIZATION | MODES_READY | MODE_TERMINATED | MODE_ERROR)
 
 FmuStatus fmu_get_continuous_states(FmuInstance *inst, const char *f, double x[], size_t n) {
-    if (!allowed_me(inst, f, MODES_ME_READ) || !check_n_states(inst, f, n) || !evaluate(inst, f))
+    if (!fmu_allowed_me(inst, f, MODES_ME_READ) || !check_n_states(inst, f, n) || !evaluate(inst, f))
         return FMU_ERROR;
 #if FMU_N_STATES > 0
     for (int i = 0; i < FMU_N_STATES; i++) x[i] = *real_slot(&inst->data, STATE_VRS[i]);
@@ -652,7 +661,7 @@ FmuStatus fmu_get_continuous_states(FmuInstance *inst, const char *f, double x[]
 
 FmuStatus fmu_get_derivatives(FmuInstance *inst, const char *f, double dx[], size_t n) {
     /* unlike the states, the derivatives are not defined in initialization mode (FMI 2, 3.2.3) */
-    if (!allowed_me(inst, f, MODES_READY | MODE_TERMINATED | MODE_ERROR) || !check_n_states(inst, f, n) ||
+    if (!fmu_allowed_me(inst, f, MODES_READY | MODE_TERMINATED | MODE_ERROR) || !check_n_states(inst, f, n) ||
         !evaluate(inst, f))
         return FMU_ERROR;
 #if FMU_N_STATES > 0
@@ -667,13 +676,13 @@ FmuStatus fmu_get_derivatives(FmuInstance *inst, const char *f, double dx[], siz
 }
 
 FmuStatus fmu_get_nominals(FmuInstance *inst, const char *f, double nominals[], size_t n) {
-    if (!allowed_me(inst, f, MODES_ANY) || !check_n_states(inst, f, n)) return FMU_ERROR;
+    if (!fmu_allowed_me(inst, f, MODES_ANY) || !check_n_states(inst, f, n)) return FMU_ERROR;
     for (size_t i = 0; i < n; i++) nominals[i] = 1.0;
     return FMU_OK;
 }
 
 FmuStatus fmu_get_event_indicators(FmuInstance *inst, const char *f, size_t n) {
-    if (!allowed_me(inst, f, MODES_ME_READ)) return FMU_ERROR;
+    if (!fmu_allowed_me(inst, f, MODES_ME_READ)) return FMU_ERROR;
     if (n != 0) {
         fmu_error(inst, "%s: this FMU has no event indicators, got n = %lu", f, (unsigned long)n);
         return FMU_ERROR;

@@ -6,6 +6,9 @@
  * messages. A call that is rejected (wrong mode, bad value reference, value
  * out of range) logs an error, returns FMU_ERROR / false and leaves the
  * instance unchanged; only a failing model function moves it to MODE_ERROR.
+ * That is the FMI 2 behaviour. The FMI 3 adapter then passes every status
+ * through fmu_fmi3_status, which moves the instance to MODE_TERMINATED after
+ * any error, as FMI 3.0 demands (see there).
  */
 #ifndef FMU_CORE_H
 #define FMU_CORE_H
@@ -53,6 +56,9 @@ typedef enum {
 } FmuMode;
 
 #define MODES_ANY 0x7F
+/* where values can be read (not before initialization) and written (FMI 2 and 3 tables) */
+#define MODES_GET (MODES_ANY & ~MODE_INSTANTIATED)
+#define MODES_SET (MODE_INSTANTIATED | MODE_INITIALIZATION | MODE_EVENT | MODE_CONTINUOUS_TIME | MODE_STEP)
 
 typedef struct FmuInstance FmuInstance;
 
@@ -97,6 +103,14 @@ void fmu_log(const FmuInstance *inst, FmuLogCategory category, FmuStatus status,
 
 /* True if inst is in one of the modes; logs an error otherwise. */
 bool fmu_allowed(FmuInstance *inst, const char *f, unsigned modes);
+/* The same for a Model Exchange function (a Co-Simulation instance refuses it). */
+bool fmu_allowed_me(FmuInstance *inst, const char *f, unsigned modes);
+/* FMI 3.0, 2.3.1 (super state FMU State Settable): "If any function called in super state
+ * FMUStateSettable returns fmi3Error, the FMU enters state Terminated." Returns status; after
+ * FMU_ERROR the instance is in MODE_TERMINATED (logged once, on entering it), where only what
+ * FMI 3 allows in Terminated is accepted: the getters, the FMU state functions (fmi3SetFMUState
+ * restores the mode of the state), fmi3SetDebugLogging, fmi3Reset and fmi3FreeInstance. */
+FmuStatus fmu_fmi3_status(FmuInstance *inst, const char *f, FmuStatus status);
 FmuStatus fmu_unsupported(FmuInstance *inst, const char *f);
 
 FmuInstance *fmu_instantiate(const char *f, const char *name, const char *token,

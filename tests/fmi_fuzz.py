@@ -22,8 +22,16 @@ Each violation quotes the calls of its sequence since instantiation (the last 25
 tiny, huge) before and during a sequence.
 
 A crash shows as the process's exit status (faulthandler prints where). The model of the FMU's
-state is exact while every call succeeds as the table says; after an error status the fuzzer
-either resets (back to Instantiated) or goes on without state-table checks until it does.
+state is exact while every call succeeds as the table says. After an error status:
+
+- FMI 2: the FMU may be in its error state or may have undone the call (FMI 2.0 leaves calls outside
+  the state chart undefined), so the fuzzer either resets (back to Instantiated) or goes on without
+  state-table checks until it does;
+- FMI 3: the FMU is in Terminated, whatever the call was. FMI 3.0, 2.3.1 (super state FMU State
+  Settable): "If any function called in super state FMUStateSettable returns fmi3Error, the FMU
+  enters state Terminated." The model follows, so every later probe checks that rule (no set, step
+  or terminate accepted; getters, the FMU state functions and reset accepted), and fmi3SetFMUState of
+  a state taken earlier returns the model to the state it was taken in.
 """
 from __future__ import annotations
 
@@ -106,6 +114,7 @@ CS3_ALLOWED = {
     "do_step": {"step"},
     "terminate": {"step"},  # the super state Initialized: Step Mode here
     "get_state": {"instantiated", "init", "step", "terminated"},  # super state FMU State Setable
+    "set_state": {"instantiated", "init", "step", "terminated"},  # likewise: restores the state's mode
     "enter_event": set(),  # eventModeUsed = false: "must not be called"
     "enter_step": set(),  # only from Event Mode
     "get_derivatives": set(),  # Model Exchange only
@@ -197,19 +206,22 @@ class Fuzzer:
                 self.violation("non-finite", f"{name} returned OK with {bad[:3]}")
         return status, result
 
+    #: the state after an error status: unknown in FMI 2 (see the module's docstring)
+    state_after_error = UNKNOWN
+
     def probe(self, name: str, fn, *args):
-        """A call with valid arguments: its status must match the state table."""
-        before = len(self.log)
+        """A call with valid arguments: its status must match the state table (of the state before it)."""
+        before, state = len(self.log), self.state
         status, result = self.call(name, fn, *args)
-        if status is None or self.state == UNKNOWN:
+        if status is None or state == UNKNOWN:
             return status, result
         self.counts["probes"] += 1
-        allowed = self.state in self.allowed[name]
+        allowed = state in self.allowed[name]
         if allowed and status != OK:
             said = next((m for s, m in reversed(self.log[before:]) if s >= ERROR), "")
             if WRONG_STATE in said:  # refused for the state it is in, not for the values it holds
                 self.violation("state table", f"{name} refused (status {status}) although allowed: {said!r}")
-            self.state = UNKNOWN
+            self.state = self.state_after_error
         elif not allowed and status == OK:
             self.violation("state table", f"{name} accepted (OK) although not allowed")
             self.state = UNKNOWN
@@ -426,8 +438,9 @@ class Fuzzer:
             self.logging_on = on
 
     def after_error(self) -> None:
-        """An error status: the FMU may be in Error state. Reset now, or go on unchecked."""
-        self.state = UNKNOWN
+        """An error status: FMI 2: the FMU may be in Error state, reset now or go on unchecked; FMI 3: it is
+        in Terminated, reset now or go on (checked)."""
+        self.state = self.state_after_error
         if self.rng.random() < 0.5:
             self.m_reset(self.fmu, self.rng)
 
@@ -455,7 +468,30 @@ class Fuzzer:
 
 
 class Fuzzer3(Fuzzer):
-    """FMI 3.0 Co-Simulation (fmpy's FMU3Slave), checked against CS3_ALLOWED."""
+    """FMI 3.0 Co-Simulation (fmpy's FMU3Slave), checked against CS3_ALLOWED; every error status moves the
+    model to Terminated (FMI 3.0, 2.3.1)."""
+
+    state_after_error = "terminated"
+
+    def call(self, name: str, fn, *args):
+        status, result = super().call(name, fn, *args)
+        if status is not None and status >= ERROR:
+            self.state = "terminated"
+        return status, result
+
+    def move(self) -> None:
+        """As in FMI 2, but every refused call ends in Terminated here: leave it often enough (fmi3Reset and a new
+        initialization, or fmi3SetFMUState of a state taken earlier) that the sequences still step."""
+        f, rng = self.fmu, self.rng
+        if self.state != "terminated" or rng.random() >= 0.35:
+            super().move()
+        elif self.states and rng.random() < 0.3:
+            self.m_set_state(f, rng)
+        else:  # reset, and most often start a new run as an importer would
+            self.m_reset(f, rng)
+            if rng.random() < 0.7:
+                self.m_enter(f, rng)
+                self.m_exit(f, rng)
 
     def __init__(self, fmu: str, seed: int):
         self.md = md = read_model_description(fmu)
@@ -487,7 +523,7 @@ class Fuzzer3(Fuzzer):
             (3, self.m_get), (2, self.m_set_parameter), (2, self.m_set_input), (3, self.m_set_garbage),
             (2, self.m_get_state), (2, self.m_corrupted_state), (1, self.m_garbage_state), (1, self.m_logging),
             (10, self.m_do_step), (3, self.m_bad_step), (1, self.m_enter_event), (1, self.m_enter_step),
-            (1, self.m_me_only),
+            (1, self.m_me_only), (2, self.m_set_state),
         ]
         if self.max_output_order:
             moves.append((2, self.m_output_derivative))
@@ -580,11 +616,27 @@ class Fuzzer3(Fuzzer):
             self.probe("get_derivatives", f.fmi3GetContinuousStateDerivatives, f.component, dx, self.n_states)
 
     def m_get_state(self, f, rng):
+        taken = (self.state, self.t, self.set_since_step)
         status, state = self.probe("get_state", f.getFMUState)
         if status == OK and state is not None:
             self.states.append(state)
+            self.taken_in[state.value] = taken if taken[0] != UNKNOWN else None
         if self.states and rng.random() < 0.3:
             self.call("free state", f.freeFMUState, self.states.pop(rng.randrange(len(self.states))))
+
+    def m_set_state(self, f, rng):
+        """fmi3SetFMUState of a state taken in this sequence: allowed in every state but Fatal (the super state
+        FMU State Settable, Terminated included), and the FMU is then in the state it was taken in."""
+        if not self.states:
+            return
+        state = rng.choice(self.states)
+        status, _ = self.probe("set_state", f.setFMUState, state)
+        if status == OK:
+            taken = self.taken_in.get(state.value)
+            if taken is None:
+                self.state = UNKNOWN
+            else:
+                self.state, self.t, self.set_since_step = taken
 
     def m_corrupted_state(self, f, rng):
         if not self.states:
@@ -598,10 +650,14 @@ class Fuzzer3(Fuzzer):
         if status == OK:
             self.violation("corrupted state accepted", f"{blob[1]} of a {len(blob[0])}-byte state")
             self.call("free state", f.freeFMUState, state)
+        elif status is not None:
+            self.after_error()
 
     def m_garbage_state(self, f, rng):
-        self.call("deserialize garbage", f.deserializeFMUState,
-                  bytes(rng.getrandbits(8) for _ in range(rng.choice([1, 8, 64, 256]))))
+        status, _ = self.call("deserialize garbage", f.deserializeFMUState,
+                              bytes(rng.getrandbits(8) for _ in range(rng.choice([1, 8, 64, 256]))))
+        if status is not None and status >= ERROR:
+            self.after_error()
 
     def m_logging(self, f, rng):
         on = rng.random() < 0.5
@@ -613,7 +669,7 @@ class Fuzzer3(Fuzzer):
         self.build_moves()
         for _ in range(sequences):
             self.state, self.t, self.states, self.set_since_step = "instantiated", 0.0, [], False
-            self.trace = []
+            self.trace, self.taken_in = [], {}
             self.logging_on = self.rng.random() < 0.7
             self.fmu.instantiate(loggingOn=self.logging_on, logMessage=self.log_message)
             if self.extreme_parameters and self.rng.random() < 0.5:

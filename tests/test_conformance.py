@@ -9,8 +9,9 @@
 - log formats every C runtime prints (no ``%zu``);
 - the Model Exchange rules of the FMI 2.0.1 table (SetTime, SetReal of a state) and the bound on
   one doStep's work;
-- still open (strict xfail): an FMI 3 instance stays in Step Mode after an error instead of
-  entering Terminated (FMI 3.0, 2.3.1).
+- FMI 3 after an error: the instance is in Terminated (FMI 3.0, 2.3.1), where getters, the FMU
+  state functions and reset still work and nothing else does; FMI 2 goes on after a refused
+  argument (FMI 2.0 leaves that to the FMU; fmukit/c/fmi2_functions.c says why).
 """
 from __future__ import annotations
 
@@ -319,7 +320,11 @@ def test_do_step_with_a_zero_or_negative_step_is_refused_with_a_message(fmus, tm
     s = initialized(slave2(fmus[model, version], tmp_path) if version == 2 else slave3(fmus[model, version], tmp_path))
     for h in (0.0, -0.0, -1e-3):
         assert "h > 0" in rejected(s, s.doStep, 0.0, h)
-    s.doStep(0.0, 0.01)  # the refusals changed nothing: the instance steps on from t = 0
+        if version == 3:  # FMI 3.0, 2.3.1: an fmi3Error enters Terminated; a reset starts again
+            assert TERMINATED in rejected(s, s.doStep, 0.0, 0.01)
+            s.reset()
+            initialized(s)
+    s.doStep(0.0, 0.01)  # FMI 2: the refusals changed nothing, the instance steps on from t = 0
     s.freeInstance()
 
 
@@ -332,6 +337,9 @@ def test_a_step_that_would_overflow_the_time_is_refused(fmus, tmp_path, version)
     s = slave2(fmu, tmp_path) if version == 2 else slave3(fmu, tmp_path)
     initialized(s, start_time=1e308)
     assert "finite t + h > t" in rejected(s, s.doStep, 1e308, 1e308)
+    if version == 3:  # in Terminated now (FMI 3.0, 2.3.1)
+        s.reset()
+        initialized(s, start_time=1e308)
     assert "finite t + h > t" in rejected(s, s.doStep, 1e308, 1.0)  # lost in t: t + h == t
     get = s.getReal if version == 2 else s.getFloat64
     assert all(math.isfinite(v) for v in get([s.vr[name] for name in ("f", "tip")]))
@@ -487,17 +495,116 @@ def test_me_set_real_of_a_continuous_state_in_continuous_time_mode_is_accepted(f
     assert x[states.index("w[3]")] == 0.01
 
 
+# ---- FMI 3: an error enters Terminated ------------------------------------------------------------------
+
+#: how the FMUs refuse a call in Terminated (fmukit/c/fmu_core.c, fmu_allowed)
+TERMINATED = "must not be called in terminated mode"
+#: the message that goes with entering it after an error (fmukit/c/fmu_core.c, fmu_fmi3_status)
+NOW_TERMINATED = "returned fmi3Error: the instance is now in Terminated (FMI 3.0, 2.3.1)"
+
+
+def _fmi3_errors(s):
+    """Calls that return fmi3Error in Step Mode, one of each kind (name, call): an invalid argument, a call
+    the state forbids, a corrupted FMU state, a bad step."""
+    blob = bytearray(s.serializeFMUState(s.getFMUState()))
+    blob[len(blob) // 2] ^= 0xFF
+    return [("invalid argument", lambda: s.setFloat64([s.vr["f"]], [math.nan])),
+            ("not allowed in Step Mode", lambda: s.enterInitializationMode(startTime=0.0)),
+            ("corrupted FMU state", lambda: s.deserializeFMUState(bytes(blob))),
+            ("communication point", lambda: s.doStep(0.5, 0.01))]
+
+
 @pytest.mark.fmu
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="open: FMI 3.0 2.3.1 (super state FMU State Setable): 'If any function ... "
-                                       "returns fmi3Error, the FMU enters state Terminated', where fmi3DoStep is not "
-                                       "allowed; the FMU stays in Step Mode after a refused call "
-                                       "(fmukit/c/fmu_core.c, issue-15 helper's file)")
-def test_fmi3_instance_is_terminated_after_an_error(fmus, tmp_path):
+@pytest.mark.parametrize("kind", ["invalid argument", "not allowed in Step Mode", "corrupted FMU state",
+                                  "communication point"])
+def test_fmi3_instance_is_terminated_after_an_error(fmus, tmp_path, kind):
+    """FMI 3.0, 2.3.1 (super state FMU State Settable): "If any function called in super state FMUStateSettable
+    returns fmi3Error, the FMU enters state Terminated." There only the getters, the FMU state functions,
+    fmi3Reset and fmi3FreeInstance are allowed (2.3.1, 2.3.6 "State: Terminated"); 2.2.3 (fmi3Error): "it is
+    possible to restore a previously retrieved FMU state by calling fmi3SetFMUState or to reset the instance by
+    calling fmi3Reset"."""
     s = initialized(slave3(fmus["plant", 3], tmp_path))
+    outputs = [s.vr[name] for name in OUTPUTS]
+
+    def start():
+        s.setFloat64([s.vr["f_ddot"]], [2.0])  # the cart accelerates: the beam moves
+        for n in range(3):
+            s.doStep(n * 0.01, 0.01)
+
+    start()
+    at_3 = s.getFloat64(outputs)
+    earlier = s.getFMUState()
+    s.doStep(0.03, 0.01)
+    at_4 = s.getFloat64(outputs)
+    assert at_4 != at_3
+    call = dict(_fmi3_errors(s))[kind]
+    said = rejected(s, call)
+    assert NOW_TERMINATED in said and said.count(NOW_TERMINATED) == 1
+    since = len(s.log)
+    # nothing that changes the instance or steps it is accepted, each refusal naming the state
+    assert TERMINATED in rejected(s, s.doStep, 0.04, 0.01)
+    assert TERMINATED in rejected(s, s.setFloat64, [s.vr["f"]], [0.0])
+    assert TERMINATED in rejected(s, s.terminate)
+    assert TERMINATED in rejected(s, s.exitInitializationMode)
+    assert "fmi3SetInt8 " + TERMINATED in rejected(s, s.setInt8, [], [])  # a type without variables too
+    assert NOW_TERMINATED not in "\n".join(e.message for e in s.log[since:])  # entered once, said once
+    # what Terminated allows: the last values (for debugging), the FMU state functions (the planner's output
+    # derivatives too: the fuzzer probes them there; the plant has none)
+    assert s.getFloat64(outputs) == at_4
+    blob = s.serializeFMUState(s.getFMUState())
+    assert len(blob) > 0
+    s.setDebugLogging(True, [])
+    # fmi3SetFMUState of a state taken in Step Mode: Step Mode again, stepping as it did
+    s.setFMUState(earlier)
+    assert s.getFloat64(outputs) == at_3
+    s.doStep(0.03, 0.01)
+    assert s.getFloat64(outputs) == at_4
+    # and fmi3Reset after a second error: Instantiated, a new run like the first
+    rejected(s, s.doStep, 0.5, 0.01)
+    s.reset()
+    initialized(s)
+    start()
+    s.doStep(0.03, 0.01)
+    assert s.getFloat64(outputs) == at_4
+    s.freeInstance()
+
+
+@pytest.mark.fmu
+@pytest.mark.slow
+def test_fmi3_error_in_initialization_mode_enters_terminated_too(fmus, tmp_path):
+    """A model failure (parameters the beam check refuses when initialization mode is left) is an fmi3Error
+    like any other: Terminated, not Initialization Mode."""
+    s = slave3(fmus["plant", 3], tmp_path)
+    s.enterInitializationMode(startTime=0.0)
+    s.setFloat64([s.vr["rho[4]"]], [5e-324])  # in range, but its node mass underflows (see the tiny-density test)
+    said = rejected(s, s.exitInitializationMode)
+    assert NOW_TERMINATED in said
+    assert TERMINATED in rejected(s, s.exitInitializationMode)
+    assert TERMINATED in rejected(s, s.setFloat64, [s.vr["rho[4]"]], [1.0])
+    s.reset()
+    initialized(s)
     s.doStep(0.0, 0.01)
-    rejected(s, s.setFloat64, [s.vr["f"]], [math.nan])
-    rejected(s, s.doStep, 0.01, 0.01)
+    s.freeInstance()
+
+
+@pytest.mark.fmu
+@pytest.mark.slow
+def test_fmi2_goes_on_after_a_refused_argument(fmus, tmp_path):
+    """FMI 2.0 asks nothing of the FMU after fmi2Error beyond accepting fmi2Reset, fmi2SetFMUstate and
+    fmi2FreeInstance (2.1.3; 3.2.3: "The behavior of an FMU is undefined for such a calling sequence"): a refused
+    argument leaves the instance as it was, so an importer that retries gets the same result as without the
+    refusal."""
+    results = []
+    for refuse in (False, True):
+        s = initialized(slave2(fmus["plant", 2], tmp_path / str(refuse)))
+        s.doStep(0.0, 0.01)
+        if refuse:
+            assert "must be a finite number" in rejected(s, s.setReal, [s.vr["f"]], [math.nan])
+        s.doStep(0.01, 0.01)
+        results.append(s.getReal([s.vr[name] for name in OUTPUTS]))
+        s.freeInstance()
+    assert results[0] == results[1]
 
 
 LONG_STEP = textwrap.dedent("""

@@ -177,7 +177,10 @@ def test_output_derivatives(fmus, tmp_path, version):
     assert "not available" in rejected(s, get_derivatives, [VR["energy"]], [2])
     assert "not available" in rejected(s, get_derivatives, [VR["x[1]"]], [3])
     assert "not available" in rejected(s, get_derivatives, [VR["m"]], [1])
-    s.terminate()
+    if version == 2:
+        s.terminate()
+    else:  # FMI 3.0, 2.3.1: after an fmi3Error the instance is in Terminated already
+        assert "must not be called in terminated mode" in rejected(s, s.terminate)
     s.freeInstance()
 
 
@@ -208,7 +211,8 @@ def test_fmu_state_round_trip_restores_outputs(fmus, tmp_path, version):
     assert "not a serialized FMU state" in rejected(s, deserialize, b"\0" * 16)
     free_state(restored)
     free_state(state)
-    s.terminate()
+    if version == 2:
+        s.terminate()  # FMI 3: the refused deserialization put the instance in Terminated (FMI 3.0, 2.3.1)
     s.freeInstance()
 
 
@@ -303,17 +307,30 @@ def test_wrong_call_sequences_model_exchange(fmus, tmp_path):
 
 
 def test_wrong_call_sequences_fmi3(fmus, tmp_path):
+    """Each refusal (with its message) puts the instance in Terminated (FMI 3.0, 2.3.1); a reset starts again."""
     s = slave3(fmus[3], tmp_path)
+
+    def stepping():
+        s.reset()
+        s.enterInitializationMode(startTime=0.0, stopTime=0.15)
+        s.exitInitializationMode()
+
     assert "fmi3DoStep must not be called in instantiated mode" in rejected(s, s.doStep, 0.0, 0.1)
+    assert "must not be called in terminated mode" in rejected(s, s.doStep, 0.0, 0.1)
+    s.reset()
     assert "must be a finite number" in rejected(s, s.setFloat64, [VR["k[2]"]], [math.inf])
-    s.enterInitializationMode(startTime=0.0, stopTime=0.15)
-    s.exitInitializationMode()
+    stepping()
     assert "fmi3EnterEventMode is a Model Exchange function" in rejected(s, s.enterEventMode)
+    stepping()
     assert "fixed parameter" in rejected(s, s.setFloat64, [VR["m"]], [2.0])
+    stepping()
     assert "nValues = 2, expected 1" in rejected(s, s.fmi3GetFloat64, s.component,
                                                  (c_uint * 1)(0), 1, (c_double * 2)(), 2)
+    stepping()
     s.doStep(0.0, 0.1)
     assert "would pass the stop time 0.15" in rejected(s, s.doStep, 0.1, 0.1)
+    stepping()
+    s.doStep(0.0, 0.1)
     s.terminate()
     assert "must not be called in terminated mode" in rejected(s, s.doStep, 0.1, 0.1)
     s.freeInstance()

@@ -2,12 +2,15 @@
 
 Each component carries its parameter values inline (ssd:ParameterBindings), and
 the connections tie the planner's outputs to the plant's inputs, so any SSP tool
-(FMPy, libcosim, ...) can run the system with no flatbeam code.
+(FMPy, libcosim, OMSimulator, ...) can run the system with no flatbeam code.
 """
 
 from __future__ import annotations
 
+import csv
 import os
+import subprocess
+import tempfile
 import zipfile
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
@@ -164,3 +167,57 @@ def simulate_with_libcosim(ssp_path: str | os.PathLike, t_end: float, step: floa
         times, _, values = observer.time_series_real_samples(index, vr[name], from_step=0, sample_count=n)
         t, out[name] = np.array(times) / ns, np.array(values)
     return t, out
+
+
+def omsimulator_executable() -> Path | None:
+    """OMSimulator as tools/build_omsimulator.sh installs it ($FLATBEAM_OMSIMULATOR/bin, else
+    ~/.cache/flatbeam/omsimulator/bin), or None where it is not built."""
+    base = Path(os.environ.get("FLATBEAM_OMSIMULATOR") or Path.home() / ".cache" / "flatbeam" / "omsimulator")
+    exe = base / "bin" / "OMSimulator"
+    return exe if exe.is_file() and os.access(exe, os.X_OK) else None
+
+
+def _ssp_step(ssp_path: str | os.PathLike) -> float:
+    """The communication step named by the archive's OMSimulator annotation (_master_annotation)."""
+    import xml.etree.ElementTree as ET
+
+    root = ET.fromstring(zipfile.ZipFile(ssp_path).read("SystemStructure.ssd"))
+    for element in root.iter():
+        if element.tag.endswith("FixedStepMaster") and element.get("stepSize"):
+            return float(element.get("stepSize"))
+    raise CosimError(f"{ssp_path}: no oms:FixedStepMaster annotation, so OMSimulator cannot tell its step")
+
+
+def simulate_with_omsimulator(ssp_path: str | os.PathLike, t_end: float, step: float, component: str,
+                              names: list[str], executable: str | os.PathLike | None = None,
+                              timeout: float = 600.0) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """Run the archive in OMSimulator's command line tool (``OMSimulator system.ssp --stopTime ...``, the
+    FMUs in Co-Simulation, its fixed-step master); returns t and the named outputs of one component.
+
+    OMSimulator takes the step from the archive's annotation, not from its command line, so ``step`` must
+    be the one the archive was exported with."""
+    exe = Path(executable) if executable else omsimulator_executable()
+    if exe is None:
+        raise CosimError("OMSimulator is not built: tools/build_omsimulator.sh SOURCES builds it")
+    exported = _ssp_step(ssp_path)
+    if abs(exported - step) > 1e-12 * step:
+        raise CosimError(f"step = {step!r}: OMSimulator uses the archive's step {exported!r}")
+    with tempfile.TemporaryDirectory(prefix="flatbeam-oms-") as tmp:
+        result = Path(tmp) / "result.csv"
+        run = subprocess.run([str(exe), str(Path(ssp_path).resolve()), f"--stopTime={float(t_end)!r}",
+                              f"--resultFile={result}", "--mode=cs", f"--tempDir={tmp}", "--timeout="
+                              f"{int(timeout)}"], cwd=tmp, capture_output=True, text=True, timeout=timeout + 60)
+        if run.returncode != 0 or not result.is_file() or "error:" in run.stdout.lower():
+            raise CosimError(f"OMSimulator failed on {ssp_path} (exit {run.returncode}): "
+                             f"{(run.stdout + run.stderr).strip()[-2000:]}")
+        with open(result, newline="") as fh:
+            rows = list(csv.reader(fh))
+    header = [h.strip() for h in rows[0]]
+    data = np.array([[float(v) for v in row] for row in rows[1:] if row], dtype=float)
+    columns = {}
+    for name in ["time"] + [f"{component}.{n}" for n in names]:
+        hits = [k for k, h in enumerate(header) if h == name or h.endswith("." + name)]
+        if len(hits) != 1:
+            raise CosimError(f"OMSimulator's result has {len(hits)} columns named *{name}: {header[:12]}")
+        columns[name] = data[:, hits[0]]
+    return columns["time"], {n: columns[f"{component}.{n}"] for n in names}

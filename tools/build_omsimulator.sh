@@ -1,0 +1,107 @@
+#!/usr/bin/env bash
+# Build OMSimulator (the SSP and FMI master of OpenModelica) from its public sources into a cache
+# outside the repository, for the tests that run the exported system.ssp in it
+# (tests/test_omsimulator.py). The PyPI package OMSimulator is a 9 kB source package that downloads
+# prebuilt binaries when it is installed, and Debian has no OMSimulator or OpenModelica package, so
+# this is the way to have it on a machine that reaches only the package registries.
+#
+# usage: tools/build_omsimulator.sh SOURCES [CACHE]
+#   SOURCES holds OMSimulator/ (OpenModelica/OMSimulator) and OMSimulator-3rdParty/
+#   (OpenModelica/OMSimulator-3rdParty, the submodule 3rdParty/ of the first): git repositories
+#   (bare or with a work tree) or plain source trees. Of a repository, the newest commit of
+#   OMSimulator (first parent from HEAD) whose pinned 3rdParty commit OMSimulator-3rdParty holds is
+#   built, with that 3rdParty commit: OMSimulator's CMake names the 3rdParty targets of its own pin
+#   (a newer OMSimulator on an older 3rdParty fails to configure). OMS_REF=<commit> overrides it.
+#   CACHE defaults to $FLATBEAM_OMSIMULATOR or ~/.cache/flatbeam/omsimulator; the tool lands in
+#   CACHE/bin/OMSimulator. The tests look there too (same variable, same default).
+# Needs: bash, git, cmake >= 3.14, make, a C and C++17 compiler (Debian: cmake build-essential git).
+# Nothing is downloaded: SUNDIALS, zlib, minizip, fmi4c, xerces, pugixml and the rest are built
+# from OMSimulator-3rdParty.
+set -euo pipefail
+
+SOURCES=$(cd "${1:?usage: $0 SOURCES [CACHE]}" && pwd)
+CACHE=${2:-${FLATBEAM_OMSIMULATOR:-$HOME/.cache/flatbeam/omsimulator}}
+JOBS=${JOBS:-2}
+mkdir -p "$CACHE/build"
+CACHE=$(cd "$CACHE" && pwd)
+WORK=$CACHE/build
+
+for name in OMSimulator OMSimulator-3rdParty; do
+    [ -e "$SOURCES/$name" ] || { echo "missing $SOURCES/$name" >&2; exit 2; }
+done
+for tool in git cmake make cc c++; do
+    command -v "$tool" >/dev/null || { echo "needs $tool (apt-get install cmake build-essential git)" >&2; exit 2; }
+done
+
+git_dir() {  # the git directory of a repository (bare or not), or nothing for a plain tree
+    git -C "$1" rev-parse --absolute-git-dir 2>/dev/null || true
+}
+
+# archive GITDIR REF DEST [PATH...]: the sources at REF in DEST (only PATHs if given)
+archive() {
+    local gd=$1 ref=$2 dest=$3
+    shift 3
+    rm -rf "$dest"; mkdir -p "$dest"
+    git --git-dir="$gd" archive "$ref" "$@" | tar -x -C "$dest"
+}
+
+oms_gd=$(git_dir "$SOURCES/OMSimulator")
+third_gd=$(git_dir "$SOURCES/OMSimulator-3rdParty")
+oms_ref=tree third_ref=tree
+if [ -n "$oms_gd" ]; then
+    oms_ref=${OMS_REF:-}
+    if [ -z "$oms_ref" ]; then
+        # (a snapshot that lacks some large files makes rev-list complain about them: not needed here)
+        for c in $(git --git-dir="$oms_gd" rev-list --first-parent -n 2000 HEAD 2>/dev/null); do
+            pin=$(git --git-dir="$oms_gd" ls-tree "$c" 3rdParty | awk '{print $3}')
+            if [ -z "$third_gd" ] || git --git-dir="$third_gd" cat-file -e "$pin^{commit}" 2>/dev/null; then
+                oms_ref=$c; break
+            fi
+        done
+        [ -n "$oms_ref" ] || { echo "no OMSimulator commit pins a 3rdParty commit that $SOURCES/OMSimulator-3rdParty holds" >&2; exit 2; }
+    fi
+    pin=$(git --git-dir="$oms_gd" ls-tree "$oms_ref" 3rdParty | awk '{print $3}')
+    [ -n "$third_gd" ] && third_ref=$pin
+elif [ -n "$third_gd" ]; then
+    third_ref=HEAD
+fi
+
+if [ -x "$CACHE/bin/OMSimulator" ]; then
+    echo "OMSimulator is built: $CACHE/bin/OMSimulator"
+    exit 0
+fi
+
+echo "== OMSimulator"
+if [ -n "$oms_gd" ]; then
+    # not testsuite/: its reference results are large files a snapshot may lack, and nothing here runs them
+    paths=$(git --git-dir="$oms_gd" ls-tree --name-only "$oms_ref" | grep -v -x -e testsuite -e 3rdParty)
+    # shellcheck disable=SC2086
+    archive "$oms_gd" "$oms_ref" "$WORK/src" $paths
+    oms_commit=$(git --git-dir="$oms_gd" rev-parse --short=10 "$oms_ref")
+else
+    rm -rf "$WORK/src"; mkdir -p "$WORK/src"; cp -a "$SOURCES/OMSimulator/." "$WORK/src/"; oms_commit=tree
+fi
+if [ -n "$third_gd" ]; then
+    archive "$third_gd" "$third_ref" "$WORK/src/3rdParty"
+    third_commit=$(git --git-dir="$third_gd" rev-parse --short=10 "$third_ref")
+else
+    rm -rf "$WORK/src/3rdParty"; mkdir -p "$WORK/src/3rdParty"
+    cp -a "$SOURCES/OMSimulator-3rdParty/." "$WORK/src/3rdParty/"; third_commit=tree
+fi
+echo "OMSimulator $oms_commit, OMSimulator-3rdParty $third_commit"
+# without .git the version comes from version.txt (CMakeLists.txt reads it if present)
+echo "v0.0-0-g$oms_commit" > "$WORK/src/version.txt"
+rm -rf "$WORK/build"; mkdir -p "$WORK/build"
+(cd "$WORK/build" &&
+    cmake -S "$WORK/src" -B . -DCMAKE_BUILD_TYPE=Release -DOMS_ENABLE_TESTSUITE=OFF > cmake.log 2>&1) ||
+    { echo "configuring OMSimulator failed; log: $WORK/build/cmake.log" >&2; tail -n 30 "$WORK/build/cmake.log" >&2; exit 3; }
+# only the command line tool (linked to the static library): the shared library and the Python
+# package would compile OMSimulatorLib a second time
+(cd "$WORK/build" && cmake --build . --target OMSimulator -j "$JOBS" > make.log 2>&1) ||
+    { echo "building OMSimulator failed; log: $WORK/build/make.log" >&2; grep -n -m 20 -E 'error|Error' "$WORK/build/make.log" >&2; exit 3; }
+exe=$WORK/build/src/OMSimulator/OMSimulator
+[ -x "$exe" ] || { echo "no OMSimulator executable in $WORK/build/src/OMSimulator" >&2; exit 3; }
+mkdir -p "$CACHE/bin"
+cp "$exe" "$CACHE/bin/OMSimulator"
+echo "$oms_commit $third_commit" > "$CACHE/VERSION"
+"$CACHE/bin/OMSimulator" --version

@@ -71,6 +71,39 @@ def _master_annotation(step: float) -> list[str]:
             "    </ssd:Annotations>"]
 
 
+MODEL, SYSTEM = "flatbeam", "flatbeam_system"  # the names of the SystemStructureDescription and its system
+SIGNAL_FILTER = "resources/signalFilter.xml"
+
+
+def _experiment_annotation(recorded: bool) -> list[str]:
+    """OMSimulator's result settings in its vendor annotation of the DefaultExperiment: a result file when
+    none is asked for, and the signal filter (SIGNAL_FILTER, when there are outputs to record), so that it
+    records those outputs and not every variable of both FMUs. Without the annotation it warns "Wrong/
+    deprecated content detected" (it looks for one there)."""
+    signal_filter = f' signalFilter="{SIGNAL_FILTER}"' if recorded else ""
+    return ["    <ssd:Annotations>",
+            '      <ssc:Annotation type="org.openmodelica">',
+            "        <oms:Annotations>",
+            f'          <oms:SimulationInformation resultFile="{MODEL}_res.csv" loggingInterval="0.0" '
+            f'bufferSize="1"{signal_filter}/>',
+            "        </oms:Annotations>",
+            "      </ssc:Annotation>",
+            "    </ssd:Annotations>"]
+
+
+def signal_filter(outputs: dict[str, list[str]]) -> str:
+    """OMSimulator's signal filter: the recorded outputs, named as OMSimulator names them
+    (model.system.component.variable)."""
+    lines = ['<?xml version="1.0" encoding="UTF-8"?>',
+             '<oms:SignalFilter xmlns:oms="https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/'
+             'schema/oms.xsd" version="1.0">']
+    for component, names in outputs.items():
+        for name in names:
+            lines.append(f'  <oms:Variable name={quoteattr(f"{MODEL}.{SYSTEM}.{component}.{name}")} type="Real" '
+                         'kind="output"/>')
+    return "\n".join(lines + ["</oms:SignalFilter>", ""])
+
+
 def system_structure(planner: Path, plant: Path, connections: dict[str, str], planner_parameters: dict,
                      plant_parameters: dict, t_end: float, outputs: dict[str, list[str]],
                      step: float = 1e-3) -> str:
@@ -81,8 +114,8 @@ def system_structure(planner: Path, plant: Path, connections: dict[str, str], pl
     q_kind = {c: ("input" if c in connections.values() else "output") for c in q_conn}
     body = "\n".join([
         '<?xml version="1.0" encoding="UTF-8"?>',
-        f'<ssd:SystemStructureDescription {NS} version="1.0" name="flatbeam">',
-        '  <ssd:System name="flatbeam_system">',
+        f'<ssd:SystemStructureDescription {NS} version="1.0" name="{MODEL}">',
+        f'  <ssd:System name="{SYSTEM}">',
         "    <ssd:Elements>",
         _component("planner", planner, p_conn, p_kind, planner_parameters),
         _component("plant", plant, q_conn, q_kind, plant_parameters),
@@ -93,7 +126,9 @@ def system_structure(planner: Path, plant: Path, connections: dict[str, str], pl
         "    </ssd:Connections>",
         *_master_annotation(step),
         "  </ssd:System>",
-        f'  <ssd:DefaultExperiment startTime="0.0" stopTime="{float(t_end)!r}"/>',
+        f'  <ssd:DefaultExperiment startTime="0.0" stopTime="{float(t_end)!r}">',
+        *_experiment_annotation(any(outputs.values())),
+        "  </ssd:DefaultExperiment>",
         "</ssd:SystemStructureDescription>",
         ""])
     return body
@@ -113,6 +148,8 @@ def export_system(out_path: str | os.PathLike, planner: str | os.PathLike, plant
     def write(tmp: Path) -> None:
         with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
             z.writestr("SystemStructure.ssd", ssd)
+            if any((outputs or {}).values()):
+                z.writestr(SIGNAL_FILTER, signal_filter(outputs))
             z.write(planner, f"resources/{planner.name}")
             z.write(plant, f"resources/{plant.name}")
 
@@ -190,9 +227,12 @@ def _ssp_step(ssp_path: str | os.PathLike) -> float:
 
 def simulate_with_omsimulator(ssp_path: str | os.PathLike, t_end: float, step: float, component: str,
                               names: list[str], executable: str | os.PathLike | None = None,
-                              timeout: float = 600.0) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+                              timeout: float = 600.0, log: list[str] | None = None
+                              ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """Run the archive in OMSimulator's command line tool (``OMSimulator system.ssp --stopTime ...``, the
-    FMUs in Co-Simulation, its fixed-step master); returns t and the named outputs of one component.
+    FMUs in Co-Simulation, its fixed-step master); returns t and the named outputs of one component at
+    each communication point (OMSimulator writes a row before and after each step: the last row of each
+    time is taken). ``log`` receives OMSimulator's messages.
 
     OMSimulator takes the step from the archive's annotation, not from its command line, so ``step`` must
     be the one the archive was exported with."""
@@ -207,6 +247,8 @@ def simulate_with_omsimulator(ssp_path: str | os.PathLike, t_end: float, step: f
         run = subprocess.run([str(exe), str(Path(ssp_path).resolve()), f"--stopTime={float(t_end)!r}",
                               f"--resultFile={result}", "--mode=cs", f"--tempDir={tmp}", "--timeout="
                               f"{int(timeout)}"], cwd=tmp, capture_output=True, text=True, timeout=timeout + 60)
+        if log is not None:
+            log.extend(line for line in (run.stdout + run.stderr).splitlines() if "working directory" not in line)
         if run.returncode != 0 or not result.is_file() or "error:" in run.stdout.lower():
             raise CosimError(f"OMSimulator failed on {ssp_path} (exit {run.returncode}): "
                              f"{(run.stdout + run.stderr).strip()[-2000:]}")
@@ -214,6 +256,7 @@ def simulate_with_omsimulator(ssp_path: str | os.PathLike, t_end: float, step: f
             rows = list(csv.reader(fh))
     header = [h.strip() for h in rows[0]]
     data = np.array([[float(v) for v in row] for row in rows[1:] if row], dtype=float)
+    data = data[np.r_[data[1:, 0] != data[:-1, 0], True]]  # the last row of each time
     columns = {}
     for name in ["time"] + [f"{component}.{n}" for n in names]:
         hits = [k for k, h in enumerate(header) if h == name or h.endswith("." + name)]

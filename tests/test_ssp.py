@@ -6,6 +6,7 @@ PyPI package downloads binaries when it is installed, Debian has none); without 
 """
 from __future__ import annotations
 
+import subprocess
 import zipfile
 
 import numpy as np
@@ -46,7 +47,9 @@ def zoh(problem2):
 @pytest.fixture(scope="module")
 def oms_run(problem2):
     plan, _, ssp = problem2
-    return simulate_with_omsimulator(ssp, plan.T + 2.0, STEP, "plant", ["tip", "energy"])
+    log: list[str] = []
+    t, out = simulate_with_omsimulator(ssp, plan.T + 2.0, STEP, "plant", ["tip", "energy"], log=log)
+    return t, out, log
 
 
 @needs_oms
@@ -54,7 +57,8 @@ def test_omsimulator_runs_the_ssp_with_the_tip_of_the_other_masters(problem2, zo
     """Problem 2 (a start at rest): OMSimulator's tip at every communication point is the tip of flatbeam's
     zero-order-hold master and of FMPy's SSP master, and so is the residual vibration after T."""
     plan, _, ssp = problem2
-    t, out = oms_run
+    t, out, log = oms_run
+    assert not [line for line in log if line.startswith(("warning", "error"))], log  # schema-valid, no complaint
     ref = zoh["plant.tip"]
     scale = np.abs(ref).max()
     n = min(len(t), len(zoh.t))
@@ -70,25 +74,45 @@ def test_omsimulator_runs_the_ssp_with_the_tip_of_the_other_masters(problem2, zo
     assert 1e-7 < oms_m.residual < 5e-6  # the transfer works in OMSimulator too: micrometres left
 
 
-@needs_oms
-def test_omsimulator_refuses_an_ssp_without_the_master_annotation(problem2, tmp_path):
-    """The reason integration/ssp.py writes oms:SimulationInformation: without it OMSimulator cannot tell
-    the system's type and fails, and the wrapper says so instead of returning nothing."""
-    _, _, ssp = problem2
-    bare = tmp_path / "bare.ssp"
-    with zipfile.ZipFile(ssp) as src, zipfile.ZipFile(bare, "w", zipfile.ZIP_DEFLATED) as dst:
+def _without_system_annotation(ssp, out):
+    with zipfile.ZipFile(ssp) as src, zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as dst:
         for item in src.infolist():
             data = src.read(item)
             if item.filename == "SystemStructure.ssd":
                 text = data.decode()
-                start = text.index('      <ssc:Annotation type="org.openmodelica">')
-                end = text.index("      </ssc:Annotation>", start) + len("      </ssc:Annotation>\n")
+                start = text.index("    <ssd:Annotations>")  # the system's, before the DefaultExperiment's
+                end = text.index("    </ssd:Annotations>\n", start) + len("    </ssd:Annotations>\n")
                 text = text[:start] + text[end:]
-                assert "oms:SimulationInformation" not in text
+                assert "oms:FixedStepMaster" not in text
                 data = text.encode()
             dst.writestr(item, data)
+    return out
+
+
+@needs_oms
+def test_omsimulator_needs_the_master_annotation_integration_ssp_writes(problem2, tmp_path):
+    """Why integration/ssp.py writes oms:SimulationInformation on the system: without it OMSimulator cannot
+    tell the system's type and fails ("[NewSystem] internal error"), and the wrapper refuses such an
+    archive before running it."""
+    _, _, ssp = problem2
+    bare = _without_system_annotation(ssp, tmp_path / "bare.ssp")
+    run = subprocess.run([str(OMS), str(bare), "--stopTime=0.1", f"--resultFile={tmp_path / 'r.csv'}", "--mode=cs",
+                          f"--tempDir={tmp_path}"], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert "[NewSystem] internal error" in run.stdout + run.stderr
+    assert run.returncode != 0 and not (tmp_path / "r.csv").exists()
     with pytest.raises(CosimError, match="no oms:FixedStepMaster"):
         simulate_with_omsimulator(bare, 1.0, STEP, "plant", ["tip"])
+
+
+@needs_oms
+def test_omsimulator_records_only_the_exported_outputs(problem2, oms_run):
+    """The signal filter in the archive: OMSimulator writes the recorded outputs, not the 770 variables of
+    both FMUs (130 MB of CSV for Problem 2 without it)."""
+    plan, _, ssp = problem2
+    with pytest.raises(CosimError, match="0 columns named"):
+        simulate_with_omsimulator(ssp, 0.01, STEP, "plant", ["omega[1]"])
+    t, _, _ = oms_run
+    assert len(t) == round((plan.T + 2.0) / STEP) + 1
 
 
 def test_the_omsimulator_wrapper_refuses_a_step_the_archive_does_not_name(problem2):

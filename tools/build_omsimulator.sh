@@ -18,6 +18,8 @@
 # Nothing is downloaded: SUNDIALS, zlib, minizip, fmi4c, xerces, pugixml and the rest are built
 # from OMSimulator-3rdParty.
 set -euo pipefail
+# read the clones only: no automatic gc in them (it would also complain about files a snapshot lacks)
+export GIT_CONFIG_COUNT=1 GIT_CONFIG_KEY_0=gc.auto GIT_CONFIG_VALUE_0=0
 
 SOURCES=$(cd "${1:?usage: $0 SOURCES [CACHE]}" && pwd)
 CACHE=${2:-${FLATBEAM_OMSIMULATOR:-$HOME/.cache/flatbeam/omsimulator}}
@@ -51,8 +53,7 @@ oms_ref=tree third_ref=tree
 if [ -n "$oms_gd" ]; then
     oms_ref=${OMS_REF:-}
     if [ -z "$oms_ref" ]; then
-        # (a snapshot that lacks some large files makes rev-list complain about them: not needed here)
-        for c in $(git --git-dir="$oms_gd" rev-list --first-parent -n 2000 HEAD 2>/dev/null); do
+        for c in $(git --git-dir="$oms_gd" rev-list --first-parent -n 2000 HEAD); do
             pin=$(git --git-dir="$oms_gd" ls-tree "$c" 3rdParty | awk '{print $3}')
             if [ -z "$third_gd" ] || git --git-dir="$third_gd" cat-file -e "$pin^{commit}" 2>/dev/null; then
                 oms_ref=$c; break
@@ -74,6 +75,7 @@ fi
 echo "== OMSimulator"
 if [ -n "$oms_gd" ]; then
     # not testsuite/: its reference results are large files a snapshot may lack, and nothing here runs them
+    # (git archive still names a missing one, "error: invalid object ... for 'testsuite/...'", and goes on)
     paths=$(git --git-dir="$oms_gd" ls-tree --name-only "$oms_ref" | grep -v -x -e testsuite -e 3rdParty)
     # shellcheck disable=SC2086
     archive "$oms_gd" "$oms_ref" "$WORK/src" $paths
@@ -101,7 +103,10 @@ rm -rf "$WORK/build"; mkdir -p "$WORK/build"
     { echo "building OMSimulator failed; log: $WORK/build/make.log" >&2; grep -n -m 20 -E 'error|Error' "$WORK/build/make.log" >&2; exit 3; }
 exe=$WORK/build/src/OMSimulator/OMSimulator
 [ -x "$exe" ] || { echo "no OMSimulator executable in $WORK/build/src/OMSimulator" >&2; exit 3; }
-mkdir -p "$CACHE/bin"
+mkdir -p "$CACHE/bin" "$CACHE/share/OMSimulator"
 cp "$exe" "$CACHE/bin/OMSimulator"
+# the schemas it validates an SSP against, where it looks for them (bin/../share/OMSimulator/schema)
+rm -rf "$CACHE/share/OMSimulator/schema"
+cp -r "$WORK/src/schema" "$CACHE/share/OMSimulator/schema"
 echo "$oms_commit $third_commit" > "$CACHE/VERSION"
 "$CACHE/bin/OMSimulator" --version

@@ -521,7 +521,7 @@ def _fmi3_errors(s):
 def test_fmi3_instance_is_terminated_after_an_error(fmus, tmp_path, kind):
     """FMI 3.0, 2.3.1 (super state FMU State Settable): "If any function called in super state FMUStateSettable
     returns fmi3Error, the FMU enters state Terminated." There only the getters, the FMU state functions,
-    fmi3Reset and fmi3FreeInstance are allowed (2.3.1, 2.3.6 "State: Terminated"); 2.2.3 (fmi3Error): "it is
+    fmi3Reset and fmi3FreeInstance are allowed (2.3.1, 2.3.8 "State: Terminated"); 2.2.4 (fmi3Error): "it is
     possible to restore a previously retrieved FMU state by calling fmi3SetFMUState or to reset the instance by
     calling fmi3Reset"."""
     s = initialized(slave3(fmus["plant", 3], tmp_path))

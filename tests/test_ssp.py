@@ -23,7 +23,7 @@ pytestmark = [pytest.mark.fmu, pytest.mark.slow]
 
 OMS = omsimulator_executable()
 needs_oms = pytest.mark.skipif(OMS is None, reason="OMSimulator is not built: tools/build_omsimulator.sh SOURCES "
-                                                   "(README, 'Third-party checkers') builds it into "
+                                                   "(README, 'OMSimulator') builds it into "
                                                    "~/.cache/flatbeam/omsimulator")
 STEP = 1e-3
 

@@ -174,7 +174,8 @@ def test_output_derivatives_are_those_of_the_outputs(fmus, tmp_path, version):
     assert np.array_equal(got[moving, :2], outputs[moving, 1:])  # der(f) = f_dot, der(f, 2) = f_ddot
     assert "not available" in rejected(s, derivatives, [s.vr["f"]], [4])
     assert "not available" in rejected(s, derivatives, [s.vr["T"]], [1])
-    s.terminate()
+    if version == 2:
+        s.terminate()  # FMI 3: the refused calls above left it in Terminated (FMI 3.0, 2.3.1)
     s.freeInstance()
 
 

@@ -24,6 +24,7 @@ the resolved modes. The cart-frame energy is 1/2 sum_k |z_k|^2.
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
 from typing import Callable
 
@@ -192,20 +193,49 @@ def initial_state(model: BeamModel, w0, w0_t, f0: float, f0_t: float):
     return model.coordinates(w, w_x), model.coordinates(v, v_x)
 
 
-def _step_responses(omega: np.ndarray, dt: float) -> np.ndarray:
-    """G_{k,p} as complex numbers (omega eta + i eta') for the forcing s^p, p = 0..3, from rest."""
+def _step_responses(omega: np.ndarray, dt: float, damping: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The exact step of every mode over dt in z = omega eta + i eta': z <- alpha z + beta conj(z) + sum_p a_p G_p
+    for the forcing f'' = sum_p a_p s^p, s = (t - t_j)/dt; G_{k,p} is the response to s^p from rest.
+
+    A_k = omega_k [[0, 1], [-1, -2 zeta]] on (omega eta, eta'); [exp(A dt), phi_1 e2 .. phi_4 e2] come from one
+    batched matrix exponential. Undamped, alpha = exp(-i omega dt) and beta = 0.
+    """
     n = omega.size
     H = np.zeros((n, 6, 6))
     H[:, 0, 1], H[:, 1, 0] = omega * dt, -omega * dt
+    H[:, 1, 1] = -2.0 * damping * omega * dt
     H[:, 1, 2] = 1.0
     H[:, 2, 3] = H[:, 3, 4] = H[:, 4, 5] = 1.0
-    phi = scipy.linalg.expm(H)[:, :2, 2:]  # [phi_1 e2, ..., phi_4 e2] of A dt
+    E = scipy.linalg.expm(H)
+    phi = E[:, :2, 2:]  # [phi_1 e2, ..., phi_4 e2] of A dt
     G = phi * (dt * np.array([1.0, 1.0, 2.0, 6.0]))
-    return G[:, 0, :] + 1j * G[:, 1, :]
+    if damping == 0.0:  # exactly the rotation (the paper's plant, bit for bit as before)
+        alpha, beta = np.exp(-1j * omega * dt), np.zeros(n, dtype=complex)
+    else:
+        a, b, c, d = E[:, 0, 0], E[:, 0, 1], E[:, 1, 0], E[:, 1, 1]
+        alpha, beta = 0.5 * ((a + d) + 1j * (c - b)), 0.5 * ((a - d) + 1j * (c + b))
+    return G[:, 0, :] + 1j * G[:, 1, :], alpha, beta
+
+
+def truncation(model: BeamModel, modes: int | None) -> int:
+    """The number of modes kept: all of the model's (None) or the lowest ``modes``, checked."""
+    if modes is None:
+        return model.n
+    if isinstance(modes, bool) or not isinstance(modes, numbers.Integral) or not 1 <= modes <= model.n:
+        raise InputError(f"modes = {modes!r}: must be an integer in 1..{model.n} (the model's coordinates) or None")
+    return int(modes)
+
+
+def modal_damping(damping) -> float:
+    """The modal damping ratio zeta, checked: a finite number in [0, 1]."""
+    if isinstance(damping, bool) or not isinstance(damping, numbers.Real) or not 0.0 <= float(damping) <= 1.0:
+        raise InputError(f"damping = {damping!r}: must be a modal damping ratio zeta in [0, 1] (0: undamped)")
+    return float(damping)
 
 
 def simulate(model: BeamModel, cart: CartSamples | Callable, t_end: float, dt: float, *,
-             w0=None, w0_t=None, nodes: bool = False) -> SimulationResult:
+             w0=None, w0_t=None, nodes: bool = False, modes: int | None = None,
+             damping: float = 0.0) -> SimulationResult:
     """Simulate the beam model from t = 0 to t_end.
 
     cart:  a CartSamples, or a callable t -> (f, f_t, f_tt) on arrays of times.
@@ -214,6 +244,13 @@ def simulate(model: BeamModel, cart: CartSamples | Callable, t_end: float, dt: f
            array of the n_intervals + 1 node values; None means the beam at
            rest at the cart's initial position.
     nodes: also return the node displacements w (len(t), n_intervals + 1).
+    modes: None for every mode of the model (the paper's plant); an integer m for the truncated
+           modal plant of the plant FMU's modal Model Exchange: the lowest m modes are integrated
+           and the others enter quasi-statically (mode-acceleration method: eta_k = gamma_k f''/omega_k^2
+           in the outputs and their strain energy in the energy), so the outputs keep the static
+           response of the whole model. The start state is projected onto the kept modes.
+    damping: modal damping ratio zeta in [0, 1], the same for every mode
+           (eta_k'' + 2 zeta omega_k eta_k' + omega_k^2 eta_k = gamma_k f''); 0: undamped.
     """
     if not isinstance(model, BeamModel):
         raise InputError(f"model = {model!r}: must be a BeamModel (FiniteDifferenceBeam or HermiteBeam)")
@@ -224,12 +261,18 @@ def simulate(model: BeamModel, cart: CartSamples | Callable, t_end: float, dt: f
     t = np.linspace(0.0, t_end, n_steps + 1)
     f, f_t, f_tt = _evaluate_cart(cart, t, t_end)
     q0, q0_t = initial_state(model, w0, w0_t, f[0], f_t[0])
+    kept, damping = truncation(model, modes), modal_damping(damping)
 
-    omega, phi = model.modes
+    omega_all, phi_all = model.modes
+    gamma_all = phi_all.T @ model.relative_load
+    omega, phi, gamma = omega_all[:kept], phi_all[:, :kept], gamma_all[:kept]
     M = model.M
     z = omega * (phi.T @ (M @ (q0 - model.r * f[0]))) + 1j * (phi.T @ (M @ (q0_t - model.r * f_t[0])))
-    forcing = (_step_responses(omega, step) * (phi.T @ model.relative_load)[:, None])  # (modes, 4)
-    rotation = np.exp(-1j * omega * step)
+    responses, rotation, mirror = _step_responses(omega, step, damping)
+    forcing = responses * gamma[:, None]  # (modes, 4)
+    # the modes left out, quasi-static: u = sum_k phi_k gamma_k / omega_k^2 f'' (none if all are kept)
+    static = phi_all[:, kept:] @ (gamma_all[kept:] / omega_all[kept:] ** 2)
+    static_energy = 0.5 * np.sum((gamma_all[kept:] / omega_all[kept:]) ** 2)
 
     # f'' on each step as a cubic in s: the second derivative of the quintic Hermite interpolant
     coef = _quintic_coefficients(f[:-1], f_t[:-1], f_tt[:-1], f[1:], f_t[1:], f_tt[1:], step)
@@ -241,7 +284,7 @@ def simulate(model: BeamModel, cart: CartSamples | Callable, t_end: float, dt: f
         rows.update({i: model.node_output(i) for i in range(model.n_intervals + 1)})
     modal = np.array([out.c @ phi / omega for out in rows.values()])
     rigid = np.array([out.c @ model.r + out.d0 for out in rows.values()])
-    accel = np.array([out.d2 for out in rows.values()])
+    accel = np.array([out.d2 + out.c @ static for out in rows.values()])
 
     values = np.empty((n_steps + 1, len(rows)))
     energy = np.empty(n_steps + 1)
@@ -251,16 +294,23 @@ def simulate(model: BeamModel, cart: CartSamples | Callable, t_end: float, dt: f
         stop = min(start + block, n_steps)
         load = forcing @ cubic[:, start:stop]  # (modes, steps)
         states = np.empty_like(load)
-        rotated = rotation * z  # z_(j+1) = load_j + rotation z_j, every mode at once
-        for j in range(stop - start):
-            states[:, j] = load[:, j] + rotated
-            rotated = rotation * states[:, j]
+        if damping == 0.0:
+            rotated = rotation * z  # z_(j+1) = load_j + rotation z_j, every mode at once
+            for j in range(stop - start):
+                states[:, j] = load[:, j] + rotated
+                rotated = rotation * states[:, j]
+        else:
+            rotated = rotation * z + mirror * z.conj()
+            for j in range(stop - start):
+                states[:, j] = load[:, j] + rotated
+                rotated = rotation * states[:, j] + mirror * states[:, j].conj()
         z = states[:, -1]
         values[start + 1:stop + 1] = states.real.T @ modal.T
         energy[start + 1:stop + 1] = 0.5 * np.sum(np.abs(states) ** 2, axis=0)
     values += np.outer(f, rigid) + np.outer(f_tt, accel)
+    energy += static_energy * f_tt**2
 
-    q_final = phi @ (z.real / omega) + model.r * f[-1]
+    q_final = phi @ (z.real / omega) + model.r * f[-1] + static * f_tt[-1]
     q_t_final = phi @ z.imag + model.r * f_t[-1]
     return SimulationResult(
         t=t, f=f, f_t=f_t, f_tt=f_tt,

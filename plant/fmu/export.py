@@ -27,6 +27,21 @@ input derivatives: f'' is held within a step there). In Model
 Exchange the beam is driven by ``f`` (M q'' + K q = b0 f); ``f_dot`` and
 ``f_ddot`` enter the energy and the clamp shear only.
 
+Model Exchange comes in two forms (``model_exchange``, an export-time choice because the number
+of states is structural):
+
+- ``"physical"`` (the default, the paper's plant): the states are the FD coordinates q, q' as
+  above (2N + 2 of them). Undamped with eigenvalues up to ~6e5 rad/s at N = 150: generic ME
+  integrators fail on it; use Co-Simulation.
+- ``"modal"``: the truncated modal plant. The states are the lowest ``me_modes`` modes (default
+  :data:`ME_MODES`), ``eta[k]`` = eta_k / sqrt(M_total) in micrometres (the mass-weighted RMS
+  deflection of mode k relative to the cart; dimensionless, so that an importer's absolute
+  tolerance, nominal 1, resolves a vibration of 1e-6 m) and ``eta_dot[k]``; the beam is driven by
+  ``f_ddot`` (cart frame), the modes left out enter the outputs quasi-statically
+  (mode-acceleration method), and a modal damping ratio ``damping`` (default 0) damps every mode.
+  Co-Simulation propagates the same states exactly, so both interfaces are the same plant; with
+  all modes and damping 0 it is the full plant. ME derivatives cost O(me_modes).
+
 Outputs: ``tip`` w(0, t), ``tip_slope`` w_x(0, t), ``w_node`` w(x_node, t),
 ``clamp_shear``, ``clamp_moment`` (signs as plant/model.py) and ``energy`` (the
 cart-frame energy of BeamModel.energy). States: ``slope``, ``w[i]``
@@ -53,21 +68,55 @@ C_DIR = Path(__file__).parent
 MODEL_FILES = ("plant.c", "band_svd.c", "band_svd.h", "jacobi_svd.c", "jacobi_svd.h")
 OUTPUTS = ("tip", "tip_slope", "w_node", "clamp_shear", "clamp_moment", "energy")
 INPUTS = ("f", "f_dot", "f_ddot")
+#: Model Exchange forms (see the module docstring)
+MODEL_EXCHANGE = ("physical", "modal")
+#: Default number of modes of the modal plant: for Problem 2 (N = 150) every output is within 5e-8 of
+#: its range of the full plant's and the residual within 2e-12 of it (Problem 1: 1e-4); the 8th mode
+#: of the experiment's beam is at 435 Hz (README, "Model Exchange that integrators can run").
+ME_MODES = 8
+#: [min, max] of the modal damping ratio zeta (the damped oscillator's exact step needs zeta < 1)
+DAMPING_RANGE = (0.0, 0.9)
+#: DefaultExperiment tolerance of the modal plant: what fmpy's CVode takes as its relative tolerance
+ME_TOLERANCE = 1e-6
 #: [min, max] of the tunable sub-step dt, enforced by the FMU: below 1 us a step needs too many
 #: sub-steps, above 1 s a sub-step is longer than any communication step worth taking.
 DT_RANGE = (1e-6, 1.0)
 INPUT_DERIVATIVE_ORDER = 3  # f'' is a cubic within a step, as in plant.simulate
 
 
+def check_model_exchange(model_exchange: str, me_modes, n_intervals: int, fmi_version: int) -> int | None:
+    """The number of modal states (None for the physical form), checked."""
+    if model_exchange not in MODEL_EXCHANGE:
+        raise InputError(f"model_exchange = {model_exchange!r}: must be one of {', '.join(MODEL_EXCHANGE)}")
+    if model_exchange == "physical":
+        if me_modes is not None:
+            raise InputError(f"me_modes = {me_modes!r}: only the modal Model Exchange has modes to choose "
+                             "(model_exchange='modal')")
+        return None
+    if fmi_version != 2:
+        raise InputError(f"model_exchange = 'modal' with fmi_version = {fmi_version}: the FMI 3 plant is "
+                         "Co-Simulation only; use fmi_version = 2")
+    if me_modes is None:
+        me_modes = min(ME_MODES, n_intervals)
+    if isinstance(me_modes, bool) or not isinstance(me_modes, int) or not 1 <= me_modes <= n_intervals:
+        raise InputError(f"me_modes = {me_modes!r}: must be an integer in 1..{n_intervals} (n_intervals: with "
+                         "J = 0 the beam has that many modes)")
+    return me_modes
+
+
 def plant_table(model: FiniteDifferenceBeam, fmi_version: int = 2, *, dt: float = 1e-3,
-                f0: float = 0.0) -> ModelTable:
-    """The variables of the plant FMU for ``model``: Co-Simulation, plus Model Exchange for FMI 2."""
+                f0: float = 0.0, model_exchange: str = "physical", me_modes: int | None = None) -> ModelTable:
+    """The variables of the plant FMU for ``model``: Co-Simulation, plus Model Exchange for FMI 2
+    (``model_exchange``: "physical" or "modal" with ``me_modes`` modes, see the module docstring)."""
     N = model.n_intervals
+    kept = check_model_exchange(model_exchange, me_modes, N, fmi_version)
+    what = "Finite-difference" if kept is None else f"Modal ({kept} of the modes of a finite-difference"
     t = ModelTable(MODEL_IDENTIFIER,
-                   description=f"Finite-difference model ({N} intervals) of a non-uniform beam with tip mass "
-                               "clamped to a moving cart; input: cart position f(t)",
+                   description=f"{what} model ({N} intervals){')' if kept else ''} of a non-uniform beam with tip "
+                               "mass clamped to a moving cart; input: cart position f(t)",
                    model_exchange=fmi_version == 2, max_input_derivative_order=INPUT_DERIVATIVE_ORDER,
-                   default_experiment=DefaultExperiment(stop_time=3.0, step_size=dt))
+                   default_experiment=DefaultExperiment(stop_time=3.0, step_size=dt,
+                                                        tolerance=None if kept is None else ME_TOLERANCE))
     t.parameter("L", model.L, min=0.0, unit="m", description="Beam length (> 0)")
     t.parameter("m", model.m, min=0.0, unit="kg", description="Tip mass (>= 0)")
     t.parameter("J", model.J, min=0.0, unit="kg.m2", description="Rotary inertia of the tip mass (>= 0)")
@@ -86,6 +135,10 @@ def plant_table(model: FiniteDifferenceBeam, fmi_version: int = 2, *, dt: float 
                             "one doStep takes at most 1e6 sub-steps)")
     t.parameter("node", N // 2, type="Integer", tunable=True, min=0, max=N,
                 description=f"Node index i (x_i = i L/N, 0..{N}) of the output w_node")
+    if kept is not None:
+        t.parameter("damping", 0.0, min=DAMPING_RANGE[0], max=DAMPING_RANGE[1],
+                    description=f"Modal damping ratio zeta of every mode ({DAMPING_RANGE[0]:g} to "
+                                f"{DAMPING_RANGE[1]:g}; 0: undamped, the paper's plant)")
     t.calculated_parameter("omega", size=N, unit="rad/s",
                            description="Lowest natural angular frequencies with the cart held")
     t.input("f", f0, unit="m", display_unit="mm", description="Cart position")
@@ -98,10 +151,15 @@ def plant_table(model: FiniteDifferenceBeam, fmi_version: int = 2, *, dt: float 
     t.output("clamp_shear", unit="N", description="Shear (EI w_xx)_x(L, t); the cart exerts -clamp_shear")
     t.output("clamp_moment", unit="N.m", description="Bending moment EI(L) w_xx(L, t)")
     t.output("energy", unit="J", description="Kinetic plus strain energy in the cart frame")
-    t.state("slope", unit="rad", description="Tip slope w_x(0, t) (= (w[2] - w[1])/h if J = 0)")
-    t.state("w", size=N, unit="m", description="Displacement w(x_(i-1), t) of node i - 1")
-    t.state("slope_dot", unit="rad/s", derivative_unit="rad/s2", description="Tip slope rate")
-    t.state("w_dot", size=N, unit="m/s", derivative_unit="m/s2", description="Velocity of node i - 1")
+    if kept is None:
+        t.state("slope", unit="rad", description="Tip slope w_x(0, t) (= (w[2] - w[1])/h if J = 0)")
+        t.state("w", size=N, unit="m", description="Displacement w(x_(i-1), t) of node i - 1")
+        t.state("slope_dot", unit="rad/s", derivative_unit="rad/s2", description="Tip slope rate")
+        t.state("w_dot", size=N, unit="m/s", derivative_unit="m/s2", description="Velocity of node i - 1")
+    else:
+        t.state("eta", size=kept, description="Modal coordinate of mode k (ascending frequency): eta_k / "
+                                              "sqrt(M_total) in micrometres (1e-6 m) relative to the cart")
+        t.state("eta_dot", size=kept, description="Its rate, in micrometres per second")
     n = N + 1
     t.internal("modes_valid", ctype="int", description="The modes belong to the beam_* parameters")
     t.internal("beam_L", description="L the modes were computed for")
@@ -131,7 +189,17 @@ def plant_table(model: FiniteDifferenceBeam, fmi_version: int = 2, *, dt: float 
     t.internal("rotation", shape=(n, 2), description="exp(-i omega_k dt)")
     t.internal("response_re", shape=(n, 4), description="Re of the responses to s^p/p! over a sub-step")
     t.internal("response_im", shape=(n, 4), description="Im of the responses to s^p/p! over a sub-step")
-    for name, knowns in plant_dependencies(N).items():
+    if kept is not None:
+        t.internal("state_scale", description="c = sqrt(M_total) 1e-6 m: eta_k = c eta[k]")
+        t.internal("load", shape=kept, description="gamma_k / c: the load of f'' on der(eta_dot[k])")
+        t.internal("modal_rows", shape=(5, kept), description="Coordinates 0, 1, 2, N-1, N per eta[k]")
+        t.internal("static_row", shape=5, description="The same per f'' of the modes left out (quasi-static)")
+        t.internal("node_static", description="The same for the coordinate of the output node")
+        t.internal("static_energy", description="Strain energy of the modes left out per f''^2")
+        t.internal("transition", shape=(kept, 4), description="Exact sub-step of (omega a, a') of each kept mode")
+        t.internal("table_damping", description="Damping the tables are for")
+    deps = plant_dependencies(N) if kept is None else modal_dependencies(kept)
+    for name, knowns in deps.items():
         t.depends(name, knowns)
     beam = ["L", "m", "J", *(f"{p}[{i}]" for p in ("rho", "EI") for i in range(1, N + 2))]
     for k in range(1, N + 1):
@@ -177,6 +245,21 @@ def plant_dependencies(N: int) -> dict[str, list[str]]:
     return deps
 
 
+def modal_dependencies(kept: int) -> dict[str, list[str]]:
+    """ModelStructure of the modal plant (plant.c, N_eta): the outputs are rows on the modal displacements in
+    the cart frame plus a quasi-static term in f'' (the modes left out; the clamp shear also has its
+    -rho_N h/2 f''); tip and w_node add f; the energy is |modal state|^2 plus the static term; a mode's
+    acceleration depends on itself, its rate (damping) and f''."""
+    eta = [f"eta[{k}]" for k in range(1, kept + 1)]
+    deps = {"tip": [*eta, "f", "f_ddot"], "tip_slope": [*eta, "f_ddot"], "w_node": [*eta, "f", "f_ddot"],
+            "clamp_moment": [*eta, "f_ddot"], "clamp_shear": [*eta, "f_ddot"],
+            "energy": [*eta, *(f"eta_dot[{k}]" for k in range(1, kept + 1)), "f_ddot"]}
+    for k in range(1, kept + 1):
+        deps[f"der(eta[{k}])"] = [f"eta_dot[{k}]"]
+        deps[f"der(eta_dot[{k}])"] = [f"eta[{k}]", f"eta_dot[{k}]", "f_ddot"]
+    return deps
+
+
 def start_parameters(model: FiniteDifferenceBeam, w, w_t, slope: float, slope_t: float) -> dict[str, float]:
     """The start-state parameters of the profile w, w_t at the N + 1 nodes model.x (the
     clamp node x_N carries the cart's f(0), f_t(0)) with tip slope w_x(0, 0) and its rate."""
@@ -191,7 +274,8 @@ def start_parameters(model: FiniteDifferenceBeam, w, w_t, slope: float, slope_t:
     return values
 
 
-def plant_documentation(model: FiniteDifferenceBeam, dt: float, f0: float) -> Documentation:
+def plant_documentation(model: FiniteDifferenceBeam, dt: float, f0: float, me_modes: int | None = None
+                        ) -> Documentation:
     """documentation/index.html of the plant FMU: the beam it carries and its response to a cart move."""
     from ..inputs import smoothstep_cart
     from ..simulate import simulate
@@ -205,6 +289,9 @@ def plant_documentation(model: FiniteDifferenceBeam, dt: float, f0: float) -> Do
                ("lowest natural frequencies (cart held)",
                 ", ".join(f"{w / (2 * np.pi):.5g} Hz" for w in omega[:5])),
                ("dt (start value)", f"{dt} s"), ("f (start value)", f"{f0} m")]
+    if me_modes is not None:
+        carries.append(("Model Exchange", f"modal: the lowest {me_modes} modes (up to "
+                                          f"{omega[me_modes - 1] / (2 * np.pi):.5g} Hz), the others quasi-static"))
     return Documentation(
         summary=__doc__.split("\n\n")[0] + "\n\n" + "Connect f, f_dot and f_ddot to a trajectory source (the "
                 "planner FMU's outputs of the same names) and pass their time derivatives as input "
@@ -212,30 +299,41 @@ def plant_documentation(model: FiniteDifferenceBeam, dt: float, f0: float) -> Do
         carries=[c for c in carries if c[1]],
         plot={"f": (run.t, run.f), "tip": (run.t, run.tip), "clamp_shear": (run.t, run.clamp_shear)},
         plot_title="Response to a 0.1 m smoothstep cart move in 1 s (Python plant, not a plan: it keeps vibrating)",
-        notes="Model Exchange drives the beam by f alone; its eigenfrequencies reach about 1e5 rad/s, so "
-              "use Co-Simulation (exact modal propagation per step) unless your solver handles stiff "
-              "undamped systems.")
+        notes=("Model Exchange drives the beam by f alone; its eigenfrequencies reach about 1e5 rad/s, so "
+               "use Co-Simulation (exact modal propagation per step) unless your solver handles stiff "
+               "undamped systems, or export the modal plant (model_exchange='modal')." if me_modes is None else
+               f"Model Exchange and Co-Simulation are the modal plant of the lowest {me_modes} modes, driven by "
+               "f_ddot (connect f, f_dot and f_ddot). CVode runs it at its default settings; explicit Euler "
+               f"needs damping > 0 and a step below 2 damping / omega_{me_modes} (undamped, it grows at any step)."))
 
 
 def build_plant_fmu(model: FiniteDifferenceBeam, out_path: str | os.PathLike, fmi_version: int = 2, *,
-                    dt: float = 1e-3, f0: float = 0.0, platforms=None) -> Path:
-    """Build, package and check the plant FMU of a finite-difference model (platforms: see fmukit.build_fmu)."""
-    return build_fmu(plant_table(model, fmi_version, dt=dt, f0=f0), [C_DIR / f for f in MODEL_FILES],
-                     out_path, fmi_version, platforms=platforms, documentation=plant_documentation(model, dt, f0),
-                     icon="plant")
+                    dt: float = 1e-3, f0: float = 0.0, platforms=None, model_exchange: str = "physical",
+                    me_modes: int | None = None) -> Path:
+    """Build, package and check the plant FMU of a finite-difference model (platforms: see fmukit.build_fmu;
+    model_exchange, me_modes: see the module docstring)."""
+    table = plant_table(model, fmi_version, dt=dt, f0=f0, model_exchange=model_exchange, me_modes=me_modes)
+    kept = check_model_exchange(model_exchange, me_modes, model.n_intervals, fmi_version)
+    return build_fmu(table, [C_DIR / f for f in MODEL_FILES], out_path, fmi_version, platforms=platforms,
+                     documentation=plant_documentation(model, dt, f0, kept), icon="plant")
 
 
 def export_plant_fmu(out_path: str | os.PathLike, beam: Beam, n_intervals: int = 150, fmi_version: int = 2, *,
-                     dt: float = 1e-3, f0: float = 0.0, platforms=None) -> Path:
+                     dt: float = 1e-3, f0: float = 0.0, platforms=None, model_exchange: str = "physical",
+                     me_modes: int | None = None) -> Path:
     """Export the finite-difference beam as a plant FMU (FMI 2: CS + ME, FMI 3: CS); returns its path.
 
     dt: start value of the internal sub-step (s); f0: start value of the cart position input (m);
-    platforms: None for every platform of the standard, "host" for this machine only (fmukit.platforms).
+    platforms: None for every platform of the standard, "host" for this machine only (fmukit.platforms);
+    model_exchange: "physical" (the paper's plant) or "modal" (the truncated modal plant of me_modes modes,
+    default ME_MODES, with a damping parameter; FMI 2 only), see the module docstring.
     """
     if fmi_version not in (2, 3):
         raise InputError(f"fmi_version = {fmi_version!r}: must be 2 or 3")
     dt, f0 = positive("dt", dt, unit="seconds"), finite("f0", f0)
     if not DT_RANGE[0] <= dt <= DT_RANGE[1]:
         raise InputError(f"dt = {dt!r}: must be in [{DT_RANGE[0]:g}, {DT_RANGE[1]:g}] (seconds)")
-    return build_plant_fmu(FiniteDifferenceBeam(beam, n_intervals), out_path, fmi_version, dt=dt, f0=f0,
-                           platforms=platforms)
+    model = FiniteDifferenceBeam(beam, n_intervals)
+    check_model_exchange(model_exchange, me_modes, model.n_intervals, fmi_version)
+    return build_plant_fmu(model, out_path, fmi_version, dt=dt, f0=f0, platforms=platforms,
+                           model_exchange=model_exchange, me_modes=me_modes)

@@ -10,6 +10,19 @@
  * Model Exchange: the states are q and q' as they are; the derivatives are
  * M^-1 (-D^T W kappa), O(N) through the band.
  *
+ * The modal plant (export option model_exchange="modal", config.h then has N_eta):
+ * the states are the lowest N_eta modes, a_k = eta_k / (sqrt(M_total) * MODAL_LENGTH)
+ * and a_k', with modal damping zeta (parameter damping):
+ *
+ *   a_k'' + 2 zeta omega_k a_k' + omega_k^2 a_k = (gamma_k / c) f'',   c = sqrt(M_total) MODAL_LENGTH,
+ *
+ * O(N_eta) per derivative call; the modes left out enter quasi-statically (eta_k =
+ * gamma_k f''/omega_k^2, the mode-acceleration method), so the outputs, rows on a
+ * plus a constant times f'', keep the static response of all modes. Co-Simulation
+ * propagates the same states exactly (the damped oscillator in the complex
+ * coordinate Y = a' - lambda_- a, Y' = lambda_+ Y + load f''), so both interfaces
+ * are the same truncated plant; with N_eta = all modes and zeta = 0 it is the full one.
+ *
  * Co-Simulation: the exact modal propagation of plant/simulate.py. In the cart
  * frame, u = q - r f, every M-orthonormal mode (omega_k, phi_k) is an
  * oscillator eta_k'' + omega_k^2 eta_k = gamma_k f'', gamma = -Phi^T M r, and
@@ -40,8 +53,8 @@
 /* Sub-steps one Co-Simulation doStep may take (documented with the parameter dt). */
 #define MAX_SUBSTEPS 1000000
 
-#define N_INTERVALS N_w             /* nodes x_i = i h, i = 0..N; w_N = f is the clamp */
-#define N_COORDS (N_w + 1)          /* q = (slope, w_0..w_{N-1}) */
+#define N_INTERVALS N_deflection_start  /* nodes x_i = i h, i = 0..N; w_N = f is the clamp */
+#define N_COORDS (N_INTERVALS + 1)  /* q = (slope, w_0..w_{N-1}) */
 #define MAX_SWEEPS 60               /* the Jacobi SVD takes about 11 for N = 150 */
 #define N_TAYLOR 6                  /* f, f', ..., f^(5) at the step start */
 #define SERIES_LIMIT 1.0            /* phi-functions from their series below this omega dt */
@@ -58,6 +71,7 @@ static bool rotary(const ModelData *m) { return m->J > 0.0; }
 
 /* ---- the finite-difference operators --------------------------------------- */
 
+#ifndef N_eta  /* the physical states' operators */
 /* kappa = D q + g f = D u from the cart-frame coordinates u = q - r f: u is
  * small where q is near f, so second differences of u keep their digits
  * (the clamp shear is a third difference). u is padded with the clamp's
@@ -80,6 +94,7 @@ static void accelerations(const ModelData *m, const double kappa[N_COORDS], doub
     }
     if (!rotary(m)) a[0] = (a[2] - a[1]) / m->h;
 }
+#endif
 
 /* ---- the modes --------------------------------------------------------------- */
 
@@ -231,6 +246,7 @@ static void project(ModelData *m, const double u[N_COORDS], const double u_dot[N
     }
 }
 
+#ifndef N_eta  /* the physical states */
 /* u = Phi Re(z)/omega, u' = Phi Im(z), and the states q = u + r f, q' = u' + r f'
  * at the current inputs. This is the O(N^2) part of a step: two modes per pass,
  * local sums and rows of even length let gcc -O2 vectorize it, so that it runs
@@ -275,9 +291,11 @@ static void cart_frame_state(ModelData *m) {
         m->u_dot[i + 1] = m->w_dot[i] - m->f_dot;
     }
 }
+#endif
 
 /* ---- the step ------------------------------------------------------------------ */
 
+#ifndef N_eta
 /* phi_p(-i theta), p = 0..4: phi_0 = e^(-i theta), phi_(p+1) = (phi_p - 1/p!) / (-i theta),
  * a recursion that cancels for small theta, where the series sum_j (-i theta)^j/(j+p)! is used. */
 static void phi_functions(double theta, double re[5], double im[5]) {
@@ -323,6 +341,7 @@ static void step_tables(ModelData *m, double dt) {
     }
     m->table_dt = dt;
 }
+#endif
 
 /* f^(k)(t0), k = 0..5: the inputs f, f_dot, f_ddot, then the input derivatives
  * the master set for this step (zero if none). An order carried by several
@@ -384,6 +403,21 @@ bool model_check(const ModelData *m, char *msg) {
     return normal_mesh(m, msg);  /* m, J >= 0 and node in 0..N are the variables' [min, max] */
 }
 
+/* The outputs from the tip and node displacements, the tip's cart-frame coordinates
+ * (u_0, u_1, u_2), the curvatures next to the clamp and the energy. */
+static void outputs_from(ModelData *m, double tip, double w_node, const double tip_u[3], double kappa_before,
+                         double kappa_at, double energy) {
+    const int N = N_INTERVALS;
+    m->tip = tip;
+    m->tip_slope = rotary(m) ? tip_u[0] : (tip_u[2] - tip_u[1]) / m->h;
+    m->w_node = w_node;
+    m->clamp_moment = m->EI[N] * kappa_at;
+    m->clamp_shear = (m->EI[N] * kappa_at - m->EI[N - 1] * kappa_before) / m->h
+                     - m->rho[N] * m->h / 2.0 * m->f_ddot;
+    m->energy = energy;
+}
+
+#ifndef N_eta  /* the physical states */
 bool model_initialize(ModelData *m, char *msg) {
     double u[N_COORDS], u_dot[N_COORDS];
     if (!same_beam(m) && !compute_modes(m, msg)) return false;
@@ -461,20 +495,6 @@ void model_derivatives(ModelData *m) {
     }
 }
 
-/* The outputs from the tip and node displacements, the tip's cart-frame coordinates
- * (u_0, u_1, u_2), the curvatures next to the clamp and the energy. */
-static void outputs_from(ModelData *m, double tip, double w_node, const double tip_u[3], double kappa_before,
-                         double kappa_at, double energy) {
-    const int N = N_INTERVALS;
-    m->tip = tip;
-    m->tip_slope = rotary(m) ? tip_u[0] : (tip_u[2] - tip_u[1]) / m->h;
-    m->w_node = w_node;
-    m->clamp_moment = m->EI[N] * kappa_at;
-    m->clamp_shear = (m->EI[N] * kappa_at - m->EI[N - 1] * kappa_before) / m->h
-                     - m->rho[N] * m->h / 2.0 * m->f_ddot;
-    m->energy = energy;
-}
-
 /* Co-Simulation after a step: the outputs are linear in Re z (the energy is |z|^2 / 2),
  * O(N) without the physical state. */
 static void modal_outputs(ModelData *m) {
@@ -515,3 +535,207 @@ void model_update_outputs(ModelData *m) {
         twice_energy += m->mass[i] * m->u_dot[i] * m->u_dot[i] + m->weight[i] * kappa[i] * kappa[i];
     outputs_from(m, m->w[0], m->node < N ? m->w[m->node] : m->f, m->u, kappa[N - 1], kappa[N], 0.5 * twice_energy);
 }
+#else /* N_eta: the modal plant */
+/* ---- the modal plant (N_eta modes kept) ------------------------------------------ */
+
+/* The length unit of the states: a_k in micrometres, so that an importer's absolute tolerance
+ * (nominal 1, times its relative tolerance) resolves the vibration that a residual is made of. */
+#define MODAL_LENGTH 1e-6
+#define N_KEPT N_eta
+
+#if N_eta > N_deflection_start
+#error "the modal plant keeps at most N modes (N with a condensed slope)"
+#endif
+
+typedef struct { double re, im; } Complex;
+
+static Complex c_mul(Complex a, Complex b) { return (Complex){a.re * b.re - a.im * b.im, a.re * b.im + a.im * b.re}; }
+
+static Complex c_div(Complex a, Complex b) {
+    const double d = b.re * b.re + b.im * b.im;
+    return (Complex){(a.re * b.re + a.im * b.im) / d, (a.im * b.re - a.re * b.im) / d};
+}
+
+/* phi_p(mu), p = 0..4, for a complex mu: phi_0 = e^mu, phi_(p+1) = (phi_p - 1/p!)/mu, a recursion that
+ * cancels for small |mu|, where the series sum_j mu^j/(j+p)! is used. */
+static void phi_complex(Complex mu, Complex phi[5]) {
+    const double e = exp(mu.re);
+    phi[0] = (Complex){e * cos(mu.im), e * sin(mu.im)};
+    if (hypot(mu.re, mu.im) < SERIES_LIMIT) {
+        for (int p = 1; p < 5; p++) {
+            Complex term = {1.0, 0.0}, sum = {0.0, 0.0};  /* mu^j / (j + p)! */
+            for (int k = 1; k <= p; k++) term.re /= k;
+            for (int j = 0; j < SERIES_TERMS; j++) {
+                sum.re += term.re;
+                sum.im += term.im;
+                term = c_mul(term, mu);
+                term.re /= j + p + 1;
+                term.im /= j + p + 1;
+            }
+            phi[p] = sum;
+        }
+    } else {
+        double factorial = 1.0;  /* p! */
+        for (int p = 0; p < 4; p++) {
+            phi[p + 1] = c_div((Complex){phi[p].re - 1.0 / factorial, phi[p].im}, mu);
+            factorial *= p + 1;
+        }
+    }
+}
+
+/* The exact sub-step of every kept mode in (x, y) = (omega a, a'): the transition matrix and the
+ * responses to f'' = s^p/p!. With lambda_+- = omega (-zeta +- i sigma), sigma = sqrt(1 - zeta^2), the
+ * complex coordinate Y = y + (zeta + i sigma) x obeys Y' = lambda_+ Y + load f'', so that
+ * Y <- e^mu Y + load sum_p a_p dt^(p+1) phi_(p+1)(mu), mu = lambda_+ dt, and x = Im Y / sigma,
+ * y = Re Y - zeta x. Undamped, this is the rotation of the full plant's z. */
+static void modal_tables(ModelData *m, double dt) {
+    const double zeta = m->damping, sigma = sqrt(1.0 - zeta * zeta);
+    for (int k = 0; k < N_KEPT; k++) {
+        const double theta = m->freq[k] * dt;
+        Complex phi[5], from_x;
+        double scale = m->load[k];
+        phi_complex((Complex){-zeta * theta, sigma * theta}, phi);
+        from_x = c_mul(phi[0], (Complex){zeta, sigma});
+        m->transition[k][0] = from_x.im / sigma;  /* x' = t0 x + t1 y, y' = t2 x + t3 y */
+        m->transition[k][1] = phi[0].im / sigma;
+        m->transition[k][2] = from_x.re - zeta * m->transition[k][0];
+        m->transition[k][3] = phi[0].re - zeta * m->transition[k][1];
+        for (int p = 0; p < 4; p++) {
+            scale *= dt;
+            m->response_re[k][p] = scale * phi[p + 1].im / sigma;
+            m->response_im[k][p] = scale * phi[p + 1].re - zeta * m->response_re[k][p];
+        }
+    }
+    m->table_dt = dt;
+    m->table_damping = zeta;
+}
+
+/* After the modes: the scale c = sqrt(M_total) MODAL_LENGTH of the states, the load gamma_k / c of f'',
+ * the output rows on a, and the quasi-static part of the modes left out (rows and energy per f''). */
+static void modal_setup(ModelData *m) {
+    double total = 0.0;
+    for (int j = 1; j < N_COORDS; j++) total += m->mass[j];
+    m->state_scale = sqrt(total) * MODAL_LENGTH;
+    for (int k = 0; k < N_KEPT; k++) m->load[k] = m->gamma[k] / m->state_scale;
+    for (int r = 0; r < N_ROWS; r++) {
+        const int j = row_coordinate(r);
+        m->static_row[r] = 0.0;
+        for (int k = 0; k < N_KEPT; k++) m->modal_rows[r][k] = m->shape[k][j] * m->state_scale;
+        for (int k = N_KEPT; k < m->n_modes; k++)
+            m->static_row[r] += m->shape[k][j] * m->gamma[k] / (m->freq[k] * m->freq[k]);
+    }
+    m->static_energy = 0.0;
+    for (int k = N_KEPT; k < m->n_modes; k++) {
+        const double g = m->gamma[k] / m->freq[k];
+        m->static_energy += 0.5 * g * g;
+    }
+    m->node_row_for = -1;
+    m->table_dt = 0.0;
+}
+
+/* The row and the quasi-static term of the output node (w_node), when the node changes. */
+static void node_rows(ModelData *m) {
+    const int j = m->node + 1;
+    if (m->node_row_for == m->node) return;
+    m->node_static = 0.0;
+    for (int k = 0; k < N_KEPT; k++) m->node_row[k] = m->node < N_INTERVALS ? m->shape[k][j] * m->state_scale : 0.0;
+    for (int k = N_KEPT; k < m->n_modes && m->node < N_INTERVALS; k++)
+        m->node_static += m->shape[k][j] * m->gamma[k] / (m->freq[k] * m->freq[k]);
+    m->node_row_for = m->node;
+}
+
+bool model_initialize(ModelData *m, char *msg) {
+    double u[N_COORDS], u_dot[N_COORDS];
+    if (!same_beam(m)) {
+        if (!compute_modes(m, msg)) return false;
+        modal_setup(m);
+    }
+    for (int i = 0; i < N_INTERVALS; i++) {
+        u[i + 1] = m->deflection_start[i];
+        u_dot[i + 1] = m->deflection_dot_start[i];
+    }
+    u[0] = rotary(m) ? m->slope_start : (u[2] - u[1]) / m->h;
+    u_dot[0] = rotary(m) ? m->slope_dot_start : (u_dot[2] - u_dot[1]) / m->h;
+    project(m, u, u_dot);  /* the start state on the kept modes */
+    for (int k = 0; k < N_KEPT; k++) {
+        m->eta[k] = m->z_re[k] / (m->freq[k] * m->state_scale);
+        m->eta_dot[k] = m->z_im[k] / m->state_scale;
+    }
+    return true;
+}
+
+bool model_do_step(ModelData *m, double step, char *msg) {
+    const double n = ceil(step / m->dt - 1e-9);  /* step = 10 dt must not give 11 */
+    double c[N_TAYLOR];
+    if (n > MAX_SUBSTEPS) {  /* bounds the work of one call */
+        snprintf(msg, FMU_MSG_SIZE, "a step of %g s needs %g sub-steps of dt = %g s, more than the %d one doStep "
+                 "may take: use shorter steps or a larger dt", step, n, m->dt, MAX_SUBSTEPS);
+        return false;
+    }
+    cart_taylor(m, c);
+    if (n > 0) {
+        const double dt = step / n;
+        double x[N_KEPT], y[N_KEPT];
+        if (dt != m->table_dt || m->damping != m->table_damping) modal_tables(m, dt);
+        for (int k = 0; k < N_KEPT; k++) {
+            x[k] = m->freq[k] * m->eta[k];
+            y[k] = m->eta_dot[k];
+        }
+        for (int s = 0; s < (int)n; s++) {
+            double a[4];  /* f^(2+p) at the sub-step start */
+            for (int p = 0; p < 4; p++) a[p] = cart_at(c, p + 2, s * dt);
+            for (int k = 0; k < N_KEPT; k++) {
+                const double *t = m->transition[k], *fr = m->response_re[k], *fi = m->response_im[k];
+                const double xk = x[k], yk = y[k];
+                x[k] = t[0] * xk + t[1] * yk + a[0] * fr[0] + a[1] * fr[1] + a[2] * fr[2] + a[3] * fr[3];
+                y[k] = t[2] * xk + t[3] * yk + a[0] * fi[0] + a[1] * fi[1] + a[2] * fi[2] + a[3] * fi[3];
+            }
+        }
+        for (int k = 0; k < N_KEPT; k++) {
+            m->eta[k] = x[k] / m->freq[k];
+            m->eta_dot[k] = y[k];
+        }
+    }
+    m->f = cart_at(c, 0, step);  /* the inputs as extrapolated to the step end, as in the full plant */
+    m->f_dot = cart_at(c, 1, step);
+    m->f_ddot = cart_at(c, 2, step);
+    return true;
+}
+
+/* a_k'' = -omega_k^2 a_k - 2 zeta omega_k a_k' + load_k f'': O(N_eta). */
+void model_derivatives(ModelData *m) {
+    const double two_zeta = 2.0 * m->damping, f_ddot = m->f_ddot;
+    for (int k = 0; k < N_KEPT; k++) {
+        const double w = m->freq[k];
+        m->der_eta[k] = m->eta_dot[k];
+        m->der_eta_dot[k] = -w * w * m->eta[k] - two_zeta * w * m->eta_dot[k] + m->load[k] * f_ddot;
+    }
+}
+
+/* The outputs as rows on a plus the quasi-static part of the modes left out, O(N_eta). */
+void model_update_outputs(ModelData *m) {
+    const int N = N_INTERVALS;
+    const double *slope = m->modal_rows[ROW_SLOPE], *w0 = m->modal_rows[ROW_W0], *w1 = m->modal_rows[ROW_W1];
+    const double *before = m->modal_rows[ROW_BEFORE_CLAMP], *at = m->modal_rows[ROW_AT_CLAMP], *node = m->node_row;
+    const double a2 = m->f_ddot, *st = m->static_row;
+    double tip_u[3], u_before = st[ROW_BEFORE_CLAMP] * a2, u_at = st[ROW_AT_CLAMP] * a2, u_node, twice = 0.0;
+    tip_u[0] = st[ROW_SLOPE] * a2;
+    tip_u[1] = st[ROW_W0] * a2;
+    tip_u[2] = st[ROW_W1] * a2;
+    node_rows(m);
+    u_node = m->node_static * a2;
+    for (int k = 0; k < N_KEPT; k++) {
+        const double x = m->eta[k], v = m->eta_dot[k], w = m->freq[k];
+        tip_u[0] += slope[k] * x;
+        tip_u[1] += w0[k] * x;
+        tip_u[2] += w1[k] * x;
+        u_before += before[k] * x;
+        u_at += at[k] * x;
+        u_node += node[k] * x;
+        twice += w * w * x * x + v * v;
+    }
+    outputs_from(m, tip_u[1] + m->f, m->node < N ? u_node + m->f : m->f, tip_u,
+                 m->band[N - 1][0] * u_before + m->band[N - 1][1] * u_at, m->band[N][0] * u_at,
+                 0.5 * m->state_scale * m->state_scale * twice + m->static_energy * a2 * a2);
+}
+#endif

@@ -76,8 +76,8 @@ MODEL_EXCHANGE = ("physical", "modal")
 ME_MODES = 8
 #: [min, max] of the modal damping ratio zeta (the damped oscillator's exact step needs zeta < 1)
 DAMPING_RANGE = (0.0, 0.9)
-#: DefaultExperiment tolerance of the modal plant: what fmpy's CVode takes as its relative tolerance
-ME_TOLERANCE = 1e-6
+#: DefaultExperiment tolerance of the modal plant: fmpy takes it as CVode's relative tolerance (README table)
+ME_TOLERANCE = 1e-7
 #: [min, max] of the tunable sub-step dt, enforced by the FMU: below 1 us a step needs too many
 #: sub-steps, above 1 s a sub-step is longer than any communication step worth taking.
 DT_RANGE = (1e-6, 1.0)

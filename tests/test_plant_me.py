@@ -1,0 +1,433 @@
+"""The modal plant (issue 11, "Model Exchange that standard integrators can run"): the plant FMU exported with
+``model_exchange="modal"`` has the lowest ``me_modes`` modes as its states, so that a generic integrator runs
+its Model Exchange at default settings.
+
+- the truncation, in Python (plant.simulate(modes=...)), against the full plant: the default ME_MODES keeps the
+  residual and every output of Problem 2;
+- modal damping in Python against an independent reference (Radau on the FD model with its damping matrix);
+- the FMU's Co-Simulation against plant.simulate with the same modes and damping, its ME derivatives against its
+  own exact CS step, its ME outputs against its CS outputs for the same state, its declared dependencies
+  against the ones found numerically;
+- the goal: fmpy's simulate_fmu with CVode at the FMU's default tolerance runs Problem 2 to a residual within 2x
+  of the Co-Simulation residual; fmusim (tools/build_checkers.sh) in ME with its CVode.
+"""
+from __future__ import annotations
+
+import functools
+import math
+import os
+import subprocess
+from ctypes import c_double
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmi_harness import rejected, slave2
+from fmpy import read_model_description, simulate_fmu
+from fmpy.validation import validate_fmu
+from scipy.integrate import solve_ivp
+from scipy.interpolate import BPoly
+
+from common.errors import InputError
+from fmu_planner.planner import make_plan, problem
+from integration.scenario import cart_signal, metrics
+from plant import CartSamples, FiniteDifferenceBeam, simulate
+from plant.fmu import INPUTS, OUTPUTS, export_plant_fmu, start_parameters
+from plant.fmu.export import DAMPING_RANGE, ME_MODES, ME_TOLERANCE, modal_dependencies
+from plant.inputs import smoothstep_cart
+
+pytestmark = pytest.mark.fmu
+
+STEP = 1e-3
+AFTER = 2.0  # residual: max |tip - planned end| over (T, T + AFTER], as integration.scenario measures it
+TOL = 1e-9
+
+
+@functools.lru_cache(maxsize=None)
+def plan(k):
+    return make_plan(*problem(k))
+
+
+@functools.lru_cache(maxsize=None)
+def fd(n: int) -> FiniteDifferenceBeam:
+    return FiniteDifferenceBeam(plan(2).beam, n)
+
+
+@pytest.fixture(scope="module")
+def fmus(tmp_path_factory):
+    """The Problem 2 plant (N = 150) with the default modes, and a small one (N = 20, 5 modes)."""
+    folder = tmp_path_factory.mktemp("plant_me")
+    beam = plan(2).beam
+    return {"p2": export_plant_fmu(folder / "modal.fmu", beam, 150, model_exchange="modal", platforms="host"),
+            "small": export_plant_fmu(folder / "small.fmu", beam, 20, model_exchange="modal", me_modes=5,
+                                      platforms="host")}
+
+
+def instance(fmus, key, tmp_path, model=False):
+    return slave2(fmus[key], tmp_path / f"{key}-{'me' if model else 'cs'}", model=model, name="plant")
+
+
+def start(inst, cart0=(0.0, 0.0, 0.0), parameters=None):
+    inst.setupExperiment(startTime=0.0)
+    inst.enterInitializationMode()
+    for name, value in (parameters or {}).items():
+        if isinstance(value, int):
+            inst.setInteger([inst.vr[name]], [value])
+        else:
+            inst.setReal([inst.vr[name]], [value])
+    inst.setReal([inst.vr[n] for n in INPUTS], [float(v) for v in cart0])
+    inst.exitInitializationMode()
+    return inst
+
+
+def states(kept: int) -> list[str]:
+    return [f"eta[{k}]" for k in range(1, kept + 1)] + [f"eta_dot[{k}]" for k in range(1, kept + 1)]
+
+
+def relative_error(got, want):
+    return np.max(np.abs(np.asarray(got) - want)) / np.max(np.abs(want))
+
+
+def plan_input(k: int, step: float = STEP, held: bool = False) -> np.ndarray:
+    """Problem k's f, f_dot, f_ddot sampled every ``step`` as fmpy's ``input`` array; ``held``: as steps (each
+    sample repeated at the next time), so that fmpy sees an input event there and restarts its solver."""
+    p = plan(k)
+    t = np.arange(0.0, p.T + AFTER + step / 2, step)
+    s = p.signals(t)
+    rows = []
+    for i in range(t.size):
+        if held and i:
+            rows.append((t[i], s.f[i - 1], s.f_dot[i - 1], s.f_ddot[i - 1]))
+        rows.append((t[i], s.f[i], s.f_dot[i], s.f_ddot[i]))
+    return np.array(rows, dtype=[("time", float)] + [(n, float) for n in INPUTS])
+
+
+def residual(k: int, result) -> float:
+    return metrics(plan(k), result["time"], result["tip"], result["energy"], result["f"]).residual
+
+
+# ---- the truncation and the damping, in Python ---------------------------------------------------------------
+
+def _python_run(k, modes=None, damping=0.0):
+    p, model = plan(k), fd(150)
+    z0 = p.start_state(model.x)
+    r = simulate(model, cart_signal(p), p.T + AFTER, STEP, w0=z0["w"], w0_t=z0["w_t"], modes=modes, damping=damping)
+    return r, metrics(p, r.t, r.tip, r.energy, r.f)
+
+
+@pytest.mark.slow
+def test_the_default_truncation_keeps_the_full_plants_residual_and_outputs():
+    """The table behind ME_MODES (README): Problem 2 through the lowest ME_MODES modes, the others quasi-static,
+    against all 151 modes. Without the quasi-static part, or with one mode, the clamp shear is visibly off."""
+    full, full_m = _python_run(2)
+    cut, cut_m = _python_run(2, ME_MODES)
+    assert abs(cut_m.residual - full_m.residual) < 1e-9 * full_m.residual
+    assert np.max(np.abs(cut.tip - full.tip)) < 1e-12  # m
+    for name in ("tip_slope", "clamp_shear", "clamp_moment", "energy"):
+        assert relative_error(getattr(cut, name), getattr(full, name)) < 1e-7, name
+    one, one_m = _python_run(2, 1)
+    assert relative_error(one.clamp_shear, full.clamp_shear) > 1e-4
+    assert abs(one_m.residual - full_m.residual) < 1e-6 * full_m.residual  # the residual is the first mode's
+    # the quasi-static part of the modes left out: without it the shear is 1.6 % off
+    model = fd(150)
+    omega, phi = model.modes
+    gamma = phi.T @ model.relative_load
+    static = phi[:, ME_MODES:] @ (gamma[ME_MODES:] / omega[ME_MODES:] ** 2)
+    bare = cut.clamp_shear - (model.outputs["clamp_shear"].c @ static) * cut.f_tt
+    assert relative_error(bare, full.clamp_shear) > 1e-2
+    # Problem 1 starts in motion: the modes left out carry part of its start state, the tip keeps it to 1e-8 m
+    full1, full1_m = _python_run(1)
+    cut1, cut1_m = _python_run(1, ME_MODES)
+    assert abs(cut1_m.residual - full1_m.residual) < 1e-3 * full1_m.residual
+    assert np.max(np.abs(cut1.tip - full1.tip)) < 1e-8
+
+
+def test_python_damping_matches_radau_on_the_damped_fd_model():
+    """plant.simulate(damping=zeta) against scipy's Radau on M q'' + C (q' - r f') + K q = b0 f with the modal
+    damping matrix C = M Phi diag(2 zeta omega) Phi^T M (all modes): the damping acts on the deformation rate
+    (Kelvin-Voigt-like), not on the rigid motion r f' with the cart."""
+    model, cart, t_end, zeta = fd(10), smoothstep_cart(0.0, 0.3, 0.6), 1.2, 0.03
+    omega, phi = model.modes
+    M, K = model.M.toarray(), model.K.toarray()
+    C = M @ phi @ np.diag(2 * zeta * omega) @ phi.T @ M
+    n = model.n
+    A = np.block([[np.zeros((n, n)), np.eye(n)], [-np.linalg.solve(M, K), -np.linalg.solve(M, C)]])
+    load = np.r_[np.zeros(n), np.linalg.solve(M, model.b0)]
+    load_rate = np.r_[np.zeros(n), np.linalg.solve(M, C @ model.r)]
+
+    def rhs(t, y):
+        f, f_t, _ = cart(np.array(t))
+        return A @ y + load * f + load_rate * f_t
+
+    ref = simulate(model, cart, t_end, STEP, damping=zeta)
+    sol = solve_ivp(rhs, (0.0, t_end), np.r_[model.rest(0.0), np.zeros(n)], method="Radau", jac=A, rtol=1e-11,
+                    atol=1e-14, t_eval=ref.t)
+    assert sol.success
+    tip = model.outputs["tip"](sol.y[:n].T)
+    assert relative_error(ref.tip, tip) < 1e-7
+    undamped = simulate(model, cart, t_end, STEP)
+    assert relative_error(undamped.tip, tip) > 1e-3  # the damping is visible
+    assert ref.energy[-1] < 0.9 * undamped.energy[-1]
+    with pytest.raises(InputError, match="damping = 1.5"):
+        simulate(model, cart, t_end, STEP, damping=1.5)
+    with pytest.raises(InputError, match="modes = 0"):
+        simulate(model, cart, t_end, STEP, modes=0)
+
+
+# ---- the FMU: description, Co-Simulation, Model Exchange -------------------------------------------------------
+
+@pytest.mark.slow
+def test_the_modal_fmu_validates_and_declares_its_modes(fmus):
+    for key, kept in (("p2", ME_MODES), ("small", 5)):
+        assert validate_fmu(str(fmus[key])) == []
+        md = read_model_description(fmus[key])
+        assert [d.variable.derivative.name for d in md.derivatives] == states(kept)
+        assert float(md.defaultExperiment.tolerance) == ME_TOLERANCE
+        damping = next(v for v in md.modelVariables if v.name == "damping")
+        assert (float(damping.start), float(damping.min), float(damping.max)) == (0.0, *DAMPING_RANGE)
+        assert [v.name for v in md.modelVariables if v.causality == "output"] == list(OUTPUTS)
+
+
+def _run_cs(inst, cart, derivatives, parameters=None, outputs=OUTPUTS):
+    f, f_t, f_tt = cart
+    start(inst, (f[0], f_t[0], f_tt[0]), parameters)
+    in_vr, out_vr = [inst.vr[n] for n in INPUTS], [inst.vr[n] for n in outputs]
+    values = [inst.getReal(out_vr)]
+    for j in range(len(f) - 1):
+        inst.setReal(in_vr, [f[j], f_t[j], f_tt[j]])
+        inst.setRealInputDerivatives([inst.vr["f_ddot"]] * 3, [1, 2, 3], [d[j] for d in derivatives])
+        inst.doStep(j * STEP, STEP)
+        values.append(inst.getReal(out_vr))
+    inst.terminate()
+    inst.freeInstance()
+    return dict(zip(outputs, np.array(values).T))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("zeta", [0.0, 0.05])
+def test_cs_of_the_modal_fmu_matches_the_python_truncated_plant(fmus, tmp_path, zeta):
+    """Problem 2 with f'' the quintic Hermite interpolant's (as plant.simulate sees it), ME_MODES modes."""
+    p = plan(2)
+    grid = np.arange(0.0, p.T + 0.5 + STEP / 2, STEP)
+    s = p.signals(grid)
+    cart = (s.f, s.f_dot, s.f_ddot)
+    spline = BPoly.from_derivatives(grid, np.c_[cart])
+    derivatives = [spline.derivative(k)(grid) for k in (3, 4, 5)]
+    ref = simulate(fd(150), CartSamples(grid, *cart), grid[-1], STEP, modes=ME_MODES, damping=zeta)
+    got = _run_cs(instance(fmus, "p2", tmp_path), cart, derivatives, {"damping": zeta})
+    for name in ("tip", "tip_slope", "clamp_moment", "energy"):
+        assert relative_error(got[name], getattr(ref, name)) < TOL, name
+    # a third difference of the displacements: 1/h times the moments' rounding (as for the full plant)
+    assert relative_error(got["clamp_shear"], ref.clamp_shear) < 300 * TOL
+
+
+def _start_values(model: FiniteDifferenceBeam, seed: int = 3) -> dict[str, float]:
+    """A beam in motion: smooth start profiles (so that every kept mode is excited)."""
+    x = model.x
+    rng = np.random.default_rng(seed)
+    a, b = rng.standard_normal(3), rng.standard_normal(3)
+    w = sum(c * 1e-3 * np.cos((k + 0.5) * np.pi * x / model.L) for k, c in enumerate(a))
+    v = sum(c * 1e-2 * np.sin((k + 1) * np.pi * x / model.L) for k, c in enumerate(b))
+    return start_parameters(model, w - w[-1], v - v[-1], 0.01, -0.02)
+
+
+@pytest.mark.slow
+def test_me_derivatives_are_the_slope_of_the_exact_cs_step(fmus, tmp_path):
+    """At the same start state and inputs, the ME derivatives equal (x(d) - x(0))/d of the CS step (exact for
+    its polynomial input), extrapolated to d -> 0 (Richardson, d = 1e-6 and 5e-7): O(d^2 omega^2) ~ 1e-9."""
+    values = {**_start_values(fd(20)), "damping": 0.03}
+    cart0 = (0.1, 0.2, 0.7)
+    n = 10
+
+    def cs_after(d):
+        s = start(instance(fmus, "small", tmp_path / str(d)), cart0, values)
+        x0 = np.array(s.getReal([s.vr[v] for v in states(5)]))
+        if d:
+            s.doStep(0.0, d)
+        x = np.array(s.getReal([s.vr[v] for v in states(5)]))
+        s.freeInstance()
+        return x0, x
+
+    x0, _ = cs_after(0.0)
+    slopes = [(cs_after(d)[1] - x0) / d for d in (1e-6, 5e-7)]
+    extrapolated = 2 * slopes[1] - slopes[0]
+    me = start(instance(fmus, "small", tmp_path, model=True), cart0, values)
+    me.enterContinuousTimeMode()
+    x, dx = (c_double * n)(), (c_double * n)()
+    me.getContinuousStates(x, n)
+    me.getDerivatives(dx, n)
+    me.freeInstance()
+    assert np.array_equal(np.array(x), x0)  # the same start state, projected on the modes
+    assert relative_error(np.array(dx), extrapolated) < 1e-7
+    assert np.max(np.abs(x0)) > 1e2  # micrometres: the states are not tiny next to an absolute tolerance
+
+
+@pytest.mark.slow
+def test_me_outputs_are_the_cs_outputs_for_the_same_state(fmus, tmp_path):
+    p = plan(2)
+    cs = start(instance(fmus, "small", tmp_path), parameters={"damping": 0.02})
+    in_vr = [cs.vr[name] for name in INPUTS]
+    for j in range(1500):
+        s = p.signals(np.array([j * STEP]))
+        cs.setReal(in_vr, [s.f[0], s.f_dot[0], s.f_ddot[0]])
+        cs.doStep(j * STEP, STEP)
+    x = cs.getReal([cs.vr[v] for v in states(5)])
+    inputs = cs.getReal(in_vr)
+    outputs = cs.getReal([cs.vr[o] for o in OUTPUTS])
+    cs.freeInstance()
+    me = start(instance(fmus, "small", tmp_path, model=True), parameters={"damping": 0.02})
+    me.enterContinuousTimeMode()
+    me.setContinuousStates((c_double * 10)(*x), 10)
+    me.setReal(in_vr, inputs)
+    got = me.getReal([me.vr[o] for o in OUTPUTS])
+    me.freeInstance()
+    assert inputs[2] != 0.0 and np.max(np.abs(np.array(x))) > 1.0
+    assert np.allclose(got, outputs, rtol=1e-12, atol=0.0)
+
+
+def _found_dependencies(fmus, tmp_path, J: float, node: int) -> dict[str, set[str]]:
+    s = start(instance(fmus, "small", tmp_path / f"{J}-{node}", model=True), (0.1, 0.2, 0.3),
+              {**_start_values(fd(20)), "J": J, "node": node, "damping": 0.03})
+    s.enterContinuousTimeMode()
+    names = states(5)
+    n = len(names)
+    ders = [f"der({v})" for v in names]
+    x0 = (c_double * n)()
+    s.getContinuousStates(x0, n)
+
+    def evaluate():
+        dx = (c_double * n)()
+        s.getDerivatives(dx, n)
+        return dict(zip(ders, dx)) | dict(zip(OUTPUTS, s.getReal([s.vr[o] for o in OUTPUTS])))
+
+    base, found = evaluate(), {}
+    for i, name in enumerate(names):
+        x = (c_double * n)(*x0)
+        x[i] += 0.01 * max(abs(x0[i]), 1.0)
+        s.setContinuousStates(x, n)
+        for unknown, value in evaluate().items():
+            if abs(value - base[unknown]) > 1e-13 * max(abs(value), abs(base[unknown]), 1e-300):
+                found.setdefault(unknown, set()).add(name)
+        s.setContinuousStates(x0, n)
+    for name, value in zip(INPUTS, (0.1, 0.2, 0.3)):
+        s.setReal([s.vr[name]], [value + 1.0])  # large: the quasi-static terms in f'' are ~1e-9 m per m/s2
+        for unknown, v in evaluate().items():
+            if abs(v - base[unknown]) > 1e-13 * max(abs(v), abs(base[unknown]), 1e-300):
+                found.setdefault(unknown, set()).add(name)
+        s.setReal([s.vr[name]], [value])
+    s.freeInstance()
+    return found
+
+
+@pytest.mark.slow
+def test_the_declared_dependencies_are_the_ones_found_numerically(fmus, tmp_path):
+    """Every state and input moved in Continuous-Time Mode, for J > 0 and J = 0 and every output node: the union
+    is exactly what the FMU declares (ModelStructure), and what modal_dependencies says."""
+    found: dict[str, set[str]] = {}
+    for J in (plan(2).beam.J, 0.0):
+        for node in (0, 1, 10, 19, 20):
+            for unknown, knowns in _found_dependencies(fmus, tmp_path, J, node).items():
+                found.setdefault(unknown, set()).update(knowns)
+    md = read_model_description(fmus["small"])
+    declared = {u.variable.name: {d.name for d in u.dependencies} for u in [*md.outputs, *md.derivatives]}
+    assert declared == {name: set(knowns) for name, knowns in modal_dependencies(5).items()}
+    assert found == declared
+
+
+@pytest.mark.slow
+def test_a_damping_outside_its_declared_range_is_refused(fmus, tmp_path):
+    s = instance(fmus, "small", tmp_path)
+    for bad in (-0.01, 0.95, math.nan):
+        rejected(s, s.setReal, [s.vr["damping"]], [bad])
+    s.setReal([s.vr["damping"]], [DAMPING_RANGE[1]])  # the declared max is accepted, and runs
+    start(s)
+    s.doStep(0.0, 0.01)
+    s.freeInstance()
+
+
+@pytest.mark.parametrize("kw, message", [
+    (dict(model_exchange="bogus"), "model_exchange = 'bogus'"),
+    (dict(me_modes=3), "only the modal Model Exchange"),
+    (dict(model_exchange="modal", me_modes=0), "me_modes = 0"),
+    (dict(model_exchange="modal", me_modes=21), "me_modes = 21"),
+    (dict(model_exchange="modal", fmi_version=3), "fmi_version = 3"),
+])
+def test_bad_model_exchange_options_are_refused_before_building(tmp_path, kw, message):
+    with pytest.raises(InputError, match=message.replace("(", r"\(")):
+        export_plant_fmu(tmp_path / "p.fmu", plan(2).beam, 20, platforms="host", **kw)
+    assert not (tmp_path / "p.fmu").exists()
+
+
+# ---- the goal: generic integrators run Problem 2 -----------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def cs_residual(fmus):
+    """Problem 2 through the modal FMU's Co-Simulation in fmpy (inputs held within each 1 ms step)."""
+    r = simulate_fmu(fmus["p2"], fmi_type="CoSimulation", stop_time=plan(2).T + AFTER, step_size=STEP,
+                     output_interval=STEP, input=plan_input(2), start_values={"f": float(plan(2).signals([0.0]).f[0])},
+                     output=["tip", "energy", "f"])
+    return residual(2, r)
+
+
+@pytest.mark.slow
+def test_the_modal_cs_residual_is_the_full_plants(cs_residual):
+    _, full = _python_run(2)
+    assert abs(cs_residual - full.residual) < 1e-3 * full.residual  # 3.1589e-6 m, the hold changes 1e-4 of it
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("held", [False, True], ids=["sampled", "held"])
+def test_fmpy_cvode_at_the_default_tolerance_runs_problem_2(fmus, cs_residual, held):
+    """fmpy's simulate_fmu, ME, CVode, no tolerance given (it reads the DefaultExperiment's). fmpy sets the inputs
+    only at output points and does not restart CVode there: sampled, CVode's steps straddle the input changes and
+    the residual moves by ~20 %; held as steps, each sample is an input event and CVode restarts there."""
+    p = plan(2)
+    r = simulate_fmu(fmus["p2"], fmi_type="ModelExchange", solver="CVode", stop_time=p.T + AFTER,
+                     output_interval=STEP, input=plan_input(2, held=held),
+                     start_values={"f": float(p.signals([0.0]).f[0])}, output=["tip", "energy", "f"])
+    ratio = residual(2, r) / cs_residual
+    assert 0.5 < ratio < 2.0, ratio
+    if held:
+        assert abs(ratio - 1.0) < 0.01, ratio
+
+
+def _checker(name: str) -> str:
+    base = Path(os.environ.get("FLATBEAM_CHECKERS") or Path.home() / ".cache" / "flatbeam" / "checkers")
+    exe = base / "bin" / name
+    if not exe.is_file():
+        pytest.skip(f"{name} is not built: run tools/build_checkers.sh SOURCES (sources of FMUComplianceChecker, "
+                    f"fmi-library, Reference-FMUs, zlib; see the README) to build it into {base}/bin")
+    return str(exe)
+
+
+def _fmusim_me(fmus, tmp_path, *options) -> float:
+    exe = _checker("fmusim")
+    p = plan(2)
+    table = plan_input(2)
+    np.savetxt(tmp_path / "in.csv", np.array(table.tolist()), delimiter=",", header=",".join(table.dtype.names),
+               comments="", fmt="%.17g")
+    run = subprocess.run([exe, "--interface-type", "me", "--stop-time", str(p.T + AFTER), "--log-level", "warning",
+                          "--start-value", "f", repr(float(table["f"][0])), "--input-file", str(tmp_path / "in.csv"),
+                          *(a for name in ("tip", "energy", "f") for a in ("--output-variable", name)),
+                          "--output-file", str(tmp_path / "out.csv"), *options, str(fmus["p2"])],
+                         capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stdout + run.stderr
+    data = np.genfromtxt(tmp_path / "out.csv", delimiter=",", names=True)
+    assert data["time"][-1] == pytest.approx(p.T + AFTER) and np.all(np.isfinite(data["tip"]))
+    return residual(2, data)
+
+
+@pytest.mark.slow
+def test_fmusim_me_with_cvode_runs_problem_2_to_the_end(fmus, tmp_path):
+    """fmusim (Reference-FMUs v0.0.39), ME, its CVode at default settings: it runs to the end with finite
+    outputs. The residual it reports is not a measurement of the plant (next test)."""
+    _fmusim_me(fmus, tmp_path, "--solver", "cvode")
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="fmusim v0.0.39 sets no maximum step and restarts CVode only when the FMU "
+                                       "reports valuesOfContinuousStatesChanged: CVode steps far past the plan's "
+                                       "rest phase (zero derivatives) and never sees the cart move (tip = f)")
+def test_fmusim_me_with_cvode_finds_the_cs_residual(fmus, tmp_path, cs_residual):
+    ratio = _fmusim_me(fmus, tmp_path, "--solver", "cvode") / cs_residual
+    assert 0.5 < ratio < 2.0, ratio

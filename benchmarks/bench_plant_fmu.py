@@ -12,6 +12,12 @@ Prints, in one run, for the finite-difference beam (N = 150 intervals, 302 state
 and each method's time as a ratio against the cheapest Radau run that reaches the
 method's accuracy. When no run does, the ratio uses the cap and is a lower bound.
 
+Model Exchange (issue 11): one derivative evaluation (fmi2SetTime, fmi2SetContinuousStates,
+fmi2GetDerivatives) in the C host, for the physical ME (302 states) and the modal plant
+(model_exchange="modal", ME_MODES modes), as a ratio measured in the same run; and fmpy's
+simulate_fmu with CVode at the modal FMU's default tolerance on Problem 2 (the physical ME
+does not finish there).
+
 The input is Problem 2's planned cart motion. plant.simulate and the FMU get f, f_t,
 f_tt on the 1 ms grid, the FMU also the 3rd to 5th derivatives from the series (what
 a planner FMU passes as output derivatives); Radau gets the quintic Hermite
@@ -45,6 +51,7 @@ from fmpy.fmi2 import FMU2Slave  # noqa: E402
 from fmu_planner.planner import make_plan, problem  # noqa: E402
 from plant import CartSamples, FiniteDifferenceBeam, simulate  # noqa: E402
 from plant.fmu import INPUTS, OUTPUTS, export_plant_fmu  # noqa: E402
+from plant.fmu.export import ME_MODES, ME_TOLERANCE  # noqa: E402
 
 T_END, STEP = 3.0, 1e-3
 N_STEPS = round(T_END / STEP)
@@ -105,6 +112,75 @@ int main(int argc, char **argv) {
     return 0;
 }
 """
+
+
+ME_HOST_C = HOST_PREAMBLE + r"""
+/* me_host LIB GUID NX CALLS: the best time of one fmi2SetTime + fmi2SetContinuousStates + fmi2GetDerivatives
+ * in Continuous-Time Mode, over 5 rounds of CALLS calls, the states moved a little each call. */
+int main(int argc, char **argv) {
+    void *lib = argc == 5 ? dlopen(argv[1], RTLD_NOW | RTLD_LOCAL) : NULL;
+    fmi2CallbackFunctions callbacks = {logger, NULL, NULL, NULL, NULL};
+    const int nx = atoi(argv[3]), calls = atoi(argv[4]);
+    double *x = malloc(sizeof(double) * nx), *dx = malloc(sizeof(double) * nx), best = 1e300, sum = 0.0;
+    fmi2Component c;
+    fmi2EventInfo info;
+    if (!lib || !x || !dx) return 1;
+    LOAD(fmi2Instantiate); LOAD(fmi2SetupExperiment); LOAD(fmi2EnterInitializationMode);
+    LOAD(fmi2ExitInitializationMode); LOAD(fmi2NewDiscreteStates); LOAD(fmi2EnterContinuousTimeMode);
+    LOAD(fmi2SetTime); LOAD(fmi2GetContinuousStates); LOAD(fmi2SetContinuousStates); LOAD(fmi2GetDerivatives);
+    LOAD(fmi2FreeInstance);
+    c = fmi2Instantiate("bench", fmi2ModelExchange, argv[2], "", &callbacks, fmi2False, fmi2False);
+    if (!c || fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0) != fmi2OK ||
+        fmi2EnterInitializationMode(c) != fmi2OK || fmi2ExitInitializationMode(c) != fmi2OK ||
+        fmi2NewDiscreteStates(c, &info) != fmi2OK || fmi2EnterContinuousTimeMode(c) != fmi2OK ||
+        fmi2GetContinuousStates(c, x, nx) != fmi2OK) return 3;
+    for (int r = 0; r < 5; r++) {
+        const double t0 = now();
+        for (int n = 0; n < calls; n++) {
+            x[n % nx] += 1e-9;
+            if (fmi2SetTime(c, 1e-6 * n) != fmi2OK || fmi2SetContinuousStates(c, x, nx) != fmi2OK ||
+                fmi2GetDerivatives(c, dx, nx) != fmi2OK) return 4;
+            sum += dx[0];
+        }
+        if ((now() - t0) / calls < best) best = (now() - t0) / calls;
+    }
+    printf("%.9g %g\n", best, sum);
+    fmi2FreeInstance(c);
+    return 0;
+}
+"""
+
+
+def me_derivative_time(fmu: Path, folder: Path, calls: int = 20000) -> float:
+    """Best seconds per ME derivative evaluation of the FMU in a C host."""
+    md = read_model_description(fmu)
+    unzipped = Path(extract(fmu, folder / "fmu"))
+    (folder / "me_host.c").write_text(ME_HOST_C)
+    host = folder / "me_host"
+    subprocess.run(["cc", "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-I", str(unzipped / "sources"),
+                    str(folder / "me_host.c"), "-o", str(host), "-ldl"], check=True)
+    library = next((unzipped / "binaries").rglob("*.so"))
+    out = subprocess.run([str(host), str(library), md.guid, str(len(md.derivatives)), str(calls)],
+                         capture_output=True, text=True)
+    if out.returncode != 0:
+        raise RuntimeError(f"the ME host failed ({out.returncode}): {out.stderr}")
+    return float(out.stdout.split()[0])
+
+
+def fmpy_me_problem2(fmu: Path, plan) -> tuple[float, float]:
+    """(wall time, residual) of fmpy's simulate_fmu, ME, CVode at the FMU's default tolerance, Problem 2 + 2 s."""
+    from fmpy import simulate_fmu
+
+    from integration.scenario import metrics
+
+    t = np.arange(0.0, plan.T + 2.0 + STEP / 2, STEP)
+    s = plan.signals(t)
+    signal = np.array(list(zip(t, s.f, s.f_dot, s.f_ddot)), dtype=[("time", float)] + [(n, float) for n in INPUTS])
+    t0 = time.perf_counter()
+    r = simulate_fmu(fmu, fmi_type="ModelExchange", solver="CVode", stop_time=plan.T + 2.0, output_interval=STEP,
+                     input=signal, start_values={"f": float(s.f[0])}, output=["tip", "energy", "f"])
+    elapsed = time.perf_counter() - t0
+    return elapsed, metrics(plan, r["time"], r["tip"], r["energy"], r["f"]).residual
 
 
 def plan_input(plan, t) -> np.ndarray:
@@ -207,6 +283,10 @@ def main(argv=None) -> int:
         rows.append(("plant FMU, C host (init + steps)", init + per_step * N_STEPS, error(tip_c)))
         init_py, per_step_py, tip_py = fmpy_run(fmu, folder, inputs)
         rows.append(("plant FMU, fmpy FMU2Slave (init + steps)", init_py + per_step_py * N_STEPS, error(tip_py)))
+        me_physical = me_derivative_time(fmu, folder / "physical")
+        modal = export_plant_fmu(folder / "modal.fmu", beam, model_exchange="modal")
+        me_modal = me_derivative_time(modal, folder / "modal")
+        me_wall, me_residual = fmpy_me_problem2(modal, plan)
 
     runs = []  # (tol, time, error or None if capped)
     for tol in RADAU_TOLERANCES:
@@ -222,6 +302,11 @@ def main(argv=None) -> int:
           f"goal <= 20 us), initialization (modes by the band SVD) {init * 1e3:.1f} ms")
     print(f"fmpy:   {per_step_py * 1e6:.2f} us per step, initialization {init_py * 1e3:.1f} ms; "
           f"tip identical to the C host's: {np.array_equal(tip_c, tip_py)}")
+    print(f"ME derivative (C host, SetTime + SetContinuousStates + GetDerivatives): physical "
+          f"({2 * model.n} states) {me_physical * 1e6:.3f} us, modal ({2 * ME_MODES} states) {me_modal * 1e6:.3f} us: "
+          f"ratio physical / modal {me_physical / me_modal:.3g}")
+    print(f"fmpy simulate_fmu ME CVode (default tolerance {ME_TOLERANCE:g}), modal plant, Problem 2 to T + 2 s: "
+          f"{me_wall:.2f} s, residual {me_residual:.4e} m")
     print("\nsolve_ivp Radau (sparse exact Jacobian, rtol = atol):")
     for tol, elapsed, err in runs:
         shown = f"tip error {err:.1e}" if err is not None else f"not finished within the cap of {args.cap:g} s"

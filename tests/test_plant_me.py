@@ -431,3 +431,29 @@ def test_fmusim_me_with_cvode_runs_problem_2_to_the_end(fmus, tmp_path):
 def test_fmusim_me_with_cvode_finds_the_cs_residual(fmus, tmp_path, cs_residual):
     ratio = _fmusim_me(fmus, tmp_path, "--solver", "cvode") / cs_residual
     assert 0.5 < ratio < 2.0, ratio
+
+
+# ---- the project's FMI fuzzer on the modal plant ----------------------------------------------------------------
+
+FUZZ_SEQUENCES, FUZZ_SEED = 2000, 2026
+GRAVE = ("non-finite", "silent error", "reset refused")  # as tests/test_fmi_fuzz.py
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("interface", ["cs", "me"])
+def test_the_fuzzer_finds_no_crash_no_non_finite_ok_and_no_state_table_departure(fmus, interface):
+    """tests/fmi_fuzz.py (illegal call orders, NaN/Inf/huge values, bad steps, corrupted states) on the small
+    modal plant, both interfaces, 2,000 sequences with a fixed seed."""
+    import json
+    import sys
+
+    fuzzer = Path(__file__).parent / "fmi_fuzz.py"
+    run = subprocess.run([sys.executable, str(fuzzer), str(fmus["small"]), "--interface", interface, "--sequences",
+                          str(FUZZ_SEQUENCES), "--seed", str(FUZZ_SEED)], capture_output=True, text=True, timeout=900)
+    assert run.returncode == 0, f"the FMU crashed the process ({run.returncode}):\n{run.stderr[-3000:]}"
+    result = json.loads(run.stdout.strip().splitlines()[-1])
+    counts = result["counts"]
+    assert counts["sequences"] == FUZZ_SEQUENCES and counts["calls"] > 15 * FUZZ_SEQUENCES, counts
+    grave = {kind: n for kind, n in result["by_kind"].items() if kind in GRAVE}
+    assert not grave, (grave, result["violations"])
+    assert counts["violations"] == 0, (result["by_kind"], result["violations"])

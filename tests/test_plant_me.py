@@ -142,6 +142,7 @@ def test_the_default_truncation_keeps_the_full_plants_residual_and_outputs():
     assert np.max(np.abs(cut1.tip - full1.tip)) < 1e-8
 
 
+@pytest.mark.slow
 def test_python_damping_matches_radau_on_the_damped_fd_model():
     """plant.simulate(damping=zeta) against scipy's Radau on M q'' + C (q' - r f') + K q = b0 f with the modal
     damping matrix C = M Phi diag(2 zeta omega) Phi^T M (all modes): the damping acts on the deformation rate
@@ -219,6 +220,28 @@ def test_cs_of_the_modal_fmu_matches_the_python_truncated_plant(fmus, tmp_path, 
         assert relative_error(got[name], getattr(ref, name)) < TOL, name
     # a third difference of the displacements: 1/h times the moments' rounding (as for the full plant)
     assert relative_error(got["clamp_shear"], ref.clamp_shear) < 300 * TOL
+
+
+@pytest.mark.slow
+def test_a_damped_mode_decays_as_the_analytic_oscillator(fmus, tmp_path):
+    """Started in the first mode shape with the cart held, the tip of the damped FMU (CS) follows
+    A e^(-zeta omega t) (cos omega_d t + zeta/sqrt(1 - zeta^2) sin omega_d t), omega_d = omega sqrt(1 - zeta^2)."""
+    model, zeta = fd(20), 0.05
+    omega, phi = model.modes
+    shape = 1e-3 * phi[:, 0] / abs(phi[1, 0])  # (slope, w_0, ..., w_(N-1)), tip deflection 1 mm
+    values = {**start_parameters(model, np.r_[shape[1:], 0.0], np.zeros(21), shape[0], 0.0), "damping": zeta}
+    s = start(instance(fmus, "small", tmp_path), (0.3, 0.0, 0.0), values)
+    tip = [s.getReal([s.vr["tip"]])[0]]
+    for j in range(1500):
+        s.doStep(j * STEP, STEP)
+        tip.append(s.getReal([s.vr["tip"]])[0])
+    s.freeInstance()
+    t = np.arange(1501) * STEP
+    sigma = math.sqrt(1 - zeta**2)
+    exact = 0.3 + shape[1] * np.exp(-zeta * omega[0] * t) * (np.cos(sigma * omega[0] * t)
+                                                              + zeta / sigma * np.sin(sigma * omega[0] * t))
+    assert np.max(np.abs(np.array(tip) - exact)) < 1e-9 * abs(shape[1])
+    assert abs(tip[-1] - 0.3) < 0.7 * abs(shape[1])  # it did decay (e^(-zeta omega t) = 0.64 at 1.5 s)
 
 
 def _start_values(model: FiniteDifferenceBeam, seed: int = 3) -> dict[str, float]:

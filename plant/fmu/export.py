@@ -157,8 +157,9 @@ def plant_table(model: FiniteDifferenceBeam, fmi_version: int = 2, *, dt: float 
         t.state("slope_dot", unit="rad/s", derivative_unit="rad/s2", description="Tip slope rate")
         t.state("w_dot", size=N, unit="m/s", derivative_unit="m/s2", description="Velocity of node i - 1")
     else:
-        t.state("eta", size=kept, description="Modal coordinate of mode k (ascending frequency): eta_k / "
-                                              "sqrt(M_total) in micrometres (1e-6 m) relative to the cart")
+        t.state("eta", size=kept, description="Mode k (ascending frequency) relative to the cart: its M-orthonormal "
+                                              "coordinate eta_k / sqrt(M_total) in micrometres (1e-6 m), M_total the "
+                                              "moving mass (tip mass and node masses)")
         t.state("eta_dot", size=kept, description="Its rate, in micrometres per second")
     n = N + 1
     t.internal("modes_valid", ctype="int", description="The modes belong to the beam_* parameters")

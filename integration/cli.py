@@ -166,6 +166,11 @@ def _cross_check(args, beam, transfer, progress, **fmus) -> None:
     print(f"wrote cross-check artefacts to {len(folders)} folder(s) under {args.cross_check}")
 
 
+def _platforms_label(args) -> str:
+    """The platforms a build makes, as fmukit.build resolves its default (the environment, else all)."""
+    return args.platforms or os.environ.get("FLATBEAM_PLATFORMS") or "all"
+
+
 def cmd_export_planner(args, progress) -> int:
     from fmu_planner.fmu import export_planner_fmu
 
@@ -174,7 +179,7 @@ def cmd_export_planner(args, progress) -> int:
     beam, transfer = _plan_inputs(args)
     progress("limits and --fastest")
     transfer = _fastest_transfer(args, beam, transfer)
-    progress(f"plan and build the planner FMU (FMI {args.fmi}, platforms: {args.platforms or 'all'})")
+    progress(f"plan and build the planner FMU (FMI {args.fmi}, platforms: {_platforms_label(args)})")
     path = export_planner_fmu(out, beam, transfer, fmi_version=args.fmi, platforms=args.platforms)
     progress.close()
     print(f"wrote {path} (planner, FMI {args.fmi}, validated with fmpy)")
@@ -182,17 +187,33 @@ def cmd_export_planner(args, progress) -> int:
     return 0
 
 
+def _check_modal_options(args, n: int) -> None:
+    """--model-exchange / --me-modes, named as the user typed them (plant.fmu checks them again)."""
+    if args.me_modes is not None and args.model_exchange != "modal":
+        raise InputError(f"--me-modes = {args.me_modes}: only the modal plant has modes to choose "
+                         "(--model-exchange modal)")
+    if args.model_exchange == "modal" and args.fmi != 2:
+        raise InputError(f"--model-exchange modal with --fmi {args.fmi}: the FMI 3 plant is Co-Simulation only; "
+                         "use --fmi 2")
+    if args.me_modes is not None and not 1 <= args.me_modes <= n:
+        raise InputError(f"--me-modes = {args.me_modes}: must be in [1, {n}] (the mesh's -n = {n} intervals give "
+                         f"{n} modes)")
+
+
 def cmd_export_plant(args, progress) -> int:
     from plant.fmu import export_plant_fmu
 
     out = writable_path(args.out, "OUT")
     n = mesh(args)
+    _check_modal_options(args, n)
     beam = _beam(args)
     _check_cross_check(args)
-    progress(f"build the plant FMU ({n} intervals, FMI {args.fmi}, platforms: {args.platforms or 'all'})")
-    path = export_plant_fmu(out, beam, n_intervals=n, fmi_version=args.fmi, platforms=args.platforms)
+    progress(f"build the plant FMU ({n} intervals, FMI {args.fmi}, platforms: {_platforms_label(args)})")
+    path = export_plant_fmu(out, beam, n_intervals=n, fmi_version=args.fmi, platforms=args.platforms,
+                            model_exchange=args.model_exchange, me_modes=args.me_modes)
     progress.close()
-    print(f"wrote {path} (plant, FMI {args.fmi}, {n} intervals, validated with fmpy)")
+    form = "" if args.model_exchange == "physical" else f", modal plant of {args.me_modes or 'the default'} modes"
+    print(f"wrote {path} (plant, FMI {args.fmi}, {n} intervals{form}, validated with fmpy)")
     if args.cross_check:  # the plant's reference inputs: the config's transfer (default Problem 2)
         _cross_check(args, beam, _plan_inputs(args)[1], progress, plant_fmu=path)
     return 0
@@ -222,7 +243,7 @@ def cmd_export_system(args, progress) -> int:
     transfer = _fastest_transfer(args, beam, transfer)
     plan = _make_plan(beam, transfer, progress)
     with tempfile.TemporaryDirectory() as work:
-        progress(f"build planner and plant FMUs (FMI {args.fmi}, {n} intervals, platforms: {args.platforms or 'all'})")
+        progress(f"build planner and plant FMUs (FMI {args.fmi}, {n} intervals, platforms: {_platforms_label(args)})")
         fmus = build_system(plan, work, n, fmi_version=args.fmi, platforms=args.platforms)
         progress("SSP archive")
         path = export_ssp(plan, fmus, out)
@@ -353,6 +374,11 @@ def build_parser() -> argparse.ArgumentParser:
     _source(q, problem=False, transfer=False)
     _mesh_option(q)
     q.add_argument("--fmi", type=int, choices=(2, 3), default=2, help="FMI version (default 2)")
+    q.add_argument("--model-exchange", choices=("physical", "modal"), default="physical",
+                   help="physical: the paper's plant (default); modal: the plant truncated to its lowest modes, "
+                        "whose Model Exchange integrators such as CVode run at their default settings (FMI 2)")
+    q.add_argument("--me-modes", type=int, default=None, metavar="M",
+                   help="modes of the modal plant (default 8: tip error 2.5e-15 m on Problem 2, see the README)")
     _platform_options(q)
     q.set_defaults(func=cmd_export_plant)
 

@@ -75,3 +75,16 @@ def test_export_plant_fmu_and_system(tmp_path, capsys):
     assert "SystemStructure.ssd" in names and sum(n.endswith(".fmu") for n in names) == 2
     assert main(["export", "plant-fmu", str(tmp_path / "bad.fmu"), "-n", "2"]) == 2
     assert not (tmp_path / "bad.fmu").exists()
+
+
+@pytest.mark.fmu
+def test_export_modal_plant_fmu(tmp_path, capsys):
+    """--model-exchange modal --me-modes M: the FMU's Model Exchange has 2 M states (eta, eta_dot per mode)."""
+    from fmpy import read_model_description
+
+    assert main(["export", "plant-fmu", str(tmp_path / "m.fmu"), "-n", "20", "--model-exchange", "modal",
+                 "--me-modes", "3"]) == 0
+    assert "modal plant of 3 modes" in capsys.readouterr().out
+    md = read_model_description(str(tmp_path / "m.fmu"))
+    states = sorted(d.variable.derivative.name for d in md.derivatives)  # the states, not der(...)
+    assert len(states) == 6 and all(name.startswith("eta") for name in states), states

@@ -15,14 +15,19 @@ fastest flat plan, and the residual against the tip-mass error, for Problem 2's 
 
 from __future__ import annotations
 
+import hashlib
 import math
+import os
+import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from common.checks import positive
 from fmu_planner.robust import perturbed
 from plant import HermiteBeam, simulate
+from plant.simulate import _evaluate_cart, _quintic_coefficients, initial_state
 
 SHAPERS = {
     "ZV": (np.array([0.5, 0.5]), np.array([0.0, 1.0])),
@@ -99,10 +104,115 @@ class PlanCart:
 
 def residual(model, cart, end: float, after: float = 2.0, dt: float = 2e-4) -> float:
     """max |tip - end| for t > T on the plant model, the beam starting at rest at cart(0)."""
+    return residuals([model], cart, end, after, dt)[0]
+
+
+def residual_dense(model, cart, end: float, after: float = 2.0, dt: float = 2e-4) -> float:
+    """The same through plant.simulate (every output, a Python loop over the steps): the reference
+    that tests/test_comparison.py holds :func:`residuals` against."""
     T = cart.duration
     result = simulate(model, cart, T + after, dt)
     later = result.t > T + 1e-12
     return float(np.max(np.abs(result.tip[later] - end)))
+
+
+def cart_on_grid(cart, t: np.ndarray):
+    """(f, f', f'') of a cart of this module on the grid t, evaluated only up to (just past) its duration:
+    every cart here (RuckigCart, ShapedCart, PlanCart) clamps its time (each shifted copy's, for a
+    ShapedCart) to [0, duration] and gives each time on its own, so past the duration (by more than
+    the rounding of the shifts) every value is the last one, bit for bit (tests/test_comparison.py)."""
+    T = getattr(cart, "duration", None)
+    if not isinstance(cart, (RuckigCart, ShapedCart, PlanCart)) or T is None:
+        return _evaluate_cart(cart, t, float(t[-1]))
+    inside = int(np.searchsorted(t, T * (1 + 1e-9) + 1e-12, side="right"))
+    if inside >= t.size - 1:
+        return _evaluate_cart(cart, t, float(t[-1]))
+    f, f_t, f_tt = _evaluate_cart(cart, np.append(t[:inside], t[-1]), float(t[-1]))
+    return tuple(np.concatenate([v[:inside], np.full(t.size - inside, v[-1])]) for v in (f, f_t, f_tt))
+
+
+_BLOCK = 4096  # steps propagated at once: (modes, block) complex arrays
+
+
+def step_responses(omega: np.ndarray, dt: float) -> np.ndarray:
+    """plant.simulate's G_(k,p) (the response, as omega eta + i eta', to the forcing s^p over one step,
+    p = 0..3) without its matrix exponential: G_(k,p) = dt p! i phi_(p+1)(-i omega_k dt) with the
+    phi-functions phi_j(z) = sum_m z^m / (m + j)! (for A = omega [[0, 1], [-1, 0]], f(A dt) e_2 =
+    (Im f(i x), Re f(i x))). Taylor series for |x| < 4 (terms below 4^m/m!, no cancellation to speak
+    of), else the recurrence phi_j = (phi_(j-1) - 1/(j-1)!)/z from e^z (each step divides errors by |z|)."""
+    x = np.asarray(omega, dtype=float) * dt
+    z = -1j * x
+    phi = np.empty((x.size, 5), dtype=complex)  # phi_0 .. phi_4
+    small = np.abs(x) < 4.0
+    zs = z[small]
+    for j in range(5):
+        term = np.full(zs.shape, 1.0 / math.factorial(j), dtype=complex)
+        total = term.copy()
+        for m in range(1, 60):  # 4^60 / 60! < 1e-45
+            term = term * zs / (m + j)
+            total += term
+        phi[small, j] = total
+    zl = z[~small]
+    phi[~small, 0] = np.exp(zl)
+    for j in range(1, 5):
+        phi[~small, j] = (phi[~small, j - 1] - 1.0 / math.factorial(j - 1)) / zl
+    return 1j * dt * phi[:, 1:] * np.array([1.0, 1.0, 2.0, 6.0])
+
+
+def tip_series(model, f: np.ndarray, f_t: np.ndarray, f_tt: np.ndarray, step: float, first: int = 0) -> np.ndarray:
+    """The tip at t_j = j step, j >= first, of plant.simulate's exact modal propagation from rest at f[0]
+    (its quintic Hermite cart, its initial state), vectorised over the steps instead of a Python loop:
+    z_(j+k) = R^k (z_j + sum_(i<k) R^-(i+1) load_(j+i)), R = exp(-i omega step), in blocks of _BLOCK
+    steps (|R| = 1: the powers are exact rotations, R^-1 = conj R). Before ``first`` only the state is
+    carried; a block without load (the cart at rest) is a rotation. Agrees with plant.simulate to
+    rounding (tests/test_comparison.py)."""
+    q0, q0_t = initial_state(model, None, None, f[0], f_t[0])
+    omega, phi = model.modes
+    M = model.M
+    z = omega * (phi.T @ (M @ (q0 - model.r * f[0]))) + 1j * (phi.T @ (M @ (q0_t - model.r * f_t[0])))
+    forcing = step_responses(omega, step) * (phi.T @ model.relative_load)[:, None]  # (modes, 4)
+    coef = _quintic_coefficients(f[:-1], f_t[:-1], f_tt[:-1], f[1:], f_t[1:], f_tt[1:], step)
+    cubic = np.array([2 * coef[2], 6 * coef[3], 12 * coef[4], 20 * coef[5]]) / step**2
+    out = model.outputs["tip"]
+    modal = out.c @ phi / omega
+    n_steps = f.size - 1
+    first = min(max(int(first), 0), n_steps)
+    powers = np.exp(-1j * np.outer(omega, step * np.arange(1, min(_BLOCK, n_steps) + 1)))  # R^k, k = 1..block
+    tip = np.empty(n_steps + 1 - first)
+    if first == 0:
+        tip[0] = modal @ z.real
+    bounds = [*range(0, first, _BLOCK), *range(first, n_steps, _BLOCK), n_steps]
+    for start, stop in zip(bounds[:-1], bounds[1:]):
+        m = stop - start
+        P = powers[:, :m]
+        if not cubic[:, start:stop].any():  # no load: a free rotation of every mode
+            if stop > first:
+                tip[start + 1 - first:stop + 1 - first] = modal @ (P * z[:, None]).real
+            z = P[:, -1] * z
+            continue
+        weighted = P.conj() * (forcing @ cubic[:, start:stop])  # R^-(i+1) load_i
+        if stop <= first:  # only the state at the end of the block is needed
+            z = P[:, -1] * (z + weighted.sum(axis=1))
+            continue
+        states = P * (z[:, None] + np.cumsum(weighted, axis=1))
+        tip[start + 1 - first:stop + 1 - first] = modal @ states.real
+        z = states[:, -1]
+    tip += f[first:] * (out.c @ model.r + out.d0) + f_tt[first:] * out.d2  # as plant.simulate adds them
+    return tip
+
+
+def residuals(models, cart, end: float, after: float = 2.0, dt: float = 2e-4) -> list[float]:
+    """:func:`residual_dense` of one cart on several plants: the cart is evaluated once (and only up to
+    its duration), and each plant's tip comes from :func:`tip_series` (no per-step Python loop)."""
+    T = cart.duration
+    t_end = positive("t_end", T + after, unit="seconds")
+    dt = positive("dt", dt, unit="seconds")
+    n_steps = max(1, math.ceil(t_end / dt - 1e-9))  # the grid of plant.simulate
+    step = t_end / n_steps
+    t = np.linspace(0.0, t_end, n_steps + 1)
+    f, f_t, f_tt = cart_on_grid(cart, t)
+    first = int(np.searchsorted(t, T + 1e-12, side="right"))  # t[first:] > T + 1e-12
+    return [float(np.max(np.abs(tip_series(model, f, f_t, f_tt, step, first) - end))) for model in models]
 
 
 def first_mode(beam, n: int = 50) -> float:
@@ -147,11 +257,13 @@ def compare(beam, end: float, carts: dict, n: int = 50, parameter: str = "m", fa
     nominal = HermiteBeam(beam, n)
     models = {f: (nominal if f == 1.0 else HermiteBeam(perturbed(beam, **{parameter: f}), n)) for f in factors}
     out = Comparison(labels=list(carts), durations={}, residuals={}, parameter=parameter, factors=tuple(factors))
+    plants = [nominal, *(models[f] for f in factors if f != 1.0)]
     for label, cart in carts.items():
         out.durations[label] = cart.duration
-        out.residuals[label] = residual(nominal, cart, end, after, dt)
-        out.perturbed[label] = [out.residuals[label] if f == 1.0 else residual(models[f], cart, end, after, dt)
-                                for f in factors]
+        nominal_residual, *others = residuals(plants, cart, end, after, dt)
+        out.residuals[label] = nominal_residual
+        others = iter(others)
+        out.perturbed[label] = [nominal_residual if f == 1.0 else next(others) for f in factors]
     return out
 
 
@@ -171,6 +283,69 @@ def residual_vs_parameter(beam, carts: dict, end: float, parameter: str = "m", f
     return factors, {lab: np.array(v) for lab, v in comp.perturbed.items()}
 
 
+#: the code a shaped plan's optimisation runs (its result is remembered under a hash of these sources)
+_PLAN_CODE = ("common", "fmu_planner", "symbolic")
+
+
+def _plan_code_digest() -> str:
+    root = Path(__file__).resolve().parent.parent
+    h = hashlib.sha256()
+    for package in _PLAN_CODE:
+        for path in sorted((root / package).rglob("*.py")):
+            h.update(str(path.relative_to(root)).encode() + b"\0" + path.read_bytes() + b"\1")
+    return h.hexdigest()
+
+
+def fastest_shaped(beam, start: float, end: float, limits, s: float, w: float, cache=None):
+    """(T, ShapedPlan) of ``ShapedDesigner(beam, start, end, limits, s=s, w=w).fastest()`` (a bisection
+    over linear programmes and exact peak checks: most of the comparison's cost), remembered in the
+    build cache (fmukit.platforms.BuildCache, $FLATBEAM_BUILD_CACHE; "off" disables it) under a key of
+    every input, the numpy and scipy versions and the source of every module the optimisation runs;
+    a hit rebuilds the same plan from its exact shifts and weights (tests/test_comparison.py)."""
+    import json
+
+    import scipy
+
+    from fmu_planner.planner import Transfer, make_plan
+    from fmu_planner.shaped import ShapedDesigner, ShapedPlan
+    from fmukit.platforms import BuildCache
+
+    cache = cache if cache is not None else BuildCache()
+    symbolic = beam.rho.expr is not None and beam.EI.expr is not None  # a callable profile has no content key
+    entry = None
+    if symbolic:
+        key = hashlib.sha256("\0".join([
+            "flatbeam fastest shaped plan 1", beam.describe(), float(start).hex(), float(end).hex(),
+            *(f"{name}={value!r}" for name, value in sorted(vars(limits).items())), float(s).hex(), float(w).hex(),
+            np.__version__, scipy.__version__, _plan_code_digest()]).encode()).hexdigest()
+        entry = cache.marker(f"shaped-{key}.json")
+    if entry is not None and entry.is_file():
+        try:
+            data = json.loads(entry.read_text())
+            T = float.fromhex(data["T"])
+            shifts = np.array([float.fromhex(v) for v in data["shifts"]])
+            weights = np.array([float.fromhex(v) for v in data["weights"]])
+        except (OSError, ValueError, KeyError, TypeError):  # a damaged entry only costs the optimisation
+            pass
+        else:
+            step = make_plan(beam, Transfer(T=w, s=s, N="auto", start=0.0, end=1.0))
+            return T, ShapedPlan(beam, s, w, shifts, weights, start, end, step)
+    result = ShapedDesigner(beam, start, end, limits, s=s, w=w).fastest()
+    if entry is not None:
+        plan = result.plan
+        text = json.dumps({"T": float(result.T).hex(), "shifts": [float(v).hex() for v in plan.shifts],
+                           "weights": [float(v).hex() for v in plan.weights]})
+        try:
+            entry.parent.mkdir(parents=True, exist_ok=True)
+            fd, part = tempfile.mkstemp(dir=entry.parent, prefix=".part-")
+            with os.fdopen(fd, "w") as handle:
+                handle.write(text)
+            os.replace(part, entry)
+        except OSError:  # a read-only or full cache: the next run optimises again
+            pass
+    return result.T, result.plan
+
+
 def comparison_figures(out_dir, n: int = 50) -> list[Path]:
     """Two PNGs for Problem 2's move within the peaks of the paper's plan (T = 3, s = 1.5):
     f and tip of Ruckig, Ruckig + ZVD and the fastest flat plan; residual against tip-mass error."""
@@ -181,8 +356,6 @@ def comparison_figures(out_dir, n: int = 50) -> list[Path]:
 
     from fmu_planner.limits import Limits, signal_peaks
     from fmu_planner.planner import make_plan, problem
-    from fmu_planner.shaped import ShapedDesigner
-
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     beam, transfer = problem(2)
@@ -190,16 +363,17 @@ def comparison_figures(out_dir, n: int = 50) -> list[Path]:
     lim = Limits(velocity=pk["f'"].peak, acceleration=pk["f''"].peak, jerk=pk["f'''"].peak)
     start, end = 0.4, 0.0
     base = baseline_carts(beam, start, end, lim.velocity, lim.acceleration, lim.jerk, n)
-    fast = ShapedDesigner(beam, start, end, lim, s=1.9, w=0.45).fastest()
+    fast_T, fast_plan = fastest_shaped(beam, start, end, lim, s=1.9, w=0.45)
     carts = {"Ruckig": base["Ruckig (time-optimal, jerk-limited)"], "Ruckig + ZVD": base["Ruckig + ZVD (mode 1)"],
-             f"fastest flat (shaped, T = {fast.T:.3f} s)": PlanCart(fast.plan)}
+             f"fastest flat (shaped, T = {fast_T:.3f} s)": PlanCart(fast_plan)}
     model = HermiteBeam(beam, n)
     paths = []
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True)  # 1000 px at 100 dpi, as plots.py
+    t = np.linspace(0.0, 3.0, 3001)  # plant.simulate's grid for t_end = 3 s, dt = 1 ms
     for label, cart in carts.items():
-        r = simulate(model, cart, 3.0, 1e-3)
-        ax1.plot(r.t, r.f, label=label)
-        ax2.plot(r.t, r.tip - end, label=label)
+        f, f_t, f_tt = cart_on_grid(cart, t)
+        ax1.plot(t, f, label=label)
+        ax2.plot(t, tip_series(model, f, f_t, f_tt, t[1]) - end, label=label)
     ax1.set_ylabel("cart f [m]")
     ax2.set_ylabel("tip w(0,t) - end [m]")
     ax2.set_xlabel("t [s]")
@@ -234,13 +408,16 @@ def plan_residual(plan, model, after: float = 2.0, dt: float = 1e-3) -> float:
     return residual(model, PlanCart(plan), end, after, dt)
 
 
+def plan_residuals(plan, models, after: float = 2.0, dt: float = 1e-3) -> list[float]:
+    """:func:`plan_residual` on several plants, the plan evaluated once."""
+    end = float(plan.signals(np.array([plan.T])).f[0])
+    return residuals(models, PlanCart(plan), end, after, dt)
+
+
 def robustness_table(plan, parameters, factors, n: int = 50, dt: float = 1e-3) -> dict[str, np.ndarray]:
     """Residual after T with one plant parameter scaled by each factor: {parameter: residuals}."""
-    out = {}
-    for p in parameters:
-        out[p] = np.array([plan_residual(plan, HermiteBeam(perturbed(plan.beam, **{p: float(f)}), n), dt=dt)
-                           for f in factors])
-    return out
+    return {p: np.array(plan_residuals(plan, [HermiteBeam(perturbed(plan.beam, **{p: float(f)}), n) for f in factors],
+                                       dt=dt)) for p in parameters}
 
 
 def robustness_map(plan, P: str, Q: str, p_factors, q_factors, n: int = 50, dt: float = 1e-3) -> np.ndarray:
@@ -249,8 +426,8 @@ def robustness_map(plan, P: str, Q: str, p_factors, q_factors, n: int = 50, dt: 
         from common.errors import InputError
 
         raise InputError(f"--map {P} {Q}: needs two different parameters")
-    return np.array([[plan_residual(plan, HermiteBeam(perturbed(plan.beam, **{P: float(a), Q: float(b)}), n), dt=dt)
-                      for b in q_factors] for a in p_factors])
+    models = [HermiteBeam(perturbed(plan.beam, **{P: float(a), Q: float(b)}), n) for a in p_factors for b in q_factors]
+    return np.array(plan_residuals(plan, models, dt=dt)).reshape(len(p_factors), len(q_factors))
 
 
 def robustness_figure(path, factors, table: dict, mapping=None) -> Path:

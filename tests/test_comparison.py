@@ -83,3 +83,101 @@ def test_comparison_figures(tmp_path):
     paths = comparison_figures(tmp_path)
     assert [p.name for p in paths] == ["comparison_trajectories.png", "comparison_mass_error.png"]
     assert all(p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in paths)
+
+
+# -- the fast path of the residuals (integration.comparison.residuals) against the dense one ---------------
+
+
+def _carts(beam, transfer):
+    rk = RuckigCart(0.4, 0.0, V, A, J)
+    omega = first_mode(beam)
+    return {"rk": rk, "zv": ShapedCart(rk, "ZV", omega), "zvd": ShapedCart(rk, "ZVD", omega),
+            "flat": PlanCart(make_plan(beam, transfer))}
+
+
+def test_carts_on_the_grid_evaluated_up_to_their_duration_are_bit_identical():
+    """cart_on_grid evaluates a cart only up to (just past) its duration and repeats the last value:
+    the same numbers, bit for bit, as evaluating every grid time (plant.simulate's way)."""
+    from integration.comparison import cart_on_grid
+    from plant.simulate import _evaluate_cart
+
+    beam, transfer = problem(2)
+    for label, cart in _carts(beam, transfer).items():
+        for dt in (2e-4, 1e-3):
+            n = math.ceil((cart.duration + 2.0) / dt - 1e-9)
+            t = np.linspace(0.0, cart.duration + 2.0, n + 1)
+            fast, dense = cart_on_grid(cart, t), _evaluate_cart(cart, t, float(t[-1]))
+            assert all(np.array_equal(a, b) for a, b in zip(fast, dense)), (label, dt)
+
+
+def test_step_responses_without_the_matrix_exponential_match_mpmath():
+    """comparison.step_responses (phi-functions by series / recurrence) against the phi-functions at
+    50 digits, and against plant.simulate's batched matrix exponential (whose own error at the high
+    modes is ~1e-11: the 50-digit values decide)."""
+    import mpmath
+
+    from integration.comparison import step_responses
+    from plant.simulate import _step_responses
+
+    dt = 2e-4
+    omega = np.array([1e-2, 30.0, 3e3, 1.99e4, 2.01e4, 1e5, 3e7])  # x = omega dt across the switch at 4
+    fast = step_responses(omega, dt)
+    with mpmath.workdps(50):
+        for k, w in enumerate(omega):
+            z = -1j * mpmath.mpf(w) * dt
+            if abs(z) <= 1:  # phi_j(z) = sum_m z^m / (m + j)!
+                phis = [mpmath.nsum(lambda m: z**m / mpmath.factorial(m + j), [0, mpmath.inf]) for j in range(5)]
+            else:  # phi_j = (phi_(j-1) - 1/(j-1)!) / z, exact enough at 50 digits
+                phis = [mpmath.exp(z)]
+                for j in range(1, 5):
+                    phis.append((phis[-1] - 1 / mpmath.factorial(j - 1)) / z)
+            for p in range(4):
+                ref = complex(1j * dt * mpmath.factorial(p) * phis[p + 1])
+                assert abs(fast[k, p] - ref) <= 1e-12 * abs(ref), (w, p)
+    assert np.max(np.abs(fast - _step_responses(omega, dt)) / np.abs(fast)) < 1e-9
+
+
+@pytest.mark.slow
+def test_fast_residuals_agree_with_the_dense_simulation():
+    """residuals (one cart evaluation, vectorised modal propagation) against plant.simulate's loop on
+    the nominal and two perturbed plants: equal to rounding (1e-10 relative, 1e-13 m absolute)."""
+    from fmu_planner.robust import perturbed
+    from integration.comparison import residual_dense, residuals
+
+    beam, transfer = problem(2)
+    models = [HermiteBeam(perturbed(beam, m=f), 50) for f in (0.9, 1.1)] + [HermiteBeam(beam, 50)]
+    for label, cart in _carts(beam, transfer).items():
+        fast = residuals(models, cart, 0.0, dt=5e-4)
+        dense = [residual_dense(m, cart, 0.0, dt=5e-4) for m in models]
+        for a, b in zip(fast, dense):
+            assert abs(a - b) <= 1e-13 + 1e-10 * b, (label, a, b)
+
+
+def test_fastest_shaped_plan_is_remembered_bit_for_bit(tmp_path, monkeypatch):
+    """fastest_shaped stores the optimiser's T, shifts and weights in the build cache; a second call
+    rebuilds the same plan (same signals, bit for bit) without optimising, and another limit misses."""
+    from fmu_planner.limits import Limits
+    from fmu_planner.shaped import ShapedDesigner, ShapedResult
+    from fmukit.platforms import BuildCache
+    from integration.comparison import fastest_shaped
+
+    calls = []
+
+    def one_programme(self):  # the optimiser's stand-in: one linear programme at T = 2.6 s
+        calls.append(self.limits)
+        z, plan = self.plan(2.6)
+        return ShapedResult(plan=plan, T=2.6, report=None, lp_value=z, evaluations=1)
+
+    monkeypatch.setattr(ShapedDesigner, "fastest", one_programme)
+    beam, _ = problem(2)
+    limits = Limits(velocity=V, acceleration=A, jerk=J)
+    cache = BuildCache(tmp_path)
+    T1, first = fastest_shaped(beam, 0.4, 0.0, limits, s=1.9, w=0.45, cache=cache)
+    T2, again = fastest_shaped(beam, 0.4, 0.0, limits, s=1.9, w=0.45, cache=cache)
+    assert len(calls) == 1 and T1 == T2 == 2.6
+    assert np.array_equal(first.shifts, again.shifts) and np.array_equal(first.weights, again.weights)
+    t = np.linspace(0.0, 2.6, 2001)
+    a, b = first.signals(t), again.signals(t)
+    assert all(np.array_equal(getattr(a, k), getattr(b, k)) for k in ("f", "f_dot", "f_ddot", "tip"))
+    fastest_shaped(beam, 0.4, 0.0, Limits(velocity=V, acceleration=A, jerk=1.01 * J), s=1.9, w=0.45, cache=cache)
+    assert len(calls) == 2

@@ -21,11 +21,14 @@ the same generated config.h, and Fraction arithmetic for the exact coefficients.
 - with --instructions, valgrind callgrind instruction counts per step (load-independent) of the
   plant (n = 150) and planner steps, new and baseline.
 
-The test-suite row is not measured here (run the suite). Times are best of --repeats; the machine
-load (os.getloadavg) is printed with the results.
+- with --suite [WORKERS], the test suite (full and -m "not slow") as pytest subprocesses, in one
+  process (the baseline) and with pytest-xdist -n WORKERS (the README's command), once each: wall
+  time, CPU time of the run and its children, and pytest's closing line.
+
+Times are best of --repeats; the machine load (os.getloadavg) is printed with the results.
 
     python benchmarks/bench_floor.py [--sizes 25,50,100,150,300,600] [--repeats 5] [--instructions]
-                                     [--reproduce]
+                                     [--reproduce] [--suite [WORKERS]]
 """
 from __future__ import annotations
 
@@ -43,6 +46,7 @@ from pathlib import Path
 # One BLAS thread, set before numpy loads (as the CLI does now).
 for _variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_variable, "1")
+_USER_PLATFORMS = os.environ.get("FLATBEAM_PLATFORMS")  # reproduce is timed with the user's (default: every platform)
 os.environ.setdefault("FLATBEAM_PLATFORMS", "host")  # only this machine's binaries are timed
 
 import numpy as np  # noqa: E402
@@ -465,9 +469,19 @@ def coefficient_rows(repeats):
 
 
 def reproduce_rows(folder: Path):
+    """`flatbeam reproduce` (every platform unless FLATBEAM_PLATFORMS says otherwise): "new" with one BLAS
+    thread and the build cache warm (a run before fills it), "baseline" with one thread per core, and
+    "cold" with an empty build cache (compiler caches warm). {label: (CPU s incl. children, wall s)}."""
     rows = {}
-    for label, threads in (("new", "1"), ("baseline", str(os.cpu_count() or 1))):
-        env = dict(os.environ, OPENBLAS_NUM_THREADS=threads, OMP_NUM_THREADS=threads, MKL_NUM_THREADS=threads)
+    base_env = {k: v for k, v in os.environ.items() if k != "FLATBEAM_PLATFORMS"}
+    if _USER_PLATFORMS is not None:
+        base_env["FLATBEAM_PLATFORMS"] = _USER_PLATFORMS
+    cores = str(os.cpu_count() or 1)
+    for label, threads, cache in (("warm-up", "1", None), ("new", "1", None), ("baseline", cores, None),
+                                  ("cold", "1", folder / "empty-build-cache")):
+        env = dict(base_env, OPENBLAS_NUM_THREADS=threads, OMP_NUM_THREADS=threads, MKL_NUM_THREADS=threads)
+        if cache is not None:
+            env["FLATBEAM_BUILD_CACHE"] = str(cache)
         c0, t0 = os.times(), time.perf_counter()
         subprocess.run([sys.executable, "-m", "integration.cli", "reproduce", "--out", str(folder / label)],
                        check=True, capture_output=True, env=env, cwd=REPO)
@@ -477,12 +491,34 @@ def reproduce_rows(folder: Path):
     return rows
 
 
+def suite_rows(workers: str | None) -> dict:
+    """The test suite, full and ``-m "not slow"``, each run as a pytest subprocess: the one-process run
+    (the baseline) and, with ``workers``, pytest-xdist's ``-n workers``. {(selection, variant): (CPU s of
+    the run and its children, wall s, pytest's closing line)}."""
+    rows = {}
+    variants = [("one process", [])] + ([(f"-n {workers}", ["-n", workers])] if workers else [])
+    for selection, marks in (("full", []), ('-m "not slow"', ["-m", "not slow"])):
+        for variant, extra in variants:
+            c0, t0 = os.times(), time.perf_counter()
+            done = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", *marks, *extra],
+                                  capture_output=True, text=True, cwd=REPO)
+            c1 = os.times()
+            lines = [line for line in done.stdout.splitlines() if line.strip()]
+            rows[(selection, variant)] = (c1.children_user + c1.children_system - c0.children_user
+                                          - c0.children_system, time.perf_counter() - t0,
+                                          lines[-1].strip("= ") if lines else f"exit {done.returncode}")
+    return rows
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", default="25,50,100,150,300,600", help="plant mesh sizes n (intervals)")
     parser.add_argument("--repeats", type=int, default=5, help="timed runs per figure, best taken (default 5)")
     parser.add_argument("--instructions", action="store_true", help="also count instructions with callgrind")
     parser.add_argument("--reproduce", action="store_true", help="also time `flatbeam reproduce` (a minute)")
+    parser.add_argument("--suite", nargs="?", const="2", default=None, metavar="WORKERS",
+                        help="also time the test suite, full and -m 'not slow', in one process and with "
+                             "pytest-xdist -n WORKERS (default 2; 0: one process only); takes many minutes")
     args = parser.parse_args(argv)
     sizes = sorted({int(s) for s in args.sizes.split(",")})
     if args.instructions and not shutil.which("valgrind"):
@@ -496,6 +532,7 @@ def main(argv=None) -> int:
         cosim, cosim_tips, cosim_steps = cosim_rows(max(1, args.repeats // 2), folder)
         coefficients, rational = coefficient_rows(max(1, args.repeats // 2))
         reproduce = reproduce_rows(folder) if args.reproduce else None
+        suite = suite_rows(None if args.suite in (None, "0") else args.suite) if args.suite is not None else None
         load_after = os.getloadavg()
 
     print(f"bench_floor: baseline = the C sources at {BASELINE_COMMIT} (and Fraction), best of {args.repeats}; "
@@ -537,9 +574,22 @@ def main(argv=None) -> int:
     if reproduce:
         row("flatbeam reproduce, 1 BLAS thread vs one per core (s)", reproduce["new"], reproduce["baseline"], 1.0,
             "<= 4 s with a warm build cache")
+        row("flatbeam reproduce, empty build cache vs warm (s)", reproduce["cold"], reproduce["new"], 1.0,
+            "<= 8 s with an empty build cache")
     else:
         print("flatbeam reproduce: not timed (pass --reproduce)")
-    print("test suite: not timed here (run pytest --durations)")
+    if suite:
+        for (selection, variant), (cpu, wall, closing) in suite.items():
+            goal = "<= 120 s" if selection == "full" else "<= 30 s"
+            print(f"{f'test suite, {selection}, {variant} (s)':<56}{cpu:10.1f}{'':>18}{wall:10.1f}{'':>10}   "
+                  f"{goal} wall; {closing}")
+        for selection in ("full", '-m "not slow"'):
+            one = suite.get((selection, "one process"))
+            other = [v for (sel, var), v in suite.items() if sel == selection and var != "one process"]
+            if one and other:
+                print(f"{f'  {selection}: wall one process / parallel':<56}{'':>28}{one[1] / other[0][1]:7.2f}x")
+    else:
+        print("test suite: not timed (pass --suite; it runs pytest, full and -m 'not slow')")
     if plant_counts:
         print(f"\ninstructions per plant step, n = 150 (callgrind): new {plant_counts['new']:.0f}, "
               f"baseline {plant_counts['baseline']:.0f}")

@@ -131,7 +131,7 @@ def cart_on_grid(cart, t: np.ndarray):
     return tuple(np.concatenate([v[:inside], np.full(t.size - inside, v[-1])]) for v in (f, f_t, f_tt))
 
 
-_BLOCK = 4096  # steps propagated at once: (modes, block) complex arrays
+_BLOCK = 256  # steps propagated at once: (modes, block) complex arrays that stay in the cache
 
 
 def step_responses(omega: np.ndarray, dt: float) -> np.ndarray:
@@ -296,12 +296,14 @@ def _plan_code_digest() -> str:
     return h.hexdigest()
 
 
-def fastest_shaped(beam, start: float, end: float, limits, s: float, w: float, cache=None):
+def fastest_shaped(beam, start: float, end: float, limits, s: float, w: float, cache=None, gf=None):
     """(T, ShapedPlan) of ``ShapedDesigner(beam, start, end, limits, s=s, w=w).fastest()`` (a bisection
     over linear programmes and exact peak checks: most of the comparison's cost), remembered in the
     build cache (fmukit.platforms.BuildCache, $FLATBEAM_BUILD_CACHE; "off" disables it) under a key of
     every input, the numpy and scipy versions and the source of every module the optimisation runs;
-    a hit rebuilds the same plan from its exact shifts and weights (tests/test_comparison.py)."""
+    a hit rebuilds the same plan from its exact shifts and weights (tests/test_comparison.py).
+    gf: the beam's generating functions for N = AUTO_N_MAX at 30 digits, if the caller has them
+    (what ShapedDesigner computes itself otherwise)."""
     import json
 
     import scipy
@@ -328,9 +330,9 @@ def fastest_shaped(beam, start: float, end: float, limits, s: float, w: float, c
         except (OSError, ValueError, KeyError, TypeError):  # a damaged entry only costs the optimisation
             pass
         else:
-            step = make_plan(beam, Transfer(T=w, s=s, N="auto", start=0.0, end=1.0))
+            step = make_plan(beam, Transfer(T=w, s=s, N="auto", start=0.0, end=1.0), gf=gf)
             return T, ShapedPlan(beam, s, w, shifts, weights, start, end, step)
-    result = ShapedDesigner(beam, start, end, limits, s=s, w=w).fastest()
+    result = ShapedDesigner(beam, start, end, limits, s=s, w=w, gf=gf).fastest()
     if entry is not None:
         plan = result.plan
         text = json.dumps({"T": float(result.T).hex(), "shifts": [float(v).hex() for v in plan.shifts],
@@ -346,16 +348,17 @@ def fastest_shaped(beam, start: float, end: float, limits, s: float, w: float, c
     return result.T, result.plan
 
 
-def comparison_figures(out_dir, n: int = 50) -> list[Path]:
+def comparison_figures(out_dir, n: int = 50, gf=None) -> list[Path]:
     """Two PNGs for Problem 2's move within the peaks of the paper's plan (T = 3, s = 1.5):
-    f and tip of Ruckig, Ruckig + ZVD and the fastest flat plan; residual against tip-mass error."""
+    f and tip of Ruckig, Ruckig + ZVD and the fastest flat plan; residual against tip-mass error.
+    gf: Problem 2's beam's generating functions (N = AUTO_N_MAX, 30 digits), if the caller has them."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     from fmu_planner.limits import Limits, signal_peaks
-    from fmu_planner.planner import make_plan, problem
+    from fmu_planner.planner import AUTO_N_MAX, make_plan, problem
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     beam, transfer = problem(2)
@@ -363,7 +366,9 @@ def comparison_figures(out_dir, n: int = 50) -> list[Path]:
     lim = Limits(velocity=pk["f'"].peak, acceleration=pk["f''"].peak, jerk=pk["f'''"].peak)
     start, end = 0.4, 0.0
     base = baseline_carts(beam, start, end, lim.velocity, lim.acceleration, lim.jerk, n)
-    fast_T, fast_plan = fastest_shaped(beam, start, end, lim, s=1.9, w=0.45)
+    if gf is not None and (gf.beam.describe() != beam.describe() or gf.N != AUTO_N_MAX or gf.digits != 30):
+        gf = None
+    fast_T, fast_plan = fastest_shaped(beam, start, end, lim, s=1.9, w=0.45, gf=gf)
     carts = {"Ruckig": base["Ruckig (time-optimal, jerk-limited)"], "Ruckig + ZVD": base["Ruckig + ZVD (mode 1)"],
              f"fastest flat (shaped, T = {fast_T:.3f} s)": PlanCart(fast_plan)}
     model = HermiteBeam(beam, n)

@@ -9,13 +9,17 @@ names and units.
 
 from __future__ import annotations
 
+import ctypes
 import shutil
+from ctypes import memmove
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import fmpy
 import numpy as np
 from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Slave, fmi2Integer, fmi2Real, fmi2ValueReference
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import FMU2Slave, fmi2Integer, fmi2Real, fmi2ValueReference, fmi2Warning
 
 from common.errors import CosimError
 
@@ -28,7 +32,10 @@ class Slave:
         self.md = read_model_description(self.path)
         if self.md.coSimulation is None:
             raise CosimError(f"{path}: not a Co-Simulation FMU")
-        self._dir = extract(self.path)
+        # what loading needs: the description, this platform's binary, the resources (not the sources,
+        # the documentation or the other platforms' binaries, most of the archive)
+        self._dir = extract(self.path, include=lambda name: name == "modelDescription.xml"
+                            or name.startswith((f"binaries/{fmpy.platform}/", "resources/")))
         self.vars = {v.name: v for v in self.md.modelVariables}
         self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self._dir,
                              modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=instance)
@@ -40,6 +47,18 @@ class Slave:
     def exit_initialization(self) -> None:
         self.fmu.exitInitializationMode()
         self.initialized = True
+
+    def raw(self, name: str):
+        """The FMI function itself (a ctypes function with fmpy's argument types) and a status check:
+        fmpy's per-call wrapper (a Python method, a lookup and a logger test) costs as much as a cheap
+        FMI call. Raises fmpy's FMICallException on a status above fmi2Warning, as fmpy does."""
+        fn = self.fmu._functions[name]
+
+        def check(status: int) -> None:
+            if status > fmi2Warning:
+                raise FMICallException(function=name, status=status)
+
+        return fn, check
 
     def vr(self, name: str) -> int:
         if name not in self.vars:
@@ -140,28 +159,48 @@ def cosimulate(planner: str | Path, plant: str | Path, t_end: float, step: float
         n_out = len(outs)
         src_ders = _Buffer([src.vr(k) for k in outs] * orders, [o for o in range(1, orders + 1) for _ in outs])
         dst_ders = _Buffer([dst.vr(k) for k in ins] * orders, [o for o in range(1, orders + 1) for _ in ins])
-        get_src, get_dst = src.fmu.fmi2GetReal, dst.fmu.fmi2GetReal
-        set_dst = dst.fmu.fmi2SetReal
-        get_ders, set_ders = src.fmu.fmi2GetRealOutputDerivatives, dst.fmu.fmi2SetRealInputDerivatives
-        step_src, step_dst = src.fmu.fmi2DoStep, dst.fmu.fmi2DoStep
+        # the FMI functions called directly (Slave.raw); the status of each step's calls is checked
+        # as they return, as fmpy does, so a failing call stops the run at its step
+        (get_src, check_get_src), (get_dst, check_get_dst) = src.raw("fmi2GetReal"), dst.raw("fmi2GetReal")
+        set_dst, check_set_dst = dst.raw("fmi2SetReal")
+        (get_ders, check_get_ders), (set_ders, check_set_ders) = (src.raw("fmi2GetRealOutputDerivatives"),
+                                                                  dst.raw("fmi2SetRealInputDerivatives"))
+        (step_src, check_step_src), (step_dst, check_step_dst) = src.raw("fmi2DoStep"), dst.raw("fmi2DoStep")
         c_src, c_dst = src.fmu.component, dst.fmu.component
         n_src_rec = len(rec_src)
+        values = src_read.value
+        # copies between the buffers as memmove and numpy views (a ctypes slice builds a list)
+        src_view, dst_view = (np.ctypeslib.as_array(b.value) if b.n else np.empty(0) for b in (src_read, dst_read))
+        in_bytes, ders_bytes = ctypes.sizeof(dst_in.value), ctypes.sizeof(dst_ders.value)
         for i in range(n + 1):
-            get_src(c_src, src_read.vr, src_read.n, src_read.value)
-            values = src_read.value
-            dst_in.value[:] = values[:n_out]
-            set_dst(c_dst, dst_in.vr, dst_in.n, dst_in.value)
-            get_dst(c_dst, dst_read.vr, dst_read.n, dst_read.value)  # the plant at t_i, inputs of t_i set
-            data[i, :n_src_rec] = values[n_out:]
-            data[i, n_src_rec:] = dst_read.value
+            status = get_src(c_src, src_read.vr, src_read.n, values)
+            if status:
+                check_get_src(status)
+            memmove(dst_in.value, values, in_bytes)  # the connected outputs come first
+            status = set_dst(c_dst, dst_in.vr, dst_in.n, dst_in.value)
+            if status:
+                check_set_dst(status)
+            status = get_dst(c_dst, dst_read.vr, dst_read.n, dst_read.value)  # the plant at t_i, inputs of t_i set
+            if status:
+                check_get_dst(status)
+            data[i, :n_src_rec] = src_view[n_out:]
+            data[i, n_src_rec:] = dst_view
             if i == n:
                 break
             if orders:
-                get_ders(c_src, src_ders.vr, src_ders.n, src_ders.order, src_ders.value)
-                dst_ders.value[:] = src_ders.value
-                set_ders(c_dst, dst_ders.vr, dst_ders.n, dst_ders.order, dst_ders.value)
-            step_dst(c_dst, t[i], step, 1)
-            step_src(c_src, t[i], step, 1)
+                status = get_ders(c_src, src_ders.vr, src_ders.n, src_ders.order, src_ders.value)
+                if status:
+                    check_get_ders(status)
+                memmove(dst_ders.value, src_ders.value, ders_bytes)
+                status = set_ders(c_dst, dst_ders.vr, dst_ders.n, dst_ders.order, dst_ders.value)
+                if status:
+                    check_set_ders(status)
+            status = step_dst(c_dst, t[i], step, 1)
+            if status:
+                check_step_dst(status)
+            status = step_src(c_src, t[i], step, 1)
+            if status:
+                check_step_src(status)
         units = {name: (src if name.startswith("planner.") else dst).unit(name.split(".", 1)[1]) for name in names}
         return CosimResult(t=t, signals={name: data[:, j] for j, name in enumerate(names)}, units=units)
     finally:

@@ -45,11 +45,12 @@ FE_LABEL = f"Python FE plant ({FE_ELEMENTS} el.)"
 
 @contextmanager
 def step(label: str):
-    """Print a step as it starts and how long it took, so a long run shows progress."""
+    """Print a step as it starts and how long it took (wall, and this process's CPU time, which a
+    loaded machine does not inflate), so a long run shows progress."""
     print(f"  {label} ...", end="", flush=True)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     yield
-    print(f" {time.perf_counter() - t0:.2f} s", flush=True)
+    print(f" {time.perf_counter() - t0:.2f} s (CPU {time.process_time() - c0:.2f} s)", flush=True)
 
 
 def cases(config: str | None) -> list[tuple[str, Beam, Transfer]]:
@@ -124,7 +125,7 @@ def run(out: str | Path = "out", config: str | None = None, n_intervals: int = 1
         summary[name]["wall_time"] = time.perf_counter() - t0
     with step("figures"):
         figs, drawn = figures(out, runs, n_intervals)
-    extra = more_figures(out) if compare and config is None else []
+    extra = more_figures(out, gf) if compare and config is None else []
     for p, title, caption in [*extra, *((p, "", c) for p, c in extra_figures or [])]:
         p = Path(p).resolve()
         inside = p.parent == out.resolve()
@@ -141,7 +142,7 @@ def run(out: str | Path = "out", config: str | None = None, n_intervals: int = 1
     return summary
 
 
-def more_figures(out: Path) -> list[tuple[Path, str, str]]:
+def more_figures(out: Path, gf: GeneratingFunctions | None = None) -> list[tuple[Path, str, str]]:
     """EXTRA FIGURES: figures of other modules, as (path, title, caption) of PNG or SVG files written
     into ``out``; the report shows them after the built-in figures, in this order. Now: Problem 2's
     move compared with Ruckig and Ruckig + ZVD within the same drive limits (integration/comparison.py)."""
@@ -153,7 +154,7 @@ def more_figures(out: Path) -> list[tuple[Path, str, str]]:
     from .comparison import comparison_figures
 
     with step("Problem 2 within the drive limits: Ruckig, Ruckig + ZVD and the fastest flat plan"):
-        trajectories, mass_error = comparison_figures(out)
+        trajectories, mass_error = comparison_figures(out, gf=gf)
     return [(trajectories, "Figure 6: Ruckig, Ruckig + ZVD and the fastest flat plan",
              "Problem 2's move within the peaks of the paper's plan (velocity, acceleration and jerk) on the "
              "Hermite FE plant: the time-optimal Ruckig move is the shortest but leaves the beam ringing, "

@@ -56,12 +56,25 @@ class LogPoly:
             out[k] = out.get(k, 0) + v
         return LogPoly(out)
 
+    @classmethod
+    def _of(cls, terms: dict) -> LogPoly:
+        """A LogPoly of terms known to be nonzero (no filtering pass)."""
+        out = cls.__new__(cls)
+        out.terms = terms
+        return out
+
     def scale(self, c: Fraction) -> LogPoly:
-        return LogPoly({k: v * c for k, v in self.terms.items()})
+        if not c:
+            return LogPoly()
+        return LogPoly._of({k: v * c for k, v in self.terms.items()})
 
     def shift(self, q: Fraction) -> LogPoly:
         """Multiply by xi^q."""
-        return LogPoly({(a + q, j): v for (a, j), v in self.terms.items()})
+        return LogPoly._of({(a + q, j): v for (a, j), v in self.terms.items()})
+
+    def shift_scale(self, q: Fraction, c: Fraction) -> LogPoly:
+        """Multiply by c xi^q (c != 0): shift(q).scale(c) in one pass."""
+        return LogPoly._of({(a + q, j): v * c for (a, j), v in self.terms.items()})
 
     def mul_poly(self, poly: LogPoly) -> LogPoly:
         out: dict[Key, Fraction] = {}
@@ -71,31 +84,52 @@ class LogPoly:
                 out[key] = out.get(key, 0) + v * w
         return LogPoly(out)
 
-    def derivative(self) -> LogPoly:
-        """d/dxi."""
+    def derivative(self, factor: Fraction | None = None) -> LogPoly:
+        """d/dxi (times ``factor``, if given: the same exact values as derivative().scale(factor))."""
         out: dict[Key, Fraction] = {}
+        get = out.get
         for (a, j), v in self.terms.items():
+            if factor is not None:
+                v = v * factor
+            a1 = a - 1
             if a != 0:
-                out[(a - 1, j)] = out.get((a - 1, j), 0) + v * a
+                key = (a1, j)
+                out[key] = get(key, 0) + v * a
             if j > 0:
-                out[(a - 1, j - 1)] = out.get((a - 1, j - 1), 0) + v * j
+                key = (a1, j - 1)
+                out[key] = get(key, 0) + v * j
         return LogPoly(out)
 
-    def integral(self, xi0: int) -> LogPoly:
-        """The integral from xi0 (1, or 0 for polynomials) to xi."""
+    def integral(self, xi0: int, factor: Fraction | None = None) -> LogPoly:
+        """The integral from xi0 (1, or 0 for polynomials) to xi (times ``factor``, if given: the same
+        exact values as integral(xi0).scale(factor)). The antiderivative of v xi^a log^j xi is
+        v xi^(a+1) sum_i (-1)^i j!/(j-i)! log^(j-i) xi / (a+1)^(i+1) (a != -1), v log^(j+1) xi / (j+1)
+        (a = -1): see _antiderivative, which this unrolls."""
         out: dict[Key, Fraction] = {}
+        get = out.get
         constant = Rational(0)
+        zero = Rational(0)
         for (a, j), v in self.terms.items():
-            anti = _antiderivative(a, j)
-            for key, w in anti.items():
-                out[key] = out.get(key, 0) + v * w
-            if xi0 == 0:
-                if j or a < 0:
-                    raise ValueError("integral from xi = 0 of a term with a log or a negative power")
-            elif a != -1:  # the value at xi = 1, where only the log-free term survives
-                constant += v * anti.get((a + 1, 0), 0)
+            if factor is not None:
+                v = v * factor
+            if xi0 == 0 and (j or a < 0):
+                raise ValueError("integral from xi = 0 of a term with a log or a negative power")
+            if a == -1:
+                key = (zero, j + 1)
+                out[key] = get(key, 0) + v / (j + 1)
+                continue
+            a1 = a + 1
+            w = v / a1
+            for i in range(j + 1):
+                key = (a1, j - i)
+                out[key] = get(key, 0) + w
+                if i < j:
+                    w = -w * (j - i) / a1
+            if xi0 != 0:  # the value at xi = 1, where only the log-free term (the last w) survives
+                constant += w
         if constant:
-            out[(Rational(0), 0)] = out.get((Rational(0), 0), 0) - constant
+            key = (zero, 0)
+            out[key] = get(key, 0) - constant
         return LogPoly(out)
 
     def value_at_xi0(self, xi0: int) -> Fraction:
@@ -268,10 +302,10 @@ class ClosedForms:
         return len(self.g) - 1
 
     def _d_dx(self, f: LogPoly) -> LogPoly:
-        return f.derivative().scale(self.form.b)
+        return f.derivative(self.form.b)
 
     def _times_EI(self, f: LogPoly) -> LogPoly:
-        return f.shift(self.form.p).scale(self.form.c)
+        return f.shift_scale(self.form.p, self.form.c)
 
     def residuals(self) -> list[tuple[bool, bool]]:
         """For each k >= 1, whether g_k and h_k satisfy their ODE and four initial conditions exactly.
@@ -320,15 +354,15 @@ def closed_forms(beam: Beam, N: int) -> ClosedForms | None:
     inv_c = 1 / form.c
     m, J = _fraction(beam.m), _fraction(beam.J)
 
-    def integrate(f: LogPoly) -> LogPoly:  # integral in x from 0: dx = dxi / b
-        return f.integral(form.xi0).scale(inv_b)
+    def integrate(f: LogPoly, factor: Fraction = Rational(1)) -> LogPoly:  # integral in x from 0: dx = dxi / b
+        return f.integral(form.xi0, inv_b * factor)
 
     def over_EI(f: LogPoly) -> LogPoly:
-        return f.shift(-form.p).scale(inv_c)
+        return f.shift_scale(-form.p, inv_c)
 
     def four_fold(source: LogPoly) -> LogPoly:
-        """-int int (1/EI) int int source, every integral from x = 0."""
-        return integrate(integrate(over_EI(integrate(integrate(source))))).scale(Rational(-1))
+        """-int int (1/EI) int int source, every integral from x = 0 (the sign folded into the last)."""
+        return integrate(integrate(over_EI(integrate(integrate(source)))), Rational(-1))
 
     one = LogPoly.polynomial({0: Rational(1)})
     x_poly = LogPoly.polynomial({1: inv_b, 0: -form.xi0 * inv_b})  # x in terms of xi

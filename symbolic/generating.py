@@ -26,7 +26,9 @@ with that many guard digits and rounded once.
 
 from __future__ import annotations
 
+import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from fractions import Fraction
 
@@ -69,12 +71,21 @@ class GeneratingFunctions:
     dg_L: list
     h_L: list
     dh_L: list
-    taylor: TaylorGeneratingFunctions
+    #: the float64 Taylor route (values anywhere on [0, L], the cross-checks), or a callable that makes it:
+    #: the exact route computes it on first use (see :attr:`taylor`), which coefficients alone never need
+    taylor_route: TaylorGeneratingFunctions | Callable[[], TaylorGeneratingFunctions]
     closed: ClosedForms | None = None
     sympy_forms: list = field(default_factory=list)
     checks: dict = field(default_factory=dict)  # name -> measured value (see CHECKS)
     #: digits of the Taylor route where it was used: None for float64 (a float-only callable), else its precision
     taylor_dps: int | None = None
+
+    @property
+    def taylor(self) -> TaylorGeneratingFunctions:
+        """The float64 Taylor route (made here on first use when the boundary values came another way)."""
+        if callable(self.taylor_route):
+            self.taylor_route = self.taylor_route()
+        return self.taylor_route
 
     @property
     def digits_guaranteed(self) -> int:
@@ -140,7 +151,6 @@ def generating_functions(beam: Beam, N: int = 20, digits: int = 30, method: str 
         raise InputError(f"method = {method!r}: must be one of {', '.join(METHODS)}")
     say = progress or (lambda msg: None)
     wdps = digits + guard_digits(N)
-    taylor64 = taylor_generating_functions(beam, N)
     closed = closed_forms(beam, N) if method in ("auto", "exact") else None
     if method == "exact" and closed is None:
         raise InputError("method = 'exact': needs EI = c*(1+beta*x)^p with rational c, beta, p and a "
@@ -158,9 +168,12 @@ def generating_functions(beam: Beam, N: int = 20, digits: int = 30, method: str 
         values = [[f.evaluate_adaptive(xiL, wdps) for f in fam]
                   for fam in (closed.g, [closed.derivative_x(f) for f in closed.g],
                               closed.h, [closed.derivative_x(f) for f in closed.h])]
+        # the float64 Taylor route only when something needs it (values on [0, L], the checks)
         gf = GeneratingFunctions(beam, N, digits, wdps, ["exact"] * (N + 1), *values,
-                                 taylor=taylor64, closed=closed, checks=checks)
+                                 taylor_route=functools.partial(taylor_generating_functions, beam, N), closed=closed,
+                                 checks=checks)
     else:
+        taylor64 = taylor_generating_functions(beam, N)
         forms = []
         if method == "sympy":
             say(f"sympy.integrate for k <= {N}")
@@ -199,7 +212,7 @@ def generating_functions(beam: Beam, N: int = 20, digits: int = 30, method: str 
                         vals.append(+b[k])
                     methods.append("taylor")
         gf = GeneratingFunctions(beam, N, digits, wdps, methods, g_L, dg_L, h_L, dh_L,
-                                 taylor=taylor64, sympy_forms=forms, checks=checks, taylor_dps=taylor_dps)
+                                 taylor_route=taylor64, sympy_forms=forms, checks=checks, taylor_dps=taylor_dps)
     if verify:
         _run_checks(gf)
     return gf

@@ -493,10 +493,11 @@ def reproduce_rows(folder: Path):
 
 def suite_rows(workers: str | None) -> dict:
     """The test suite, full and ``-m "not slow"``, each run as a pytest subprocess: the one-process run
-    (the baseline) and, with ``workers``, pytest-xdist's ``-n workers``. {(selection, variant): (CPU s of
-    the run and its children, wall s, pytest's closing line)}."""
+    (the baseline) and, with ``workers``, pytest-xdist's ``-n workers --dist loadfile``.
+    {(selection, variant): (CPU s of the run and its children, wall s, pytest's closing line)}."""
     rows = {}
-    variants = [("one process", [])] + ([(f"-n {workers}", ["-n", workers])] if workers else [])
+    # --dist loadfile: a file's tests share one worker, so its module-scoped FMU builds run once
+    variants = [("one process", [])] + ([(f"-n {workers}", ["-n", workers, "--dist", "loadfile"])] if workers else [])
     for selection, marks in (("full", []), ('-m "not slow"', ["-m", "not slow"])):
         for variant, extra in variants:
             c0, t0 = os.times(), time.perf_counter()

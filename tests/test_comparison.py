@@ -157,27 +157,35 @@ def test_fastest_shaped_plan_is_remembered_bit_for_bit(tmp_path, monkeypatch):
     """fastest_shaped stores the optimiser's T, shifts and weights in the build cache; a second call
     rebuilds the same plan (same signals, bit for bit) without optimising, and another limit misses."""
     from fmu_planner.limits import Limits
-    from fmu_planner.shaped import ShapedDesigner, ShapedResult
+    from fmu_planner.planner import Transfer
+    from fmu_planner.shaped import ShapedPlan, ShapedResult
     from fmukit.platforms import BuildCache
-    from integration.comparison import fastest_shaped
+    from integration import comparison
 
     calls = []
 
-    def one_programme(self):  # the optimiser's stand-in: one linear programme at T = 2.6 s
-        calls.append(self.limits)
-        z, plan = self.plan(2.6)
-        return ShapedResult(plan=plan, T=2.6, report=None, lp_value=z, evaluations=1)
+    class Designer:  # the optimiser's stand-in: three Gevrey steps with uneven weights, no programme
+        def __init__(self, beam, start, end, limits, s, w, gf=None):
+            calls.append(limits)
+            self.args = beam, s, w, start, end
 
-    monkeypatch.setattr(ShapedDesigner, "fastest", one_programme)
+        def fastest(self):
+            beam, s, w, start, end = self.args
+            step = make_plan(beam, Transfer(T=w, s=s, N="auto", start=0.0, end=1.0))
+            plan = ShapedPlan(beam, s, w, [0.0, 0.1, 0.2], [0.3, 0.5, 0.2], start, end, step)
+            return ShapedResult(plan=plan, T=plan.T, report=None, lp_value=1.0, evaluations=1)
+
+    monkeypatch.setattr("fmu_planner.shaped.ShapedDesigner", Designer)
     beam, _ = problem(2)
     limits = Limits(velocity=V, acceleration=A, jerk=J)
     cache = BuildCache(tmp_path)
-    T1, first = fastest_shaped(beam, 0.4, 0.0, limits, s=1.9, w=0.45, cache=cache)
-    T2, again = fastest_shaped(beam, 0.4, 0.0, limits, s=1.9, w=0.45, cache=cache)
-    assert len(calls) == 1 and T1 == T2 == 2.6
+    T1, first = comparison.fastest_shaped(beam, 0.4, 0.0, limits, s=1.9, w=0.45, cache=cache)
+    T2, again = comparison.fastest_shaped(beam, 0.4, 0.0, limits, s=1.9, w=0.45, cache=cache)
+    assert len(calls) == 1 and T1 == T2 == first.T and isinstance(again, ShapedPlan)
     assert np.array_equal(first.shifts, again.shifts) and np.array_equal(first.weights, again.weights)
-    t = np.linspace(0.0, 2.6, 2001)
+    t = np.linspace(0.0, T1, 2001)
     a, b = first.signals(t), again.signals(t)
     assert all(np.array_equal(getattr(a, k), getattr(b, k)) for k in ("f", "f_dot", "f_ddot", "tip"))
-    fastest_shaped(beam, 0.4, 0.0, Limits(velocity=V, acceleration=A, jerk=1.01 * J), s=1.9, w=0.45, cache=cache)
+    comparison.fastest_shaped(beam, 0.4, 0.0, Limits(velocity=V, acceleration=A, jerk=1.01 * J), s=1.9, w=0.45,
+                              cache=cache)
     assert len(calls) == 2

@@ -116,18 +116,27 @@ def residual_dense(model, cart, end: float, after: float = 2.0, dt: float = 2e-4
     return float(np.max(np.abs(result.tip[later] - end)))
 
 
+_CART_CHUNK = 256  # times per evaluation of a cart
+
+
 def cart_on_grid(cart, t: np.ndarray):
     """(f, f', f'') of a cart of this module on the grid t, evaluated only up to (just past) its duration:
     every cart here (RuckigCart, ShapedCart, PlanCart) clamps its time (each shifted copy's, for a
-    ShapedCart) to [0, duration] and gives each time on its own, so past the duration (by more than
-    the rounding of the shifts) every value is the last one, bit for bit (tests/test_comparison.py)."""
+    ShapedCart) to [0, duration], so past the duration (by more than the rounding of the shifts) every
+    value is the last one. Evaluated in chunks of _CART_CHUNK times; the values agree with one
+    evaluation of the whole grid to the last bit or one rounding of the largest value (a plan's sums
+    over its terms are blocked by numpy by array length; tests/test_comparison.py)."""
     T = getattr(cart, "duration", None)
     if not isinstance(cart, (RuckigCart, ShapedCart, PlanCart)) or T is None:
         return _evaluate_cart(cart, t, float(t[-1]))
     inside = int(np.searchsorted(t, T * (1 + 1e-9) + 1e-12, side="right"))
     if inside >= t.size - 1:
         return _evaluate_cart(cart, t, float(t[-1]))
-    f, f_t, f_tt = _evaluate_cart(cart, np.append(t[:inside], t[-1]), float(t[-1]))
+    times = np.append(t[:inside], t[-1])
+    # in chunks: a plan's evaluation holds (derivative orders x steps x times) temporaries, which at
+    # full length cost more in page faults than in arithmetic; each time's value is its own
+    parts = [_evaluate_cart(cart, times[i:i + _CART_CHUNK], float(t[-1])) for i in range(0, times.size, _CART_CHUNK)]
+    f, f_t, f_tt = (np.concatenate([p[k] for p in parts]) for k in range(3))
     return tuple(np.concatenate([v[:inside], np.full(t.size - inside, v[-1])]) for v in (f, f_t, f_tt))
 
 

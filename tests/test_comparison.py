@@ -95,9 +95,10 @@ def _carts(beam, transfer):
             "flat": PlanCart(make_plan(beam, transfer))}
 
 
-def test_carts_on_the_grid_evaluated_up_to_their_duration_are_bit_identical():
-    """cart_on_grid evaluates a cart only up to (just past) its duration and repeats the last value:
-    the same numbers, bit for bit, as evaluating every grid time (plant.simulate's way)."""
+def test_carts_on_the_grid_evaluated_up_to_their_duration_are_the_same_numbers():
+    """cart_on_grid evaluates a cart only up to (just past) its duration, in chunks, and repeats the last
+    value: the same numbers as evaluating every grid time at once (plant.simulate's way), bit for bit
+    but for a few samples of a plan's f that differ by one rounding (<= 2.2e-16 of max |f|)."""
     from integration.comparison import cart_on_grid
     from plant.simulate import _evaluate_cart
 
@@ -107,7 +108,10 @@ def test_carts_on_the_grid_evaluated_up_to_their_duration_are_bit_identical():
             n = math.ceil((cart.duration + 2.0) / dt - 1e-9)
             t = np.linspace(0.0, cart.duration + 2.0, n + 1)
             fast, dense = cart_on_grid(cart, t), _evaluate_cart(cart, t, float(t[-1]))
-            assert all(np.array_equal(a, b) for a, b in zip(fast, dense)), (label, dt)
+            for a, b in zip(fast, dense):
+                assert np.max(np.abs(a - b)) <= 2.3e-16 * np.max(np.abs(b)), (label, dt)
+                assert np.count_nonzero(a != b) <= 10, (label, dt)
+            assert np.array_equal(fast[0][t > cart.duration + 1e-6], dense[0][t > cart.duration + 1e-6])
 
 
 def test_step_responses_without_the_matrix_exponential_match_mpmath():

@@ -71,7 +71,38 @@ def _master_annotation(step: float) -> list[str]:
             "    </ssd:Annotations>"]
 
 
+def _decimal(value: float) -> str:
+    """A number as xs:decimal (oms.xsd types its step sizes and tolerances so: no exponent)."""
+    return np.format_float_positional(float(value), trim="-")
+
+
+# OMSimulator's defaults (its command line flags --tolerance, --initialStepSize, --minimumStepSize)
+OMS_TOLERANCE, OMS_INITIAL_STEP, OMS_MINIMUM_STEP = 1e-4, 1e-6, 1e-12
+
+
+def _solver_annotation(step: float, tolerance: float) -> list[str]:
+    """OMSimulator's annotation of a strongly coupled system (SystemSC: Model Exchange FMUs integrated together
+    by its CVode), as OMSimulator writes it (SystemSC::exportToSSD_SimulationInformation) and its schema oms.xsd
+    requires it (every attribute: it reads a missing one as 0). ``tolerance``: CVode's relative tolerance (its
+    absolute tolerances are tolerance x each state's nominal); the first and smallest steps are OMSimulator's
+    defaults; the largest step is ``step``, which is also how often OMSimulator passes the planner's outputs to
+    the plant and records them (it returns from CVode there)."""
+    return ["    <ssd:Annotations>",
+            '      <ssc:Annotation type="org.openmodelica">',
+            "        <oms:Annotations>",
+            "          <oms:SimulationInformation>",
+            f'            <oms:VariableStepSolver description="cvode" relativeTolerance="{_decimal(tolerance)}" '
+            f'minimumStepSize="{_decimal(OMS_MINIMUM_STEP)}" maximumStepSize="{_decimal(step)}" '
+            f'initialStepSize="{_decimal(OMS_INITIAL_STEP)}"/>',
+            "          </oms:SimulationInformation>",
+            "        </oms:Annotations>",
+            "      </ssc:Annotation>",
+            "    </ssd:Annotations>"]
+
+
+INTERFACES = ("cs", "me")
 MODEL, SYSTEM = "flatbeam", "flatbeam_system"  # the names of the SystemStructureDescription and its system
+ME_SYSTEM = "model_exchange"  # interface="me": the strongly coupled subsystem of SYSTEM holding both FMUs
 SIGNAL_FILTER = "resources/signalFilter.xml"
 
 
@@ -91,31 +122,37 @@ def _experiment_annotation(recorded: bool) -> list[str]:
             "    </ssd:Annotations>"]
 
 
-def signal_filter(outputs: dict[str, list[str]]) -> str:
+def signal_filter(outputs: dict[str, list[str]], interface: str = "cs") -> str:
     """OMSimulator's signal filter: the recorded outputs, named as OMSimulator names them
-    (model.system.component.variable)."""
+    (model.system.component.variable; model.system.subsystem.component.variable for interface="me")."""
+    system = SYSTEM if interface == "cs" else f"{SYSTEM}.{ME_SYSTEM}"
     lines = ['<?xml version="1.0" encoding="UTF-8"?>',
              '<oms:SignalFilter xmlns:oms="https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/'
              'schema/oms.xsd" version="1.0">']
     for component, names in outputs.items():
         for name in names:
-            lines.append(f'  <oms:Variable name={quoteattr(f"{MODEL}.{SYSTEM}.{component}.{name}")} type="Real" '
+            lines.append(f'  <oms:Variable name={quoteattr(f"{MODEL}.{system}.{component}.{name}")} type="Real" '
                          'kind="output"/>')
     return "\n".join(lines + ["</oms:SignalFilter>", ""])
 
 
 def system_structure(planner: Path, plant: Path, connections: dict[str, str], planner_parameters: dict,
                      plant_parameters: dict, t_end: float, outputs: dict[str, list[str]],
-                     step: float = 1e-3) -> str:
-    """The SystemStructure.ssd text (SSP 1.0; ``step``: the communication step the system was made for)."""
+                     step: float = 1e-3, interface: str = "cs", tolerance: float = OMS_TOLERANCE) -> str:
+    """The SystemStructure.ssd text (SSP 1.0; ``step``: the communication step the system was made for).
+
+    ``interface``: "cs", both FMUs in Co-Simulation in SYSTEM under OMSimulator's fixed-step master; or "me", both
+    in Model Exchange in a strongly coupled subsystem ME_SYSTEM of SYSTEM (_solver_annotation, CVode at the relative
+    ``tolerance``), SYSTEM keeping its fixed-step master. The subsystem, not SYSTEM itself, because OMSimulator's
+    command line overwrites the tolerance of the root system with its --tolerance (default 1e-4) and keeps a
+    subsystem's."""
+    if interface not in INTERFACES:
+        raise InputError(f"interface = {interface!r}: must be one of {', '.join(map(repr, INTERFACES))}")
     p_conn = list(dict.fromkeys(list(connections) + outputs.get("planner", [])))
     q_conn = list(dict.fromkeys(list(connections.values()) + outputs.get("plant", [])))
     p_kind = {c: "output" for c in p_conn}
     q_kind = {c: ("input" if c in connections.values() else "output") for c in q_conn}
-    body = "\n".join([
-        '<?xml version="1.0" encoding="UTF-8"?>',
-        f'<ssd:SystemStructureDescription {NS} version="1.0" name="{MODEL}">',
-        f'  <ssd:System name="{SYSTEM}">',
+    coupled = [
         "    <ssd:Elements>",
         _component("planner", planner, p_conn, p_kind, planner_parameters),
         _component("plant", plant, q_conn, q_kind, plant_parameters),
@@ -123,7 +160,16 @@ def system_structure(planner: Path, plant: Path, connections: dict[str, str], pl
         "    <ssd:Connections>",
         *[f'      <ssd:Connection startElement="planner" startConnector={quoteattr(a)} '
           f'endElement="plant" endConnector={quoteattr(b)}/>' for a, b in connections.items()],
-        "    </ssd:Connections>",
+        "    </ssd:Connections>"]
+    if interface == "me":
+        inner = "\n".join([f'  <ssd:System name="{ME_SYSTEM}">', *coupled, *_solver_annotation(step, tolerance),
+                           "  </ssd:System>"])
+        coupled = ["    <ssd:Elements>", *("    " + line for line in inner.split("\n")), "    </ssd:Elements>"]
+    body = "\n".join([
+        '<?xml version="1.0" encoding="UTF-8"?>',
+        f'<ssd:SystemStructureDescription {NS} version="1.0" name="{MODEL}">',
+        f'  <ssd:System name="{SYSTEM}">',
+        *coupled,
         *_master_annotation(step),
         "  </ssd:System>",
         f'  <ssd:DefaultExperiment startTime="0.0" stopTime="{float(t_end)!r}">',
@@ -137,19 +183,42 @@ def system_structure(planner: Path, plant: Path, connections: dict[str, str], pl
 def export_system(out_path: str | os.PathLike, planner: str | os.PathLike, plant: str | os.PathLike,
                   connections: dict[str, str], planner_parameters: dict | None = None,
                   plant_parameters: dict | None = None, t_end: float = 5.0,
-                  outputs: dict[str, list[str]] | None = None) -> Path:
-    """Write the .ssp archive (written to a temporary file first: nothing half-written)."""
+                  outputs: dict[str, list[str]] | None = None, interface: str = "cs",
+                  tolerance: float | None = None) -> Path:
+    """Write the .ssp archive (written to a temporary file first: nothing half-written).
+
+    ``interface``: "cs" (the default) or "me", see system_structure; "me" needs FMUs that offer FMI 2 Model
+    Exchange. ``tolerance`` (interface "me" only): the relative tolerance of OMSimulator's CVode; None takes the
+    smallest DefaultExperiment tolerance the FMUs declare (OMSimulator reads an FMU's own only when it runs that
+    FMU alone), else OMSimulator's default 1e-4."""
     planner, plant, out = Path(planner), Path(plant), Path(out_path)
     if planner.name == plant.name:
         raise InputError(f"planner and plant FMUs must have different file names, both are {planner.name!r}")
+    if interface not in INTERFACES:
+        raise InputError(f"interface = {interface!r}: must be one of {', '.join(map(repr, INTERFACES))}")
+    if interface == "cs" and tolerance is not None:
+        raise InputError(f"tolerance = {tolerance!r}: only for interface = 'me' (a Co-Simulation FMU keeps its own)")
+    if interface == "me":
+        declared = []
+        for fmu in (planner, plant):
+            md = read_model_description(str(fmu))
+            if md.modelExchange is None or md.fmiVersion != "2.0":
+                raise InputError(f"interface = 'me': {fmu.name} offers no FMI 2 Model Exchange")
+            if md.defaultExperiment is not None and md.defaultExperiment.tolerance is not None:
+                declared.append(float(md.defaultExperiment.tolerance))
+        if tolerance is None:
+            tolerance = min(declared, default=OMS_TOLERANCE)
+        elif not (isinstance(tolerance, (int, float)) and 0.0 < tolerance < 1.0):
+            raise InputError(f"tolerance = {tolerance!r}: must be a relative tolerance in (0, 1)")
     ssd = system_structure(planner, plant, connections, planner_parameters or {}, plant_parameters or {},
-                           t_end, outputs or {})
+                           t_end, outputs or {}, interface=interface,
+                           **({"tolerance": float(tolerance)} if interface == "me" else {}))
 
     def write(tmp: Path) -> None:
         with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
             z.writestr("SystemStructure.ssd", ssd)
             if any((outputs or {}).values()):
-                z.writestr(SIGNAL_FILTER, signal_filter(outputs))
+                z.writestr(SIGNAL_FILTER, signal_filter(outputs, interface))
             z.write(planner, f"resources/{planner.name}")
             z.write(plant, f"resources/{plant.name}")
 
@@ -214,38 +283,42 @@ def omsimulator_executable() -> Path | None:
     return exe if exe.is_file() and os.access(exe, os.X_OK) else None
 
 
-def _ssp_step(ssp_path: str | os.PathLike) -> float:
-    """The communication step named by the archive's OMSimulator annotation (_master_annotation)."""
+def _ssp_step(ssp_path: str | os.PathLike) -> tuple[float, str]:
+    """The communication step named by the archive's OMSimulator annotation of its fixed-step master
+    (_master_annotation), and the FMUs' interface: "me" if a subsystem is strongly coupled (_solver_annotation),
+    else "cs"."""
     import xml.etree.ElementTree as ET
 
     root = ET.fromstring(zipfile.ZipFile(ssp_path).read("SystemStructure.ssd"))
-    for element in root.iter():
-        if element.tag.endswith("FixedStepMaster") and element.get("stepSize"):
-            return float(element.get("stepSize"))
-    raise CosimError(f"{ssp_path}: no oms:FixedStepMaster annotation, so OMSimulator cannot tell its step")
+    steps = [float(e.get("stepSize")) for e in root.iter() if e.tag.endswith("}FixedStepMaster") and e.get("stepSize")]
+    if not steps:
+        raise CosimError(f"{ssp_path}: no oms:FixedStepMaster annotation, so OMSimulator cannot tell its step")
+    coupled = any(e.tag.endswith("}VariableStepSolver") for e in root.iter())
+    return steps[0], "me" if coupled else "cs"
 
 
 def simulate_with_omsimulator(ssp_path: str | os.PathLike, t_end: float, step: float, component: str,
                               names: list[str], executable: str | os.PathLike | None = None,
                               timeout: float = 600.0, log: list[str] | None = None
                               ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-    """Run the archive in OMSimulator's command line tool (``OMSimulator system.ssp --stopTime ...``, the
-    FMUs in Co-Simulation, its fixed-step master); returns t and the named outputs of one component at
-    each communication point (OMSimulator writes a row before and after each step: the last row of each
-    time is taken). ``log`` receives OMSimulator's messages.
+    """Run the archive in OMSimulator's command line tool (``OMSimulator system.ssp --stopTime ...``: the
+    FMUs in Co-Simulation under its fixed-step master, or, for an archive exported with interface="me", in
+    Model Exchange integrated by its CVode at the tolerance the archive names); returns t and the named
+    outputs of one component at each communication point (OMSimulator writes a row before and after each
+    step: the last row of each time is taken). ``log`` receives OMSimulator's messages.
 
     OMSimulator takes the step from the archive's annotation, not from its command line, so ``step`` must
     be the one the archive was exported with."""
     exe = Path(executable) if executable else omsimulator_executable()
     if exe is None:
         raise CosimError("OMSimulator is not built: tools/build_omsimulator.sh SOURCES builds it")
-    exported = _ssp_step(ssp_path)
+    exported, interface = _ssp_step(ssp_path)
     if abs(exported - step) > 1e-12 * step:
         raise CosimError(f"step = {step!r}: OMSimulator uses the archive's step {exported!r}")
     with tempfile.TemporaryDirectory(prefix="flatbeam-oms-") as tmp:
         result = Path(tmp) / "result.csv"
         run = subprocess.run([str(exe), str(Path(ssp_path).resolve()), f"--stopTime={float(t_end)!r}",
-                              f"--resultFile={result}", "--mode=cs", f"--tempDir={tmp}", "--timeout="
+                              f"--resultFile={result}", f"--mode={interface}", f"--tempDir={tmp}", "--timeout="
                               f"{int(timeout)}"], cwd=tmp, capture_output=True, text=True, timeout=timeout + 60)
         if log is not None:
             log.extend(line for line in (run.stdout + run.stderr).splitlines() if "working directory" not in line)

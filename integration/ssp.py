@@ -322,7 +322,7 @@ def simulate_with_omsimulator(ssp_path: str | os.PathLike, t_end: float, step: f
                               f"{int(timeout)}"], cwd=tmp, capture_output=True, text=True, timeout=timeout + 60)
         if log is not None:
             log.extend(line for line in (run.stdout + run.stderr).splitlines() if "working directory" not in line)
-        if run.returncode != 0 or not result.is_file() or "error:" in run.stdout.lower():
+        if run.returncode != 0 or not result.is_file() or "error:" in (run.stdout + run.stderr).lower():
             raise CosimError(f"OMSimulator failed on {ssp_path} (exit {run.returncode}): "
                              f"{(run.stdout + run.stderr).strip()[-2000:]}")
         with open(result, newline="") as fh:
@@ -330,6 +330,12 @@ def simulate_with_omsimulator(ssp_path: str | os.PathLike, t_end: float, step: f
     header = [h.strip() for h in rows[0]]
     data = np.array([[float(v) for v in row] for row in rows[1:] if row], dtype=float)
     data = data[np.r_[data[1:, 0] != data[:-1, 0], True]]  # the last row of each time
+    # it exits 0 when its solver gives up (logging an error and "Bad return code at time ..."), and writes a last
+    # row at the stop time: a result that ends early or skips steps is not a run
+    gaps = np.flatnonzero(np.diff(data[:, 0]) > step * (1 + 1e-6))
+    if data[-1, 0] < float(t_end) - 1e-9 * max(1.0, abs(float(t_end))) or gaps.size:
+        cut = float(data[gaps[0], 0] if gaps.size else data[-1, 0])
+        raise CosimError(f"OMSimulator's result on {ssp_path} stops at t = {cut!r}, before t_end = {float(t_end)!r}")
     columns = {}
     for name in ["time"] + [f"{component}.{n}" for n in names]:
         hits = [k for k, h in enumerate(header) if h == name or h.endswith("." + name)]

@@ -242,12 +242,16 @@ def cmd_export_system(args, progress) -> int:
     progress("limits and --fastest")
     transfer = _fastest_transfer(args, beam, transfer)
     plan = _make_plan(beam, transfer, progress)
+    modal = args.model_exchange == "modal"
     with tempfile.TemporaryDirectory() as work:
         progress(f"build planner and plant FMUs (FMI {args.fmi}, {n} intervals, platforms: {_platforms_label(args)})")
-        fmus = build_system(plan, work, n, fmi_version=args.fmi, platforms=args.platforms)
+        fmus = build_system(plan, work, n, fmi_version=args.fmi, platforms=args.platforms,
+                            model_exchange=args.model_exchange)
         progress("SSP archive")
-        path = export_ssp(plan, fmus, out)
-        print(f"wrote {path} (SystemStructure.ssd, planner and plant FMUs (FMI {args.fmi}), plant start state bound)")
+        path = export_ssp(plan, fmus, out, interface="me" if modal else "cs")
+        kind = ", Model Exchange: modal plant in a CVode system" if modal else ""
+        print(f"wrote {path} (SystemStructure.ssd, planner and plant FMUs (FMI {args.fmi}){kind}, "
+              "plant start state bound)")
         _cross_check(args, beam, transfer, progress, planner_fmu=fmus.planner, plant_fmu=fmus.plant)
     progress.close()
     return 0
@@ -397,6 +401,9 @@ def build_parser() -> argparse.ArgumentParser:
     _mesh_option(q)
     q.add_argument("--fmi", type=int, choices=(2,), default=2,
                    help="FMI version of both FMUs: 2 only (integration/ssp.py writes FMI 2 connector types)")
+    q.add_argument("--model-exchange", choices=("physical", "modal"), default="physical",
+                   help="modal: the modal plant and the planner in Model Exchange, in a nested system run by "
+                        "OMSimulator's CVode at the plant's tolerance (default physical: Co-Simulation)")
     _platform_options(q)
     plan_limits.add_fastest_options(q)
     q.set_defaults(func=cmd_export_system)

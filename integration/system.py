@@ -11,6 +11,7 @@ from fmu_planner.fmu import build_planner_fmu
 from fmu_planner.planner import MotionPlan
 from plant import FiniteDifferenceBeam
 from plant.fmu import build_plant_fmu, start_parameters
+from plant.fmu.export import check_model_exchange
 
 from .cosim import CosimResult, cosimulate
 from .scenario import TransferMetrics, metrics
@@ -36,14 +37,16 @@ class SystemFmus:
 
 
 def build_system(plan: MotionPlan, out_dir: str | Path, n_intervals: int = 150, name: str = "system",
-                 fmi_version: int = 2, platforms=None) -> SystemFmus:
+                 fmi_version: int = 2, platforms=None, model_exchange: str = "physical") -> SystemFmus:
     """Build the planner FMU of ``plan`` and the plant FMU of its beam into out_dir
-    (platforms: see fmukit.build_fmu)."""
+    (platforms: see fmukit.build_fmu; model_exchange: the plant's form, see plant.fmu.export_plant_fmu)."""
     out_dir = Path(out_dir)
     model = FiniteDifferenceBeam(plan.beam, n_intervals)
+    check_model_exchange(model_exchange, None, model.n_intervals, fmi_version)  # before anything is built
     planner = build_planner_fmu(plan, out_dir / f"{name}_planner.fmu", fmi_version, platforms=platforms)
     plant = build_plant_fmu(model, out_dir / f"{name}_plant.fmu", fmi_version,
-                            f0=float(plan.signals(np.array([0.0])).f[0]), platforms=platforms)
+                            f0=float(plan.signals(np.array([0.0])).f[0]), platforms=platforms,
+                            model_exchange=model_exchange)
     return SystemFmus(planner, plant, model)
 
 
@@ -55,7 +58,10 @@ def run_system(plan: MotionPlan, fmus: SystemFmus, after: float = 2.0, step: flo
     return result, metrics(plan, result.t, result["plant.tip"], result["plant.energy"], result["planner.f"])
 
 
-def export_ssp(plan: MotionPlan, fmus: SystemFmus, out_path: str | Path, after: float = 2.0) -> Path:
-    """The coupled system with the plant's start state bound as parameters."""
+def export_ssp(plan: MotionPlan, fmus: SystemFmus, out_path: str | Path, after: float = 2.0,
+               interface: str = "cs") -> Path:
+    """The coupled system with the plant's start state bound as parameters (interface: see
+    integration.ssp.export_system; "me" wants the modal plant)."""
     return export_system(out_path, fmus.planner, fmus.plant, CONNECTIONS,
-                         plant_parameters=plant_start(plan, fmus.model), t_end=plan.T + after, outputs=RECORD)
+                         plant_parameters=plant_start(plan, fmus.model), t_end=plan.T + after, outputs=RECORD,
+                         interface=interface)

@@ -232,3 +232,17 @@ def test_the_wrapper_refuses_a_result_that_skips_to_the_stop_time(archives, tmp_
     fake.chmod(0o755)
     with pytest.raises(CosimError, match="stops at t = 0.002, before t_end = 5.0"):
         simulate_with_omsimulator(archives["me"], 5.0, STEP, "plant", ["tip"], executable=fake)
+
+
+@needs_oms
+def test_the_cli_exports_the_model_exchange_system_that_omsimulator_runs(plan, cs_run, tmp_path):
+    """`flatbeam export system --model-exchange modal`: the same archive through build_system/export_ssp; its
+    residual in OMSimulator is within 2x of the CS residual, as the API's (test above)."""
+    from integration.cli import main
+
+    ssp = tmp_path / "me_cli.ssp"
+    assert main(["export", "system", str(ssp), "--problem", "2", "--model-exchange", "modal",
+                 "--platforms", "host"]) == 0
+    assert ME_SYSTEM.encode() in zipfile.ZipFile(ssp).read("SystemStructure.ssd")
+    _, _, residual = _run(plan, ssp)
+    assert 0.5 < residual / cs_run[2] < 2.0, residual / cs_run[2]

@@ -96,6 +96,8 @@ class SweepResult:
     batches: int
     seconds: float
     setup_seconds: float = 0.0  # coefficients and FMUs of the context, on the client
+    cluster_seconds: float = 0.0  # starting the own LocalCluster (or connecting to the scheduler)
+    setup_cpu_seconds: float = 0.0  # this process's CPU time for the context
     files: dict = field(default_factory=dict)
 
     @property
@@ -281,8 +283,24 @@ class Progress:
 
 # -- the run ---------------------------------------------------------------------------------------------
 def default_batch(n_cases: int, workers: int) -> int:
-    """About 8 batches per worker (load balance, little lost to a dead worker), at most 200 cases each."""
-    return max(1, min(200, math.ceil(n_cases / (8 * max(workers, 1)))))
+    """The smallest batch of the automatic schedule: about 64 batches' worth per worker."""
+    return max(1, min(200, math.ceil(n_cases / (64 * max(workers, 1)))))
+
+
+def batch_sizes(n_cases: int, workers: int, size: int | None = None) -> list[int]:
+    """Cases per batch, in submission order: ``size`` each when given; otherwise guided self-scheduling,
+    each batch a quarter of the remaining cases per worker (at most 200, at least default_batch), so
+    the first batches are large (few round trips) and the last small (the workers finish together:
+    a worker waits at most one small batch for the other). A killed worker loses at most one batch."""
+    if size:
+        return [size] * (n_cases // size) + ([n_cases % size] if n_cases % size else [])
+    w = max(workers, 1)
+    low = default_batch(n_cases, w)
+    sizes, left = [], n_cases
+    while left > 0:
+        sizes.append(min(left, max(low, min(200, math.ceil(left / (4 * w))))))
+        left -= sizes[-1]
+    return sizes
 
 
 def run_study(study: Study, out: str | Path | None = None, *, scheduler: str | None = None, workers: int = 2,
@@ -311,15 +329,17 @@ def run_study(study: Study, out: str | Path | None = None, *, scheduler: str | N
     pending = [i for i, ks in enumerate(keys) if not all(finished(k) for k in ks.values())]
     skipped = len(cases) - len(pending)
     n_workers = workers if client is None and scheduler is None else _count_workers(client)
-    size = batch or study.batch or default_batch(len(pending), n_workers)
-    batches = [[(i, cases[i], keys[i]) for i in pending[j:j + size]] for j in range(0, len(pending), size)]
+    batches, j = [], 0
+    for size in batch_sizes(len(pending), n_workers, batch or study.batch):
+        batches.append([(i, cases[i], keys[i]) for i in pending[j:j + size]])
+        j += size
     new_rows: list[dict] = []
     prog = Progress(len(pending), skipped, enabled=progress)
-    setup = 0.0
+    setup = cluster = setup_cpu = 0.0
     if batches:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         context = build_context(study, [cases[i] for i in pending], version, out / "fmus" if out else None)
-        setup = time.perf_counter() - t0
+        setup, setup_cpu = time.perf_counter() - t0, time.process_time() - c0
 
         def finish(n_done, batch_items, rows):
             if parts:
@@ -333,13 +353,14 @@ def run_study(study: Study, out: str | Path | None = None, *, scheduler: str | N
             for n, items in enumerate(batches, 1):
                 finish(n, items, run_batch(context, items))
         else:
-            _run_dask(context, batches, finish, client, scheduler, workers)
+            cluster = _run_dask(context, batches, finish, client, scheduler, workers)
         prog.update(0, 0, final=True)
     by_key = {r["key"]: r for r in done.values()}
     by_key.update({r["key"]: r for r in new_rows})
     rows = [by_key[k] for ks in keys for k in ks.values() if k in by_key]
     rows.sort(key=lambda r: (r["case"], kinds.index(r["plant"]) if r["plant"] in kinds else 0))
-    result = SweepResult(rows, out, len(pending), skipped, len(batches), time.perf_counter() - start, setup)
+    result = SweepResult(rows, out, len(pending), skipped, len(batches), time.perf_counter() - start, setup,
+                         cluster, setup_cpu)
     if out:
         result.files = write_results(out, rows)
         if figures:
@@ -365,19 +386,27 @@ def _batch_id(items, version: str) -> str:
     return f"{first:07d}-{digest}"
 
 
-def _run_dask(context, batches, finish, client, scheduler, workers):
+def _run_dask(context, batches, finish, client, scheduler, workers) -> float:
+    """Run the batches on dask; return the seconds spent starting a cluster or connecting to one."""
     from distributed import Client, LocalCluster, as_completed
     from distributed.client import FutureCancelledError
 
     own_cluster = own_client = None
+    t0 = time.perf_counter()
     try:
         if client is None:
             if scheduler:
                 client = own_client = Client(scheduler)
             else:
-                own_cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                           dashboard_address=":0", silence_logs=40)
+                import dask
+
+                # the workers' statistical profiler (a thread sampling the task's stack every 10 ms)
+                # serves only the dashboard; a remote cluster keeps its own settings
+                with dask.config.set({"distributed.worker.profile.enabled": False}):
+                    own_cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                               dashboard_address=":0", silence_logs=40)
                 client = own_client = Client(own_cluster)
+        started = time.perf_counter() - t0
         shared = client.scatter(context, broadcast=True, hash=False)
         futures = {}
         for items in batches:
@@ -390,6 +419,7 @@ def _run_dask(context, batches, finish, client, scheduler, workers):
             except (Exception, FutureCancelledError) as exc:  # noqa: BLE001 - a batch that died every retry
                 rows = _crashed_rows(context, items, exc)
             finish(n, items, rows)
+        return started
     finally:
         if own_client is not None:
             own_client.close()

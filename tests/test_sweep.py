@@ -284,6 +284,32 @@ def test_fmu_plant_agrees_with_the_python_plant_and_the_cosim_master(tmp_path):
     assert last["energy_ratio"] == pytest.approx(m.energy_ratio, rel=1e-12, abs=1e-18)
 
 
+@pytest.mark.slow
+@pytest.mark.fmu
+def test_fmu_instance_in_error_state_is_reset_before_the_next_case(tmp_path):
+    """A case whose plant FMU fails (a denormal node mass: fmi2ExitInitializationMode returns fmi2Error)
+    is a row; the kept instances are fmi2Reset, not abandoned, and the next case on them gives the
+    numbers of fresh instances."""
+    from integration.sweep import cases
+
+    spec = {"kind": "fmu", "n": 8, "after": 0.5, "dt": 2e-3}
+    fresh = run_study(study({"plant": {"rho_scale": [1.1]}}, spec), None, workers=0, progress=False,
+                      figures=False).rows[0]
+    assert fresh["status"] == "ok"
+    for pair in cases._FMU_PAIRS.values():
+        pair.close()
+    cases._FMU_PAIRS.clear()
+
+    seen = []
+    rows = run_study(study({"plant": {"rho_scale": [1.0, 1e-310, 1.1]}}, spec), None, workers=0, batch=1,
+                     progress=False, figures=False,
+                     on_batch=lambda n, r: seen.append([id(p) for p in cases._FMU_PAIRS.values()])).rows
+    assert [r["status"] for r in rows][::2] == ["ok", "ok"]
+    assert rows[1]["status"].startswith("failed: FMICallException: fmi2ExitInitializationMode")
+    assert seen[0] == seen[1] == seen[2] and len(seen[0]) == 1  # the same instances throughout
+    same_rows([fresh], [{**rows[2], "case": fresh["case"]}])
+
+
 # -- bad input ---------------------------------------------------------------------------------------------
 @pytest.mark.parametrize(("sweep", "message"), [
     ({"plant": {"m": {"linspace": [0, 1, 0]}}}, "sweep.plant.m.linspace[2] = 0: must be a whole number in 1..100000"),

@@ -267,6 +267,24 @@ class _FmuPair:
         self.used = False
         self.errors: list = []
 
+    def reset(self) -> None:
+        """fmi2Reset both instances (allowed in every state but after fmi2Fatal, the error state
+        included): back to Instantiated with the start values, as if freshly instantiated."""
+        for s in (self.src, self.dst):
+            s.fmu.reset()
+            s.initialized = False
+
+    def recover(self) -> bool:
+        """After a failed case: reset now, so the next case starts on clean instances; False if an
+        instance refuses (then it must not be used again)."""
+        try:
+            self.reset()
+        except Exception as exc:  # noqa: BLE001 - fmi2Fatal or a broken instance: the caller frees it
+            self.errors.append(exc)
+            return False
+        self.used = False
+        return True
+
     def close(self):
         for s in (self.dst, self.src):
             try:
@@ -300,9 +318,7 @@ def run_fmus(pair: _FmuPair, plan: MotionPlan, plant_beam: PlantBeam, model, aft
 
     src, dst = pair.src, pair.dst
     if pair.used:
-        for s in (src, dst):
-            s.fmu.reset()
-            s.initialized = False
+        pair.reset()
     pair.used = True
     t_end = plan.T + after
     n = round(t_end / step)
@@ -446,12 +462,15 @@ def run_fmu_case(context: Context, bkey: str, plan: MotionPlan, plant_beam: Plan
     pkey = "planner-" + hashlib.sha256(repr((bkey, plan.N, context.code_version)).encode()).hexdigest()[:16]
     ppath = _fmu_file(pkey, planner)
     qpath = _fmu_file(f"plant-{context.study.plant.n}-{context.code_version}", context.plant_fmu)
-    pair = _FMU_PAIRS.get_or((str(ppath), str(qpath)), lambda: _FmuPair(ppath, qpath))
+    key = (str(ppath), str(qpath))
+    pair = _FMU_PAIRS.get_or(key, lambda: _FmuPair(ppath, qpath))
     try:
         return run_fmus(pair, plan, plant_beam, model, context.study.plant.after, context.study.plant.dt)
     except Exception:
-        _FMU_PAIRS.pop((str(ppath), str(qpath)), None)  # an instance in error state is not reused
-        pair.close()
+        # an instance left in the error state is reset before the next case, or freed if it refuses
+        if not pair.recover():
+            _FMU_PAIRS.pop(key, None)
+            pair.close()
         raise
 
 

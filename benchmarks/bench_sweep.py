@@ -133,13 +133,15 @@ def median_of(runs: list[dict]) -> dict:
 
 
 def cluster(workers):
+    """A LocalCluster as the engine starts its own (integration.sweep.engine.local_cluster) and its client."""
     import dask
-    from distributed import Client, LocalCluster
+    from distributed import Client
 
-    with dask.config.set({"distributed.worker.profile.enabled": False}):  # as the engine's own cluster
-        c = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0",
-                         silence_logs=40)
-    return c, Client(c)
+    from integration.sweep.engine import QUIET_CLUSTER, local_cluster
+
+    c = local_cluster(workers)
+    with dask.config.set(QUIET_CLUSTER):
+        return c, Client(c)
 
 
 def run_plant(kind: str, n: int, repeat: int) -> None:

@@ -386,9 +386,39 @@ def _batch_id(items, version: str) -> str:
     return f"{first:07d}-{digest}"
 
 
+# The own LocalCluster's periodic work, slowed down: idle, with dask's defaults, the client process
+# (client, scheduler, nannies) took 6.8 % of a core and each worker 3.3 % (event-loop health ticks
+# every 20 ms, system monitor every 0.5 s, memory monitor every 0.1 s, the statistical profiler
+# sampling the task's stack every 10 ms); with these 1.4 % and 0.6 %. They serve the dashboard and
+# diagnostics; the nanny still notices a dead worker at once (process exit, not the monitors) and
+# still enforces the memory limit (checked every second instead of 10 times a second).
+QUIET_CLUSTER = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.tick.cycle": "5s",
+    "distributed.admin.system-monitor.interval": "5s",
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.client.scheduler-info-interval": "10s",
+    "distributed.deploy.cluster-repr-interval": "10s",
+    "distributed.scheduler.work-stealing-interval": "5s",
+    "distributed.scheduler.active-memory-manager.interval": "10s",
+}
+
+
+def local_cluster(workers: int):
+    """The LocalCluster ``flatbeam sweep`` starts: ``workers`` processes of one thread, quiet (above).
+    A cluster given by --scheduler keeps its own settings."""
+    import dask
+    from distributed import LocalCluster
+
+    with dask.config.set(QUIET_CLUSTER):
+        return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0",
+                            silence_logs=40)
+
+
 def _run_dask(context, batches, finish, client, scheduler, workers) -> float:
     """Run the batches on dask; return the seconds spent starting a cluster or connecting to one."""
-    from distributed import Client, LocalCluster, as_completed
+    from distributed import Client, as_completed
     from distributed.client import FutureCancelledError
 
     own_cluster = own_client = None
@@ -400,12 +430,9 @@ def _run_dask(context, batches, finish, client, scheduler, workers) -> float:
             else:
                 import dask
 
-                # the workers' statistical profiler (a thread sampling the task's stack every 10 ms)
-                # serves only the dashboard; a remote cluster keeps its own settings
-                with dask.config.set({"distributed.worker.profile.enabled": False}):
-                    own_cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                               dashboard_address=":0", silence_logs=40)
-                client = own_client = Client(own_cluster)
+                own_cluster = local_cluster(workers)
+                with dask.config.set(QUIET_CLUSTER):
+                    client = own_client = Client(own_cluster)
         started = time.perf_counter() - t0
         shared = client.scatter(context, broadcast=True, hash=False)
         futures = {}

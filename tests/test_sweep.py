@@ -49,10 +49,12 @@ def same_rows(a: list[dict], b: list[dict]) -> None:
 
 @pytest.fixture(scope="module")
 def client():
-    from distributed import Client, LocalCluster
+    """The cluster `flatbeam sweep` starts itself (quiet monitors, no profiler)."""
+    from distributed import Client
 
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
-                      silence_logs=40) as cluster, Client(cluster) as c:
+    from integration.sweep.engine import local_cluster
+
+    with local_cluster(2) as cluster, Client(cluster) as c:
         yield c
 
 
@@ -223,6 +225,55 @@ def test_a_beam_without_closed_forms_runs(tmp_path):
     assert rows[0]["residual"] == m.residual
     # the clamp peaks need fmu_planner.limits' clamp boundary values: NaN where it cannot give them
     assert math.isnan(rows[0]["peak_clamp_moment"]) or rows[0]["peak_clamp_moment"] > 0
+
+
+# -- speed settings -----------------------------------------------------------------------------------------
+def test_guided_batch_sizes():
+    from integration.sweep.engine import batch_sizes, default_batch
+
+    for n, w in ((992, 2), (400, 2), (200, 2), (10_000, 2), (5, 2), (1, 1), (200, 0), (100_000, 16)):
+        sizes = batch_sizes(n, w)
+        assert sum(sizes) == n and all(s >= 1 for s in sizes) and max(sizes) <= 200
+        assert all(a >= b for a, b in zip(sizes, sizes[1:]))  # large first, small last
+        assert sizes[-2:] == [default_batch(n, w)] * 2 or len(sizes) < 3 or sizes[-1] < default_batch(n, w)
+    assert batch_sizes(992, 2)[0] == 124  # a quarter of the cases per worker
+    assert batch_sizes(23, 2, 5) == [5, 5, 5, 5, 3]  # a given size is kept
+
+
+PROBE = """
+import os, resource, sys
+import numpy as np
+from integration.sweep.cases import tune_allocator
+
+def faults():
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    for _ in range(20):
+        a = np.ones(1_000_000)  # 8 MB: above the 128 kB mmap threshold that MALLOC_TRIM_THRESHOLD_ freezes
+        del a
+    return resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before
+
+untuned = faults()
+ok = tune_allocator()
+faults()  # the first round after tuning may still grow the heap
+print(untuned, faults(), ok)
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's mallopt (Linux)")
+def test_tuned_allocator_reuses_memory_where_dask_defaults_refault():
+    """Under dask's MALLOC_TRIM_THRESHOLD_=65536 every large array is fresh pages (page faults);
+    after tune_allocator() the same allocations reuse the heap."""
+    env = {**os.environ, "MALLOC_TRIM_THRESHOLD_": "65536"}
+    env.pop("FLATBEAM_SWEEP_MALLOC", None)
+    out = subprocess.run([sys.executable, "-c", PROBE], env=env, capture_output=True, text=True, check=True)
+    untuned, tuned, ok = out.stdout.split()
+    if ok != "True":
+        pytest.skip("not glibc: mallopt is not available")
+    assert int(untuned) > 20 * 100  # 20 x 8 MB of fresh pages (8,400 faults here; 0 once tuned)
+    assert int(tuned) < int(untuned) / 100
+    env["FLATBEAM_SWEEP_MALLOC"] = "default"  # the opt-out leaves the allocator alone
+    out = subprocess.run([sys.executable, "-c", PROBE], env=env, capture_output=True, text=True, check=True)
+    assert out.stdout.split()[2] == "False" and int(out.stdout.split()[1]) > 20 * 100
 
 
 # -- the row's numbers against independent references ---------------------------------------------------

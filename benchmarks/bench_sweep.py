@@ -16,8 +16,10 @@ worker before and after; the event loop, deserialising, the heartbeat); client C
 CPU time (client, scheduler and nannies of a LocalCluster live here) / case CPU time. The two CPU
 ratios do not depend on other users' load; the wall-time figures do.
 Scaling = (1-worker wall) / (2-worker wall) / 2: 1.0 is linear; "CPU-based" replaces the walls by
-the work each worker got done per CPU second (case CPU / (case CPU + worker CPU outside cases)),
-i.e. the scaling when each worker had its core, which on a shared machine the wall time cannot show.
+the cases each worker completes per CPU second (its case CPU per case and its CPU outside cases),
+i.e. the scaling when each worker had its core, which on a shared machine the wall time cannot show;
+"with the client" also charges the client process's CPU to the two cores (as on this machine; on a
+cluster the client runs elsewhere).
 Goals (issue 14): overhead <= 5 % for studies of >= 1000 cases, scaling >= 0.9.
 The machine is shared: the 1-minute load average is printed on every line; medians of --repeat runs.
 
@@ -195,10 +197,14 @@ def run_plant(kind: str, n: int, repeat: int) -> None:
     # CPU-based: the cases each worker completes per CPU second, 1 vs 2 workers, and how much of that
     # per-case CPU grew when two workers ran side by side (shared caches, memory bandwidth)
     cpu_scaling = (two["work_per_cpu"] / one["work_per_cpu"]) * (one["case_cpu"] / two["case_cpu"])
+    # on this 2-core machine the client process (client, scheduler, nannies) shares the two cores with
+    # the two workers; with one worker it has the second core to itself
+    two_cores = cpu_scaling / (1 + two["client_cpu"] * two["work_per_cpu"])
     print(f"  throughput 1 -> 2 workers: x{2 * wall_scaling:.2f} ({wall_scaling:.0%} of linear, wall time,"
-          f" load {one['load']:.1f} / {two['load']:.1f}); CPU-based {cpu_scaling:.0%} of linear"
-          f" (case CPU {1e3 * one['case_cpu'] / n_cases:.1f} -> {1e3 * two['case_cpu'] / n_cases:.1f} ms,"
-          f" workers' CPU in cases {one['work_per_cpu']:.1%} / {two['work_per_cpu']:.1%})", flush=True)
+          f" load {one['load']:.1f} / {two['load']:.1f}); CPU-based {cpu_scaling:.0%} of linear, {two_cores:.0%}"
+          f" with the client on the same 2 cores (case CPU {1e3 * one['case_cpu'] / n_cases:.1f} ->"
+          f" {1e3 * two['case_cpu'] / n_cases:.1f} ms, workers' CPU in cases {one['work_per_cpu']:.1%} /"
+          f" {two['work_per_cpu']:.1%})", flush=True)
     print(f"  context (coefficients, FMU builds) on the client: {one['setup']:.2f} s per study", flush=True)
 
 

@@ -27,7 +27,13 @@ The machine is shared: the 1-minute load average is printed on every line; media
 default allocator thresholds and dask's MALLOC_TRIM_THRESHOLD_=65536, and with the thresholds the
 sweep sets (integration.sweep.cases.tune_allocator): wall, CPU, system time and page faults per case.
 
-Run: python benchmarks/bench_sweep.py [--cases 1000] [--fmu-cases 400] [--repeat 1] [--allocator]
+--side-by-side: the same FD cases on the one worker of a 1-worker cluster and on both workers of a
+2-worker cluster at once (alternating, --repeat rounds): the case CPU of two workers side by side
+against one, the part of the scaling that other users' load cannot fake in either direction as
+much as wall time does.
+
+Run: python benchmarks/bench_sweep.py [--cases 1000] [--fmu-cases 400] [--repeat 1]
+                                      [--allocator | --side-by-side]
 """
 
 import argparse
@@ -244,6 +250,37 @@ def allocator(n: int, repeat: int) -> None:
               f"{m['load']:>6.1f}")
 
 
+# -- side by side ------------------------------------------------------------------------------------
+def _tuned_probe(n: int) -> dict:
+    from integration.sweep.cases import tune_allocator
+
+    tune_allocator()
+    return _probe(True, n)
+
+
+def side_by_side(n: int, repeat: int) -> None:
+    """The same n FD cases on each worker of a 1- and a 2-worker cluster at once, alternating: does a
+    case cost more CPU when two workers run side by side (shared caches, memory bandwidth)?"""
+    print(f"FD n = 20, {n} cases on every worker at once, {repeat} rounds alternating 1 and 2 workers")
+    cpu: dict = {1: [], 2: []}
+    for _ in range(repeat):
+        for k in (1, 2):
+            c, client = cluster(k)
+            try:
+                client.run(_warm_imports)
+                futures = [client.submit(_tuned_probe, n, pure=False, workers=[w])
+                           for w in client.scheduler_info()["workers"]]
+                res = client.gather(futures)
+            finally:
+                client.close()
+                c.close()
+            cpu[k] += [r["cpu"] for r in res]
+            print(f"  {k} worker(s): " + " | ".join(f"CPU {r['cpu']:.1f} ms/case, wall {r['wall']:.1f} ms/case"
+                                                   for r in res) + f", load {res[0]['load']:.1f}", flush=True)
+    one, two = statistics.median(cpu[1]), statistics.median(cpu[2])
+    print(f"  median case CPU: {one:.1f} ms on 1 worker, {two:.1f} ms on each of 2: ratio {two / one:.3f}")
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cases", type=int, default=1000, help="Python-plant cases (default 1000)")
@@ -251,10 +288,14 @@ def main():
     parser.add_argument("--repeat", type=int, default=1, help="runs per figure, medians printed (default 1)")
     parser.add_argument("--plants", default="fd,fmu", help="comma-separated: fd, fmu (default both)")
     parser.add_argument("--allocator", action="store_true", help="only the allocator check (FD, 60 cases)")
+    parser.add_argument("--side-by-side", action="store_true",
+                        help="only the case CPU on 1 worker vs each of 2 workers at once (FD, 60 cases)")
     args = parser.parse_args()
     print(f"load average before: {' '.join(f'{v:.2f}' for v in os.getloadavg())} (2 cores, shared)", flush=True)
     if args.allocator:
         allocator(60, args.repeat)
+    elif args.side_by_side:
+        side_by_side(60, args.repeat)
     else:
         for kind in args.plants.split(","):
             run_plant(kind, args.cases if kind == "fd" else args.fmu_cases, args.repeat)

@@ -268,8 +268,8 @@ class _FmuPair:
         self.errors: list = []
 
     def reset(self) -> None:
-        """fmi2Reset both instances (allowed in every state but after fmi2Fatal, the error state
-        included): back to Instantiated with the start values, as if freshly instantiated."""
+        """fmi2Reset both instances (FMI 2.0 allows it after fmi2Error, not after fmi2Fatal): back to
+        Instantiated with the start values, as if freshly instantiated."""
         for s in (self.src, self.dst):
             s.fmu.reset()
             s.initialized = False

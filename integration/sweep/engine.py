@@ -389,7 +389,7 @@ def _batch_id(items, version: str) -> str:
 # The own LocalCluster's periodic work, slowed down: idle, with dask's defaults, the client process
 # (client, scheduler, nannies) took 6.8 % of a core and each worker 3.3 % (event-loop health ticks
 # every 20 ms, system monitor every 0.5 s, memory monitor every 0.1 s, the statistical profiler
-# sampling the task's stack every 10 ms); with these 1.4 % and 0.6 %. They serve the dashboard and
+# sampling the task's stack every 10 ms); with these 1.3-1.4 % and 0.5-0.6 %. They serve the dashboard and
 # diagnostics; the nanny still notices a dead worker at once (process exit, not the monitors) and
 # still enforces the memory limit (checked every second instead of 10 times a second).
 QUIET_CLUSTER = {

@@ -49,10 +49,12 @@ def same_rows(a: list[dict], b: list[dict]) -> None:
 
 @pytest.fixture(scope="module")
 def client():
-    from distributed import Client, LocalCluster
+    """The cluster `flatbeam sweep` starts itself (quiet monitors, no profiler)."""
+    from distributed import Client
 
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
-                      silence_logs=40) as cluster, Client(cluster) as c:
+    from integration.sweep.engine import local_cluster
+
+    with local_cluster(2) as cluster, Client(cluster) as c:
         yield c
 
 
@@ -225,6 +227,55 @@ def test_a_beam_without_closed_forms_runs(tmp_path):
     assert math.isnan(rows[0]["peak_clamp_moment"]) or rows[0]["peak_clamp_moment"] > 0
 
 
+# -- speed settings -----------------------------------------------------------------------------------------
+def test_guided_batch_sizes():
+    from integration.sweep.engine import batch_sizes, default_batch
+
+    for n, w in ((992, 2), (400, 2), (200, 2), (10_000, 2), (5, 2), (1, 1), (200, 0), (100_000, 16)):
+        sizes = batch_sizes(n, w)
+        assert sum(sizes) == n and all(s >= 1 for s in sizes) and max(sizes) <= 200
+        assert all(a >= b for a, b in zip(sizes, sizes[1:]))  # large first, small last
+        assert sizes[-2:] == [default_batch(n, w)] * 2 or len(sizes) < 3 or sizes[-1] < default_batch(n, w)
+    assert batch_sizes(992, 2)[0] == 124  # a quarter of the cases per worker
+    assert batch_sizes(23, 2, 5) == [5, 5, 5, 5, 3]  # a given size is kept
+
+
+PROBE = """
+import os, resource, sys
+import numpy as np
+from integration.sweep.cases import tune_allocator
+
+def faults():
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    for _ in range(20):
+        a = np.ones(1_000_000)  # 8 MB: above the 128 kB mmap threshold that MALLOC_TRIM_THRESHOLD_ freezes
+        del a
+    return resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before
+
+untuned = faults()
+ok = tune_allocator()
+faults()  # the first round after tuning may still grow the heap
+print(untuned, faults(), ok)
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's mallopt (Linux)")
+def test_tuned_allocator_reuses_memory_where_dask_defaults_refault():
+    """Under dask's MALLOC_TRIM_THRESHOLD_=65536 every large array is fresh pages (page faults);
+    after tune_allocator() the same allocations reuse the heap."""
+    env = {**os.environ, "MALLOC_TRIM_THRESHOLD_": "65536"}
+    env.pop("FLATBEAM_SWEEP_MALLOC", None)
+    out = subprocess.run([sys.executable, "-c", PROBE], env=env, capture_output=True, text=True, check=True)
+    untuned, tuned, ok = out.stdout.split()
+    if ok != "True":
+        pytest.skip("not glibc: mallopt is not available")
+    assert int(untuned) > 20 * 100  # 20 x 8 MB of fresh pages (8,400 faults here; 0 once tuned)
+    assert int(tuned) < int(untuned) / 100
+    env["FLATBEAM_SWEEP_MALLOC"] = "default"  # the opt-out leaves the allocator alone
+    out = subprocess.run([sys.executable, "-c", PROBE], env=env, capture_output=True, text=True, check=True)
+    assert out.stdout.split()[2] == "False" and int(out.stdout.split()[1]) > 20 * 100
+
+
 # -- the row's numbers against independent references ---------------------------------------------------
 def test_grid_peaks_against_the_plant_and_finite_differences():
     beam = Beam.experiment()
@@ -282,6 +333,32 @@ def test_fmu_plant_agrees_with_the_python_plant_and_the_cosim_master(tmp_path):
     m = metrics(plan, r.t, r["plant.tip"], r["plant.energy"], r["planner.f"])
     assert last["residual"] == pytest.approx(m.residual, rel=1e-12, abs=1e-15)
     assert last["energy_ratio"] == pytest.approx(m.energy_ratio, rel=1e-12, abs=1e-18)
+
+
+@pytest.mark.slow
+@pytest.mark.fmu
+def test_fmu_instance_in_error_state_is_reset_before_the_next_case(tmp_path):
+    """A case whose plant FMU fails (a denormal node mass: fmi2ExitInitializationMode returns fmi2Error)
+    is a row; the kept instances are fmi2Reset, not abandoned, and the next case on them gives the
+    numbers of fresh instances."""
+    from integration.sweep import cases
+
+    spec = {"kind": "fmu", "n": 8, "after": 0.5, "dt": 2e-3}
+    fresh = run_study(study({"plant": {"rho_scale": [1.1]}}, spec), None, workers=0, progress=False,
+                      figures=False).rows[0]
+    assert fresh["status"] == "ok"
+    for pair in cases._FMU_PAIRS.values():
+        pair.close()
+    cases._FMU_PAIRS.clear()
+
+    seen = []
+    rows = run_study(study({"plant": {"rho_scale": [1.0, 1e-310, 1.1]}}, spec), None, workers=0, batch=1,
+                     progress=False, figures=False,
+                     on_batch=lambda n, r: seen.append([id(p) for p in cases._FMU_PAIRS.values()])).rows
+    assert [r["status"] for r in rows][::2] == ["ok", "ok"]
+    assert rows[1]["status"].startswith("failed: FMICallException: fmi2ExitInitializationMode")
+    assert seen[0] == seen[1] == seen[2] and len(seen[0]) == 1  # the same instances throughout
+    same_rows([fresh], [{**rows[2], "case": fresh["case"]}])
 
 
 # -- bad input ---------------------------------------------------------------------------------------------

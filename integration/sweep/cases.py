@@ -267,6 +267,24 @@ class _FmuPair:
         self.used = False
         self.errors: list = []
 
+    def reset(self) -> None:
+        """fmi2Reset both instances (FMI 2.0 allows it after fmi2Error, not after fmi2Fatal): back to
+        Instantiated with the start values, as if freshly instantiated."""
+        for s in (self.src, self.dst):
+            s.fmu.reset()
+            s.initialized = False
+
+    def recover(self) -> bool:
+        """After a failed case: reset now, so the next case starts on clean instances; False if an
+        instance refuses (then it must not be used again)."""
+        try:
+            self.reset()
+        except Exception as exc:  # noqa: BLE001 - fmi2Fatal or a broken instance: the caller frees it
+            self.errors.append(exc)
+            return False
+        self.used = False
+        return True
+
     def close(self):
         for s in (self.dst, self.src):
             try:
@@ -300,9 +318,7 @@ def run_fmus(pair: _FmuPair, plan: MotionPlan, plant_beam: PlantBeam, model, aft
 
     src, dst = pair.src, pair.dst
     if pair.used:
-        for s in (src, dst):
-            s.fmu.reset()
-            s.initialized = False
+        pair.reset()
     pair.used = True
     t_end = plan.T + after
     n = round(t_end / step)
@@ -446,13 +462,48 @@ def run_fmu_case(context: Context, bkey: str, plan: MotionPlan, plant_beam: Plan
     pkey = "planner-" + hashlib.sha256(repr((bkey, plan.N, context.code_version)).encode()).hexdigest()[:16]
     ppath = _fmu_file(pkey, planner)
     qpath = _fmu_file(f"plant-{context.study.plant.n}-{context.code_version}", context.plant_fmu)
-    pair = _FMU_PAIRS.get_or((str(ppath), str(qpath)), lambda: _FmuPair(ppath, qpath))
+    key = (str(ppath), str(qpath))
+    pair = _FMU_PAIRS.get_or(key, lambda: _FmuPair(ppath, qpath))
     try:
         return run_fmus(pair, plan, plant_beam, model, context.study.plant.after, context.study.plant.dt)
     except Exception:
-        _FMU_PAIRS.pop((str(ppath), str(qpath)), None)  # an instance in error state is not reused
-        pair.close()
+        # an instance left in the error state is reset before the next case, or freed if it refuses
+        if not pair.recover():
+            _FMU_PAIRS.pop(key, None)
+            pair.close()
         raise
+
+
+# -- the worker process's allocator ---------------------------------------------------------------
+# A case allocates and frees some 40 MB of numpy arrays (the plant's time histories, the peak grid).
+# glibc returns freed memory to the kernel when the free top of the heap exceeds M_TRIM_THRESHOLD and
+# serves blocks above M_MMAP_THRESHOLD by mmap/munmap, so every such array is a fresh run of page
+# faults. dask.distributed's nanny starts its workers with MALLOC_TRIM_THRESHOLD_=65536
+# (``distributed.nanny.pre-spawn-environ``), which also freezes the mmap threshold at 128 kB: there a
+# case took 2.6x the page faults (25,000 vs 9,500) and 2-2.6x the system time of the same case in a
+# plain process, 1.3-1.7x its CPU time (benchmarks/bench_sweep.py --allocator shows it). With the two
+# thresholds raised the case's memory is reused: no page faults at all after the first case.
+MMAP_THRESHOLD = 32 << 20  # glibc's largest allowed value on 64-bit (DEFAULT_MMAP_THRESHOLD_MAX)
+TRIM_THRESHOLD = 256 << 20  # at most this much free memory kept at the heap's top
+_ALLOCATOR: list = []
+
+
+def tune_allocator() -> bool:
+    """Raise glibc's mmap and trim thresholds in this process (once); False where there is no glibc
+    (macOS, Windows, musl) or FLATBEAM_SWEEP_MALLOC=default asks to leave the allocator alone."""
+    if _ALLOCATOR:
+        return _ALLOCATOR[0]
+    ok = False
+    if os.environ.get("FLATBEAM_SWEEP_MALLOC", "") != "default":
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL("libc.so.6")
+            ok = bool(libc.mallopt(-3, MMAP_THRESHOLD)) and bool(libc.mallopt(-1, TRIM_THRESHOLD))  # M_MMAP_, M_TRIM_
+        except (OSError, AttributeError):
+            ok = False
+    _ALLOCATOR.append(ok)
+    return ok
 
 
 def run_batch(context: Context, batch: list[tuple[int, dict, dict]]) -> list[dict]:
@@ -462,6 +513,7 @@ def run_batch(context: Context, batch: list[tuple[int, dict, dict]]) -> list[dic
     installed) computes nothing: its rows would not be the numbers the code version promises."""
     from .engine import code_version
 
+    tune_allocator()
     mine = code_version()
     if mine != context.code_version:
         status = f"failed: worker runs flatbeam {mine}, the client {context.code_version}: install the same version"

@@ -138,7 +138,7 @@ def test_step_responses_without_the_matrix_exponential_match_mpmath():
             for p in range(4):
                 ref = complex(1j * dt * mpmath.factorial(p) * phis[p + 1])
                 assert abs(fast[k, p] - ref) <= 1e-12 * abs(ref), (w, p)
-    assert np.max(np.abs(fast - _step_responses(omega, dt)) / np.abs(fast)) < 1e-9
+    assert np.max(np.abs(fast - _step_responses(omega, dt)[0]) / np.abs(fast)) < 1e-9  # [0]: the responses G
 
 
 @pytest.mark.slow

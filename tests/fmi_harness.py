@@ -12,6 +12,7 @@ test process alive live in one place:
 """
 from __future__ import annotations
 
+import os
 import tempfile
 from ctypes import byref
 from pathlib import Path
@@ -128,3 +129,13 @@ def rejected(instance, call, *args) -> str:
     messages = [entry.message for entry in instance.log[before:] if entry.status == FMI_ERROR]
     assert messages, "an error must come with a log message"
     return "\n".join(messages)
+
+
+def checker(name: str) -> str:
+    """A third-party tool built by tools/build_checkers.sh (fmuCheck, fmusim); skips the test if it is not built."""
+    base = Path(os.environ.get("FLATBEAM_CHECKERS") or Path.home() / ".cache" / "flatbeam" / "checkers")
+    exe = base / "bin" / name
+    if not exe.is_file():
+        pytest.skip(f"{name} is not built: run tools/build_checkers.sh SOURCES (sources of FMUComplianceChecker, "
+                    f"fmi-library, Reference-FMUs, zlib; see the README) to build it into {base}/bin")
+    return str(exe)

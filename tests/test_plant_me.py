@@ -15,14 +15,13 @@ from __future__ import annotations
 
 import functools
 import math
-import os
 import subprocess
 from ctypes import c_double
 from pathlib import Path
 
 import numpy as np
 import pytest
-from fmi_harness import rejected, slave2
+from fmi_harness import checker, rejected, slave2
 from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 from scipy.integrate import solve_ivp
@@ -414,17 +413,8 @@ def test_fmpy_cvode_at_the_default_tolerance_runs_problem_2(fmus, cs_residual, h
         assert abs(ratio - 1.0) < 0.01, ratio
 
 
-def _checker(name: str) -> str:
-    base = Path(os.environ.get("FLATBEAM_CHECKERS") or Path.home() / ".cache" / "flatbeam" / "checkers")
-    exe = base / "bin" / name
-    if not exe.is_file():
-        pytest.skip(f"{name} is not built: run tools/build_checkers.sh SOURCES (sources of FMUComplianceChecker, "
-                    f"fmi-library, Reference-FMUs, zlib; see the README) to build it into {base}/bin")
-    return str(exe)
-
-
 def _fmusim_me(fmus, tmp_path, *options) -> float:
-    exe = _checker("fmusim")
+    exe = checker("fmusim")
     p = plan(2)
     table = plan_input(2)
     np.savetxt(tmp_path / "in.csv", np.array(table.tolist()), delimiter=",", header=",".join(table.dtype.names),

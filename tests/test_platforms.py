@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fmi_harness import initialized, rejected, slave2
+from fmi_harness import checker, initialized, rejected, slave2
 from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 
@@ -478,19 +478,10 @@ def test_aarch64_linux_binaries_under_qemu_reproduce_the_host_run(cosim):
 # ---- third-party checkers ----------------------------------------------------------------------------
 
 
-def _checker(name: str) -> str:
-    base = Path(os.environ.get("FLATBEAM_CHECKERS") or Path.home() / ".cache" / "flatbeam" / "checkers")
-    exe = base / "bin" / name
-    if not exe.is_file():
-        pytest.skip(f"{name} is not built: run tools/build_checkers.sh SOURCES (sources of FMUComplianceChecker, "
-                    f"fmi-library, Reference-FMUs, zlib; see the README) to build it into {base}/bin")
-    return str(exe)
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize("kind", ["planner", "plant"])
 def test_fmi_compliance_checker_reports_nothing(exported, kind, tmp_path):
-    exe = _checker("fmuCheck")
+    exe = checker("fmuCheck")
     # the plant's Model Exchange interface is checked as XML only: the checker simulates ME with
     # explicit Euler, which no undamped beam with eigenfrequencies near 1e5 rad/s survives
     modes = ["-k", "xml", "-k", "cs"] if kind == "plant" else []
@@ -505,7 +496,7 @@ def test_fmi_compliance_checker_reports_nothing(exported, kind, tmp_path):
 @pytest.mark.slow
 @pytest.mark.parametrize("fmi", [2, 3])
 def test_fmusim_runs_the_planner_and_matches_the_python_plan(exported, fmi, tmp_path, plan2):
-    exe = _checker("fmusim")
+    exe = checker("fmusim")
     out = tmp_path / "out.csv"
     run = subprocess.run([exe, "--interface-type", "cs", "--log-level", "warning", "--output-interval", "0.01",
                           "--stop-time", "4", "--output-file", str(out), str(exported["planner", fmi])],
@@ -519,7 +510,7 @@ def test_fmusim_runs_the_planner_and_matches_the_python_plan(exported, fmi, tmp_
 @pytest.mark.slow
 @pytest.mark.parametrize("fmi", [2, 3])
 def test_fmusim_runs_the_plant(exported, fmi, tmp_path):
-    exe = _checker("fmusim")
+    exe = checker("fmusim")
     run = subprocess.run([exe, "--interface-type", "cs", "--log-level", "warning", "--stop-time", "0.5",
                           "--output-file", str(tmp_path / "out.csv"), str(exported["plant", fmi])],
                          capture_output=True, text=True, timeout=300)

@@ -295,6 +295,18 @@ static void cart_frame_state(ModelData *m) {
 
 /* ---- the step ------------------------------------------------------------------ */
 
+/* The sub-steps of dt one doStep of `step` takes, or -1 (with msg) beyond MAX_SUBSTEPS: that bounds the work
+ * of one call (about a second at most). */
+static double substeps(const ModelData *m, double step, char *msg) {
+    const double n = ceil(step / m->dt - 1e-9);  /* step = 10 dt must not give 11 */
+    if (n > MAX_SUBSTEPS) {
+        snprintf(msg, FMU_MSG_SIZE, "a step of %g s needs %g sub-steps of dt = %g s, more than the %d one doStep "
+                 "may take: use shorter steps or a larger dt", step, n, m->dt, MAX_SUBSTEPS);
+        return -1.0;
+    }
+    return n;
+}
+
 #ifndef N_eta
 /* phi_p(-i theta), p = 0..4: phi_0 = e^(-i theta), phi_(p+1) = (phi_p - 1/p!) / (-i theta),
  * a recursion that cancels for small theta, where the series sum_j (-i theta)^j/(j+p)! is used. */
@@ -439,13 +451,9 @@ bool model_initialize(ModelData *m, char *msg) {
 }
 
 bool model_do_step(ModelData *m, double step, char *msg) {
-    const double n = ceil(step / m->dt - 1e-9);  /* step = 10 dt must not give 11 */
+    const double n = substeps(m, step, msg);
     double c[N_TAYLOR];
-    if (n > MAX_SUBSTEPS) {  /* bounds the work of one call (about a second at most) */
-        snprintf(msg, FMU_MSG_SIZE, "a step of %g s needs %g sub-steps of dt = %g s, more than the %d one doStep "
-                 "may take: use shorter steps or a larger dt", step, n, m->dt, MAX_SUBSTEPS);
-        return false;
-    }
+    if (n < 0) return false;
     cart_taylor(m, c);
     if (n > 0) {
         const double dt = step / n;
@@ -665,13 +673,9 @@ bool model_initialize(ModelData *m, char *msg) {
 }
 
 bool model_do_step(ModelData *m, double step, char *msg) {
-    const double n = ceil(step / m->dt - 1e-9);  /* step = 10 dt must not give 11 */
+    const double n = substeps(m, step, msg);
     double c[N_TAYLOR];
-    if (n > MAX_SUBSTEPS) {  /* bounds the work of one call */
-        snprintf(msg, FMU_MSG_SIZE, "a step of %g s needs %g sub-steps of dt = %g s, more than the %d one doStep "
-                 "may take: use shorter steps or a larger dt", step, n, m->dt, MAX_SUBSTEPS);
-        return false;
-    }
+    if (n < 0) return false;
     cart_taylor(m, c);
     if (n > 0) {
         const double dt = step / n;

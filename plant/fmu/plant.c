@@ -429,16 +429,21 @@ static void outputs_from(ModelData *m, double tip, double w_node, const double t
     m->energy = energy;
 }
 
-#ifndef N_eta  /* the physical states */
-bool model_initialize(ModelData *m, char *msg) {
-    double u[N_COORDS], u_dot[N_COORDS];
-    if (!same_beam(m) && !compute_modes(m, msg)) return false;
+/* The start state (parameters) in the cart-frame coordinates u = (slope, w_0 - f, ..., w_{N-1} - f). */
+static void start_coordinates(const ModelData *m, double u[N_COORDS], double u_dot[N_COORDS]) {
     for (int i = 0; i < N_INTERVALS; i++) {
         u[i + 1] = m->deflection_start[i];
         u_dot[i + 1] = m->deflection_dot_start[i];
     }
     u[0] = rotary(m) ? m->slope_start : (u[2] - u[1]) / m->h;
     u_dot[0] = rotary(m) ? m->slope_dot_start : (u_dot[2] - u_dot[1]) / m->h;
+}
+
+#ifndef N_eta  /* the physical states */
+bool model_initialize(ModelData *m, char *msg) {
+    double u[N_COORDS], u_dot[N_COORDS];
+    if (!same_beam(m) && !compute_modes(m, msg)) return false;
+    start_coordinates(m, u, u_dot);
     m->slope = u[0];
     m->slope_dot = u_dot[0];
     for (int i = 0; i < N_INTERVALS; i++) {
@@ -658,12 +663,7 @@ bool model_initialize(ModelData *m, char *msg) {
         if (!compute_modes(m, msg)) return false;
         modal_setup(m);
     }
-    for (int i = 0; i < N_INTERVALS; i++) {
-        u[i + 1] = m->deflection_start[i];
-        u_dot[i + 1] = m->deflection_dot_start[i];
-    }
-    u[0] = rotary(m) ? m->slope_start : (u[2] - u[1]) / m->h;
-    u_dot[0] = rotary(m) ? m->slope_dot_start : (u_dot[2] - u_dot[1]) / m->h;
+    start_coordinates(m, u, u_dot);
     project(m, u, u_dot);  /* the start state on the kept modes */
     for (int k = 0; k < N_KEPT; k++) {
         m->eta[k] = m->z_re[k] / (m->freq[k] * m->state_scale);

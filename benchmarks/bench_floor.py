@@ -458,7 +458,7 @@ def coefficient_rows(repeats):
                     # reject the run: the float64 route is off by ~1e-7 there)
                     forms = cf.closed_forms(beam, N)
                     assert all(all(ok) for ok in forms.residuals())  # the exact ODE check, in the timing
-                    return generating_functions(beam, N=N, digits=30, verify=False)
+                    return generating_functions(beam, N=N, digits=30, verify=False, cache=False)
                 times[label] = cpu_and_wall(once, repeats)
                 gf = once()
             finally:

@@ -34,8 +34,8 @@ def main() -> None:
     args = ap.parse_args()
     beam = Beam.experiment()
 
-    exact = best_of(lambda: generating_functions(beam, N=20, digits=30), 3)
-    exact_noverify = best_of(lambda: generating_functions(beam, N=20, digits=30, verify=False), 3)
+    exact = best_of(lambda: generating_functions(beam, N=20, digits=30, cache=False), 3)
+    exact_noverify = best_of(lambda: generating_functions(beam, N=20, digits=30, verify=False, cache=False), 3)
     float64 = best_of(lambda: taylor_generating_functions(beam, 20), 20)
     mp30 = best_of(lambda: taylor_generating_functions(beam, 20, dps=30), 1)
     reached, base = sympy_baseline(6, args.baseline_limit)

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import functools
 import math
+from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from fractions import Fraction
@@ -133,8 +134,20 @@ class GeneratingFunctions:
         return series_coefficients(self)
 
 
+#: generating functions computed in this process, by value of their inputs (most recent last)
+_MEMO: OrderedDict = OrderedDict()
+MEMO_SIZE = 16
+
+
+def _memo_key(beam: Beam, N: int, digits: int, method: str, verify: bool):
+    """The inputs as a value, or None for a beam with a callable profile (its values are no key)."""
+    if beam.rho.expr is None or beam.EI.expr is None:
+        return None
+    return (beam.L, beam.m, beam.J, beam.rho.expr, beam.EI.expr, N, digits, method, verify)
+
+
 def generating_functions(beam: Beam, N: int = 20, digits: int = 30, method: str = "auto",
-                         verify: bool = True, progress=None) -> GeneratingFunctions:
+                         verify: bool = True, progress=None, cache: bool = True) -> GeneratingFunctions:
     """g_k, h_k for k <= N with boundary values to ``digits`` significant digits.
 
     method: "auto" (the exact closed form if the beam admits it, else Taylor stepping),
@@ -144,12 +157,27 @@ def generating_functions(beam: Beam, N: int = 20, digits: int = 30, method: str 
     same method, digits and output on every machine.
     verify: run the checks (see :data:`CHECKS`) and raise NumericalError if one fails.
     progress: optional callable(str) told what is being computed (for long runs).
+    cache: the result is a pure function of the inputs, so a beam given by expressions is computed once
+    per process (the last MEMO_SIZE inputs) and later calls return the same object: treat it as read-only.
+    ``cache=False`` computes afresh (benchmarks, and tests that compare two computations).
     """
     N = terms("N", N)
     digits = whole_number("digits", digits, 1, MAX_DIGITS)
     if method not in METHODS:
         raise InputError(f"method = {method!r}: must be one of {', '.join(METHODS)}")
-    say = progress or (lambda msg: None)
+    key = _memo_key(beam, N, digits, method, verify) if cache else None
+    if key is not None and key in _MEMO:
+        _MEMO.move_to_end(key)
+        return _MEMO[key]
+    gf = _compute(beam, N, digits, method, verify, progress or (lambda msg: None))
+    if key is not None:
+        _MEMO[key] = gf
+        while len(_MEMO) > MEMO_SIZE:
+            _MEMO.popitem(last=False)
+    return gf
+
+
+def _compute(beam: Beam, N: int, digits: int, method: str, verify: bool, say) -> GeneratingFunctions:
     wdps = digits + guard_digits(N)
     closed = closed_forms(beam, N) if method in ("auto", "exact") else None
     if method == "exact" and closed is None:

@@ -236,3 +236,19 @@ def test_numeric_bad_arguments():
     gf = taylor_generating_functions(EXPERIMENT, 3)
     with pytest.raises(ValueError, match=r"x must lie in \[0, L\]"):
         gf.values([0.7])
+
+
+def test_equal_inputs_are_computed_once_per_process_and_equal_a_fresh_computation():
+    a = generating_functions(Beam(rho="1 + x", EI="1 + x + x**2/2"), N=5, digits=20)
+    b = generating_functions(Beam(rho="1+x", EI="1 + x + 0.5*x**2"), N=5, digits=20)  # the same beam, spelt anew
+    assert b is a
+    fresh = generating_functions(SECOND, N=5, digits=20, cache=False)
+    assert fresh is not a and boundary(fresh) == boundary(a) and fresh.methods == a.methods
+    # any other input is its own entry: digits, N, method, the tip mass
+    assert generating_functions(SECOND, N=5, digits=21) is not a
+    assert generating_functions(SECOND, N=4, digits=20) is not a
+    assert generating_functions(SECOND, N=5, digits=20, method="taylor") is not a
+    assert generating_functions(Beam(rho="1 + x", EI="1 + x + x**2/2", m="0.3"), N=5, digits=20) is not a
+    # a callable profile is never a key: its values are not known from the object
+    as_callable = Beam(rho=lambda s: 1 + s, EI="1 + x + x**2/2")
+    assert generating_functions(as_callable, N=3, digits=12) is not generating_functions(as_callable, N=3, digits=12)

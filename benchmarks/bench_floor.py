@@ -497,7 +497,8 @@ def suite_rows(workers: str | None) -> dict:
     {(selection, variant): (CPU s of the run and its children, wall s, pytest's closing line)}."""
     rows = {}
     # --dist loadfile: a file's tests share one worker, so its module-scoped FMU builds run once
-    variants = [("one process", [])] + ([(f"-n {workers}", ["-n", workers, "--dist", "loadfile"])] if workers else [])
+    variants = [("one process", ["-n", "0"])] + ([(f"-n {workers}", ["-n", workers, "--dist", "loadfile"])]
+                                                 if workers else [])
     for selection, marks in (("full", []), ('-m "not slow"', ["-m", "not slow"])):
         for variant, extra in variants:
             c0, t0 = os.times(), time.perf_counter()

@@ -72,6 +72,14 @@ def config_header(table: ModelTable) -> str:
                      + " }")
         lines.append("")
 
+    caches = [i.name for i in table.internals if i.cache]
+    lines.append("/* Internal members a reset keeps (ModelTable.internal(cache=True)): offset, size. */")
+    lines.append(f"#define FMU_N_CACHES {len(caches)}")
+    if caches:
+        lines.append("#define FMU_CACHES { " + ", ".join(f"{{offsetof(ModelData, {n}), sizeof ((ModelData *)0)->{n}}}"
+                                                        for n in caches) + " }")
+    lines.append("")
+
     lines.append("typedef enum { " + ", ".join(c for c, _, _ in LOG_CATEGORIES)
                  + ", FMU_N_LOG_CATEGORIES } FmuLogCategory;")
     lines.append("#define FMU_LOG_CATEGORY_NAMES { "

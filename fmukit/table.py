@@ -116,6 +116,9 @@ class InternalField:
     ctype: str = "double"
     shape: tuple[int, ...] = ()
     description: str = ""
+    #: a pure function of the parameters, keyed on them by the model (the keys are caches too): fmi2Reset and
+    #: fmi3Reset keep it, so a reset followed by the same set-up does not compute it again
+    cache: bool = False
 
 
 @dataclass(frozen=True)
@@ -235,14 +238,15 @@ class ModelTable:
         return states, (ders if size is not None else ders[0])
 
     def internal(self, name: str, *, ctype: str = "double", shape: int | tuple[int, ...] = (),
-                 description: str = "") -> InternalField:
-        """A C-only ModelData member, e.g. ``internal("K", shape=(n, n))``."""
+                 description: str = "", cache: bool = False) -> InternalField:
+        """A C-only ModelData member, e.g. ``internal("K", shape=(n, n))``. ``cache=True``: a value the
+        model computes from parameters and checks against its own keys before use (see InternalField)."""
         shape = (shape,) if isinstance(shape, int) else tuple(shape)
         if any(not isinstance(d, int) or d < 1 for d in shape):
             raise ValueError(f"{name}: shape must hold positive integers")
         self._claim_field(name)
         self._field_sizes[name] = None
-        internal = InternalField(name, ctype, shape, description)
+        internal = InternalField(name, ctype, shape, description, bool(cache))
         self.internals.append(internal)
         return internal
 

@@ -366,6 +366,56 @@ def test_fmu_state_round_trip_and_tunable_parameters_between_steps(fmus, tmp_pat
     s.freeInstance()
 
 
+@pytest.mark.parametrize("version", [2, 3])
+def test_a_reset_instance_runs_bit_for_bit_as_a_fresh_one(fmus, tmp_path, version):
+    """A reset keeps the planner's caches (the Gevrey tables, the table of the signals and the convergence
+    verdict, keyed on T, s, p_start, p_end): whatever ran before, the instance then runs exactly as a fresh
+    one, with the same parameters and with other ones; a deserialized state's caches are rebuilt."""
+    fmu = fmus[1, version]
+    fmi3 = version == 3
+    make = (lambda d: slave3(fmu, d)) if fmi3 else (lambda d: slave2(fmu, d))
+    get = (lambda s, vrs: s.getFloat64(vrs)) if fmi3 else (lambda s, vrs: s.getReal(vrs))
+
+    def run(inst, **parameters):
+        initialized(inst, **parameters)
+        out = [inst.vr[n] for n in OUTPUTS]
+        rows = [get(inst, out)]
+        for n in range(40):
+            inst.doStep(n * 0.1, 0.1)
+            rows.append(get(inst, out))
+        return rows
+
+    def fresh(**parameters):
+        inst = make(tmp_path / f"fresh{len(parameters)}")
+        rows = run(inst, **parameters)
+        inst.terminate()
+        inst.freeInstance()
+        return rows
+
+    nominal, other, longer = fresh(), fresh(T=2.5, s=1.7, p_end=-0.3), fresh(T=3.5)
+    assert nominal != other and nominal != longer
+    s = make(tmp_path / "reused")
+    assert run(s) == nominal
+    s.reset()
+    assert run(s) == nominal  # the kept caches, the same keys
+    s.reset()
+    assert run(s, T=3.5) == longer  # one key differs: rebuilt
+    s.reset()
+    assert run(s, T=2.5, s=1.7, p_end=-0.3) == other
+    get_state, serialize, deserialize, set_state = (
+        (s.getFMUState, s.serializeFMUState, s.deserializeFMUState, s.setFMUState) if fmi3 else
+        (s.getFMUstate, s.serializeFMUstate, s.deSerializeFMUstate, s.setFMUstate))
+    blob = serialize(get_state())  # taken with T = 2.5 ...
+    s.reset()
+    assert run(s) == nominal  # ... and with the default values again after the reset
+    set_state(deserialize(blob))  # its caches zeroed: rebuilt from its parameters on the next read
+    assert get(s, [s.vr[n] for n in OUTPUTS]) == other[-1]
+    s.reset()
+    assert run(s) == nominal
+    s.terminate()
+    s.freeInstance()
+
+
 # ---- errors: bad values and wrong call sequences ------------------------------------
 
 def test_bad_parameters_are_rejected_with_a_message(fmus, tmp_path):

@@ -219,23 +219,29 @@ def planner_table(plan: MotionPlan, fmi_version: int = 2, box: ParameterBox | No
     for name in OUTPUTS:
         t.depends(name, ["time"])
         t.depends(name, ["time", *parameters], initial=True)
-    t.internal("step_s", description="s the Gevrey tables were built for (0: none)")
-    t.internal("step_n", ctype="int", description="Number of quadrature panel ends")
-    t.internal("step_ends", shape=GEVREY_MAX_ENDS, description="Quadrature panel ends on [0, 1/2]")
-    t.internal("step_sums", shape=GEVREY_MAX_ENDS, description="Integral of g from 0 to each panel end")
-    t.internal("coef_T", description="T the scaled coefficients are for (0: none)")
+    # the Gevrey tables, the scaled coefficients and the table of the signals: keyed on s, T, p_start, p_end
+    # (refresh() in planner.c), so a reset keeps them
+    def cache(name, **kw):
+        t.internal(name, cache=True, **kw)
+
+    cache("step_s", description="s the Gevrey tables were built for (0: none)")
+    cache("step_n", ctype="int", description="Number of quadrature panel ends")
+    cache("step_ends", shape=GEVREY_MAX_ENDS, description="Quadrature panel ends on [0, 1/2]")
+    cache("step_sums", shape=GEVREY_MAX_ENDS, description="Integral of g from 0 to each panel end")
+    cache("coef_T", description="T the scaled coefficients are for (0: none)")
     for name in ("c_input", "c_tip", "c_slope"):
-        t.internal(name, shape=plan.N + 1, description="c_l T^-2l of the series")
+        cache(name, shape=plan.N + 1, description="c_l T^-2l of the series")
     signals = (3 + OUTPUT_DERIVATIVE_ORDER) + 2 * (1 + OUTPUT_DERIVATIVE_ORDER)
     for name, what in (("tab_T", "T"), ("tab_s", "s"), ("tab_p_start", "p_start"), ("tab_p_end", "p_end")):
-        t.internal(name, description=f"{what} the table of the signals was built for")
-    t.internal("tab_tol", description="Tolerance the table was built to, relative to each signal's largest value")
-    t.internal("tab_n", ctype="int", description="Pieces of the table (0: none yet, -1: direct evaluation)")
-    t.internal("tab_edges", shape=TABLE_PIECES + 1, description="Left edges of the table's pieces in tau, then 1")
-    t.internal("tab_coef", shape=TABLE_PIECES * TABLE_ORDER * signals,
-               description="Chebyshev coefficients [piece][order][signal]")
-    t.internal("tab_hold0", shape=signals, description="The signals at tau = 0 (held before the motion)")
-    t.internal("tab_hold1", shape=signals, description="The signals at tau = 1 (held after the motion)")
+        cache(name, description=f"{what} the table of the signals was built for")
+    cache("tab_converged", ctype="int", description="1: the series converges for the table's T, s, p_start, p_end")
+    cache("tab_tol", description="Tolerance the table was built to, relative to each signal's largest value")
+    cache("tab_n", ctype="int", description="Pieces of the table (0: none yet, -1: direct evaluation)")
+    cache("tab_edges", shape=TABLE_PIECES + 1, description="Left edges of the table's pieces in tau, then 1")
+    cache("tab_coef", shape=TABLE_PIECES * TABLE_ORDER * signals,
+          description="Chebyshev coefficients [piece][order][signal]")
+    cache("tab_hold0", shape=signals, description="The signals at tau = 0 (held before the motion)")
+    cache("tab_hold1", shape=signals, description="The signals at tau = 1 (held after the motion)")
     t.internal("f_ders", shape=3 + OUTPUT_DERIVATIVE_ORDER, description="f^(k) at the current time")
     t.internal("tip_ders", shape=1 + OUTPUT_DERIVATIVE_ORDER, description="Tip derivatives")
     t.internal("slope_ders", shape=1 + OUTPUT_DERIVATIVE_ORDER, description="Tip slope derivatives")

@@ -377,6 +377,8 @@ static void table_signals(const ModelData *m, double tau, double out[N_SIGNALS])
     clenshaw(&m->tab_coef[lo * TAB_ORDER * N_SIGNALS], (2.0 * tau - a - b) / (b - a), out);
 }
 
+static bool converged(const Plan *v, double s, char *msg);
+
 /* Rebuild what depends on s (Gevrey tables), T (scaled c_l) and the table of the whole plan if they
  * changed: model_initialize is not called again when a tunable parameter is set. */
 static bool refresh(ModelData *m) {
@@ -410,6 +412,11 @@ static bool refresh(ModelData *m) {
         m->tab_s = m->s;
         m->tab_p_start = p_start_of(m);
         m->tab_p_end = p_end_of(m);
+        {  /* model_check's verdict for these keys, so that a check of the same values is free */
+            char msg[FMU_MSG_SIZE];
+            const Plan v = plan_of(m);
+            m->tab_converged = converged(&v, m->s, msg);
+        }
     }
     return true;
 }
@@ -470,6 +477,7 @@ static bool converged(const Plan *v, double s, char *msg) {
 
 bool model_check(const ModelData *m, char *msg) {
     double ends[CAPACITY], sums[CAPACITY], c_input[N_TERMS], c_tip[N_TERMS], c_slope[N_TERMS];
+    const double *use_ends = ends, *use_sums = sums;
     Plan v;
     int n_ends;
     /* the box of (T, s) checked at export to converge everywhere (see export.py): also the declared
@@ -486,9 +494,20 @@ bool model_check(const ModelData *m, char *msg) {
                  PLAN_T_MIN, PLAN_T_MAX);
         return false;
     }
+    /* checked before for these values (the verdict is kept with the table, computed, never restored) */
+    if (m->tab_converged && m->tab_n != 0 && m->tab_T == m->T && m->tab_s == m->s &&
+        m->tab_p_start == p_start_of(m) && m->tab_p_end == p_end_of(m))
+        return true;
     /* the tables for the new s and T in local arrays, without touching m (a safety net: the box was
-     * checked at export on a grid, its corners included) */
-    n_ends = gevrey_build(m->s, ends, sums, CAPACITY);
+     * checked at export on a grid, its corners included); the Gevrey tables already built for this s
+     * (the most expensive part) are used as they are */
+    if (m->step_s == m->s && m->step_n >= 2 && m->step_n <= CAPACITY) {
+        n_ends = m->step_n;
+        use_ends = m->step_ends;
+        use_sums = m->step_sums;
+    } else {
+        n_ends = gevrey_build(m->s, ends, sums, CAPACITY);
+    }
     if (n_ends < 0) {
         snprintf(msg, FMU_MSG_SIZE, "s = %g needs more than %d quadrature panels", m->s, CAPACITY);
         return false;
@@ -502,7 +521,7 @@ bool model_check(const ModelData *m, char *msg) {
     v.c_input = c_input;
     v.c_tip = c_tip;
     v.c_slope = c_slope;
-    v.g = gevrey_step(m->s, ends, sums, n_ends);
+    v.g = gevrey_step(m->s, use_ends, use_sums, n_ends);
     return converged(&v, m->s, msg);
 }
 

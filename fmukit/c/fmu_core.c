@@ -133,8 +133,36 @@ static void index_variables(FmuInstance *inst) {
     }
 }
 
-static void reset_instance(FmuInstance *inst) {
+/* The model's caches (ModelTable.internal(cache=True)): offset and size of each member. */
+#if FMU_N_CACHES > 0
+static const struct { size_t offset, size; } CACHES[] = FMU_CACHES;
+#define N_CACHES (sizeof CACHES / sizeof CACHES[0])
+#else
+#define N_CACHES 0
+#endif
+
+/* Zero every cache (the model's "none yet"): a deserialized state's caches came from outside. */
+static void clear_caches(ModelData *m) {
+#if FMU_N_CACHES > 0
+    for (size_t i = 0; i < N_CACHES; i++) memset(slot(m, CACHES[i].offset), 0, CACHES[i].size);
+#else
+    (void)m;
+#endif
+}
+
+/* Back to the instantiated instance. keep_caches: the model's caches stay (a reset followed by the
+ * same set-up need not compute them again; the model checks their keys before use). */
+static void reset_instance(FmuInstance *inst, bool keep_caches) {
+    ModelData *old = keep_caches && N_CACHES > 0 ? malloc(sizeof *old) : NULL;
+    if (old) memcpy(old, &inst->data, sizeof *old);
     set_start_values(&inst->data);
+#if FMU_N_CACHES > 0
+    if (old) {  /* out of memory: a full reset, the caches are computed again */
+        for (size_t i = 0; i < N_CACHES; i++)
+            memcpy(slot(&inst->data, CACHES[i].offset), slot(old, CACHES[i].offset), CACHES[i].size);
+    }
+#endif
+    free(old);
     inst->n_undo = 0;
     inst->mode = MODE_INSTANTIATED;
     inst->dirty = inst->states_dirty = true;
@@ -176,7 +204,7 @@ FmuInstance *fmu_instantiate(const char *f, const char *name, const char *token,
         return NULL;
     }
     index_variables(inst);
-    reset_instance(inst);
+    reset_instance(inst, false);
     fmu_log(inst, LOG_EVENTS, FMU_OK, "%s: instantiated %s for %s", f, FMU_MODEL_IDENTIFIER,
             interface == FMU_MODEL_EXCHANGE ? "Model Exchange" : "Co-Simulation");
     return inst;
@@ -322,7 +350,7 @@ FmuStatus fmu_terminate(FmuInstance *inst, const char *f) {
 
 FmuStatus fmu_reset(FmuInstance *inst, const char *f) {
     if (!fmu_allowed(inst, f, MODES_ANY)) return FMU_ERROR;
-    reset_instance(inst);
+    reset_instance(inst, true);
     return FMU_OK;
 }
 
@@ -894,6 +922,7 @@ FmuStatus fmu_deserialize_state(FmuInstance *inst, const char *f, const unsigned
         return FMU_ERROR;
     }
     memcpy(s, buffer, sizeof *s);
+    clear_caches(&s->data);  /* never trusted from outside: the model computes them again */
     if (!valid_fields(inst, f, s)) {
         free(s);
         return FMU_ERROR;

@@ -50,6 +50,14 @@
  *                              order-th time derivative of output vr (order >= 1);
  *                              return false if it is not available.
  *
+ * Caches: internal members declared with ModelTable.internal(cache=True) survive
+ * fmi2Reset/fmi3Reset (every other member is zeroed and the variables take their
+ * start values), so that a reset followed by the same set-up need not compute them
+ * again. The model must key each cache on what it was computed from (the keys are
+ * caches too) and check the keys before use, as it must anyway when a parameter
+ * changes between two model_initialize calls. A deserialized state's caches are
+ * zeroed (they came from outside): zero must mean "none yet".
+ *
  * Input derivatives: if FMU_MAX_INPUT_DERIVATIVE_ORDER > 0, each continuous
  * Real input u has a member u_ders[FMU_MAX_INPUT_DERIVATIVE_ORDER] with
  * u_ders[k - 1] = d^k u / dt^k at the start of the current step.

@@ -11,17 +11,61 @@ from __future__ import annotations
 
 import ctypes
 import shutil
+import zipfile
 from ctypes import memmove
 from dataclasses import dataclass, field
 from pathlib import Path
+from xml.etree import ElementTree
 
 import fmpy
 import numpy as np
-from fmpy import extract, read_model_description
+from fmpy import extract
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2Integer, fmi2Real, fmi2ValueReference, fmi2Warning
 
 from common.errors import CosimError
+
+
+@dataclass(frozen=True)
+class Variable:
+    name: str
+    valueReference: int
+    type: str  # "Real", "Integer", "Boolean", "String" or "Enumeration"
+    unit: str
+
+
+@dataclass
+class Description:
+    """What the master needs of an FMI 2 modelDescription.xml. fmpy's read_model_description builds and
+    validates the whole model (41 ms for the plant's 1373 variables, a third of a Problem 2 run); the
+    FMUs this master runs were validated when they were built, and FMU2Slave checks the GUID."""
+
+    guid: str
+    model_identifier: str | None  # of the Co-Simulation interface; None: not a Co-Simulation FMU
+    can_interpolate_inputs: bool
+    max_output_derivative_order: int
+    variables: dict[str, Variable]
+
+
+def read_description(path: str | Path) -> Description:
+    try:
+        with zipfile.ZipFile(path) as archive:
+            root = ElementTree.fromstring(archive.read("modelDescription.xml"))
+    except (OSError, KeyError, zipfile.BadZipFile, ElementTree.ParseError) as exc:
+        raise CosimError(f"{path}: not an FMU with a readable modelDescription.xml ({exc})") from exc
+    if root.get("fmiVersion") != "2.0":
+        raise CosimError(f"{path}: fmiVersion {root.get('fmiVersion')!r}; this master runs FMI 2.0 FMUs")
+    units = {t.get("name"): t[0].get("unit", "") for t in root.iterfind("TypeDefinitions/SimpleType") if len(t)}
+    variables = {}
+    for v in root.iterfind("ModelVariables/ScalarVariable"):
+        kind = v[0]  # <Real>, <Integer>, ... (the one required child)
+        unit = kind.get("unit") or units.get(kind.get("declaredType"), "")
+        variables[v.get("name")] = Variable(v.get("name"), int(v.get("valueReference")), kind.tag, unit)
+    cs = root.find("CoSimulation")
+    true = ("true", "1")
+    return Description(root.get("guid"), None if cs is None else cs.get("modelIdentifier"),
+                       cs is not None and cs.get("canInterpolateInputs") in true,
+                       0 if cs is None else int(cs.get("maxOutputDerivativeOrder", "0")), variables)
 
 
 class Slave:
@@ -29,18 +73,18 @@ class Slave:
 
     def __init__(self, path: str | Path, instance: str):
         self.path = str(path)
-        self.md = read_model_description(self.path)
-        if self.md.coSimulation is None:
+        md = read_description(self.path)
+        if md.model_identifier is None:
             raise CosimError(f"{path}: not a Co-Simulation FMU")
         # what loading needs: the description, this platform's binary, the resources (not the sources,
         # the documentation or the other platforms' binaries, most of the archive)
         self._dir = extract(self.path, include=lambda name: name == "modelDescription.xml"
                             or name.startswith((f"binaries/{fmpy.platform}/", "resources/")))
-        self.vars = {v.name: v for v in self.md.modelVariables}
-        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self._dir,
-                             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=instance)
-        self.can_interpolate = bool(self.md.coSimulation.canInterpolateInputs)
-        self.max_output_derivative = int(self.md.coSimulation.maxOutputDerivativeOrder or 0)
+        self.vars = md.variables
+        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._dir, modelIdentifier=md.model_identifier,
+                             instanceName=instance)
+        self.can_interpolate = md.can_interpolate_inputs
+        self.max_output_derivative = md.max_output_derivative_order
         self.initialized = False
         self.fmu.instantiate()
 
@@ -78,8 +122,7 @@ class Slave:
 
     def unit(self, name: str) -> str:
         v = self.vars.get(name)
-        return (v.declaredType.unit if v is not None and v.declaredType is not None else None) or \
-            (getattr(v, "unit", None) or "")
+        return v.unit if v is not None else ""
 
     def close(self) -> None:
         try:

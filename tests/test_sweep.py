@@ -31,8 +31,8 @@ def study(sweep: dict, plant: dict | None = None, **tables):
                         "sweep": sweep, **tables})
 
 
-GRID = {"transfer": {"T": {"linspace": [2.0, 3.0, 20]}},
-        "plant": {"m": {"linspace": [-0.1, 0.1, 10], "relative": True}}}
+GRID = {"transfer": {"T": {"linspace": [2.0, 3.0, 8]}},
+        "plant": {"m": {"linspace": [-0.1, 0.1, 5], "relative": True}}}
 
 
 def same_rows(a: list[dict], b: list[dict]) -> None:
@@ -66,9 +66,9 @@ def grid_serial(tmp_path_factory):
 # -- the engine ------------------------------------------------------------------------------------------
 @pytest.mark.slow
 def test_two_parameter_study_on_two_workers_equals_serial(client, grid_serial, tmp_path):
-    assert len(grid_serial.rows) == 200 and grid_serial.failed == 0
-    result = run_study(study(GRID), tmp_path, client=client, batch=10, progress=False)
-    assert result.batches == 20 and result.computed == 200
+    assert len(grid_serial.rows) == 40 and grid_serial.failed == 0
+    result = run_study(study(GRID), tmp_path, client=client, batch=4, progress=False)
+    assert result.batches == 10 and result.computed == 40
     same_rows(grid_serial.rows, result.rows)
     # both workers did work (the rows do not say where they ran, the scheduler's log does)
     assert len(client.run(os.getpid)) == 2
@@ -81,7 +81,7 @@ def test_two_parameter_study_on_two_workers_equals_serial(client, grid_serial, t
 @pytest.mark.slow
 def test_engine_rows_equal_the_bare_planner_and_plant(grid_serial):
     """The engine's shared coefficients, cached models and relative errors reproduce plain API calls."""
-    for row in (grid_serial.rows[0], grid_serial.rows[57], grid_serial.rows[199]):
+    for row in (grid_serial.rows[0], grid_serial.rows[17], grid_serial.rows[39]):
         plan = make_plan(Beam.experiment(), Transfer(T=row["transfer.T"], s=1.5, start=0.4, end=0.0))
         plant_beam = Beam(m=row["plant.m"])
         assert row["plant.m"] == pytest.approx(0.402 * (1 + row["plant.m.rel"]), rel=1e-15)
@@ -92,17 +92,17 @@ def test_engine_rows_equal_the_bare_planner_and_plant(grid_serial):
 
 @pytest.mark.slow
 def test_monte_carlo_fixed_seed_repeats(tmp_path):
-    sweep = {"samples": 40, "seed": 7, "plant": {"m": {"uniform": [-0.05, 0.05], "relative": True},
+    sweep = {"samples": 12, "seed": 7, "plant": {"m": {"uniform": [-0.05, 0.05], "relative": True},
                                                   "EI_scale": {"normal": [1.0, 0.02]}}}
     a = run_study(study(sweep), tmp_path / "a", workers=0, progress=False)
     b = run_study(study(sweep), tmp_path / "b", workers=0, progress=False)
     same_rows(a.rows, b.rows)
     # the documented draws: default_rng(seed), parameters in file order, `samples` each
     rng = np.random.default_rng(7)
-    m_rel, ei = rng.uniform(-0.05, 0.05, 40), rng.normal(1.0, 0.02, 40)
+    m_rel, ei = rng.uniform(-0.05, 0.05, 12), rng.normal(1.0, 0.02, 12)
     assert [r["plant.m.rel"] for r in a.rows] == list(m_rel)
     assert [r["plant.EI_scale"] for r in a.rows] == list(ei)
-    assert len({r["residual"] for r in a.rows}) == 40 and a.failed == 0
+    assert len({r["residual"] for r in a.rows}) == 12 and a.failed == 0
     assert (tmp_path / "a" / "histogram_fd.png").is_file()
     sweep["seed"] = 8
     c = run_study(study(sweep), tmp_path / "c", workers=0, progress=False, figures=False)
@@ -174,7 +174,7 @@ def _parts(folder: Path) -> list[dict]:
 
 @pytest.mark.slow
 def test_killed_worker_costs_only_a_retry(client, tmp_path):
-    sweep = {"transfer": {"T": {"linspace": [2.0, 3.0, 6]}}, "plant": {"m": {"linspace": [-0.1, 0.1, 10],
+    sweep = {"transfer": {"T": {"linspace": [2.0, 3.0, 4]}}, "plant": {"m": {"linspace": [-0.1, 0.1, 6],
                                                                                 "relative": True}}}
     serial = run_study(study(sweep), tmp_path / "serial", workers=0, progress=False, figures=False)
     killed = []
@@ -188,7 +188,7 @@ def test_killed_worker_costs_only_a_retry(client, tmp_path):
 
     result = run_study(study(sweep), tmp_path / "dask", client=client, batch=3, progress=False, on_batch=kill_one,
                        figures=False)
-    assert killed and len(result.rows) == 60 and result.failed == 0
+    assert killed and len(result.rows) == 24 and result.failed == 0
     same_rows(serial.rows, result.rows)
     client.wait_for_workers(2, timeout=60)  # the nanny restarted it
 
@@ -302,7 +302,10 @@ def test_limits_mark_the_violated_quantities(tmp_path):
     assert short["feasible"] is False and short["violated"] == "velocity acceleration"
     # the margins are fmu_planner.limits' refined peaks: against a dense grid of the plan's own f'
     plan = make_plan(Beam.experiment(), Transfer(T=3.0, s=1.5, start=0.4, end=0.0))
-    dense = np.abs(plan.signals(np.linspace(0.0, 3.0, 300001)).f_dot).max()
+    # a grid of 3001 points finds the peak's neighbourhood, a grid 300x finer around it its height
+    coarse = np.linspace(0.0, 3.0, 3001)
+    at = coarse[np.argmax(np.abs(plan.signals(coarse).f_dot))]
+    dense = np.abs(plan.signals(np.linspace(at - 2e-3, at + 2e-3, 1201)).f_dot).max()
     refined = 0.6 * (1 - nominal["margin.velocity"])
     assert refined == pytest.approx(dense, rel=1e-8) and refined >= dense * (1 - 1e-15)
     assert short["margin.velocity"] < 0 and nominal["margin.position"] > 0

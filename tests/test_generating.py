@@ -55,6 +55,7 @@ def test_residual_check_can_fail():
     assert cf.residuals()[1] == (False, True)
 
 
+@pytest.mark.slow
 def test_closed_form_matches_plain_sympy_integration():
     """g_k, h_k for k <= 2 by sympy.integrate of the paper's nested integrals (an independent route)."""
     cf = closed_forms(EXPERIMENT, 2)
@@ -133,6 +134,7 @@ def test_arbitrary_precision_mode_against_independent_reference():
             assert rel_digits(r[k], got[k]) >= 30, k
 
 
+@pytest.mark.slow
 def test_auto_method_is_deterministic_and_sympy_only_on_request():
     gf = generating_functions(SECOND, N=6, digits=20)
     assert gf.methods == ["exact"] + ["taylor"] * 6 and gf.taylor_dps is not None  # arbitrary precision

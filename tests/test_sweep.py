@@ -259,6 +259,7 @@ print(untuned, faults(), ok)
 """
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's mallopt (Linux)")
 def test_tuned_allocator_reuses_memory_where_dask_defaults_refault():
     """Under dask's MALLOC_TRIM_THRESHOLD_=65536 every large array is fresh pages (page faults);
@@ -277,6 +278,7 @@ def test_tuned_allocator_reuses_memory_where_dask_defaults_refault():
 
 
 # -- the row's numbers against independent references ---------------------------------------------------
+@pytest.mark.slow
 def test_grid_peaks_against_the_plant_and_finite_differences():
     beam = Beam.experiment()
     plan = make_plan(beam, Transfer(T=3.0, s=1.5))

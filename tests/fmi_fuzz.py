@@ -17,6 +17,9 @@ the counts and the first violations found. What counts as a violation:
 - ``silent error``: an error status with no error message while logging was on;
 - ``reset refused``: fmi2Reset / fmi3Reset, allowed in every state but Fatal, did not return OK.
 
+FMI 2 sequences also call the Integer and Boolean functions on any value reference, and Model
+Exchange functions on a Co-Simulation instance (which must refuse them).
+
 Each violation quotes the calls of its sequence since instantiation (the last 25). With
 ``--extreme-parameters`` fixed Real parameters are also set to extreme positive values (denormal,
 tiny, huge) before and during a sequence.
@@ -40,7 +43,7 @@ import faulthandler
 import json
 import math
 import random
-from ctypes import byref, c_double
+from ctypes import byref, c_double, c_void_p
 
 from fmpy import calloc, extract, free, read_model_description
 from fmpy.fmi1 import FMICallException
@@ -143,6 +146,8 @@ def _real_variables(md, real: str):
 
 
 class Fuzzer:
+    fmi2 = True  # the moves of FMI 2's own functions (its Integer/Boolean calls, ME calls on a CS instance)
+
     def __init__(self, fmu: str, interface: str, seed: int):
         self.md = md = read_model_description(fmu)
         self.me = interface == "me"
@@ -154,6 +159,7 @@ class Fuzzer:
         self.allowed = ME_ALLOWED if self.me else CS_ALLOWED
         self.rng = random.Random(seed)
         self.reals, self.outputs, self.inputs, self.parameters, self.fixed = _real_variables(md, "Real")
+        self.integers = [v.valueReference for v in md.modelVariables if v.type == "Integer"]
         self.set_real = self.fmu.setReal
         self.extreme_parameters = False
         self.n_states = len(md.derivatives)
@@ -251,6 +257,8 @@ class Fuzzer:
             (3, self.m_get), (2, self.m_set_parameter), (2, self.m_set_input), (3, self.m_set_garbage),
             (2, self.m_get_state), (2, self.m_corrupted_state), (1, self.m_garbage_state), (1, self.m_logging),
         ]
+        if self.fmi2:
+            moves.append((1, self.m_other_types))
         if self.extreme_parameters:
             moves.append((2, self.m_extreme_parameter))
         if self.me:
@@ -259,6 +267,8 @@ class Fuzzer:
                       (3, self.m_derivatives)]
         else:
             moves += [(10, self.m_do_step), (3, self.m_bad_step)]
+            if self.fmi2:
+                moves.append((1, self.m_model_exchange_call))
             if self.max_output_order:
                 moves.append((2, self.m_output_derivative))
             if self.can_interpolate:
@@ -320,6 +330,33 @@ class Fuzzer:
         n = rng.randint(1, 4)
         status, _ = self.call("set garbage", f.setReal, [self.vr() for _ in range(n)], [self.value() for _ in range(n)])
         if status is not None and status >= ERROR:
+            self.after_error()
+
+    def m_other_types(self, f, rng):
+        """Integer and Boolean calls on any value reference (mostly Real ones: a type error), with any value."""
+        vrs = [rng.choice(self.integers) if self.integers and rng.random() < 0.3 else self.vr()
+               for _ in range(rng.randint(1, 3))]
+        kind = rng.choice(["get integer", "set integer", "get boolean", "set boolean"])
+        call = {"get integer": lambda: f.getInteger(vrs), "set integer": lambda: f.setInteger(vrs, [
+                    rng.randint(-5, 5) for _ in vrs]), "get boolean": lambda: f.getBoolean(vrs),
+                "set boolean": lambda: f.setBoolean(vrs, [rng.random() < 0.5 for _ in vrs])}[kind]
+        status, _ = self.call(kind, call)
+        if status is not None and status >= ERROR:
+            self.after_error()
+
+    def m_model_exchange_call(self, f, rng):
+        """A Model Exchange function on a Co-Simulation instance: refused, never a crash."""
+        component = c_void_p(f.component)
+        if rng.random() < 0.5:
+            status = f.dll.fmi2SetTime(component, c_double(self.value()))
+        else:
+            status = f.dll.fmi2EnterEventMode(component)
+        self.counts["calls"] += 1
+        self.trace.append("Model Exchange call")
+        if status == OK:
+            self.violation("state table", "a Model Exchange function returned OK on a Co-Simulation instance")
+        elif status >= ERROR:
+            self.counts["errors"] += 1
             self.after_error()
 
     def m_do_step(self, f, rng):
@@ -472,6 +509,7 @@ class Fuzzer3(Fuzzer):
     model to Terminated (FMI 3.0, 2.3.1)."""
 
     state_after_error = "terminated"
+    fmi2 = False
 
     def call(self, name: str, fn, *args):
         status, result = super().call(name, fn, *args)

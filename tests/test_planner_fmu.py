@@ -3,12 +3,9 @@
 from __future__ import annotations
 
 import functools
-import json
 import math
 import re
 import subprocess
-import sys
-import textwrap
 import zipfile
 from ctypes import c_double, c_void_p
 from pathlib import Path
@@ -452,124 +449,6 @@ def test_bad_parameters_are_rejected_with_a_message(fmus, tmp_path):
     assert s.dll.fmi2SetTime(c_void_p(s.component), c_double(1.0)) == 3  # a Model Exchange function
     assert "is a Model Exchange function" in s.log[-1].message
     s.freeInstance()
-
-
-FUZZ = r'''
-import faulthandler, json, math, random, sys
-from ctypes import byref, c_double, c_void_p
-from fmpy import calloc, extract, free, read_model_description
-from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
-from fmpy.logging import addLoggerProxy
-
-faulthandler.enable()
-fmu, sequences, seed = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
-md = read_model_description(fmu)
-names = {v.name: v.valueReference for v in md.modelVariables}
-reals = [v.valueReference for v in md.modelVariables if v.type == "Real"]
-s = FMU2Slave(guid=md.guid, unzipDirectory=extract(fmu), modelIdentifier=md.coSimulation.modelIdentifier)
-log = []
-callbacks = fmi2CallbackFunctions()
-callbacks.logger = fmi2CallbackLoggerTYPE(lambda env, name, status, category, message: log.append(status))
-callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-addLoggerProxy(byref(callbacks))
-rng = random.Random(seed)
-SPECIAL = [math.nan, math.inf, -math.inf, 0.0, -0.0, 5e-324, 1e-300, -1.0, 1e300, -1e300, 0.1, 0.4, 1.0, 1.02,
-           1.03, 1.05, 1.1, 1.5, 1.999, 2.0, 3.0, 1e9]
-
-
-def value():
-    return rng.choice(SPECIAL) if rng.random() < 0.6 else rng.uniform(-4.0, 4.0)
-
-
-def vr():
-    return rng.choice(reals) if rng.random() < 0.85 else rng.choice([max(names.values()) + 1, 2**31, 4294967295])
-
-
-def pairs(first, second, most=4):
-    return zip(*[(first(), second()) for _ in range(rng.randint(1, most))])
-
-
-def logging():
-    global errors_logged
-    on, categories = rng.random() < 0.5, rng.choice([[], ["logEvents"], ["nope"]])
-    s.setDebugLogging(on, categories)
-    if not categories:  # all categories, the error one too
-        errors_logged = on
-
-
-# (weight, call); the FMU time t and the list of live FMU states are kept up to date below
-CALLS = {
-    "setup": (1, lambda: s.setupExperiment(startTime=rng.choice([0.0, value()]),
-                                           stopTime=rng.choice([None, 10.0, value()]))),
-    "enter": (1, lambda: s.enterInitializationMode()),
-    "exit": (1, lambda: s.exitInitializationMode()),
-    "terminate": (1, lambda: s.terminate()),
-    "reset": (1, lambda: s.reset()),
-    "set": (2, lambda: s.setReal(*pairs(vr, value))),
-    "tune": (2, lambda: s.setReal([names[rng.choice(["T", "s", "p_end", "t_start"])]], [value()])),
-    "get": (3, lambda: s.getReal([vr() for _ in range(rng.randint(0, 4))])),
-    "get N": (1, lambda: s.getInteger([rng.choice([names["N"], vr()])])),
-    "set N": (1, lambda: s.setInteger([rng.choice([names["N"], vr()])], [rng.randint(-5, 5)])),
-    "boolean": (1, lambda: s.getBoolean([vr()])),
-    "step": (10, lambda: s.doStep(t, rng.choice([0.01, 0.05, 0.5]) if rng.random() < 0.8 else value())),
-    "step elsewhere": (1, lambda: s.doStep(value(), 0.1)),
-    "derivatives": (3, lambda: s.getRealOutputDerivatives(*pairs(vr, lambda: rng.randint(-1, 5), 3))),
-    "get state": (1, lambda: states.append(s.getFMUstate())),
-    "set state": (1, lambda: states and s.setFMUstate(rng.choice(states))),
-    "free state": (1, lambda: states and s.freeFMUstate(states.pop(rng.randrange(len(states))))),
-    "serialize": (1, lambda: states and states.append(s.deSerializeFMUstate(s.serializeFMUstate(rng.choice(states))))),
-    "garbage state": (1, lambda: s.deSerializeFMUstate(bytes(rng.getrandbits(8) for _ in range(rng.choice([0, 64]))))),
-    "logging": (1, logging),
-    "ME set time": (1, lambda: s.dll.fmi2SetTime(c_void_p(s.component), c_double(value())) and None),
-    "ME event mode": (1, lambda: s.dll.fmi2EnterEventMode(c_void_p(s.component)) and None),
-}
-NAMES = list(CALLS)
-WEIGHTS = [w for w, _ in CALLS.values()]
-
-counts = {"sequences": 0, "calls": 0, "errors": 0, "silent_errors": 0, "steps": 0, "other": {}}
-for _ in range(sequences):
-    states, errors_logged, t = [], True, 0.0
-    s.instantiate(callbacks=callbacks, loggingOn=rng.random() < 0.5)
-    # mostly through initialization first, so that step mode gets fuzzed as much as the rest
-    prefix = ["setup", "enter", "tune", "exit"] if rng.random() < 0.7 else []
-    for n in range(rng.randint(3, 40)):
-        name = prefix[n] if n < len(prefix) else rng.choices(NAMES, WEIGHTS)[0]
-        before = len(log)
-        counts["calls"] += 1
-        try:
-            CALLS[name][1]()
-            counts["steps"] += name == "step"
-        except FMICallException as e:
-            counts["errors"] += 1
-            if e.status >= 3 and errors_logged and not any(status >= 3 for status in log[before:]):
-                counts["silent_errors"] += 1
-        except Exception as e:  # fmpy's own argument checks, not the FMU's
-            counts["other"][type(e).__name__] = counts["other"].get(type(e).__name__, 0) + 1
-        try:
-            t = s.getReal([names.get("time", 0)])[0]  # FMI 2 leaves time implicit: vr 0 still reads it
-        except FMICallException:
-            pass
-    for state in states:
-        s.freeFMUstate(state)
-    s.fmi2FreeInstance(s.component)
-    counts["sequences"] += 1
-print(json.dumps(counts))
-'''
-
-
-def test_random_call_sequences_never_crash_the_process(fmus, tmp_path):
-    script = tmp_path / "fuzz.py"
-    script.write_text(textwrap.dedent(FUZZ))
-    run = subprocess.run([sys.executable, str(script), str(fmus[1, 2]), "1200", "5"], capture_output=True,
-                         text=True, timeout=240)
-    assert run.returncode == 0, f"the process died ({run.returncode}):\n{run.stderr[-3000:]}"
-    counts = json.loads(run.stdout.strip().splitlines()[-1])
-    assert counts["sequences"] == 1200 and counts["calls"] > 20000, counts
-    assert counts["errors"] > 2000 and counts["steps"] > 1500, counts  # both paths well covered
-    assert counts["silent_errors"] == 0 and not counts["other"], counts
 
 
 # ---- other masters: a C program without Python, libcosim ------------------------------

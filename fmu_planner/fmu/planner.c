@@ -412,7 +412,8 @@ static bool refresh(ModelData *m) {
         m->tab_s = m->s;
         m->tab_p_start = p_start_of(m);
         m->tab_p_end = p_end_of(m);
-        {  /* model_check's verdict for these keys, so that a check of the same values is free */
+        {  /* model_check's verdict for these keys (about a fifth of this build's time), so that the check
+            * of the same values after a reset, or after setting a parameter to its value, is free */
             char msg[FMU_MSG_SIZE];
             const Plan v = plan_of(m);
             m->tab_converged = converged(&v, m->s, msg);
@@ -499,8 +500,8 @@ bool model_check(const ModelData *m, char *msg) {
         m->tab_p_start == p_start_of(m) && m->tab_p_end == p_end_of(m))
         return true;
     /* the tables for the new s and T in local arrays, without touching m (a safety net: the box was
-     * checked at export on a grid, its corners included); the Gevrey tables already built for this s
-     * (the most expensive part) are used as they are */
+     * checked at export on a grid, its corners included); Gevrey tables already built for this s are
+     * used as they are */
     if (m->step_s == m->s && m->step_n >= 2 && m->step_n <= CAPACITY) {
         n_ends = m->step_n;
         use_ends = m->step_ends;

@@ -12,6 +12,8 @@ Prints, for Problems 1 and 2 (N = 20, steps inside the motion, T = 3 s):
   initialization in the C host, and the build alone in fmu_planner/fmu/probe.c);
 - the toolkit's own per-step cost: a trivial FMU of the same toolkit with the same five outputs (y = t);
 - fmpy driving the planner FMU and the trivial one;
+- initialization after fmi2Reset (the tables are kept) against the initialization of a fresh instance
+  (the baseline: a reset that keeps nothing, as before);
 - the Problem 2 co-simulation (planner -> plant, n = 150, 5000 steps of 1 ms) with tools/cosim_host.c,
   the whole process (load, instantiate, initialize, steps), with the table and with the direct planner
   (--cosim-instructions: also its callgrind instruction count).
@@ -189,6 +191,36 @@ def fmpy_loop(folder: Path, fmu: Path, steps: int, duration: float) -> float:
     return per_step
 
 
+def reinit_cycle(folder: Path, fmu: Path, cycles: int = 100) -> tuple[float, float]:
+    """CPU seconds per (initialization after fmi2Reset, which keeps the tables) and per (initialization
+    of a fresh instance, the baseline: what every reset cost while a reset kept nothing)."""
+    md = read_model_description(fmu)
+    s = FMU2Slave(guid=md.guid, unzipDirectory=extract(fmu, folder / ("reinit-" + fmu.stem)),
+                  modelIdentifier=md.coSimulation.modelIdentifier)
+
+    def initialize():
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+        s.exitInitializationMode()
+
+    s.instantiate()
+    initialize()
+    c0 = time.process_time()
+    for _ in range(cycles):
+        s.reset()
+        initialize()
+    after_reset = (time.process_time() - c0) / cycles
+    c0 = time.process_time()
+    for _ in range(cycles):
+        s.fmi2FreeInstance(s.component)  # fmpy's freeInstance would also unload the library
+        s.instantiate()
+        initialize()
+    fresh = (time.process_time() - c0) / cycles
+    s.terminate()
+    s.freeInstance()
+    return after_reset, fresh
+
+
 def timed_process(cmd) -> tuple[float, float]:
     """(wall, CPU of the child) of one run of cmd."""
     t0 = time.perf_counter()
@@ -266,6 +298,7 @@ def main():
                 for label, lib in (("table", p.binary), ("direct", p.direct)):
                     best[label + " instructions"] = per_step_instructions(host, lib, p.guid, vrs, plan.T, work)
             best["fmpy"] = fmpy_loop(work, p.fmu, args.fmpy_steps, plan.T)
+            best["reinit"] = reinit_cycle(work, p.fmu)
             results[k] = best
             tables[k] = probe(p.sources, work, plan.T, plan.transfer.s)
         overhead = min((c_host(host, trivial.binary, trivial.guid, tvrs, args.c_steps, 3.0)
@@ -302,6 +335,9 @@ def main():
     row("table in use", [tables[1]["table_bytes"], tables[2]["table_bytes"]], "kB", 1e-3, "9.1f")
     row("ModelData (capacity; copied as FMU state)", [tables[1]["model_data_bytes"], tables[2]["model_data_bytes"]],
         "kB", 1e-3, "9.1f")
+    row("init. after fmi2Reset (tables kept), CPU", [r1["reinit"][0], r2["reinit"][0]], "ms", 1e3)
+    row("init. of a fresh instance (baseline), CPU", [r1["reinit"][1], r2["reinit"][1]], "ms", 1e3)
+    row("ratio after reset / fresh", [r["reinit"][0] / r["reinit"][1] for r in (r1, r2)], "", 1.0)
     row("planner FMU via fmpy (table)", [r1["fmpy"], r2["fmpy"]])
     row("trivial FMU via fmpy (overhead)", [fmpy_trivial] * 2)
     worst = max(r1["table"][3], r2["table"][3])

@@ -165,9 +165,17 @@ class Quantity:
 
     name: str
     terms: list[tuple[np.ndarray, int]]
+    #: (name, cart_mass, coefficients, T) when :func:`quantities` made it: a plan with a faster route to the
+    #: same series (ShapedPlan.quantity_values, a checked table) recognises its own quantities by it
+    origin: tuple | None = field(default=None, repr=False, compare=False)
 
     def evaluate(self, plan, t, extra_derivative: int = 0) -> np.ndarray:
         t = np.atleast_1d(np.asarray(t, dtype=float))
+        fast = getattr(plan, "quantity_values", None)
+        if fast is not None:
+            out = fast(self, t, extra_derivative)
+            if out is not None:
+                return out
         top = max(2 * (len(b) - 1) + d for b, d in self.terms) + extra_derivative
         P = plan.flat_output(t, top)
         out = np.zeros(t.size)
@@ -215,6 +223,7 @@ def quantities(plan, names, cart_mass: float | None = None) -> dict[str, Quantit
             out[name] = Quantity(name, [(cart_mass * c, 2), (-shear, 0)])
         else:
             raise PlanError(f"quantity {name!r}: must be one of {', '.join(LIMIT_KEYS)}")
+        out[name].origin = (name, cart_mass if name == "force" else None, co, T)
     return out
 
 

@@ -42,16 +42,25 @@ from common.errors import PlanError
 from .flat_output import Constant
 from .gevrey import GevreyStep, gevrey_step
 from .limits import Feasibility, Limits, check, quantities
-from .planner import AUTO_N_MAX, MotionPlan, Transfer, make_plan
+from .planner import AUTO_N_MAX, MotionPlan, Signals, Transfer, make_plan
+from .superposition import StepTable, superpose
 
 MAX_STEPS = 400
+EXCHANGE_STRIDE = 25  # the first subset of the constraint exchange: every 25th grid time
+EXCHANGE_TOL = 1e-9  # a row is violated when it exceeds its bound by this much of its own size
+EXCHANGE_MAXITER = 20000  # simplex iterations of one relaxation (deterministic, unlike a time limit)
 
 
 class ShapedPlan(MotionPlan):
-    """The plan of the flat output p = p_0 + (p_T - p_0) sum a_i U((t - t_i)/w) (module docstring)."""
+    """The plan of the flat output p = p_0 + (p_T - p_0) sum a_i U((t - t_i)/w) (module docstring).
 
-    def __init__(self, beam, s: float, w: float, shifts, weights, start: float, end: float, step_plan: MotionPlan):
-        self.w, self.s = float(w), float(s)
+    ``table``: evaluate the limited quantities and :meth:`signals` by superposing a checked table of the
+    step plan (fmu_planner.superposition, within 5e-13 of each step signal's largest value); False:
+    the direct series for every (step, time) pair, the reference the table is tested against."""
+
+    def __init__(self, beam, s: float, w: float, shifts, weights, start: float, end: float, step_plan: MotionPlan,
+                 table: bool = True):
+        self.w, self.s, self.table = float(w), float(s), bool(table)
         self.shifts = np.asarray(shifts, dtype=float)
         self.weights = np.asarray(weights, dtype=float)
         self.p_start, self.p_end = float(start), float(end)
@@ -80,6 +89,42 @@ class ShapedPlan(MotionPlan):
             for n in range(order + 1):
                 out[n] += np.bincount(j, weights=contrib[n], minlength=t.size)
         return out
+
+    def _step_table(self, key, signals) -> StepTable:
+        """The step plan's table of ``signals()`` (shared by every shaped plan of the same step plan)."""
+        cache = self.step_plan.__dict__.setdefault("_superposition_tables", {})
+        if key not in cache:
+            cache[key] = StepTable(self.step_plan, signals())
+        return cache[key]
+
+    def _superposed(self, table: StepTable, j: int, t) -> np.ndarray:
+        t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, self.T)
+        return superpose(table, j, t, self.shifts, self.weights, self.p_start, self.p_end)
+
+    def quantity_values(self, quantity, t, extra_derivative: int = 0):
+        """A limited quantity (fmu_planner.limits.quantities of this plan) and its first derivative from
+        the step plan's table; None (the caller evaluates the series) for anything else."""
+        origin = quantity.origin
+        if (not self.table or origin is None or extra_derivative not in (0, 1) or origin[2] is not self.coefficients
+                or origin[3] != self.T):
+            return None
+        name, cart_mass = origin[0], origin[1]
+
+        def signals():
+            q = quantities(self.step_plan, [name], cart_mass)[name]
+            return [[(b, d + e) for b, d in q.terms] for e in (0, 1)]
+
+        return self._superposed(self._step_table(("quantity", name, cart_mass), signals), extra_derivative, t)
+
+    def signals(self, t) -> Signals:
+        if not self.table:
+            return super().signals(t)
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        c = self.step_plan._c
+        table = self._step_table(("signals",), lambda: [[(c["input"], 0)], [(c["input"], 1)], [(c["input"], 2)],
+                                                         [(c["tip"], 0)], [(c["tip_slope"], 0)]])
+        f, f_dot, f_ddot, tip, slope = (self._superposed(table, j, t) for j in range(5))
+        return Signals(t=t, f=f, f_dot=f_dot, f_ddot=f_ddot, tip=tip, tip_slope=slope)
 
     def sample_points(self) -> np.ndarray:
         """The shifts, and for sharp steps (s < 1.3) each step's transition points."""
@@ -128,11 +173,78 @@ class _Table:
         return out
 
 
+class _Result:
+    def __init__(self, status: int, x=None):
+        self.status, self.x = status, x
+
+
+class _Relaxation:
+    """min cost x subject to A_ub[rows] x <= b_ub[rows], A_eq x = b_eq, bounds, for a growing set of rows.
+
+    With scipy's bundled HiGHS bindings the model is kept and each call adds only the new rows, so the
+    dual simplex restarts from the previous optimal basis (a few iterations); without them (another
+    scipy), every call is a fresh scipy.optimize.linprog. Status as linprog's: 0 optimal,
+    2 infeasible, anything else a failure (e.g. ``EXCHANGE_MAXITER`` simplex iterations)."""
+
+    def __init__(self, cost, A_ub, b_ub, A_eq, b_eq, bounds):
+        self.cost, self.A_ub, self.b_ub, self.A_eq, self.b_eq, self.bounds = cost, A_ub, b_ub, A_eq, b_eq, bounds
+        self.have = np.zeros(len(b_ub), dtype=bool)
+        self.highs = None
+        try:
+            from scipy.optimize._highspy import _core
+        except ImportError:  # pragma: no cover - another scipy: linprog for every relaxation
+            return
+        try:
+            self.core, inf = _core, _core.kHighsInf
+            h = _core._Highs()
+            h.setOptionValue("output_flag", False)
+            h.setOptionValue("simplex_iteration_limit", EXCHANGE_MAXITER)
+            lp = _core.HighsLp()
+            n = len(cost)
+            lp.num_col_, lp.num_row_ = n, len(b_eq)
+            lp.col_cost_ = np.asarray(cost, dtype=float)
+            lp.col_lower_ = np.array([-inf if lo is None else lo for lo, _ in bounds], dtype=float)
+            lp.col_upper_ = np.array([inf if hi is None else hi for _, hi in bounds], dtype=float)
+            lp.row_lower_ = lp.row_upper_ = np.asarray(b_eq, dtype=float)
+            lp.a_matrix_.format_ = _core.MatrixFormat.kRowwise
+            lp.a_matrix_.num_col_, lp.a_matrix_.num_row_ = n, len(b_eq)
+            lp.a_matrix_.start_ = np.arange(len(b_eq) + 1, dtype=np.int32) * n
+            lp.a_matrix_.index_ = np.tile(np.arange(n, dtype=np.int32), len(b_eq))
+            lp.a_matrix_.value_ = np.ascontiguousarray(A_eq, dtype=float).ravel()
+            if h.passModel(lp) != _core.HighsStatus.kOk:
+                return
+            self.highs, self.inf = h, inf
+        except (AttributeError, TypeError, RuntimeError):  # pragma: no cover - bindings of another shape
+            self.highs = None
+
+    def solve(self, rows) -> _Result:
+        if self.highs is None:
+            res = scipy.optimize.linprog(self.cost, A_ub=self.A_ub[rows], b_ub=self.b_ub[rows], A_eq=self.A_eq,
+                                         b_eq=self.b_eq, bounds=self.bounds, method="highs",
+                                         options={"maxiter": EXCHANGE_MAXITER})
+            return _Result(res.status, res.x)
+        new = np.flatnonzero(rows & ~self.have)
+        self.have[new] = True
+        core, h, n = self.core, self.highs, len(self.cost)
+        if new.size:
+            h.addRows(new.size, np.full(new.size, -self.inf), self.b_ub[new], new.size * n,
+                      np.arange(new.size, dtype=np.int32) * n, np.tile(np.arange(n, dtype=np.int32), new.size),
+                      np.ascontiguousarray(self.A_ub[new]).ravel())
+        h.run()
+        status = h.getModelStatus()
+        if status == core.HighsModelStatus.kOptimal:
+            return _Result(0, np.array(h.getSolution().col_value))
+        if status == core.HighsModelStatus.kInfeasible:
+            return _Result(2)
+        return _Result(4)
+
+
 class ShapedDesigner:
     """Builds shaped plans of a given (s, w, K) for one beam, move and limits."""
 
     def __init__(self, beam, start: float, end: float, limits: Limits, s: float = 1.5, w: float = 0.3,
-                 per_width: int = 32, gf=None, grid: int = 2500, robust_frequencies=(), table_samples: int = 6001):
+                 per_width: int = 32, gf=None, grid: int = 2500, robust_frequencies=(), table_samples: int = 6001,
+                 exchange: bool = True):
         if not limits:
             raise PlanError("a shaped plan needs at least one limit: add a [limits] table")
         if not (isinstance(per_width, int) and 1 <= per_width <= 100):
@@ -145,10 +257,12 @@ class ShapedDesigner:
         qs = quantities(self.step, names, limits.cart_mass)
         self.tables = {n: _Table(self.step, qs[n], table_samples, 1.0 if n == "position" else 0.0) for n in names}
         self.evaluations = 0
+        self.exchange, self._warm, self.fallbacks = bool(exchange), None, 0
 
-    def _lp(self, T: float, shrink: float = 1.0, extra=()):
+    def _lp(self, T: float, shrink: float = 1.0, extra=(), exchange: bool | None = None):
         """(z, weights) of the linear programme for duration T (z = inf if infeasible); ``extra``:
-        more constraint times besides the uniform grid."""
+        more constraint times besides the uniform grid. ``exchange`` (default: the designer's): solve it
+        by constraint exchange (:meth:`_solve_exchange`) instead of handing HiGHS every grid row."""
         w = self.w
         if T <= w:
             return math.inf, None
@@ -177,11 +291,63 @@ class ShapedDesigner:
             b_eq += [0.0, 0.0]
         cost = np.r_[np.zeros(K), 1.0]
         self.evaluations += 1
-        res = scipy.optimize.linprog(cost, A_ub=np.vstack(A_ub), b_ub=np.concatenate(b_ub), A_eq=np.array(A_eq),
-                                     b_eq=np.array(b_eq), bounds=[(None, None)] * K + [(0, None)], method="highs")
+        A_ub, b_ub, A_eq, b_eq = np.vstack(A_ub), np.concatenate(b_ub), np.array(A_eq), np.array(b_eq)
+        bounds = [(None, None)] * K + [(0, None)]
+        if self.exchange if exchange is None else exchange:
+            must = ~np.isin(tj, np.linspace(0.0, T, self.grid))
+            res = self._solve_exchange(cost, A_ub, b_ub, A_eq, b_eq, bounds, len(tj), tj / T, must)
+        else:
+            res = scipy.optimize.linprog(cost, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=b_eq, bounds=bounds,
+                                         method="highs")
         if res.status != 0:
             return math.inf, None
         return float(res.x[-1]), (shifts, res.x[:K])
+
+    def _solve_exchange(self, cost, A_ub, b_ub, A_eq, b_eq, bounds, n_grid, frac, must):
+        """The linear programme over every row of A_ub, solved on a subset of its rows: every
+        ``EXCHANGE_STRIDE``-th grid time, the extra times and the rows that bound the previous
+        programme's optimum (``frac``: each grid time / T, to map them across T), then the full grid is
+        evaluated (one matrix product) and the worst violated rows of each limit join the subset
+        until no row is violated by more than ``EXCHANGE_TOL`` of its scale. A relaxation whose optimum
+        satisfies every row is optimal for the full programme: the same z (to the solver's
+        tolerance). An infeasible relaxation means the full programme is infeasible; any other
+        failure falls back to the full programme."""
+        blocks = A_ub.shape[0] // n_grid
+        scale = np.maximum(np.abs(A_ub).max(axis=1), np.abs(b_ub))  # each row's own size
+        scale = np.where(scale > 0, scale, 1.0)
+        base = np.zeros(n_grid, dtype=bool)
+        base[::EXCHANGE_STRIDE] = True
+        base[[-1]] = True
+        base |= must  # the extra times
+        rows = np.tile(base, blocks)
+        A_s, b_s = A_ub / scale[:, None], b_ub / scale  # the same rows, each of size 1 (better conditioned)
+        if self._warm is not None:  # the rows that were active in the previous programme, at the same t / T
+            for block, fr in self._warm:
+                if block < blocks:
+                    rows[block * n_grid + min(int(np.searchsorted(frac, fr)), n_grid - 1)] = True
+        solver = _Relaxation(cost, A_s, b_s, A_eq, b_eq, bounds)
+        for _ in range(50):
+            res = solver.solve(rows)
+            if res.status == 2:
+                return res
+            if res.status != 0:  # e.g. the iteration limit (a stalling relaxation): the full programme
+                break
+            slack = A_s @ res.x - b_s
+            bad = (slack > EXCHANGE_TOL) & ~rows  # (the subset's own rows hold to the solver's tolerance)
+            if not bad.any():  # remember the rows that bound the optimum (the next T starts there)
+                self._warm = [(int(i // n_grid), float(frac[i % n_grid]))
+                              for i in np.flatnonzero(rows & (slack > -1e-9))]
+                return res
+            # per block, the local maxima of the violation and their neighbours
+            v = np.where(bad, slack, -np.inf).reshape(blocks, n_grid)
+            left = np.pad(v, ((0, 0), (1, 0)), constant_values=-np.inf)[:, :-1]
+            right = np.pad(v, ((0, 0), (0, 1)), constant_values=-np.inf)[:, 1:]
+            peak = np.isfinite(v) & (v >= left) & (v >= right)
+            peak = peak | np.pad(peak, ((0, 0), (1, 0)))[:, :-1] | np.pad(peak, ((0, 0), (0, 1)))[:, 1:]
+            rows |= peak.ravel()
+        self.fallbacks += 1
+        return scipy.optimize.linprog(cost, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=b_eq, bounds=bounds,
+                                      method="highs")
 
     def plan(self, T: float, shrink: float = 1.0, extra=()) -> tuple[float, ShapedPlan | None]:
         z, sol = self._lp(T, shrink, extra)

@@ -30,7 +30,7 @@ from common.errors import PlanError
 from symbolic.beam import load_toml, reject_unknown_keys
 from symbolic.generating import GeneratingFunctions
 
-from .peaks import Peaks, continuous_peaks
+from .peaks import Peaks, continuous_peaks, joint_peaks
 
 LIMIT_KEYS = ("position", "velocity", "acceleration", "jerk", "clamp_moment", "clamp_shear", "tip_deflection",
               "force")
@@ -243,10 +243,39 @@ def quantity_peaks(plan, quantity: Quantity, samples: int = 4001) -> Peaks:
                             extra=sample_points(plan))
 
 
-def signal_peaks(plan, samples: int = 4001) -> dict[str, Peaks]:
+def signal_peaks(plan, samples: int = 4001, joint: bool = True) -> dict[str, Peaks]:
     """Continuous peaks of f, f', f'', f''' over [0, T]."""
-    qs = quantities(plan, ("f", "f'", "f''", "f'''"))
-    return {name: quantity_peaks(plan, q, samples) for name, q in qs.items()}
+    return peaks_of(plan, quantities(plan, ("f", "f'", "f''", "f'''")), samples, joint)
+
+
+def _joint_evaluator(plan, qs: list[Quantity]):
+    """t, n -> (len(qs), n, t.size): the quantities and their first n - 1 derivatives from ONE
+    flat-output call (the arithmetic of Quantity.evaluate, term by term)."""
+    def evaluate(t, n):
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        top = max(2 * (len(b) - 1) + d for q in qs for b, d in q.terms) + n - 1
+        P = plan.flat_output(t, top)
+        out = np.zeros((len(qs), n, t.size))
+        for i, q in enumerate(qs):
+            for e in range(n):
+                for b, d in q.terms:
+                    k = d + e
+                    out[i, e] += (b[:, None] * P[k::2][: len(b)]).sum(axis=0) / plan.T**k
+        return out
+    return evaluate
+
+
+def peaks_of(plan, qs: dict[str, Quantity], samples: int = 4001, joint: bool = True) -> dict[str, Peaks]:
+    """Continuous peaks of several quantities of one plan. ``joint`` (plans evaluated by their series):
+    sampled and refined together (fmu_planner.peaks.joint_peaks, one flat-output call per step for all
+    of them); a plan with its own evaluation (a ShapedPlan's table), or joint=False: one
+    :func:`quantity_peaks` each (the reference)."""
+    if not joint or getattr(plan, "quantity_values", None) is not None or not qs:
+        return {name: quantity_peaks(plan, q, samples) for name, q in qs.items()}
+    names = list(qs)
+    found = joint_peaks(_joint_evaluator(plan, [qs[n] for n in names]), len(names), 0.0, plan.T, samples=samples,
+                        extra=sample_points(plan))
+    return dict(zip(names, found))
 
 
 # -- feasibility ---------------------------------------------------------------------------------
@@ -287,13 +316,14 @@ class Feasibility:
         return [name for name, m in self.relative_margin().items() if m <= tol]
 
 
-def check(plan, limits: Limits, samples: int = 4001) -> Feasibility:
-    """Peaks of every limited quantity of the plan against the limits."""
+def check(plan, limits: Limits, samples: int = 4001, joint: bool = True) -> Feasibility:
+    """Peaks of every limited quantity of the plan against the limits (``joint``: see :func:`peaks_of`)."""
     names = [name for name, _ in limits.items()]
     qs = quantities(plan, names, limits.cart_mass)
+    found = peaks_of(plan, qs, samples, joint)
     rows, peaks = [], {}
     for name, limit in limits.items():
-        pk = quantity_peaks(plan, qs[name], samples)
+        pk = found[name]
         peaks[name] = pk
         if name == "position":
             lo, hi = limit

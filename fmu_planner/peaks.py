@@ -188,11 +188,14 @@ def joint_peaks(evaluate: Callable[[np.ndarray, int], np.ndarray], count: int, t
 
 def _newton_roots(evaluate, js, a, b, ga, gb, max_steps: int = 100) -> np.ndarray:
     """Roots of q'_j in the brackets (a, b) with q'(a) q'(b) < 0: Newton on q' from the secant point,
-    a bisection step wherever Newton would leave the bracket; to 1e-15 max(1, |t|) (brentq's xtol)."""
+    a bisection step wherever Newton would leave the bracket; to 1e-15 max(1, |t|) (brentq's xtol) or
+    until a Newton step no longer halves the previous one (q' is then at its rounding noise, where the
+    value q, stationary at the root, no longer changes)."""
     a, b, ga, gb = (np.array(v, dtype=float) for v in (a, b, ga, gb))
     x = a - ga * (b - a) / (gb - ga)
     x = np.where((x > a) & (x < b), x, 0.5 * (a + b))
     active = np.ones(x.size, dtype=bool)
+    last = np.full(x.size, np.inf)  # the previous Newton step of each root
     for _ in range(max_steps):
         idx = np.flatnonzero(active)
         if idx.size == 0:
@@ -207,10 +210,13 @@ def _newton_roots(evaluate, js, a, b, ga, gb, max_steps: int = 100) -> np.ndarra
         with np.errstate(divide="ignore", invalid="ignore"):
             step = g / h
         new = x[idx] - step
-        inside = np.isfinite(new) & (new > a[idx]) & (new < b[idx])
+        inside = np.isfinite(new) & (new >= a[idx]) & (new <= b[idx])
+        moved = np.abs(step)
+        tol = 1e-15 * np.maximum(1.0, np.abs(x[idx])) + 4 * np.finfo(float).eps * np.abs(x[idx])
+        # converged, or at the rounding floor of q' (a Newton step no longer halves: noise, not error)
+        done = (g == 0) | (b[idx] - a[idx] <= tol) | (inside & ((moved <= tol) | (moved >= 0.5 * last[idx])))
+        last[idx] = np.where(inside, moved, np.inf)
         new = np.where(inside, new, 0.5 * (a[idx] + b[idx]))
-        tol = 1e-15 * np.maximum(1.0, np.abs(new)) + 4 * np.finfo(float).eps * np.abs(new)
-        done = (g == 0) | (np.abs(new - x[idx]) <= tol) | (b[idx] - a[idx] <= tol)
         x[idx] = np.where(g == 0, x[idx], new)
         active[idx[done]] = False
     return x

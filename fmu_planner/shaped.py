@@ -46,6 +46,7 @@ from .planner import AUTO_N_MAX, MotionPlan, Signals, Transfer, make_plan
 from .superposition import StepTable, superpose
 
 MAX_STEPS = 400
+FLAT_TABLE_ORDER = 3  # ShapedPlan.flat_output up to this order from the table (higher: the direct series)
 EXCHANGE_STRIDE = 25  # the first subset of the constraint exchange: every 25th grid time
 EXCHANGE_TOL = 1e-9  # a row is violated when it exceeds its bound by this much of its own size
 EXCHANGE_MAXITER = 20000  # simplex iterations of one relaxation (deterministic, unlike a time limit)
@@ -54,7 +55,8 @@ EXCHANGE_MAXITER = 20000  # simplex iterations of one relaxation (deterministic,
 class ShapedPlan(MotionPlan):
     """The plan of the flat output p = p_0 + (p_T - p_0) sum a_i U((t - t_i)/w) (module docstring).
 
-    ``table``: evaluate the limited quantities and :meth:`signals` by superposing a checked table of the
+    ``table``: evaluate the limited quantities, :meth:`signals` and the flat output up to its
+    FLAT_TABLE_ORDER-th derivative (the spectrum of fmu_planner.robust) by superposing a checked table of the
     step plan (fmu_planner.superposition, within 5e-13 of each step signal's largest value); False:
     the direct series for every (step, time) pair, the reference the table is tested against."""
 
@@ -71,6 +73,9 @@ class ShapedPlan(MotionPlan):
         self.step_plan = step_plan
 
     def flat_output(self, t, order: int) -> np.ndarray:
+        if self.table and order <= FLAT_TABLE_ORDER:  # p and its first derivatives from the step's table
+            table = self._step_table(("flat",), lambda: [[(np.ones(1), k)] for k in range(FLAT_TABLE_ORDER + 1)])
+            return np.array([self.T**n * self._superposed(table, n, t) for n in range(order + 1)])
         T, w = self.T, self.w
         t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, T)
         jump = self.p_end - self.p_start

@@ -62,13 +62,21 @@ def test_fastest_cli_prints_T_s_N_and_the_active_constraint(tmp_path, capsys):
     assert "needs a [limits] table" in capsys.readouterr().err
 
 
-@pytest.mark.slow
-def test_shaped_plan_is_faster_keeps_the_limits_and_its_series_converges(setup):
+@pytest.fixture(scope="module")
+def shaped(setup):
+    """The fastest shaped plan of Problem 2 (s = 1.9, w = 0.45) within the paper plan's peaks."""
     beam, transfer, limits, gf = setup
     des = ShapedDesigner(beam, 0.4, 0.0, limits, s=1.9, w=0.45, gf=gf)
-    res = des.fastest(T_hi=1.6)
+    return des, des.fastest(T_hi=1.6)
+
+
+@pytest.mark.slow
+def test_shaped_plan_is_faster_keeps_the_limits_and_its_series_converges(setup, shaped):
+    beam, transfer, limits, gf = setup
+    des, res = shaped
     plan = res.plan
     assert res.report.ok and _dense_ok(plan, limits)
+    assert res.T < 0.45 * transfer.T  # the paper's plan (T = 3) has these very peaks
     # 1 % shorter: the linear programme itself has no solution within the limits
     assert des._lp(0.99 * res.T)[0] > 1.0
     # the series converges: geometric decay of the step plan's terms, and N + 6 terms change f
@@ -80,7 +88,7 @@ def test_shaped_plan_is_faster_keeps_the_limits_and_its_series_converges(setup):
 
     more = make_plan(beam, Transfer(T=0.45, s=1.9, N=des.step.N + 6, start=0.0, end=1.0), gf=gf)
 
-    richer = ShapedPlan(beam, 1.9, 0.45, plan.shifts, plan.weights, 0.4, 0.0, more)
+    richer = ShapedPlan(beam, 1.9, 0.45, plan.shifts, plan.weights, 0.4, 0.0, more, table=False)
     t = np.linspace(0, plan.T, 2001)
     assert np.abs(richer.signals(t).f - plan.signals(t).f).max() < 1e-11
     # the weights form a proper move: sum 1, and A(0) = 1
@@ -88,14 +96,72 @@ def test_shaped_plan_is_faster_keeps_the_limits_and_its_series_converges(setup):
 
 
 @pytest.mark.slow
-def test_shaped_plan_rests_on_the_fe_plant_and_beats_ruckig_within_1_3(setup):
+def test_constraint_exchange_gives_the_full_grid_optimum(shaped):
+    """The linear programme solved by constraint exchange (the default) against HiGHS on every grid
+    row (exchange=False), at the duration found: the same z. Both are optimal to HiGHS's tolerances
+    (1e-7 on rows of unit size, so z to about K 1e-7 with K = 59 weights); the exchange stops only
+    when every grid row holds to 1e-9 of its size."""
+    des, res = shaped
+    z_exchange, (shifts, weights) = des._lp(res.T)
+    z_full, (shifts_full, _) = des._lp(res.T, exchange=False)
+    assert abs(z_exchange - z_full) <= 1e-5 * z_full and np.array_equal(shifts, shifts_full)
+    # the result's own programme had the check's extra times and a shrunk limit: never a smaller z
+    assert z_exchange <= res.lp_value + 1e-5 and res.lp_value <= 1.0
+
+
+@pytest.mark.slow
+def test_shaped_plan_table_agrees_with_the_direct_series(setup, shaped):
+    """A shaped plan's signals from the step plan's checked table (fmu_planner.superposition) against
+    the direct series for every (step, time) pair, at random times (none a table node), for every
+    limited quantity and its first derivative (what the peak finder uses) and every signal of
+    ShapedPlan.signals. The claim: each step signal Q within RTOL of its largest value, so the sum
+    within RTOL |p_T - p_0| sum |a_i| max|Q|; the direct sum carries rounding of that order too,
+    hence 2 RTOL."""
+    from fmu_planner.limits import LIMIT_KEYS
+    from fmu_planner.shaped import ShapedPlan
+    from fmu_planner.superposition import RTOL
+
+    beam, _, _, _ = setup
+    des, res = shaped
+    plan = res.plan
+    direct = ShapedPlan(beam, plan.s, plan.w, plan.shifts, plan.weights, 0.4, 0.0, plan.step_plan, table=False)
+    t = np.sort(np.random.default_rng(15).uniform(0.0, plan.T, 1500))
+    bound = 2 * RTOL * 0.4 * np.abs(plan.weights).sum()
+    fast_q, slow_q = quantities(plan, LIMIT_KEYS, 2.0), quantities(direct, LIMIT_KEYS, 2.0)
+    tables = plan.step_plan._superposition_tables
+    for name in LIMIT_KEYS:
+        table = tables.get(("quantity", name, 2.0 if name == "force" else None))
+        for e in (0, 1):
+            ours = fast_q[name].evaluate(plan, t, e)
+            if table is None:
+                table = tables[("quantity", name, 2.0 if name == "force" else None)]
+            ref = slow_q[name].evaluate(direct, t, e)
+            assert np.abs(ours - ref).max() <= bound * table.scale[e], (name, e)
+        assert table.error <= RTOL and not table.direct.any()
+    ours, ref = plan.signals(t), direct.signals(t)
+    table = tables[("signals",)]
+    for j, field in enumerate(("f", "f_dot", "f_ddot", "tip", "tip_slope")):
+        assert np.abs(getattr(ours, field) - getattr(ref, field)).max() <= bound * table.scale[j], field
+    # the flat output p and its first derivatives (robust.flat_output_spectrum uses p')
+    fast_p, slow_p = plan.flat_output(t, 3), direct.flat_output(t, 3)
+    table = tables[("flat",)]
+    for n, (a, b) in enumerate(zip(fast_p, slow_p)):
+        assert np.abs(a - b).max() <= bound * table.scale[n] * plan.T**n, n
+    # the table is really used (the direct route is another code path), and outside [0, T] the plan holds
+    assert fast_q["jerk"].evaluate(direct, t[:3]).shape == (3,) and plan.table and not direct.table
+    ends = plan.signals(np.array([-1.0, 0.0, plan.T, plan.T + 1]))
+    assert np.allclose(ends.f, [0.4, 0.4, 0.0, 0.0], rtol=0, atol=1e-15) and np.all(np.abs(ends.f_dot) < 1e-15)
+
+
+@pytest.mark.slow
+def test_shaped_plan_rests_on_the_fe_plant_and_beats_ruckig_within_1_3(setup, shaped):
     """The goal: residual <= 1e-8 m on the Hermite FE plant (n = 50) in <= 1.3x Ruckig's duration."""
     ruckig = pytest.importorskip("ruckig", reason="Ruckig (optional extra 'compare') is not installed")
     from integration.comparison import PlanCart, RuckigCart, residual
     from plant import HermiteBeam
 
     beam, transfer, limits, gf = setup
-    res = ShapedDesigner(beam, 0.4, 0.0, limits, s=1.9, w=0.45, gf=gf).fastest(T_hi=1.6)
+    _, res = shaped
     rk = RuckigCart(0.4, 0.0, limits.velocity, limits.acceleration, limits.jerk)
     assert ruckig and res.T <= 1.3 * rk.duration
     r50 = residual(HermiteBeam(beam, 50), PlanCart(res.plan), 0.0, dt=1e-3)

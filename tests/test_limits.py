@@ -5,7 +5,7 @@ import pytest
 
 from fmu_planner.flat_output import PlanError
 from fmu_planner.limits import LIMIT_KEYS, Limits, check, load_limits, quantities, signal_peaks
-from fmu_planner.peaks import continuous_peaks
+from fmu_planner.peaks import continuous_peaks, joint_peaks
 from fmu_planner.planner import Transfer, make_plan, problem
 from integration.cli import main
 from plant import HermiteBeam, simulate
@@ -52,6 +52,46 @@ def test_peak_finder_on_a_known_signal():
     # a coarse grid alone would be visibly off
     coarse = f(np.linspace(0, 2, 101))
     assert ref_max - coarse.max() > 1e-6
+
+
+def test_joint_peak_finder_on_known_signals():
+    """joint_peaks refines several signals together (Newton on q' with q''): the same extrema as a
+    dense grid, to rounding, and true stationary points."""
+    fs = [lambda t: np.sin(7 * t) + 0.3 * np.cos(23 * t), lambda t: np.exp(-t) * np.sin(11 * t)]
+    dfs = [lambda t: 7 * np.cos(7 * t) - 6.9 * np.sin(23 * t),
+           lambda t: np.exp(-t) * (11 * np.cos(11 * t) - np.sin(11 * t))]
+    d2fs = [lambda t: -49 * np.sin(7 * t) - 158.7 * np.cos(23 * t),
+            lambda t: np.exp(-t) * (-120 * np.sin(11 * t) - 22 * np.cos(11 * t))]
+
+    def evaluate(t, n):
+        return np.array([[f(t) for f in (f0, f1, f2)[:n]] for f0, f1, f2 in zip(fs, dfs, d2fs)])
+
+    found = joint_peaks(evaluate, 2, 0.0, 2.0, samples=101)
+    for f, df, pk in zip(fs, dfs, found):
+        ref_max, ref_min = _dense_reference(f, 2.0)
+        assert abs(pk.max - ref_max) <= 1e-12 and abs(pk.min - ref_min) <= 1e-12
+        alone = continuous_peaks(f, 0.0, 2.0, dfun=df, samples=101)
+        assert abs(pk.max - alone.max) <= 1e-15 and abs(pk.min - alone.min) <= 1e-15
+        assert abs(df(np.array([pk.t_max]))[0]) < 1e-9 and abs(df(np.array([pk.t_min]))[0]) < 1e-9
+
+
+@pytest.mark.parametrize("which", ["plan2", "short_plan"])
+def test_joint_check_agrees_with_the_per_quantity_peaks(which, request):
+    """check(joint=True), every quantity refined together, against the per-quantity Brent refinement
+    (joint=False): both take the same candidates and converge on the same roots of q', where q is
+    stationary, so the peaks agree to the rounding of the series (1e-14 of each signal's peak)."""
+    plan = request.getfixturevalue(which)
+    limits = Limits(position=(-1, 1), velocity=1, acceleration=1, jerk=1, clamp_moment=1, clamp_shear=1,
+                    tip_deflection=1, force=1, cart_mass=CART_MASS)
+    fast, ref = check(plan, limits), check(plan, limits, joint=False)
+    for name in LIMIT_KEYS:
+        a, b = fast.peaks[name], ref.peaks[name]
+        assert abs(a.max - b.max) <= 1e-14 * b.peak and abs(a.min - b.min) <= 1e-14 * b.peak, name
+    assert [r.ok for r in fast.rows] == [r.ok for r in ref.rows]
+    sp, sp_ref = signal_peaks(plan), signal_peaks(plan, joint=False)
+    for name in sp:
+        assert abs(sp[name].max - sp_ref[name].max) <= 1e-14 * sp_ref[name].peak
+        assert abs(sp[name].min - sp_ref[name].min) <= 1e-14 * sp_ref[name].peak
 
 
 @pytest.mark.slow

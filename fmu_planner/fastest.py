@@ -50,8 +50,9 @@ def _resolution(T: float) -> float:
 
 
 class _Search:
-    def __init__(self, beam, transfer: Transfer, limits: Limits, gf, samples: int):
+    def __init__(self, beam, transfer: Transfer, limits: Limits, gf, samples: int, joint: bool = True):
         self.beam, self.transfer, self.limits, self.gf, self.samples = beam, transfer, limits, gf, samples
+        self.joint = joint
         self.evaluations = 0
 
     def feasible(self, T: float, s: float):
@@ -62,7 +63,7 @@ class _Search:
             return None
         with np.errstate(over="ignore", invalid="ignore"):
             try:
-                report = check(plan, self.limits, self.samples)
+                report = check(plan, self.limits, self.samples, self.joint)
             except ValueError:  # a non-finite signal: the series is unusable at this T
                 return None
         return (plan, report) if report.ok else None
@@ -96,8 +97,9 @@ class _Search:
 
 
 def fastest(beam, transfer: Transfer, limits: Limits, s_range: tuple[float, float] = S_RANGE,
-            s_step: float = 0.1, samples: int = 2001, gf=None) -> FastestResult:
-    """Shortest T and best s in s_range such that every limit holds (see the module docstring)."""
+            s_step: float = 0.1, samples: int = 2001, gf=None, joint: bool = True) -> FastestResult:
+    """Shortest T and best s in s_range such that every limit holds (see the module docstring).
+    joint=False: each limit's peaks refined on their own (fmu_planner.limits.peaks_of; the baseline)."""
     if not limits:
         raise PlanError("--fastest needs at least one limit: add a [limits] table")
     lo_s, hi_s = (float(v) for v in s_range)
@@ -107,7 +109,7 @@ def fastest(beam, transfer: Transfer, limits: Limits, s_range: tuple[float, floa
         raise PlanError(f"s step = {s_step!r}: must be a finite number > 0")
     if gf is None:
         gf = generating_functions(beam, N=AUTO_N_MAX, digits=30)
-    search = _Search(beam, transfer, limits, gf, samples)
+    search = _Search(beam, transfer, limits, gf, samples, joint)
     grid = np.unique(np.r_[np.arange(lo_s, hi_s, s_step), hi_s])
     curve: dict[float, tuple[float, object]] = {}
     guess = transfer.T
@@ -139,7 +141,7 @@ def fastest(beam, transfer: Transfer, limits: Limits, s_range: tuple[float, floa
     best_s = min(curve, key=lambda s: curve[s][0])
     T, (plan, report) = curve[best_s]
     # the final report at the full sample density
-    report = check(plan, limits, 4001)
+    report = check(plan, limits, 4001, joint)
     return FastestResult(plan=plan, T=T, s=best_s, N=plan.N, report=report, evaluations=search.evaluations,
                          curve=sorted((s, v[0]) for s, v in curve.items()))
 

@@ -17,6 +17,11 @@ so any limit |q(t)| <= q_max is a linear constraint on the weights a. For a give
 come from a linear programme (HiGHS): minimise z subject to |q(t_j)| <= z q_max on a dense grid
 t_j, sum a_i = 1 and the optional robustness equalities below; T is bisected to the shortest with
 z <= 1, and the continuous peaks of the result are then checked exactly (fmu_planner.limits).
+The programme is solved by constraint exchange (ShapedDesigner._solve_exchange): HiGHS sees a
+subset of the grid rows, the full grid is evaluated by one matrix product, the violated rows join,
+until none is violated, which makes the relaxed optimum the full-grid optimum (exchange=False hands
+HiGHS every row, the reference). The same linearity makes every signal of a shaped plan a sum of
+table look-ups of the one step plan Q_w (fmu_planner.superposition; table=False: the direct series).
 In the frequency domain this is an input shaper built into the flat output: the spectrum of f is
 C(-omega^2) P(omega) with C(lambda) = sum c_l lambda^l vanishing at every natural frequency of
 the nominal beam, and P(omega) = P_w(omega) A(omega), A(omega) = sum a_i exp(-i omega t_i).
@@ -249,7 +254,7 @@ class ShapedDesigner:
 
     def __init__(self, beam, start: float, end: float, limits: Limits, s: float = 1.5, w: float = 0.3,
                  per_width: int = 32, gf=None, grid: int = 2500, robust_frequencies=(), table_samples: int = 6001,
-                 exchange: bool = True):
+                 exchange: bool = True, table: bool = True):
         if not limits:
             raise PlanError("a shaped plan needs at least one limit: add a [limits] table")
         if not (isinstance(per_width, int) and 1 <= per_width <= 100):
@@ -262,7 +267,9 @@ class ShapedDesigner:
         qs = quantities(self.step, names, limits.cart_mass)
         self.tables = {n: _Table(self.step, qs[n], table_samples, 1.0 if n == "position" else 0.0) for n in names}
         self.evaluations = 0
-        self.exchange, self._warm, self.fallbacks = bool(exchange), None, 0
+        # exchange=False: HiGHS on every grid row; table=False: the plans' signals by the direct series
+        # (today's methods before the issue-15 speed-up, kept as the references of tests and benchmarks)
+        self.exchange, self.table, self._warm, self.fallbacks = bool(exchange), bool(table), None, 0
 
     def _lp(self, T: float, shrink: float = 1.0, extra=(), exchange: bool | None = None):
         """(z, weights) of the linear programme for duration T (z = inf if infeasible); ``extra``:
@@ -358,7 +365,8 @@ class ShapedDesigner:
         z, sol = self._lp(T, shrink, extra)
         if sol is None:
             return z, None
-        return z, ShapedPlan(self.beam, self.s, self.w, sol[0], sol[1], self.start, self.end, self.step)
+        return z, ShapedPlan(self.beam, self.s, self.w, sol[0], sol[1], self.start, self.end, self.step,
+                             table=self.table)
 
     def fastest(self, T_hi: float | None = None, rel_tol: float = 1e-3, abs_tol: float = 1e-3) -> ShapedResult:
         """Shortest T with z <= 1 on the grid (bisection), then the exact continuous check. Where the

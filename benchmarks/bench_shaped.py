@@ -1,0 +1,155 @@
+"""Benchmark the shaped, robust and plain-Gevrey fastest planners: today's method beside the baseline.
+
+Problem 2 within the peaks of the paper's plan (T = 3, s = 1.5), the case of tests/test_fastest.py:
+``ShapedDesigner(beam, 0.4, 0.0, limits, s=1.9, w=0.45).fastest(T_hi=1.6)``. Each row is CPU time
+(time.process_time, the best of --repeat runs) of the baseline and of the new method, measured in this
+run, and their ratio:
+
+- LP search: the linear programmes at every duration the bisection visits; baseline HiGHS on every
+  grid row (exchange=False), new the constraint exchange with a warm-started relaxation;
+- check: the exact continuous check of the final plan; baseline the direct series for every
+  (step, time) pair (ShapedPlan table=False), new the step plan's checked table (its build included:
+  a fresh step plan each run);
+- fastest: the whole search, baseline exchange=False and table=False;
+- Gevrey fastest (fmu_planner.fastest.fastest, s in [1.8, 1.95]): baseline per-quantity Brent
+  refinement of the peaks (joint=False), new joint Newton refinement;
+- with --robust: the robust plan of tests/test_robust.py (m +-5 %, points = 2), whole search.
+
+Each pair must give the same T (bit for bit: the bisection takes the same decisions); the script
+says so. OPENBLAS_NUM_THREADS=1 is set before numpy loads.
+
+    python benchmarks/bench_shaped.py [--repeat 1] [--robust] [--skip-baseline]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+
+def cpu_timed(fn, repeat: int):
+    """(shortest CPU time of ``repeat`` calls of fn(), the last call's result)."""
+    best, result = float("inf"), None
+    for _ in range(repeat):
+        t0 = time.process_time()
+        result = fn()
+        best = min(best, time.process_time() - t0)
+    return best, result
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeat", type=int, default=1)
+    parser.add_argument("--robust", action="store_true", help="also the robust plan (its baseline takes ~50 s)")
+    parser.add_argument("--skip-baseline", action="store_true", help="only the new methods (no ratios)")
+    args = parser.parse_args()
+
+    from fmu_planner.fastest import fastest
+    from fmu_planner.limits import Limits, check, signal_peaks
+    from fmu_planner.planner import AUTO_N_MAX, Transfer, make_plan, problem
+    from fmu_planner.robust import Robust, robust_frequencies
+    from fmu_planner.shaped import ShapedDesigner, ShapedPlan, default_width
+    from symbolic.generating import generating_functions
+
+    beam, transfer = problem(2)
+    pk = signal_peaks(make_plan(beam, transfer))
+    limits = Limits(velocity=pk["f'"].peak, acceleration=pk["f''"].peak, jerk=pk["f'''"].peak)
+    gf = generating_functions(beam, N=AUTO_N_MAX, digits=30)
+    rows = []
+
+    def row(what, base, new, same=""):
+        ratio = f"{base / new:8.1f}x" if base is not None and new > 0 else "        "
+        text = f"  {what:<44}{'' if base is None else f'{base:9.3f} s':>11}{new:9.3f} s {ratio}  {same}"
+        rows.append(text)
+        print(text, flush=True)
+
+    def designer(**kw):
+        return ShapedDesigner(beam, 0.4, 0.0, limits, s=1.9, w=0.45, gf=gf, **kw)
+
+    print("Problem 2, shaped s = 1.9, w = 0.45, T_hi = 1.6 (CPU seconds)")
+    print(f"  {'':<44}{'baseline':>11}{'new':>11}{'ratio':>9}")
+    # the durations the bisection visits (recorded from one run of the new search)
+    probe = designer()
+    visited = []
+    lp = probe._lp
+    probe._lp = lambda T, *a, **k: visited.append(T) or lp(T, *a, **k)
+    probe.fastest(T_hi=1.6)
+    Ts = visited
+    def search(exchange):
+        des = designer(exchange=exchange)  # its tables are built outside the timing
+        t0 = time.process_time()
+        z = [des._lp(T)[0] for T in Ts]
+        return time.process_time() - t0, z
+
+    new_t, new_z = min((search(True) for _ in range(args.repeat)), key=lambda r: r[0])
+    base_t, same = None, ""
+    if not args.skip_baseline:
+        base_t, base_z = min((search(False) for _ in range(args.repeat)), key=lambda r: r[0])
+        worst = max(abs(a - b) / b for a, b in zip(new_z, base_z) if b != float("inf"))
+        sides = all((a <= 1) == (b <= 1) for a, b in zip(new_z, base_z))
+        same = f"z agrees to {worst:.1e} (relative), on the same side of 1: {sides}"
+    row(f"LP search ({len(Ts)} programmes)", base_t, new_t, same)
+
+    res = designer().fastest(T_hi=1.6)
+    plan = res.plan
+
+    def fresh(table):
+        step = make_plan(beam, Transfer(T=0.45, s=1.9, N="auto", start=0.0, end=1.0), gf=gf)
+        return ShapedPlan(beam, 1.9, 0.45, plan.shifts, plan.weights, 0.4, 0.0, step, table=table)
+
+    def timed_check(table):
+        p = fresh(table)
+        t0 = time.process_time()
+        rep = check(p, limits)
+        return time.process_time() - t0, rep
+
+    new_t, new_rep = min((timed_check(True) for _ in range(args.repeat)), key=lambda r: r[0])
+    base_t, same = None, ""
+    if not args.skip_baseline:
+        base_t, base_rep = min((timed_check(False) for _ in range(args.repeat)), key=lambda r: r[0])
+        worst = max(abs(a.peak - b.peak) / b.peak for a, b in zip(new_rep.rows, base_rep.rows))
+        same = f"peaks agree to {worst:.1e} (relative)"
+    row("check of the final plan (table built in it)", base_t, new_t, same)
+
+    new_t, new_res = cpu_timed(lambda: designer().fastest(T_hi=1.6), args.repeat)
+    base_t, same = None, ""
+    if not args.skip_baseline:
+        base_t, base_res = cpu_timed(lambda: designer(exchange=False, table=False).fastest(T_hi=1.6), args.repeat)
+        same = f"T = {new_res.T!r} (baseline {base_res.T!r}, same: {new_res.T == base_res.T})"
+    row("fastest (whole search)", base_t, new_t, same)
+    new_t, new_res = cpu_timed(lambda: designer().fastest(), args.repeat)
+    row("fastest, T_hi = 4 w (integration.comparison's call)", None, new_t, f"T = {new_res.T!r}")
+
+    print("Problem 2, Gevrey step, s in [1.8, 1.95] (fmu_planner.fastest)")
+    new_t, new_res = cpu_timed(lambda: fastest(beam, transfer, limits, s_range=(1.8, 1.95), s_step=0.05, gf=gf),
+                               args.repeat)
+    base_t, same = None, ""
+    if not args.skip_baseline:
+        base_t, base_res = cpu_timed(lambda: fastest(beam, transfer, limits, s_range=(1.8, 1.95), s_step=0.05, gf=gf,
+                                                     joint=False), args.repeat)
+        same = (f"T = {new_res.T!r}, s = {new_res.s:.6f} (same T, s and T_min(s) curve: "
+                f"{(new_res.T, new_res.s, new_res.curve) == (base_res.T, base_res.s, base_res.curve)})")
+    row(f"fastest ({new_res.evaluations} plans tried)", base_t, new_t, same)
+
+    if args.robust:
+        print("robust (m +-5 %, points = 2), shaped s = 1.9 (fmu_planner.robust / shaped_fastest)")
+        lim = Limits(velocity=0.578141, acceleration=2.51921, jerk=29.0674)
+        freqs = robust_frequencies(beam, Robust({"m": 0.05}, points=2))
+        w = default_width(lim, -0.4)
+
+        def robust(**kw):
+            return ShapedDesigner(beam, 0.4, 0.0, lim, s=1.9, w=w, gf=gf, robust_frequencies=freqs, **kw).fastest()
+
+        new_t, new_res = cpu_timed(robust, args.repeat)
+        base_t, same = None, ""
+        if not args.skip_baseline:
+            base_t, base_res = cpu_timed(lambda: robust(exchange=False, table=False), args.repeat)
+            same = f"T = {new_res.T!r} (same: {new_res.T == base_res.T})"
+        row("robust fastest (whole search)", base_t, new_t, same)
+
+
+if __name__ == "__main__":
+    main()

@@ -55,6 +55,7 @@ FLAT_TABLE_ORDER = 3  # ShapedPlan.flat_output up to this order from the table (
 EXCHANGE_STRIDE = 25  # the first subset of the constraint exchange: every 25th grid time
 EXCHANGE_TOL = 1e-9  # a row is violated when it exceeds its bound by this much of its own size
 EXCHANGE_MAXITER = 20000  # simplex iterations of one relaxation (deterministic, unlike a time limit)
+_BINDINGS = True  # keep one HiGHS model across the exchange (scipy's bundled bindings); False: linprog each time
 
 
 class ShapedPlan(MotionPlan):
@@ -200,6 +201,8 @@ class _Relaxation:
         self.cost, self.A_ub, self.b_ub, self.A_eq, self.b_eq, self.bounds = cost, A_ub, b_ub, A_eq, b_eq, bounds
         self.have = np.zeros(len(b_ub), dtype=bool)
         self.highs = None
+        if not _BINDINGS:
+            return
         try:
             from scipy.optimize._highspy import _core
         except ImportError:  # pragma: no cover - another scipy: linprog for every relaxation
@@ -228,18 +231,26 @@ class _Relaxation:
             self.highs = None
 
     def solve(self, rows) -> _Result:
-        if self.highs is None:
-            res = scipy.optimize.linprog(self.cost, A_ub=self.A_ub[rows], b_ub=self.b_ub[rows], A_eq=self.A_eq,
-                                         b_eq=self.b_eq, bounds=self.bounds, method="highs",
-                                         options={"maxiter": EXCHANGE_MAXITER})
-            return _Result(res.status, res.x)
+        if self.highs is not None:
+            try:
+                return self._solve_kept(rows)
+            except (AttributeError, TypeError, RuntimeError, ValueError):  # pragma: no cover - other bindings
+                self.highs = None
+        res = scipy.optimize.linprog(self.cost, A_ub=self.A_ub[rows], b_ub=self.b_ub[rows], A_eq=self.A_eq,
+                                     b_eq=self.b_eq, bounds=self.bounds, method="highs",
+                                     options={"maxiter": EXCHANGE_MAXITER})
+        return _Result(res.status, res.x)
+
+    def _solve_kept(self, rows) -> _Result:
         new = np.flatnonzero(rows & ~self.have)
         self.have[new] = True
         core, h, n = self.core, self.highs, len(self.cost)
         if new.size:
-            h.addRows(new.size, np.full(new.size, -self.inf), self.b_ub[new], new.size * n,
-                      np.arange(new.size, dtype=np.int32) * n, np.tile(np.arange(n, dtype=np.int32), new.size),
-                      np.ascontiguousarray(self.A_ub[new]).ravel())
+            added = h.addRows(new.size, np.full(new.size, -self.inf), self.b_ub[new], new.size * n,
+                              np.arange(new.size, dtype=np.int32) * n, np.tile(np.arange(n, dtype=np.int32), new.size),
+                              np.ascontiguousarray(self.A_ub[new]).ravel())
+            if added != core.HighsStatus.kOk:
+                raise RuntimeError("HiGHS refused the rows")
         h.run()
         status = h.getModelStatus()
         if status == core.HighsModelStatus.kOptimal:

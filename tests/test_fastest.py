@@ -96,7 +96,7 @@ def test_shaped_plan_is_faster_keeps_the_limits_and_its_series_converges(setup, 
 
 
 @pytest.mark.slow
-def test_constraint_exchange_gives_the_full_grid_optimum(shaped):
+def test_constraint_exchange_gives_the_full_grid_optimum(shaped, monkeypatch):
     """The linear programme solved by constraint exchange (the default) against HiGHS on every grid
     row (exchange=False), at the duration found: the same z. Both are optimal to HiGHS's tolerances
     (1e-7 on rows of unit size, so z to about K 1e-7 with K = 59 weights); the exchange stops only
@@ -105,6 +105,11 @@ def test_constraint_exchange_gives_the_full_grid_optimum(shaped):
     z_exchange, (shifts, weights) = des._lp(res.T)
     z_full, (shifts_full, _) = des._lp(res.T, exchange=False)
     assert abs(z_exchange - z_full) <= 1e-5 * z_full and np.array_equal(shifts, shifts_full)
+    # without scipy's bundled HiGHS bindings every relaxation is a fresh linprog: the same optimum
+    import fmu_planner.shaped as shaped_module
+
+    monkeypatch.setattr(shaped_module, "_BINDINGS", False)
+    assert abs(des._lp(res.T)[0] - z_full) <= 1e-5 * z_full
     # the result's own programme had the check's extra times and a shrunk limit: never a smaller z
     assert z_exchange <= res.lp_value + 1e-5 and res.lp_value <= 1.0
 

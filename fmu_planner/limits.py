@@ -265,6 +265,14 @@ def _joint_evaluator(plan, qs: list[Quantity]):
     return evaluate
 
 
+def values_of(plan, qs: list[Quantity], t, n: int = 1) -> np.ndarray:
+    """(len(qs), n, t.size): the quantities and their first n - 1 time derivatives at t, every one from
+    the same flat-output call (the plan's own route, e.g. a ShapedPlan's table, where it has one)."""
+    if getattr(plan, "quantity_values", None) is not None:
+        return np.array([[q.evaluate(plan, t, e) for e in range(n)] for q in qs])
+    return _joint_evaluator(plan, qs)(t, n)
+
+
 def peaks_of(plan, qs: dict[str, Quantity], samples: int = 4001, joint: bool = True) -> dict[str, Peaks]:
     """Continuous peaks of several quantities of one plan. ``joint`` (plans evaluated by their series):
     sampled and refined together (fmu_planner.peaks.joint_peaks, one flat-output call per step for all

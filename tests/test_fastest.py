@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from fmu_planner.fastest import fastest, write_transfer
-from fmu_planner.limits import Limits, check, quantities, signal_peaks
+from fmu_planner.limits import Limits, check, quantities, signal_peaks, values_of
 from fmu_planner.planner import AUTO_N_MAX, load_config, make_plan, problem
 from fmu_planner.shaped import ShapedDesigner
 from symbolic.generating import generating_functions
@@ -24,8 +24,10 @@ def setup():
 def _dense_ok(plan, limits, n=60001):
     """Independent of the peak finder: the limits on a dense grid."""
     t = np.linspace(0, plan.T, n)
-    qs = quantities(plan, [name for name, _ in limits.items()])
-    return all(np.abs(qs[name].evaluate(plan, t)).max() <= lim * (1 + 1e-12) for name, lim in limits.items())
+    names = [name for name, _ in limits.items()]
+    qs = quantities(plan, names)
+    values = values_of(plan, [qs[name] for name in names], t)[:, 0]
+    return all(np.abs(v).max() <= lim * (1 + 1e-12) for v, (_, lim) in zip(values, limits.items()))
 
 
 @pytest.mark.slow

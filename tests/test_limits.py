@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from fmu_planner.flat_output import PlanError
-from fmu_planner.limits import LIMIT_KEYS, Limits, check, load_limits, quantities, signal_peaks
+from fmu_planner.limits import LIMIT_KEYS, Limits, check, load_limits, quantities, signal_peaks, values_of
 from fmu_planner.peaks import continuous_peaks, joint_peaks
 from fmu_planner.planner import Transfer, make_plan, problem
 from integration.cli import main
@@ -88,6 +88,13 @@ def test_joint_check_agrees_with_the_per_quantity_peaks(which, request):
         a, b = fast.peaks[name], ref.peaks[name]
         assert abs(a.max - b.max) <= 1e-14 * b.peak and abs(a.min - b.min) <= 1e-14 * b.peak, name
     assert [r.ok for r in fast.rows] == [r.ok for r in ref.rows]
+    # values_of (one flat-output call for all quantities) is Quantity.evaluate, term for term
+    t = np.linspace(0.0, plan.T, 301)
+    together = values_of(plan, [qs_ for qs_ in quantities(plan, LIMIT_KEYS, CART_MASS).values()], t, 2)
+    for i, q in enumerate(quantities(plan, LIMIT_KEYS, CART_MASS).values()):
+        for e in (0, 1):
+            alone = q.evaluate(plan, t, e)
+            assert np.abs(together[i, e] - alone).max() <= 1e-15 * np.abs(alone).max(), (q.name, e)
     sp, sp_ref = signal_peaks(plan), signal_peaks(plan, joint=False)
     for name in sp:
         assert abs(sp[name].max - sp_ref[name].max) <= 1e-14 * sp_ref[name].peak

@@ -249,8 +249,8 @@ class _Relaxation:
             added = h.addRows(new.size, np.full(new.size, -self.inf), self.b_ub[new], new.size * n,
                               np.arange(new.size, dtype=np.int32) * n, np.tile(np.arange(n, dtype=np.int32), new.size),
                               np.ascontiguousarray(self.A_ub[new]).ravel())
-            if added != core.HighsStatus.kOk:
-                raise RuntimeError("HiGHS refused the rows")
+            if added not in (core.HighsStatus.kOk, core.HighsStatus.kWarning):  # (a warning: entries below
+                raise RuntimeError("HiGHS refused the rows")  # 1e-9 of the unit row dropped, as linprog does)
         h.run()
         status = h.getModelStatus()
         if status == core.HighsModelStatus.kOptimal:

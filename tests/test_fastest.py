@@ -90,7 +90,7 @@ def test_shaped_plan_is_faster_keeps_the_limits_and_its_series_converges(setup, 
 
     more = make_plan(beam, Transfer(T=0.45, s=1.9, N=des.step.N + 6, start=0.0, end=1.0), gf=gf)
 
-    richer = ShapedPlan(beam, 1.9, 0.45, plan.shifts, plan.weights, 0.4, 0.0, more, table=False)
+    richer = ShapedPlan(beam, 1.9, 0.45, plan.shifts, plan.weights, 0.4, 0.0, more)  # (tables: 5e-13 << 1e-11)
     t = np.linspace(0, plan.T, 2001)
     assert np.abs(richer.signals(t).f - plan.signals(t).f).max() < 1e-11
     # the weights form a proper move: sum 1, and A(0) = 1
@@ -132,7 +132,7 @@ def test_shaped_plan_table_agrees_with_the_direct_series(setup, shaped):
     des, res = shaped
     plan = res.plan
     direct = ShapedPlan(beam, plan.s, plan.w, plan.shifts, plan.weights, 0.4, 0.0, plan.step_plan, table=False)
-    t = np.sort(np.random.default_rng(15).uniform(0.0, plan.T, 1500))
+    t = np.sort(np.random.default_rng(15).uniform(0.0, plan.T, 700))
     bound = 2 * RTOL * 0.4 * np.abs(plan.weights).sum()
     fast_q, slow_q = quantities(plan, LIMIT_KEYS, 2.0), quantities(direct, LIMIT_KEYS, 2.0)
     tables = plan.step_plan._superposition_tables

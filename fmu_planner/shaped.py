@@ -197,8 +197,9 @@ class _Relaxation:
     scipy), every call is a fresh scipy.optimize.linprog. Status as linprog's: 0 optimal,
     2 infeasible, anything else a failure (e.g. ``EXCHANGE_MAXITER`` simplex iterations)."""
 
-    def __init__(self, cost, A_ub, b_ub, A_eq, b_eq, bounds):
+    def __init__(self, cost, A_ub, b_ub, A_eq, b_eq, bounds, counts: dict | None = None):
         self.cost, self.A_ub, self.b_ub, self.A_eq, self.b_eq, self.bounds = cost, A_ub, b_ub, A_eq, b_eq, bounds
+        self.counts = counts if counts is not None else {}  # relaxations solved by "kept" model / "linprog"
         self.have = np.zeros(len(b_ub), dtype=bool)
         self.highs = None
         if not _BINDINGS:
@@ -233,9 +234,12 @@ class _Relaxation:
     def solve(self, rows) -> _Result:
         if self.highs is not None:
             try:
-                return self._solve_kept(rows)
+                res = self._solve_kept(rows)
+                self.counts["kept"] = self.counts.get("kept", 0) + 1
+                return res
             except (AttributeError, TypeError, RuntimeError, ValueError):  # pragma: no cover - other bindings
                 self.highs = None
+        self.counts["linprog"] = self.counts.get("linprog", 0) + 1
         res = scipy.optimize.linprog(self.cost, A_ub=self.A_ub[rows], b_ub=self.b_ub[rows], A_eq=self.A_eq,
                                      b_eq=self.b_eq, bounds=self.bounds, method="highs",
                                      options={"maxiter": EXCHANGE_MAXITER})
@@ -281,6 +285,7 @@ class ShapedDesigner:
         # exchange=False: HiGHS on every grid row; table=False: the plans' signals by the direct series
         # (today's methods before the issue-15 speed-up, kept as the references of tests and benchmarks)
         self.exchange, self.table, self._warm, self.fallbacks = bool(exchange), bool(table), None, 0
+        self.relaxations: dict[str, int] = {}  # how the exchange's relaxations were solved (see _Relaxation)
 
     def _lp(self, T: float, shrink: float = 1.0, extra=(), exchange: bool | None = None):
         """(z, weights) of the linear programme for duration T (z = inf if infeasible); ``extra``:
@@ -348,7 +353,7 @@ class ShapedDesigner:
             for block, fr in self._warm:
                 if block < blocks:
                     rows[block * n_grid + min(int(np.searchsorted(frac, fr)), n_grid - 1)] = True
-        solver = _Relaxation(cost, A_s, b_s, A_eq, b_eq, bounds)
+        solver = _Relaxation(cost, A_s, b_s, A_eq, b_eq, bounds, self.relaxations)
         for _ in range(50):
             res = solver.solve(rows)
             if res.status == 2:

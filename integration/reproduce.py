@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import copy
 import json
+import os
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -28,6 +29,7 @@ from plant.model import natural_frequencies
 from symbolic.beam import Beam
 from symbolic.generating import GeneratingFunctions, generating_functions
 
+from .background import Background
 from .plots import TipCase, plot_plan, plot_plan_detail, plot_profile, plot_sign_error, plot_tip
 from .report import FigureEntry, write_report
 from .scenario import cart_signal, run_python_plant
@@ -82,15 +84,22 @@ def printed_sign_plan(plan: MotionPlan, gf: GeneratingFunctions) -> MotionPlan:
 
 
 def run(out: str | Path = "out", config: str | None = None, n_intervals: int = 150,
-        extra_figures: list[tuple[str | Path, str]] | None = None, compare: bool = True) -> dict:
+        extra_figures: list[tuple[str | Path, str]] | None = None, compare: bool = True,
+        background: bool | None = None) -> dict:
     """Run every case, write figures, summary.json, figures.json and report.html into ``out``.
 
     compare: for the paper's problems, also compare with what a user would otherwise pick
-    (Ruckig, Ruckig + ZVD) within the same drive limits (integration/comparison.py, ~20 s).
+    (Ruckig, Ruckig + ZVD) within the same drive limits (integration/comparison.py).
 
     extra_figures: (path, caption) pairs of further PNG or SVG figures to put into the report
     (see :func:`more_figures`, the place for the comparison figures of other modules).
+
+    background: draw the figures and run the comparison in a second process while this one builds,
+    co-simulates and simulates (integration/background.py; the same files, numbers and output as the
+    serial path). None: $FLATBEAM_REPRODUCE_BACKGROUND ("0" for the serial path), default on.
     """
+    if background is None:
+        background = os.environ.get("FLATBEAM_REPRODUCE_BACKGROUND", "1").strip().lower() not in ("0", "no", "off")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     todo = cases(config)
@@ -98,41 +107,54 @@ def run(out: str | Path = "out", config: str | None = None, n_intervals: int = 1
     print(f"beam: {beam0.describe()}")
     with step("generating functions k <= 30 and series coefficients"):
         gf = generating_functions(beam0, N=30, digits=30)
-    summary, runs = {}, {}
-    for i, (name, beam, transfer) in enumerate(todo):
+    plans, plan_time = {}, {}
+    for name, beam, transfer in todo:  # first, so that the figures of the plans can start
         t0 = time.perf_counter()
-        slug = name.replace(" ", "")
         with step(f"{name}: plan (T = {transfer.T} s, s = {transfer.s}, N = {transfer.N})"):
-            plan = make_plan(beam, transfer, gf=gf)
-        with step(f"{name}: build planner and plant FMUs ({n_intervals} intervals)"):
-            fmus = build_system(plan, out, n_intervals, name=slug)
-        with step(f"{name}: co-simulate with fmpy to T + {AFTER:g} s, 1 ms steps"):
-            cosim, m = run_system(plan, fmus, AFTER)
-        with step(f"{name}: same plan on the Python FD plant and on the FE plant ({FE_ELEMENTS} elements)"):
-            fd_sim, fd = run_python_plant(plan, fmus.model, AFTER)
-            fe_model = HermiteBeam(beam, FE_ELEMENTS)
-            fe_sim, fe = run_python_plant(plan, fe_model, AFTER)
-        export_ssp(plan, fmus, out / f"{slug}_system.ssp", AFTER)
-        runs[name] = CaseRun(plan, cosim, fd_sim, fe_sim)
-        summary[name] = {"max_abs_f": m.max_abs_f, "tip_at_T": m.tip_at_T, "residual_after_T": m.residual,
-                         "residual_python_plant": fd.residual, "residual_fe_plant": fe.residual,
-                         "energy_ratio": m.energy_ratio, "N": plan.N}
-        if i == len(todo) - 1:
-            with step(f"{name}: the paper's printed '+' series on the FE plant"):
-                wrong = printed_sign_plan(plan, gf)
-                runs[name].plus, plus = run_python_plant(wrong, fe_model, AFTER)
-                summary[name]["residual_printed_plus_fe"] = plus.residual
-        summary[name]["wall_time"] = time.perf_counter() - t0
-    with step("figures"):
-        figs, drawn = figures(out, runs, n_intervals)
-    extra = more_figures(out, gf) if compare and config is None else []
+            plans[name] = make_plan(beam, transfer, gf=gf)
+        plan_time[name] = time.perf_counter() - t0
+    compare = compare and config is None
+    summary, runs = {}, {}
+    with Background(_figure_job, out, plans, n_intervals, compare, gf, enabled=background,
+                    name="figures and comparison") as figure_work:
+        for i, (name, beam, transfer) in enumerate(todo):
+            t0 = time.perf_counter()
+            slug = name.replace(" ", "")
+            plan = plans[name]
+            with step(f"{name}: build planner and plant FMUs ({n_intervals} intervals)"):
+                fmus = build_system(plan, out, n_intervals, name=slug)
+            with step(f"{name}: co-simulate with fmpy to T + {AFTER:g} s, 1 ms steps"):
+                cosim, m = run_system(plan, fmus, AFTER)
+            with step(f"{name}: same plan on the Python FD plant and on the FE plant ({FE_ELEMENTS} elements)"):
+                fd_sim, fd = run_python_plant(plan, fmus.model, AFTER)
+                fe_model = HermiteBeam(beam, FE_ELEMENTS)
+                fe_sim, fe = run_python_plant(plan, fe_model, AFTER)
+            export_ssp(plan, fmus, out / f"{slug}_system.ssp", AFTER)
+            runs[name] = CaseRun(plan, cosim, fd_sim, fe_sim)
+            summary[name] = {"max_abs_f": m.max_abs_f, "tip_at_T": m.tip_at_T, "residual_after_T": m.residual,
+                             "residual_python_plant": fd.residual, "residual_fe_plant": fe.residual,
+                             "energy_ratio": m.energy_ratio, "N": plan.N}
+            if i == len(todo) - 1:
+                with step(f"{name}: the paper's printed '+' series on the FE plant"):
+                    wrong = printed_sign_plan(plan, gf)
+                    runs[name].plus, plus = run_python_plant(wrong, fe_model, AFTER)
+                    summary[name]["residual_printed_plus_fe"] = plus.residual
+            summary[name]["wall_time"] = time.perf_counter() - t0 + plan_time[name]
+        figure_work.send({name: _curves(r) for name, r in runs.items()})
+        freqs = natural_frequencies(HermiteBeam(beam0, FE_ELEMENTS), 3) / (2 * np.pi)
+        if figure_work.enabled:
+            with step("waiting for the figures and the comparison"):
+                figs, drawn, extra = figure_work.result(echo=False)
+            print(f"  in the second process (pid {figure_work.pid}), alongside the above:")
+            print(figure_work.printed, end="", flush=True)
+        else:
+            figs, drawn, extra = figure_work.result()
     for p, title, caption in [*extra, *((p, "", c) for p, c in extra_figures or [])]:
         p = Path(p).resolve()
         inside = p.parent == out.resolve()
         figs.append(FigureEntry(p.name if inside else str(p), title, caption))
     atomic_write(out / "summary.json", json.dumps(summary, indent=1))
     atomic_write(out / "figures.json", json.dumps({"figures": [f.__dict__ for f in figs], "drawn": drawn}, indent=1))
-    freqs = natural_frequencies(HermiteBeam(beam0, FE_ELEMENTS), 3) / (2 * np.pi)
     report = write_report(out / "report.html", beam=beam0, frequencies_hz=freqs, gf_methods=gf.methods,
                           plans={name: r.plan for name, r in runs.items()}, summary=summary, figures=figs,
                           n_intervals=n_intervals, fe_elements=FE_ELEMENTS, after=AFTER)
@@ -140,6 +162,24 @@ def run(out: str | Path = "out", config: str | None = None, n_intervals: int = 1
     print(f"\nwrote {out}/: {', '.join(f.file for f in figs)}, summary.json, FMUs, SSP")
     print(f"report: {report.resolve()}")
     return summary
+
+
+def _curves(r: CaseRun) -> CaseRun:
+    """What the figures of a case's runs draw (the plan stays behind: the figure process has it)."""
+    return CaseRun(None, r.cosim, r.fd, r.fe, r.plus)
+
+
+def _figure_job(receive, out: Path, plans: dict, n_intervals: int, compare: bool, gf: GeneratingFunctions):
+    """Every figure and the comparison: first what needs only the plans, then (``receive()``: the
+    cases' runs, {name: CaseRun without its plan}) what draws the runs. Returns (entries, drawn, extra)."""
+    with step("figures 2, 3 and 5 (the plans)"):
+        parts = plan_figures(out, plans, n_intervals)
+    extra = more_figures(out, gf) if compare else []
+    runs = {name: CaseRun(plans[name], r.cosim, r.fd, r.fe, r.plus) for name, r in receive().items()}
+    with step("figures 4 and the sign error (the runs)"):
+        parts.update(run_figures(out, runs, n_intervals))
+    entries, drawn = assemble_figures(parts)
+    return entries, drawn, extra
 
 
 def more_figures(out: Path, gf: GeneratingFunctions | None = None) -> list[tuple[Path, str, str]]:
@@ -168,22 +208,44 @@ def more_figures(out: Path, gf: GeneratingFunctions | None = None) -> list[tuple
 
 def figures(out: Path, runs: dict[str, CaseRun], n_intervals: int) -> tuple[list, dict]:
     """Draw Figures 2-5 and the sign-error figure; return the report entries and what each drew."""
-    names = list(runs)
-    last = names[-1]
-    drawn: dict = {}
-    entries = []
+    parts = plan_figures(out, {name: r.plan for name, r in runs.items()}, n_intervals)
+    parts.update(run_figures(out, runs, n_intervals))
+    return assemble_figures(parts)
 
-    sigs = [(name, r.plan.signals(np.linspace(0, r.plan.T, 3001))) for name, r in runs.items()]
+
+FIGURE_ORDER = ("figure2", "figure3", "figure4", "figure5", "sign_error")
+
+
+def assemble_figures(parts: dict) -> tuple[list, dict]:
+    """{key: (FigureEntry, what it drew or None)} -> (entries, drawn) in the report's order."""
+    entries, drawn = [], {}
+    for key in FIGURE_ORDER:
+        if key in parts:
+            entry, what = parts[key]
+            entries.append(entry)
+            if what is not None:
+                drawn[key] = what
+    return entries, drawn
+
+
+def plan_figures(out: Path, plans: dict[str, MotionPlan], n_intervals: int) -> dict:
+    """Figures 2, 3 and 5: what needs only the plans (Figure 3 simulates the first case on the FD
+    plant). Returns {key: (FigureEntry, drawn or None)}."""
+    names = list(plans)
+    last = names[-1]
+    parts = {}
+
+    sigs = [(name, plan.signals(np.linspace(0, plan.T, 3001))) for name, plan in plans.items()]
     plot_plan(out / "figure2_inputs.png", sigs)
     peaks_f = ", ".join(f"{n} {np.max(np.abs(s.f)):.3g} m" for n, s in sigs)
-    entries.append(FigureEntry(
+    parts["figure2"] = (FigureEntry(
         "figure2_inputs.png", "Figure 2: cart input and planned tip",
         f"Top: the planned cart position f(t); bottom: the tip position w(0, t) the plan promises. Look at the "
         f"cart excursion needed to move the tip (largest |f|: {peaks_f}) and at how both curves arrive at the end "
-        f"position with zero slope at t = T: the move ends at rest, with no overshoot to settle."))
+        f"position with zero slope at t = T: the move ends at rest, with no overshoot to settle."), None)
 
     # Figure 3: w(x, t) of the first case, simulated on the FD plant (the paper's figure is a simulation)
-    name, plan = names[0], runs[names[0]].plan
+    name, plan = names[0], plans[names[0]]
     model = FiniteDifferenceBeam(plan.beam, n_intervals)
     z0 = plan.start_state(model.x)
     sim = simulate(model, cart_signal(plan), plan.T + PROFILE_AFTER, PROFILE_STEP, w0=z0["w"], w0_t=z0["w_t"],
@@ -193,21 +255,41 @@ def figures(out: Path, runs: dict[str, CaseRun], n_intervals: int) -> tuple[list
     w0_dev = float(np.max(np.abs(z0["w"] - z0["w"][-1])))
     after = sim.t > plan.T + 1e-12
     rest = float(np.max(np.abs(sim.w[after] - sim.f[after, None]))) if after.any() else float("nan")
-    drawn["figure3"] = {"case": name, "max_abs_deflection": peak, "start_deflection": w0_dev,
-                        "max_abs_deflection_after_T": rest}
+    drawn3 = {"case": name, "max_abs_deflection": peak, "start_deflection": w0_dev,
+              "max_abs_deflection_after_T": rest}
     if w0_dev > 1e-6 * peak:
         start = (f"Look at the bottom row and at the t = 0 curve below: the beam starts bent (by up to "
                  f"{length(w0_dev)} relative to the clamp), the non-rest starting state of {name}.")
     else:
         start = "The beam starts at rest and straight (a rest-to-rest move): the bottom row is white."
-    entries.append(FigureEntry(
+    parts["figure3"] = (FigureEntry(
         "figure3_profile.png", "Figure 3: deflection w(x, t) − f(t)",
         f"Top left: the beam's deflection relative to the cart, red and blue for the two directions, white for "
         f"none (colour scale ±{length(peak)}, centred on zero). {start} The deflection swings during the move "
         f"and is white after the dashed line t = T (largest |w − f| after T: {rest:.2g} m, the FD plant's "
         f"discretisation error). Top right: the absolute position w(x, t), dominated by the cart travel, in "
         f"which the deflection cannot be seen. Bottom: the deflection shape at five times from 0 to T and at the "
-        f"largest tip deflections either way."))
+        f"largest tip deflections either way."), drawn3)
+
+    # Figure 5: f and its derivatives (the limits' panels once a [limits] table is given)
+    peaks = plot_plan_detail(out / "figure5_derivatives.png", list(plans.items()),
+                             title="Figure 5: cart motion f and its derivatives f′, f″, f‴; planned tip")
+    peaks = peaks["peaks"]
+    p = peaks[last]
+    parts["figure5"] = (FigureEntry(
+        "figure5_derivatives.png", "Figure 5: f, f′, f″, f‴ and the planned tip",
+        f"What the drive must deliver: position, velocity, acceleration and jerk of the cart, with their peaks "
+        f"in the legend ({last}: |f′| ≤ {p['f_dot']:.4g} m/s, |f″| ≤ {p['f_ddot']:.4g} m/s², "
+        f"|f‴| ≤ {p['f_dddot']:.4g} m/s³). Every derivative starts and ends smoothly at zero for a rest-to-rest "
+        f"move; these are the numbers to hold against a drive's limits."), peaks)
+
+    return parts
+
+
+def run_figures(out: Path, runs: dict[str, CaseRun], n_intervals: int) -> dict:
+    """Figure 4 and the sign-error figure: what draws the cases' runs. Returns {key: (FigureEntry, drawn)}."""
+    last = list(runs)[-1]
+    parts = {}
 
     # Figure 4: tip planned and simulated, tracking error and residual after T, every case
     tip_cases = []
@@ -217,31 +299,18 @@ def figures(out: Path, runs: dict[str, CaseRun], n_intervals: int) -> tuple[list
             (FMU_LABEL, r.cosim.t, r.cosim["plant.tip"], planned(r.cosim.t)),
             (FD_LABEL, r.fd.t, r.fd.tip, planned(r.fd.t)),
             (FE_LABEL, r.fe.t, r.fe.tip, planned(r.fe.t))], ["FMU", "FD", "FE"]))
-    drawn["figure4"] = plot_tip(out / "figure4_tip.png", tip_cases)
-    res = drawn["figure4"]
+    res = plot_tip(out / "figure4_tip.png", tip_cases)
     text = "; ".join(f"{n}: FMU {d[FMU_LABEL]:.2g} m, FD {d[FD_LABEL]:.2g} m, FE {d[FE_LABEL]:.2g} m"
                      for n, d in res.items())
     gap = min(d[FD_LABEL] / d[FE_LABEL] for d in res.values() if d[FE_LABEL] > 0)
-    entries.append(FigureEntry(
+    parts["figure4"] = (FigureEntry(
         "figure4_tip.png", "Figure 4: tip, planned and simulated; tracking error and residual",
         f"Top: the planned tip (thick grey) and the plant FMU's co-simulated tip lie on top of each other. "
         f"Bottom, on a log scale: |tip − planned tip| for the plant FMU, the Python FD plant on the same mesh "
         f"(dashed; it coincides with the FMU) and the Hermite FE plant, with each residual after T as a dashed "
         f"horizontal line and its value above it ({text}). The FD–FE gap (a factor {gap:.3g} or more) is the "
         f"O(h²) discretisation error of the {n_intervals}-interval FD mesh, not an error of the plan: the O(h⁴) "
-        f"FE plant, driven by the same plan, stays that much closer to it."))
-
-    # Figure 5: f and its derivatives (the limits' panels once a [limits] table is given)
-    peaks = plot_plan_detail(out / "figure5_derivatives.png", [(n, r.plan) for n, r in runs.items()],
-                             title="Figure 5: cart motion f and its derivatives f′, f″, f‴; planned tip")
-    drawn["figure5"] = peaks = peaks["peaks"]
-    p = peaks[last]
-    entries.append(FigureEntry(
-        "figure5_derivatives.png", "Figure 5: f, f′, f″, f‴ and the planned tip",
-        f"What the drive must deliver: position, velocity, acceleration and jerk of the cart, with their peaks "
-        f"in the legend ({last}: |f′| ≤ {p['f_dot']:.4g} m/s, |f″| ≤ {p['f_ddot']:.4g} m/s², "
-        f"|f‴| ≤ {p['f_dddot']:.4g} m/s³). Every derivative starts and ends smoothly at zero for a rest-to-rest "
-        f"move; these are the numbers to hold against a drive's limits."))
+        f"FE plant, driven by the same plan, stays that much closer to it."), res)
 
     # the paper's sign error, last case, FE plant
     r = runs[last]
@@ -250,15 +319,15 @@ def figures(out: Path, runs: dict[str, CaseRun], n_intervals: int) -> tuple[list
         curves = [("corrected '−' (this project)", r.fe.t, r.fe.f, r.fe.tip, planned(r.fe.t)),
                   ("printed '+' (paper, Sec. 5)", r.plus.t, r.plus.f, r.plus.tip, planned(r.plus.t))]
         sign = plot_sign_error(out / "figure_sign_error.png", last, r.plan.T, curves)
-        drawn["sign_error"] = {"case": last, "minus": sign[curves[0][0]], "plus": sign[curves[1][0]]}
+        drawn = {"case": last, "minus": sign[curves[0][0]], "plus": sign[curves[1][0]]}
         df = float(np.max(np.abs(r.plus.f - r.fe.f)))
-        entries.append(FigureEntry(
+        parts["sign_error"] = (FigureEntry(
             "figure_sign_error.png", "The paper's sign error",
             f"The {last} transfer on the FE plant, driven by the series with the corrected '−' in c_l and with the "
             f"'+' printed in the paper's Section 5. The two inputs differ by up to {df:.3g} m (top); "
-            f"with '+' the tip keeps vibrating after T: residual {drawn['sign_error']['plus']:.2g} m against "
-            f"{drawn['sign_error']['minus']:.2g} m with '−' (bottom, log scale)."))
-    return entries, drawn
+            f"with '+' the tip keeps vibrating after T: residual {drawn['plus']:.2g} m against "
+            f"{drawn['minus']:.2g} m with '−' (bottom, log scale)."), drawn)
+    return parts
 
 
 def length(v: float) -> str:

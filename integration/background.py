@@ -1,0 +1,156 @@
+"""Work done in a second process while this one goes on: `reproduce`'s figures and its comparison.
+
+:class:`Background` runs ``job(receive, *args)`` in a forked child (so the child starts with this
+process's modules and data, nothing pickled on the way in), while the parent goes on; the parent
+hands the job more data with :meth:`Background.send` (the job's ``receive()`` returns it, in order)
+and collects the job's return value with :meth:`Background.result`. What the job prints is captured
+and printed by the parent when it collects the result, so the output is one readable stream.
+
+Errors propagate: an exception in the job is re-raised by :meth:`Background.result` (the same type
+when it pickles, the child's traceback as its ``__cause__``), so the CLI reports it in one line as
+if it had happened here; a child that dies without an answer (killed, out of memory) raises
+:class:`BackgroundError`. The parent ends its child (by its pid) when it leaves the ``with`` block
+early, so a failure on either side leaves no process behind.
+
+``enabled=False`` (or where ``fork`` is not available) runs the same job in this process when the
+result is asked for: the serial path, output and results identical.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import multiprocessing
+import os
+import pickle
+import sys
+import traceback
+from collections import deque
+
+from common.errors import FlatbeamError
+
+
+class BackgroundError(FlatbeamError, RuntimeError):
+    """The second process ended without a result."""
+
+
+class RemoteTraceback(Exception):
+    """The child's traceback, chained to an exception re-raised in the parent."""
+
+    def __str__(self):
+        return self.args[0] if self.args else ""
+
+
+def fork_available() -> bool:
+    return "fork" in multiprocessing.get_all_start_methods()
+
+
+def _child(conn, job, args) -> None:
+    """Body of the forked child: run the job, send ("ok", value, printed) or ("error", exc, printed)."""
+    printed = io.StringIO()
+
+    def receive():
+        return conn.recv()
+
+    try:
+        with contextlib.redirect_stdout(printed):
+            value = job(receive, *args)
+        message = ("ok", value, printed.getvalue())
+    except BaseException as exc:  # noqa: BLE001  (everything goes back to the parent)
+        text = "".join(traceback.format_exception(exc))
+        try:
+            pickle.dumps(exc)
+            payload = exc
+        except Exception:  # an exception that does not pickle comes back as its type name and text
+            payload = None
+        message = ("error", (payload, f"{type(exc).__name__}: {exc}", text), printed.getvalue())
+    try:
+        conn.send(message)
+    except Exception as exc:  # noqa: BLE001  (a result that does not pickle)
+        conn.send(("error", (None, f"the background job's result cannot be sent: {exc}", ""), ""))
+    finally:
+        conn.close()
+
+
+class Background:
+    """``job(receive, *args)`` in a forked child process (see the module docstring)."""
+
+    def __init__(self, job, *args, enabled: bool = True, name: str = "background job"):
+        self.job, self.args, self.name = job, args, name
+        self.enabled = enabled and fork_available()
+        self._process = None
+        self._pid = None
+        self._conn = None
+        self._sent: deque = deque()
+        self._done = False
+        self.printed = ""
+
+    def __enter__(self) -> Background:
+        if self.enabled:
+            sys.stdout.flush()
+            sys.stderr.flush()
+            ctx = multiprocessing.get_context("fork")
+            parent, child = ctx.Pipe(duplex=True)
+            self._process = ctx.Process(target=_child, args=(child, self.job, self.args), daemon=True)
+            self._process.start()
+            self._pid = self._process.pid
+            child.close()
+            self._conn = parent
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    @property
+    def pid(self) -> int | None:
+        return self._pid
+
+    def send(self, obj) -> None:
+        """Hand the job its next input (what its ``receive()`` returns)."""
+        if not self.enabled:
+            self._sent.append(obj)
+            return
+        try:
+            self._conn.send(obj)
+        except (BrokenPipeError, ConnectionResetError, EOFError):
+            pass  # the child has ended: result() tells why
+
+    def result(self, echo: bool = True):
+        """The job's return value (waits for it); re-raises the job's exception. What the job printed
+        is in :attr:`printed`, and printed here with ``echo``."""
+        if self._done:
+            raise RuntimeError(f"{self.name}: the result was already collected")
+        self._done = True
+        if not self.enabled:
+            return self.job(self._sent.popleft, *self.args)
+        try:
+            status, value, printed = self._conn.recv()
+        except (EOFError, ConnectionResetError, OSError):
+            self._process.join(5)
+            code = self._process.exitcode
+            raise BackgroundError(f"{self.name}: the second process (pid {self._process.pid}) ended with exit "
+                                  f"code {code} and no result") from None
+        finally:
+            self._conn.close()
+        self._process.join(5)
+        self.printed = printed
+        if echo and printed:
+            print(printed, end="", flush=True)
+        if status == "ok":
+            return value
+        exc, line, text = value
+        if exc is None:
+            exc = RuntimeError(line)
+        raise exc from RemoteTraceback(text)
+
+    def close(self) -> None:
+        """End the child if it still runs (an early exit of the parent), and release the pipe."""
+        process, self._process = self._process, None
+        if process is not None and process.is_alive():
+            process.terminate()
+            process.join(5)
+            if process.is_alive():
+                os.kill(process.pid, 9)
+                process.join(1)
+        if self._conn is not None:
+            self._conn.close()

@@ -117,22 +117,25 @@ def build_fmu(table: ModelTable, model_c_files: Sequence[str | os.PathLike], out
     identifier = table.model_identifier
     cache = cache if cache is not None else BuildCache()
 
+    files: dict[str, bytes] = {f.name: f.read_bytes() for f in model_files}
+    files.update({name: (C_DIR / name).read_bytes() for name in SHARED_FILES[fmi_version]})
+    files.update({name: (FMI_HEADER_DIR / name).read_bytes() for name in FMI_HEADERS[fmi_version]})
+    files["config.h"] = config_header(table).encode()
+    c_files = [f.name for f in model_files if f.suffix == ".c"]
+    c_files += [n for n in SHARED_FILES[fmi_version] if n.endswith(".c")]
+
     with tempfile.TemporaryDirectory(prefix=f"{identifier}-") as tmp:
         root = Path(tmp, "fmu")
         sources = root / "sources"
         sources.mkdir(parents=True)
-        for f in model_files:
-            shutil.copyfile(f, sources / f.name)
-        for name in SHARED_FILES[fmi_version]:
-            shutil.copyfile(C_DIR / name, sources / name)
-        for name in FMI_HEADERS[fmi_version]:
-            shutil.copyfile(FMI_HEADER_DIR / name, sources / name)
+        for name, data in files.items():
+            (sources / name).write_bytes(data)
         (sources / "FMI_HEADERS_LICENSE.txt").write_text(FMI_HEADERS_LICENSE)
-        (sources / "config.h").write_text(config_header(table))
-        c_files = [f.name for f in model_files if f.suffix == ".c"]
-        c_files += [n for n in SHARED_FILES[fmi_version] if n.endswith(".c")]
+        compile_from = sources
+        if not _all_cached(sources, names, cc, cflags, cache):
+            compile_from = source_tree(files, cache) or sources
 
-        build_binaries(sources, c_files, root, identifier, names, fmi_version, cc=cc, cflags=cflags,
+        build_binaries(compile_from, c_files, root, identifier, names, fmi_version, cc=cc, cflags=cflags,
                        cache=cache)
 
         if fmi_version == 2:
@@ -152,6 +155,94 @@ def build_fmu(table: ModelTable, model_c_files: Sequence[str | os.PathLike], out
 
         # atomic: readers see the old FMU or the new one
         return atomic_write(out_path, lambda part: shutil.copyfile(packed, part))
+
+
+#: Trees of compiled sources beyond the most recently used SOURCE_TREES_KEPT are removed by the next build
+#: that writes one (none used in the last hour: a concurrent build may be compiling from it).
+SOURCE_TREES_KEPT = 200
+
+
+def _all_cached(sources: Path, names: Sequence[str], cc: str | None, cflags: Sequence[str],
+                cache: BuildCache) -> bool:
+    """Whether the build cache holds every platform's binary (then nothing is compiled: no source tree is
+    needed). The compiler is chosen as fmukit.platforms.build_binaries chooses it; a wrong guess only
+    costs a source tree."""
+    from .platforms import TARGETS, compiler_identity, zig_available
+
+    if cache.root is None:
+        return False
+    for name in names:
+        target = TARGETS[name]
+        use = cc if cc is not None else ("zig" if zig_available() else "cc")
+        entry = cache.path(BuildCache.key(target, compiler_identity(use), cflags, sources), target)
+        if entry is None or not entry.is_file():
+            return False
+    return True
+
+
+def source_tree_dir(cache: BuildCache) -> Path | None:
+    """Where :func:`source_tree` keeps its trees: $FLATBEAM_SOURCE_TREES, else ~/.cache/flatbeam/sources
+    ($XDG_CACHE_HOME); None (a temporary folder per build) when the build cache is off."""
+    if cache.root is None:
+        return None
+    value = os.environ.get("FLATBEAM_SOURCE_TREES")
+    if value is not None and value.strip().lower() in ("off", "0", "no", ""):
+        return None
+    if value:
+        return Path(value)
+    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    return base / "flatbeam" / "sources"
+
+
+def source_tree(files: dict[str, bytes], cache: BuildCache) -> Path | None:
+    """A folder holding exactly ``files`` at a path that depends only on their names and contents, or None.
+
+    The compilers' own caches (zig's above all) key a compiled file by its path and its inode as well as
+    its content, so sources written afresh into a temporary folder miss them on every build (1.5 s per
+    target for the plant instead of 0.1 s, measured). Compiled from here, an FMU whose binary is not in
+    the build cache (an empty or new one) still reuses what the compiler has cached. A tree is written
+    once, to a temporary name renamed into place (concurrent builds of the same sources share it), never
+    changed, and removed when SOURCE_TREES_KEPT newer ones exist. Any OSError: None (the build compiles from its
+    temporary folder, as it would without this)."""
+    base = source_tree_dir(cache)
+    if base is None:
+        return None
+    h = hashlib.sha256(b"flatbeam source tree 1")
+    for name in sorted(files):
+        h.update(b"\0" + name.encode() + b"\0" + hashlib.sha256(files[name]).digest())
+    tree = base / h.hexdigest()[:32]
+    try:
+        if not tree.is_dir():
+            base.mkdir(parents=True, exist_ok=True)
+            part = Path(tempfile.mkdtemp(dir=base, prefix=".part-"))
+            try:
+                for name, data in files.items():
+                    (part / name).write_bytes(data)
+                os.chmod(part, 0o755)
+                os.rename(part, tree)
+            except OSError:
+                shutil.rmtree(part, ignore_errors=True)
+                if not tree.is_dir():  # not another build's tree that appeared meanwhile
+                    raise
+        os.utime(tree)  # used now: the last to be pruned
+        _prune_source_trees(base, keep=tree)
+    except OSError:
+        return None
+    return tree
+
+
+def _prune_source_trees(base: Path, keep: Path) -> None:
+    import time
+
+    try:
+        entries = [(e.stat().st_mtime, e.path) for e in os.scandir(base)
+                   if e.is_dir(follow_symlinks=False) and not e.name.startswith(".")]
+    except OSError:
+        return
+    recent = time.time() - 3600
+    for mtime, path in sorted(entries, reverse=True)[SOURCE_TREES_KEPT:]:
+        if path != str(keep) and mtime < recent:
+            shutil.rmtree(path, ignore_errors=True)
 
 
 def _documentation(root: Path, table: ModelTable, doc: Documentation, fmi_version: int, names: Sequence[str],

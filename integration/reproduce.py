@@ -115,8 +115,11 @@ def run(out: str | Path = "out", config: str | None = None, n_intervals: int = 1
         plan_time[name] = time.perf_counter() - t0
     compare = compare and config is None
     summary, runs = {}, {}
-    with Background(_figure_job, out, plans, n_intervals, compare, gf, enabled=background,
-                    name="figures and comparison") as figure_work:
+    figure_work = Background(_figure_job, out, plans, n_intervals, gf, enabled=background,
+                             name="figures 2-5 and the sign error")
+    comparison_work = Background(_comparison_job, out, gf, enabled=background and compare,
+                                 name="the comparison with Ruckig")
+    with comparison_work, figure_work:
         for i, (name, beam, transfer) in enumerate(todo):
             t0 = time.perf_counter()
             slug = name.replace(" ", "")
@@ -143,12 +146,16 @@ def run(out: str | Path = "out", config: str | None = None, n_intervals: int = 1
         figure_work.send({name: _curves(r) for name, r in runs.items()})
         freqs = natural_frequencies(HermiteBeam(beam0, FE_ELEMENTS), 3) / (2 * np.pi)
         if figure_work.enabled:
-            with step("waiting for the figures and the comparison"):
-                figs, drawn, extra = figure_work.result(echo=False)
-            print(f"  in the second process (pid {figure_work.pid}), alongside the above:")
-            print(figure_work.printed, end="", flush=True)
+            with step("waiting for the figures and the comparison (second and third process)"):
+                figs, drawn = figure_work.result(echo=False)
+                extra = comparison_work.result(echo=False) if compare else []
+            for work in (figure_work, comparison_work):
+                if work.pid is not None:
+                    print(f"  in process {work.pid}, alongside the above:")
+                    print(work.printed, end="", flush=True)
         else:
-            figs, drawn, extra = figure_work.result()
+            figs, drawn = figure_work.result()
+            extra = comparison_work.result() if compare else []
     for p, title, caption in [*extra, *((p, "", c) for p, c in extra_figures or [])]:
         p = Path(p).resolve()
         inside = p.parent == out.resolve()
@@ -169,17 +176,19 @@ def _curves(r: CaseRun) -> CaseRun:
     return CaseRun(None, r.cosim, r.fd, r.fe, r.plus)
 
 
-def _figure_job(receive, out: Path, plans: dict, n_intervals: int, compare: bool, gf: GeneratingFunctions):
-    """Every figure and the comparison: first what needs only the plans, then (``receive()``: the
-    cases' runs, {name: CaseRun without its plan}) what draws the runs. Returns (entries, drawn, extra)."""
+def _figure_job(receive, out: Path, plans: dict, n_intervals: int, gf: GeneratingFunctions):
+    """Every built-in figure: first what needs only the plans, then (``receive()``: the cases' runs,
+    {name: CaseRun without its plan}) what draws the runs. Returns (entries, drawn)."""
     with step("figures 2, 3 and 5 (the plans)"):
         parts = plan_figures(out, plans, n_intervals)
-    extra = more_figures(out, gf) if compare else []
     runs = {name: CaseRun(plans[name], r.cosim, r.fd, r.fe, r.plus) for name, r in receive().items()}
     with step("figures 4 and the sign error (the runs)"):
         parts.update(run_figures(out, runs, n_intervals))
-    entries, drawn = assemble_figures(parts)
-    return entries, drawn, extra
+    return assemble_figures(parts)
+
+
+def _comparison_job(receive, out: Path, gf: GeneratingFunctions) -> list:
+    return more_figures(out, gf)
 
 
 def more_figures(out: Path, gf: GeneratingFunctions | None = None) -> list[tuple[Path, str, str]]:

@@ -14,6 +14,7 @@ the values they drew, so a caller can check them against its own metrics.
 from __future__ import annotations
 
 import csv
+import os
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,6 +22,7 @@ from pathlib import Path
 import numpy as np
 from cycler import cycler  # a dependency of matplotlib
 
+from common.errors import InputError
 from common.files import atomic_write
 
 STYLE = {
@@ -48,23 +50,95 @@ def write_csv(path, columns: dict[str, np.ndarray]) -> None:
     atomic_write(path, write)
 
 
+#: "explicit": margins placed here from fixed sizes and the measured legends and tick labels (one
+#: pass, no layout engine); "constrained": matplotlib's constrained layout (the look this replaced,
+#: about 1.5 times the drawing time; $FLATBEAM_FIGURE_LAYOUT, the baseline of benchmarks/bench_reproduce.py).
+LAYOUTS = ("explicit", "constrained")
+
+
+def layout() -> str:
+    value = os.environ.get("FLATBEAM_FIGURE_LAYOUT", "explicit").strip().lower() or "explicit"
+    if value not in LAYOUTS:
+        raise InputError(f"FLATBEAM_FIGURE_LAYOUT = {value!r}: must be one of {', '.join(LAYOUTS)}")
+    return value
+
+
+@dataclass
+class Margins:
+    """Fixed space around and between the axes of a figure, in inches (to the measured decorations:
+    the y tick labels and label ``left`` of each column, the legends right of the last column)."""
+
+    top: float = 0.56  # suptitle and the top axes' title
+    bottom: float = 0.5  # x tick labels and x label
+    hgap: float = 0.34  # between rows: the lower axes' title (upper rows hide their x tick labels)
+    wgap: float = 0.2  # between columns, besides the right column's measured y decorations
+    pad: float = 0.12  # at the left and right figure edges
+
+
 @contextmanager
 def _figure(path, title: str, nrows: int = 1, ncols: int = 1, width: float = WIDTH, height: float | None = None,
-            sharex: bool | str = True, mosaic=None, **subplot_kw):
+            sharex: bool | str = True, mosaic=None, margins: Margins | None = None, **subplot_kw):
     """A styled figure with a grid of axes (or a dict of axes for ``mosaic``); saved as PNG to
-    ``path`` when the block ends."""
+    ``path`` when the block ends. The block may set ``fig.explicit_layout`` to a function(fig, renderer)
+    that places the axes itself (a mosaic must); a grid is placed by :func:`_place_grid` with ``margins``."""
     import matplotlib
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
+    engine = layout()
     with matplotlib.rc_context(STYLE):
-        fig = Figure(figsize=(width, height or 2.3 * nrows + 0.9), layout="constrained")
+        fig = Figure(figsize=(width, height or 2.3 * nrows + 0.9), layout=None if engine == "explicit" else engine)
+        FigureCanvasAgg(fig)
         if mosaic is not None:
             axes = fig.subplot_mosaic(mosaic, **subplot_kw)
         else:
             axes = fig.subplots(nrows, ncols, sharex=sharex, squeeze=False, **subplot_kw)
         yield fig, axes
-        fig.suptitle(title)
+        if engine == "explicit":
+            fig.suptitle(title, y=1 - 0.1 / fig.get_size_inches()[1])  # 0.1 in below the top, any height
+            place = getattr(fig, "explicit_layout", None)
+            if place is None:
+                place = lambda f, r: _place_grid(f, r, axes, margins or Margins())  # noqa: E731
+            place(fig, fig.canvas.get_renderer())
+        else:
+            fig.suptitle(title)
         atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=DPI, format="png"))
+
+
+def _left_decoration(ax, renderer) -> float:
+    """Inches the y tick labels and y label take left of the axes."""
+    box = ax.yaxis.get_tightbbox(renderer)
+    return 0.0 if box is None else max(0.0, (ax.bbox.x0 - box.x0) / renderer.dpi)
+
+
+def _right_decoration(ax, renderer) -> float:
+    """Inches the y tick labels and label of a colorbar's axes take right of it."""
+    box = ax.yaxis.get_tightbbox(renderer)
+    return 0.0 if box is None else max(0.0, (box.x1 - ax.bbox.x1) / renderer.dpi)
+
+
+def _right_legend(ax, renderer) -> float:
+    """Inches a legend placed by :func:`_legend` takes right of the axes (0 if it has none)."""
+    legend = ax.get_legend()
+    if legend is None:
+        return 0.0
+    return legend.get_window_extent(renderer).width / renderer.dpi + 0.01 * ax.bbox.width / renderer.dpi
+
+
+def _place_grid(fig, renderer, axes, m: Margins) -> None:
+    """subplots_adjust from fixed margins, the widest y decorations of each column and the widest
+    legend right of the last column (measured once: the draw does not lay out again)."""
+    nrows, ncols = axes.shape
+    W, H = fig.get_size_inches()
+    lefts = [max(_left_decoration(ax, renderer) for ax in axes[:, j]) for j in range(ncols)]
+    right = max(_right_legend(ax, renderer) for ax in axes[:, -1])
+    L, R = m.pad + lefts[0], m.pad + right
+    gap = m.wgap + max(lefts[1:], default=0.0) + max((_right_legend(ax, renderer) for ax in axes[:, :-1].flat),
+                                                     default=0.0)
+    axes_w = (W - L - R - (ncols - 1) * gap) / ncols
+    axes_h = (H - m.top - m.bottom - (nrows - 1) * m.hgap) / nrows
+    fig.subplots_adjust(left=L / W, right=1 - R / W, bottom=m.bottom / H, top=1 - m.top / H,
+                        wspace=gap / axes_w if ncols > 1 else 0.2, hspace=m.hgap / axes_h if nrows > 1 else 0.2)
 
 
 def _legend(ax, **kw) -> None:
@@ -153,7 +227,8 @@ def plot_plan_detail(path, labelled_plans, limits=None, title: str | None = None
              for label, c in curves}
     drawn_limits, beyond_limits = {}, []
     title = title or "Planned cart motion f(t), its derivatives and the planned tip"
-    with _figure(path, title, nrows=len(PLAN_PANELS), height=1.75 * len(PLAN_PANELS) + 0.9) as (fig, axes):
+    with _figure(path, title, nrows=len(PLAN_PANELS), height=1.75 * len(PLAN_PANELS) + 0.9,
+                 margins=Margins(top=0.42, hgap=0.16)) as (fig, axes):
         for ax, (attr, name, unit, key) in zip(axes[:, 0], PLAN_PANELS):
             for label, c in curves:
                 ax.plot(c.t, getattr(c, attr), label=f"{label}: max |{name}| = {peaks[label][attr]:.4g} {unit}")
@@ -198,10 +273,10 @@ def plot_profile(path, x, t, w, f, T: float, title: str = "Figure 3: the beam's 
                  width_ratios=[1.2, 1]) as (fig, axes):
         ax_d, ax_w, ax_s = axes["d"], axes["w"], axes["s"]
         mesh = ax_d.pcolormesh(x, t, rel / scale, shading="auto", cmap="RdBu_r", vmin=-vmax, vmax=vmax)
-        fig.colorbar(mesh, ax=ax_d, label=f"w(x, t) − f(t) [{unit}]")
+        bar_d = fig.colorbar(mesh, ax=ax_d, label=f"w(x, t) − f(t) [{unit}]")
         ax_d.set_title("deflection relative to the cart, w − f (white: none)")
         mesh = ax_w.pcolormesh(x, t, w, shading="auto", cmap="viridis")
-        fig.colorbar(mesh, ax=ax_w, label="w(x, t) [m]")
+        bar_w = fig.colorbar(mesh, ax=ax_w, label="w(x, t) [m]")
         ax_w.set_title("absolute position w(x, t)")
         for ax in (ax_d, ax_w):
             ax.axhline(T, color="k", ls="--", lw=0.9)
@@ -225,7 +300,23 @@ def plot_profile(path, x, t, w, f, T: float, title: str = "Figure 3: the beam's 
         ax_s.set_title("deflection shape w(x, t) − f(t) at times from 0 to T, and where the tip deflects most")
         ax_s.set_xlabel("x [m] (tip mass at 0, cart at L)")
         ax_s.set_ylabel(f"w − f [{unit}]")
-        ax_s.legend(loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=min(len(chosen), 8), borderaxespad=0.0)
+        legend = ax_s.legend(loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=min(len(chosen), 8),
+                             borderaxespad=0.0)
+
+        def place(fig, renderer, m=Margins(hgap=0.75, wgap=0.05)):
+            W, H = fig.get_size_inches()
+            L = m.pad + max(_left_decoration(ax, renderer) for ax in (ax_d, ax_s))
+            R = m.pad + _right_decoration(bar_w.ax, renderer)
+            gap = m.wgap + _right_decoration(bar_d.ax, renderer) + _left_decoration(ax_w, renderer)
+            below = legend.get_window_extent(renderer).height / renderer.dpi + m.pad
+            # the legend hangs 0.2 of the bottom row's height (1 of 2.5 of the rows' height) below it
+            B = (0.08 * (H - m.top - m.hgap) + below) / 1.08
+            rows_h = H - m.top - B - m.hgap
+            cols_w = W - L - R - gap
+            fig.subplots_adjust(left=L / W, right=1 - R / W, bottom=B / H, top=1 - m.top / H,
+                                wspace=gap / (cols_w / 2), hspace=m.hgap / (rows_h / 2))
+
+        fig.explicit_layout = place
     return {"max_abs": peak, "unit_scale": scale}
 
 

@@ -295,6 +295,22 @@ def plan_figures(out: Path, plans: dict[str, MotionPlan], n_intervals: int) -> d
     return parts
 
 
+def _planned_tip(plan: MotionPlan):
+    """t -> the plan's tip on t, evaluated once per distinct grid (the plants share one time grid)."""
+    seen: list[tuple[np.ndarray, np.ndarray]] = []
+
+    def planned(t):
+        t = np.asarray(t)
+        for grid, tip in seen:
+            if grid.shape == t.shape and np.array_equal(grid, t):
+                return tip
+        tip = plan.signals(t).tip
+        seen.append((t.copy(), tip))
+        return tip
+
+    return planned
+
+
 def run_figures(out: Path, runs: dict[str, CaseRun], n_intervals: int) -> dict:
     """Figure 4 and the sign-error figure: what draws the cases' runs. Returns {key: (FigureEntry, drawn)}."""
     last = list(runs)[-1]
@@ -303,7 +319,7 @@ def run_figures(out: Path, runs: dict[str, CaseRun], n_intervals: int) -> dict:
     # Figure 4: tip planned and simulated, tracking error and residual after T, every case
     tip_cases = []
     for name, r in runs.items():
-        planned = lambda t, p=r.plan: p.signals(t).tip  # noqa: E731
+        planned = _planned_tip(r.plan)
         tip_cases.append(TipCase(name, r.plan.T, (r.cosim.t, planned(r.cosim.t)), [
             (FMU_LABEL, r.cosim.t, r.cosim["plant.tip"], planned(r.cosim.t)),
             (FD_LABEL, r.fd.t, r.fd.tip, planned(r.fd.t)),
@@ -324,7 +340,7 @@ def run_figures(out: Path, runs: dict[str, CaseRun], n_intervals: int) -> dict:
     # the paper's sign error, last case, FE plant
     r = runs[last]
     if r.plus is not None:
-        planned = lambda t, p=r.plan: p.signals(t).tip  # noqa: E731
+        planned = _planned_tip(r.plan)
         curves = [("corrected '−' (this project)", r.fe.t, r.fe.f, r.fe.tip, planned(r.fe.t)),
                   ("printed '+' (paper, Sec. 5)", r.plus.t, r.plus.f, r.plus.tip, planned(r.plus.t))]
         sign = plot_sign_error(out / "figure_sign_error.png", last, r.plan.T, curves)

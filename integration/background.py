@@ -83,6 +83,7 @@ class Background:
         self._conn = None
         self._sent: deque = deque()
         self._done = False
+        self._early = None  # what check() received before result() was asked for
         self.printed = ""
 
     def __enter__(self) -> Background:
@@ -115,6 +116,23 @@ class Background:
         except (BrokenPipeError, ConnectionResetError, EOFError):
             pass  # the child has ended: result() tells why
 
+    def check(self) -> None:
+        """Raise now if the job has already failed (so the parent stops early); returns otherwise."""
+        if not self.enabled or self._done or self._early is not None:
+            return
+        try:
+            if not self._conn.poll():
+                if self._process.is_alive():
+                    return
+        except (OSError, EOFError):
+            pass
+        try:
+            self._early = self._conn.recv()
+        except (EOFError, OSError):
+            self._early = ("died", None, "")
+        if self._early[0] != "ok":
+            self.result(echo=True)
+
     def result(self, echo: bool = True):
         """The job's return value (waits for it); re-raises the job's exception. What the job printed
         is in :attr:`printed`, and printed here with ``echo``."""
@@ -124,11 +142,13 @@ class Background:
         if not self.enabled:
             return self.job(self._sent.popleft, *self.args)
         try:
-            status, value, printed = self._conn.recv()
+            status, value, printed = self._early if self._early is not None else self._conn.recv()
+            if status == "died":
+                raise EOFError
         except (EOFError, ConnectionResetError, OSError):
             self._process.join(5)
             code = self._process.exitcode
-            raise BackgroundError(f"{self.name}: the second process (pid {self._process.pid}) ended with exit "
+            raise BackgroundError(f"{self.name}: its process (pid {self._process.pid}) ended with exit "
                                   f"code {code} and no result") from None
         finally:
             self._conn.close()

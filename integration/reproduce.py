@@ -143,6 +143,8 @@ def run(out: str | Path = "out", config: str | None = None, n_intervals: int = 1
                     runs[name].plus, plus = run_python_plant(wrong, fe_model, AFTER)
                     summary[name]["residual_printed_plus_fe"] = plus.residual
             summary[name]["wall_time"] = time.perf_counter() - t0 + plan_time[name]
+            figure_work.check()  # a figure or the comparison that failed already stops the run here
+            comparison_work.check()
         figure_work.send({name: _curves(r) for name, r in runs.items()})
         freqs = natural_frequencies(HermiteBeam(beam0, FE_ELEMENTS), 3) / (2 * np.pi)
         if figure_work.enabled:

@@ -280,3 +280,47 @@ def test_extra_figures_are_embedded_png_or_inline_svg(tmp_path):
                      plans={}, summary=summary, figures=[FigureEntry("bad.png", "", "")], n_intervals=150,
                      fe_elements=80, after=2.0)
     assert not (tmp_path / "r2.html").exists()  # nothing half-written
+
+
+@pytest.mark.parametrize("engine", ["explicit", "constrained"])
+def test_figure_layout_keeps_legends_labels_and_titles_inside_and_apart(tmp_path, monkeypatch, engine):
+    """The explicit margins (measured legends and tick labels, no layout engine) leave every decoration
+    inside the figure and off the axes and each other, as constrained layout (the baseline) does."""
+    from integration import plots
+
+    monkeypatch.setenv("FLATBEAM_FIGURE_LAYOUT", engine)
+    t = np.linspace(0.0, 3.0, 301)
+    with plots._figure(tmp_path / "f.png", "a suptitle", nrows=3, ncols=2, width=12.0) as (fig, axes):
+        for j in range(2):
+            for i, ax in enumerate(axes[:, j]):
+                y = -12345.6 * np.sin(t) * 10.0**-i
+                y = np.abs(y) + 1e-3 if (i, j) == (2, 1) else y
+                ax.plot(t, y, label=f"a long legend label, max |f''| = {i}.2 m/s²")
+                ax.set_title(f"panel {i}, {j}")
+                ax.set_ylabel("f'' [m/s²]")
+        axes[-1, 1].set_yscale("log")
+        axes[-1, 0].set_xlabel("t [s]")
+        plots._legend(axes[0, 1])
+        plots._legend(axes[1, 1])
+    assert (tmp_path / "f.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    renderer = fig.canvas.get_renderer()
+    page = fig.bbox
+    boxes = []
+    for ax in axes.flat:
+        parts = [ax.title, ax.yaxis, ax.xaxis] + ([ax.get_legend()] if ax.get_legend() else [])
+        for part in parts:
+            box = part.get_tightbbox(renderer) if hasattr(part, "get_tightbbox") else None
+            box = box if box is not None else part.get_window_extent(renderer)
+            if box.width == 0:
+                continue
+            assert page.x0 - 0.5 <= box.x0 and box.x1 <= page.x1 + 0.5, (engine, part, box)
+            assert page.y0 - 0.5 <= box.y0 and box.y1 <= page.y1 + 0.5, (engine, part, box)
+        legend = ax.get_legend()
+        if legend is not None:
+            assert legend.get_window_extent(renderer).x0 >= ax.bbox.x1  # right of its axes, not on them
+        boxes.append(ax.get_tightbbox(renderer))
+    title = fig._suptitle.get_window_extent(renderer)
+    for i, a in enumerate(boxes):
+        assert not a.overlaps(title), engine
+        for b in boxes[i + 1:]:
+            assert not a.overlaps(b), (engine, a, b)

@@ -1,15 +1,18 @@
-"""`flatbeam reproduce` on a user's config: one case, its own report.
+"""`flatbeam reproduce` on a user's config: one case, its own report; its second and third process.
 
 The run of the paper's two problems, with the report's checks, is in tests/test_report.py.
 """
 
 import json
+import os
 
 import pytest
 
+from common.errors import InputError
+from integration.background import Background, BackgroundError, fork_available
 from integration.cli import main
 
-pytestmark = [pytest.mark.fmu, pytest.mark.slow]
+needs_fork = pytest.mark.skipif(not fork_available(), reason="the background path needs the 'fork' start method")
 
 
 @pytest.mark.fmu
@@ -30,3 +33,113 @@ def test_reproduce_with_a_config(tmp_path, capsys):
     report = (out / "report.html").read_text(encoding="utf-8")
     assert "mine" in report and "m=1/5" not in report and "1/5 = 0.2" in report  # the config's tip mass
     assert printed.strip().splitlines()[-1].endswith("report.html")
+    assert "in process" in printed and "figures 4 and the sign error" in printed  # drawn in the second process
+
+
+@pytest.mark.fmu
+@pytest.mark.slow
+@needs_fork
+def test_a_failing_figure_process_fails_reproduce_in_one_line(tmp_path, capsys, monkeypatch):
+    """A figure that fails in the second process stops reproduce with the CLI's one-line error and
+    leaves no report and no process behind."""
+    import integration.reproduce as reproduce
+
+    def broken(*args, **kwargs):
+        raise InputError("figure 2: a deliberately broken figure")
+
+    monkeypatch.setattr(reproduce, "plot_plan", broken)  # the forked child inherits it
+    started = []
+    real_enter = Background.__enter__
+
+    def enter(self):
+        started.append(real_enter(self))
+        return started[-1]
+
+    monkeypatch.setattr(Background, "__enter__", enter)
+    cfg = tmp_path / "mine.toml"
+    cfg.write_text("[transfer]\nT = 2.5\nstart = 0\nend = 0.3\n")
+    out = tmp_path / "o"
+    assert main(["reproduce", "--config", str(cfg), "--out", str(out), "--no-compare"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "a deliberately broken figure" in err[0] and "Traceback" not in err[0]
+    assert not (out / "report.html").exists() and not (out / "summary.json").exists()
+    pids = [b.pid for b in started if b.pid is not None]
+    assert pids
+    for pid in pids:  # ended and reaped: no process left behind
+        with pytest.raises(ChildProcessError):
+            os.waitpid(pid, os.WNOHANG)
+
+
+def _job(receive, scale):
+    print("job: started")
+    data = receive()
+    return [scale * v for v in data], os.getpid()
+
+
+def _failing_job(receive):
+    raise InputError("x = 3: must be below 2")
+
+
+def _dying_job(receive):
+    os._exit(7)
+
+
+def _unpicklable_error_job(receive):
+    class Local(Exception):  # a local class does not pickle
+        pass
+
+    raise Local("only its text comes back")
+
+
+@needs_fork
+def test_background_job_runs_in_another_process_with_what_it_is_sent(capsys):
+    with Background(_job, 3, name="test job") as bg:
+        bg.send([1, 2])
+        value, pid = bg.result()
+    assert value == [3, 6] and pid != os.getpid() and pid == bg.pid
+    assert capsys.readouterr().out == "job: started\n"  # printed by the parent, once
+
+
+def test_background_disabled_runs_the_same_job_here(capsys):
+    with Background(_job, 3, enabled=False) as bg:
+        bg.send([1, 2])
+        value, pid = bg.result()
+    assert value == [3, 6] and pid == os.getpid() and bg.pid is None
+    assert capsys.readouterr().out == "job: started\n"
+
+
+@needs_fork
+def test_background_errors_come_back_as_the_same_exception():
+    with Background(_failing_job) as bg:
+        with pytest.raises(InputError, match="x = 3: must be below 2") as info:
+            bg.result()
+    assert "Traceback" in str(info.value.__cause__)  # the child's traceback, chained
+    with Background(_unpicklable_error_job) as bg:
+        with pytest.raises(RuntimeError, match="Local: only its text comes back"):
+            bg.result()
+
+
+@needs_fork
+def test_background_process_that_dies_is_a_one_line_error():
+    with Background(_dying_job, name="dying job") as bg:
+        with pytest.raises(BackgroundError, match=r"dying job: its process \(pid \d+\) ended with exit code 7"):
+            bg.result()
+
+
+@needs_fork
+def test_check_raises_early_and_close_ends_the_child():
+    import time
+
+    with Background(_failing_job) as bg:
+        for _ in range(200):  # the child fails at once; check() sees it without waiting for result()
+            time.sleep(0.01)
+            try:
+                bg.check()
+            except InputError:
+                break
+        else:
+            pytest.fail("check() never raised the job's error")
+    with Background(lambda receive: receive()) as bg:  # waits for data that never comes
+        pid = bg.pid
+    with pytest.raises(ChildProcessError):  # close() ended it and reaped it
+        os.waitpid(pid, os.WNOHANG)

@@ -8,8 +8,9 @@ Run: .venv/bin/python benchmarks/bench_reproduce.py [--repeat 3] [--cold-repeat 
   shaped plan optimised.
 - baseline, measured beside it in the same run (runs alternate, so a load on the machine hits both):
   FLATBEAM_REPRODUCE_BACKGROUND=0, the serial path (figures and the comparison in the main process, after
-  the cases), and for cold also FLATBEAM_SOURCE_TREES=off (each build compiles from a fresh temporary
-  folder, which zig's cache, keyed by path and inode, misses).
+  the cases), with FLATBEAM_FIGURE_LAYOUT=constrained (matplotlib's constrained layout), and for cold also
+  FLATBEAM_SOURCE_TREES=off (each build compiles from a fresh temporary folder, which zig's cache, keyed by
+  path and inode, misses): the path of this morning.
 
 Printed: wall (best of the repeats) and CPU (user + sys of the process and its children, from that run),
 their ratios against the baseline, the load average, and the stage breakdown reproduce prints itself
@@ -60,12 +61,12 @@ def reproduce_once(out: Path, env: dict, compare: bool) -> dict:
 
 def variants(cold: bool) -> list[tuple[str, dict]]:
     """(name, extra environment) of the measured path and its baseline."""
-    fast = {"FLATBEAM_REPRODUCE_BACKGROUND": "1"}
-    base = {"FLATBEAM_REPRODUCE_BACKGROUND": "0"}
+    fast = {"FLATBEAM_REPRODUCE_BACKGROUND": "1", "FLATBEAM_FIGURE_LAYOUT": "explicit"}
+    base = {"FLATBEAM_REPRODUCE_BACKGROUND": "0", "FLATBEAM_FIGURE_LAYOUT": "constrained"}
     if cold:
         base["FLATBEAM_SOURCE_TREES"] = "off"
-        return [("now: 3 processes, source trees", fast), ("baseline: serial, temporary sources", base)]
-    return [("now: 3 processes", fast), ("baseline: serial path", base)]
+        return [("now: 3 processes, source trees", fast), ("baseline: serial, constr., temp. sources", base)]
+    return [("now: 3 processes, explicit layout", fast), ("baseline: serial, constrained layout", base)]
 
 
 def measure(cold: bool, repeat: int, compare: bool, work: Path) -> dict[str, list[dict]]:

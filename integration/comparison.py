@@ -357,6 +357,24 @@ def fastest_shaped(beam, start: float, end: float, limits, s: float, w: float, c
     return result.T, result.plan
 
 
+def _place(fig, column: list) -> None:
+    """The margins fig.tight_layout() gives these figures (0.15 in pad, the top axes' title, the x tick
+    labels and label below, 0.2 in between the rows), with only the data-dependent part measured: the y
+    tick labels and label left of the axes (one pass; tight_layout lays out every decoration, then the
+    draw does it again). FLATBEAM_FIGURE_LAYOUT=constrained (the baseline): tight_layout itself."""
+    from .plots import layout, left_decoration
+
+    if layout() != "explicit":
+        fig.tight_layout()
+        return
+    renderer = fig.canvas.get_renderer()
+    W, H = fig.get_size_inches()
+    pad, top, bottom, gap = 0.15, 0.364, 0.585, 0.198
+    left = pad + max(left_decoration(ax, renderer) for ax in column)
+    rows_h = (H - top - bottom - (len(column) - 1) * gap) / len(column)
+    fig.subplots_adjust(left=left / W, right=1 - pad / W, top=1 - top / H, bottom=bottom / H, hspace=gap / rows_h)
+
+
 def comparison_figures(out_dir, n: int = 50, gf=None) -> list[Path]:
     """Two PNGs for Problem 2's move within the peaks of the paper's plan (T = 3, s = 1.5):
     f and tip of Ruckig, Ruckig + ZVD and the fastest flat plan; residual against tip-mass error.
@@ -393,7 +411,7 @@ def comparison_figures(out_dir, n: int = 50, gf=None) -> list[Path]:
     ax2.set_xlabel("t [s]")
     ax1.legend(fontsize=9, loc="upper right")
     ax1.set_title("Problem 2 move within the same v, a, j limits (Hermite FE plant)")
-    fig.tight_layout()
+    _place(fig, [ax1, ax2])
     paths.append(out_dir / "comparison_trajectories.png")
     fig.savefig(paths[-1], dpi=100)
     plt.close(fig)
@@ -407,7 +425,7 @@ def comparison_figures(out_dir, n: int = 50, gf=None) -> list[Path]:
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=9)
     ax.set_title("Residual after the move against tip-mass error (plans for the nominal beam, Hermite FE plant)")
-    fig.tight_layout()
+    _place(fig, [ax])
     paths.append(out_dir / "comparison_mass_error.png")
     fig.savefig(paths[-1], dpi=100)
     plt.close(fig)

@@ -105,7 +105,7 @@ def _figure(path, title: str, nrows: int = 1, ncols: int = 1, width: float = WID
         atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=DPI, format="png"))
 
 
-def _left_decoration(ax, renderer) -> float:
+def left_decoration(ax, renderer) -> float:
     """Inches the y tick labels and y label take left of the axes."""
     box = ax.yaxis.get_tightbbox(renderer)
     return 0.0 if box is None else max(0.0, (ax.bbox.x0 - box.x0) / renderer.dpi)
@@ -130,7 +130,7 @@ def _place_grid(fig, renderer, axes, m: Margins) -> None:
     legend right of the last column (measured once: the draw does not lay out again)."""
     nrows, ncols = axes.shape
     W, H = fig.get_size_inches()
-    lefts = [max(_left_decoration(ax, renderer) for ax in axes[:, j]) for j in range(ncols)]
+    lefts = [max(left_decoration(ax, renderer) for ax in axes[:, j]) for j in range(ncols)]
     right = max(_right_legend(ax, renderer) for ax in axes[:, -1])
     L, R = m.pad + lefts[0], m.pad + right
     gap = m.wgap + max(lefts[1:], default=0.0) + max((_right_legend(ax, renderer) for ax in axes[:, :-1].flat),
@@ -305,9 +305,9 @@ def plot_profile(path, x, t, w, f, T: float, title: str = "Figure 3: the beam's 
 
         def place(fig, renderer, m=Margins(hgap=0.75, wgap=0.05)):
             W, H = fig.get_size_inches()
-            L = m.pad + max(_left_decoration(ax, renderer) for ax in (ax_d, ax_s))
+            L = m.pad + max(left_decoration(ax, renderer) for ax in (ax_d, ax_s))
             R = m.pad + _right_decoration(bar_w.ax, renderer)
-            gap = m.wgap + _right_decoration(bar_d.ax, renderer) + _left_decoration(ax_w, renderer)
+            gap = m.wgap + _right_decoration(bar_d.ax, renderer) + left_decoration(ax_w, renderer)
             below = legend.get_window_extent(renderer).height / renderer.dpi + m.pad
             # the legend hangs 0.2 of the bottom row's height (1 of 2.5 of the rows' height) below it
             B = (0.08 * (H - m.top - m.hgap) + below) / 1.08

@@ -19,6 +19,7 @@ result is asked for: the serial path, output and results identical.
 from __future__ import annotations
 
 import contextlib
+import gc
 import io
 import multiprocessing
 import os
@@ -42,11 +43,30 @@ class RemoteTraceback(Exception):
 
 
 def fork_available() -> bool:
-    return "fork" in multiprocessing.get_all_start_methods()
+    """Linux only: macOS lists fork, but its system libraries (Accelerate, Objective-C) are not safe
+    in a forked child; there the job runs serially."""
+    return sys.platform.startswith("linux") and "fork" in multiprocessing.get_all_start_methods()
+
+
+def _keep_freed_memory() -> None:
+    """glibc only: serve large arrays from the heap and keep freed memory in the process (mallopt).
+
+    A child forked from a young parent inherits malloc's low dynamic mmap threshold, so every large numpy
+    temporary is a fresh mmap whose pages all fault in (measured: 184k page faults and 0.5 s of system time
+    in the comparison process, 41k and 0.2 s with this). A short-lived child loses nothing by keeping them."""
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None)
+        libc.mallopt(-3, 64 << 20)  # M_MMAP_THRESHOLD: 64 MiB
+        libc.mallopt(-1, 128 << 20)  # M_TRIM_THRESHOLD: 128 MiB
+    except (OSError, AttributeError):  # not glibc: the allocator's defaults
+        pass
 
 
 def _child(conn, job, args) -> None:
     """Body of the forked child: run the job, send ("ok", value, printed) or ("error", exc, printed)."""
+    _keep_freed_memory()
     printed = io.StringIO()
 
     def receive():
@@ -93,7 +113,13 @@ class Background:
             ctx = multiprocessing.get_context("fork")
             parent, child = ctx.Pipe(duplex=True)
             self._process = ctx.Process(target=_child, args=(child, self.job, self.args), daemon=True)
-            self._process.start()
+            # what exists now stays out of the child's garbage collections, so they do not write to (and
+            # copy) every page they share with the parent (measured: ~1 s of system time less per run)
+            gc.freeze()
+            try:
+                self._process.start()
+            finally:
+                gc.unfreeze()
             self._pid = self._process.pid
             child.close()
             self._conn = parent

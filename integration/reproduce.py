@@ -120,7 +120,23 @@ def run(out: str | Path = "out", config: str | None = None, n_intervals: int = 1
     comparison_work = Background(_comparison_job, out, gf, enabled=background and compare,
                                  name="the comparison with Ruckig")
     with comparison_work, figure_work:
-        for i, (name, beam, transfer) in enumerate(todo):
+        metrics_of, elapsed = {}, dict(plan_time)
+        for i, (name, beam, transfer) in enumerate(todo):  # the Python plants first: their figure can start
+            t0 = time.perf_counter()
+            plan = plans[name]
+            with step(f"{name}: same plan on the Python FD plant and on the FE plant ({FE_ELEMENTS} elements)"):
+                fd_sim, fd = run_python_plant(plan, FiniteDifferenceBeam(plan.beam, n_intervals), AFTER)
+                fe_model = HermiteBeam(beam, FE_ELEMENTS)
+                fe_sim, fe = run_python_plant(plan, fe_model, AFTER)
+            runs[name] = CaseRun(plan, None, fd_sim, fe_sim)
+            metrics_of[name] = {"fd": fd, "fe": fe}
+            if i == len(todo) - 1:
+                with step(f"{name}: the paper's printed '+' series on the FE plant"):
+                    wrong = printed_sign_plan(plan, gf)
+                    runs[name].plus, metrics_of[name]["plus"] = run_python_plant(wrong, fe_model, AFTER)
+            elapsed[name] += time.perf_counter() - t0
+        figure_work.send({name: _curves(r) for name, r in runs.items()})
+        for name, beam, transfer in todo:
             t0 = time.perf_counter()
             slug = name.replace(" ", "")
             plan = plans[name]
@@ -128,24 +144,18 @@ def run(out: str | Path = "out", config: str | None = None, n_intervals: int = 1
                 fmus = build_system(plan, out, n_intervals, name=slug)
             with step(f"{name}: co-simulate with fmpy to T + {AFTER:g} s, 1 ms steps"):
                 cosim, m = run_system(plan, fmus, AFTER)
-            with step(f"{name}: same plan on the Python FD plant and on the FE plant ({FE_ELEMENTS} elements)"):
-                fd_sim, fd = run_python_plant(plan, fmus.model, AFTER)
-                fe_model = HermiteBeam(beam, FE_ELEMENTS)
-                fe_sim, fe = run_python_plant(plan, fe_model, AFTER)
             export_ssp(plan, fmus, out / f"{slug}_system.ssp", AFTER)
-            runs[name] = CaseRun(plan, cosim, fd_sim, fe_sim)
+            runs[name].cosim = cosim
+            fd, fe = metrics_of[name]["fd"], metrics_of[name]["fe"]
             summary[name] = {"max_abs_f": m.max_abs_f, "tip_at_T": m.tip_at_T, "residual_after_T": m.residual,
                              "residual_python_plant": fd.residual, "residual_fe_plant": fe.residual,
                              "energy_ratio": m.energy_ratio, "N": plan.N}
-            if i == len(todo) - 1:
-                with step(f"{name}: the paper's printed '+' series on the FE plant"):
-                    wrong = printed_sign_plan(plan, gf)
-                    runs[name].plus, plus = run_python_plant(wrong, fe_model, AFTER)
-                    summary[name]["residual_printed_plus_fe"] = plus.residual
-            summary[name]["wall_time"] = time.perf_counter() - t0 + plan_time[name]
+            if "plus" in metrics_of[name]:
+                summary[name]["residual_printed_plus_fe"] = metrics_of[name]["plus"].residual
+            summary[name]["wall_time"] = time.perf_counter() - t0 + elapsed[name]
             figure_work.check()  # a figure or the comparison that failed already stops the run here
             comparison_work.check()
-        figure_work.send({name: _curves(r) for name, r in runs.items()})
+        figure_work.send({name: r.cosim for name, r in runs.items()})
         freqs = natural_frequencies(HermiteBeam(beam0, FE_ELEMENTS), 3) / (2 * np.pi)
         if figure_work.enabled:
             with step("waiting for the figures and the comparison (second and third process)"):
@@ -179,13 +189,18 @@ def _curves(r: CaseRun) -> CaseRun:
 
 
 def _figure_job(receive, out: Path, plans: dict, n_intervals: int, gf: GeneratingFunctions):
-    """Every built-in figure: first what needs only the plans, then (``receive()``: the cases' runs,
-    {name: CaseRun without its plan}) what draws the runs. Returns (entries, drawn)."""
+    """Every built-in figure, each as soon as what it draws is there: first what needs only the plans,
+    then (``receive()``: {name: CaseRun without its plan and co-simulation}) the sign-error figure of the
+    Python plants, then (``receive()``: {name: CosimResult}) Figure 4. Returns (entries, drawn)."""
     with step("figures 2, 3 and 5 (the plans)"):
         parts = plan_figures(out, plans, n_intervals)
-    runs = {name: CaseRun(plans[name], r.cosim, r.fd, r.fe, r.plus) for name, r in receive().items()}
-    with step("figures 4 and the sign error (the runs)"):
-        parts.update(run_figures(out, runs, n_intervals))
+    runs = {name: CaseRun(plans[name], None, r.fd, r.fe, r.plus) for name, r in receive().items()}
+    with step("the sign-error figure (the Python plants)"):
+        parts.update(sign_error_figure(out, runs))
+    for name, cosim in receive().items():
+        runs[name].cosim = cosim
+    with step("figure 4 (the co-simulations)"):
+        parts.update(tip_figure(out, runs, n_intervals))
     return assemble_figures(parts)
 
 
@@ -315,7 +330,11 @@ def _planned_tip(plan: MotionPlan):
 
 def run_figures(out: Path, runs: dict[str, CaseRun], n_intervals: int) -> dict:
     """Figure 4 and the sign-error figure: what draws the cases' runs. Returns {key: (FigureEntry, drawn)}."""
-    last = list(runs)[-1]
+    return {**tip_figure(out, runs, n_intervals), **sign_error_figure(out, runs)}
+
+
+def tip_figure(out: Path, runs: dict[str, CaseRun], n_intervals: int) -> dict:
+    """Figure 4: the tip, planned and simulated on every plant, every case."""
     parts = {}
 
     # Figure 4: tip planned and simulated, tracking error and residual after T, every case
@@ -338,6 +357,13 @@ def run_figures(out: Path, runs: dict[str, CaseRun], n_intervals: int) -> dict:
         f"horizontal line and its value above it ({text}). The FD–FE gap (a factor {gap:.3g} or more) is the "
         f"O(h²) discretisation error of the {n_intervals}-interval FD mesh, not an error of the plan: the O(h⁴) "
         f"FE plant, driven by the same plan, stays that much closer to it."), res)
+    return parts
+
+
+def sign_error_figure(out: Path, runs: dict[str, CaseRun]) -> dict:
+    """The paper's sign error: the last case on the FE plant with '+' and with '−' (if it was run)."""
+    last = list(runs)[-1]
+    parts = {}
 
     # the paper's sign error, last case, FE plant
     r = runs[last]

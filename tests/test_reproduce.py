@@ -33,7 +33,7 @@ def test_reproduce_with_a_config(tmp_path, capsys):
     report = (out / "report.html").read_text(encoding="utf-8")
     assert "mine" in report and "m=1/5" not in report and "1/5 = 0.2" in report  # the config's tip mass
     assert printed.strip().splitlines()[-1].endswith("report.html")
-    assert "in process" in printed and "figures 4 and the sign error" in printed  # drawn in the second process
+    assert "in process" in printed and "figure 4 (the co-simulations)" in printed  # drawn in the second process
 
 
 @pytest.mark.fmu

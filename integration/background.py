@@ -25,10 +25,13 @@ import multiprocessing
 import os
 import pickle
 import sys
+import threading
 import traceback
 from collections import deque
 
 from common.errors import FlatbeamError
+
+_STOP = object()  # ends the sender thread
 
 
 class BackgroundError(FlatbeamError, RuntimeError):
@@ -64,13 +67,13 @@ def _keep_freed_memory() -> None:
         pass
 
 
-def _child(conn, job, args) -> None:
+def _child(inbox, conn, job, args) -> None:
     """Body of the forked child: run the job, send ("ok", value, printed) or ("error", exc, printed)."""
     _keep_freed_memory()
     printed = io.StringIO()
 
     def receive():
-        return conn.recv()
+        return inbox.recv()
 
     try:
         with contextlib.redirect_stdout(printed):
@@ -101,7 +104,10 @@ class Background:
         self._process = None
         self._pid = None
         self._conn = None
-        self._sent: deque = deque()
+        self._sent: deque = deque()  # sent and not yet written (or, disabled, not yet received)
+        self._sender: threading.Thread | None = None
+        self._wake = threading.Semaphore(0)
+        self._outbox = None
         self._done = False
         self._early = None  # what check() received before result() was asked for
         self.printed = ""
@@ -111,8 +117,9 @@ class Background:
             sys.stdout.flush()
             sys.stderr.flush()
             ctx = multiprocessing.get_context("fork")
-            parent, child = ctx.Pipe(duplex=True)
-            self._process = ctx.Process(target=_child, args=(child, self.job, self.args), daemon=True)
+            inbox, self._outbox = ctx.Pipe(duplex=False)  # parent -> child: what send() hands the job
+            parent, child = ctx.Pipe(duplex=False)  # child -> parent: the result
+            self._process = ctx.Process(target=_child, args=(inbox, child, self.job, self.args), daemon=True)
             # what exists now stays out of the child's garbage collections, so they do not write to (and
             # copy) every page they share with the parent (measured: ~1 s of system time less per run)
             gc.freeze()
@@ -122,6 +129,7 @@ class Background:
                 gc.unfreeze()
             self._pid = self._process.pid
             child.close()
+            inbox.close()
             self._conn = parent
         return self
 
@@ -133,14 +141,27 @@ class Background:
         return self._pid
 
     def send(self, obj) -> None:
-        """Hand the job its next input (what its ``receive()`` returns)."""
+        """Hand the job its next input (what its ``receive()`` returns). Does not wait for the job to take
+        it: a thread of this process writes it into the pipe (which holds only 64 KiB) in order."""
         if not self.enabled:
             self._sent.append(obj)
             return
-        try:
-            self._conn.send(obj)
-        except (BrokenPipeError, ConnectionResetError, EOFError):
-            pass  # the child has ended: result() tells why
+        if self._sender is None:
+            self._sender = threading.Thread(target=self._send_all, name=f"{self.name}: sender", daemon=True)
+            self._sender.start()
+        self._sent.append(obj)
+        self._wake.release()
+
+    def _send_all(self) -> None:
+        while True:
+            self._wake.acquire()
+            obj = self._sent.popleft()
+            if obj is _STOP:
+                return
+            try:
+                self._outbox.send(obj)
+            except (BrokenPipeError, ConnectionResetError, EOFError, OSError):
+                return  # the child has ended: result() tells why
 
     def check(self) -> None:
         """Raise now if the job has already failed (so the parent stops early); returns otherwise."""
@@ -198,5 +219,11 @@ class Background:
             if process.is_alive():
                 os.kill(process.pid, 9)
                 process.join(1)
-        if self._conn is not None:
-            self._conn.close()
+        if self._sender is not None:
+            self._sent.append(_STOP)
+            self._wake.release()
+            self._sender.join(5)
+            self._sender = None
+        for conn in (self._conn, self._outbox):
+            if conn is not None:
+                conn.close()

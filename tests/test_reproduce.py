@@ -143,3 +143,27 @@ def test_check_raises_early_and_close_ends_the_child():
         pid = bg.pid
     with pytest.raises(ChildProcessError):  # close() ended it and reaped it
         os.waitpid(pid, os.WNOHANG)
+
+
+def _waits_for_a_flag(receive, flag):
+    import time
+    from pathlib import Path
+
+    for _ in range(3000):  # up to 30 s
+        if Path(flag).exists():
+            break
+        time.sleep(0.01)
+    seen = Path(flag).exists()
+    return seen, len(receive())
+
+
+@needs_fork
+def test_send_does_not_wait_for_the_child_to_read(tmp_path):
+    """The parent goes on while the child is busy: a payload far beyond the pipe's 64 KiB is handed
+    over without the child reading it (the child reads only after the parent, past send(), says so)."""
+    flag = tmp_path / "sent"
+    with Background(_waits_for_a_flag, str(flag)) as bg:
+        bg.send(b"x" * (4 << 20))
+        flag.touch()  # reached only if send() returned while the child was not reading
+        seen, size = bg.result()
+    assert seen and size == 4 << 20

@@ -15,7 +15,8 @@ Run: .venv/bin/python benchmarks/bench_reproduce.py [--repeat 3] [--cold-repeat 
 Printed: wall (best of the repeats) and CPU (user + sys of the process and its children, from that run),
 their ratios against the baseline, the load average, and the stage breakdown reproduce prints itself
 (wall and the stage's own process CPU; stages of the second and third process run alongside the main one).
-Every run's summary.json is checked equal to the first run's (wall times aside).
+Every run's summary.json is checked equal to the first run's (wall times aside). Last, the five figures
+drawn in this process with explicit margins against constrained layout (CPU, alternating).
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ import tempfile
 import time
 from pathlib import Path
 
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy (the in-process figure timing)
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
@@ -114,12 +116,48 @@ def check_same(all_runs: list[dict]) -> None:
     print(f"\nsummary.json identical in all {len(all_runs)} runs (wall times aside)")
 
 
+def figure_layouts(repeat: int) -> None:
+    """reproduce's five figures drawn in this process, explicit margins against constrained layout,
+    alternating (the plants' runs from the Python FD and FE plants; the FD run stands in for the FMU's)."""
+    from fmu_planner.planner import make_plan, problem
+    from integration import reproduce as R
+    from integration.cosim import CosimResult
+    from integration.scenario import run_python_plant
+    from plant import FiniteDifferenceBeam, HermiteBeam
+    from symbolic.generating import generating_functions
+
+    gf = generating_functions(problem(1)[0], N=30, digits=30)
+    runs = {}
+    for n in (1, 2):
+        plan = make_plan(*problem(n), gf=gf)
+        fd, _ = run_python_plant(plan, FiniteDifferenceBeam(plan.beam, 150), R.AFTER)
+        fe_model = HermiteBeam(plan.beam, R.FE_ELEMENTS)
+        fe, _ = run_python_plant(plan, fe_model, R.AFTER)
+        runs[f"problem {n}"] = R.CaseRun(plan, CosimResult(fd.t, {"plant.tip": fd.tip}), fd, fe)
+    runs["problem 2"].plus, _ = run_python_plant(R.printed_sign_plan(runs["problem 2"].plan, gf), fe_model, R.AFTER)
+    times: dict[str, list[float]] = {"explicit": [], "constrained": []}
+    with tempfile.TemporaryDirectory(prefix="bench-figures-") as tmp:
+        R.figures(Path(tmp), runs, 150)  # warm-up: fonts, caches
+        for _ in range(repeat):
+            for engine in times:
+                os.environ["FLATBEAM_FIGURE_LAYOUT"] = engine
+                t0 = time.process_time()
+                R.figures(Path(tmp), runs, 150)
+                times[engine].append(time.process_time() - t0)
+    os.environ.pop("FLATBEAM_FIGURE_LAYOUT")
+    best = {k: min(v) for k, v in times.items()}
+    print(f"\n== Figures 2-5 and the sign error in one process (CPU s, best of {repeat}) ==")
+    print(f"  explicit margins {best['explicit']:.2f}, constrained layout (baseline) {best['constrained']:.2f}: "
+          f"ratio {best['explicit'] / best['constrained']:.2f}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3, help="warm runs of each variant (default 3)")
     ap.add_argument("--cold-repeat", type=int, default=1, help="cold runs of each variant (default 1)")
     ap.add_argument("--no-cold", action="store_true", help="skip the cold runs (each takes 20-50 s)")
     ap.add_argument("--no-compare", action="store_true", help="reproduce --no-compare (no Ruckig comparison)")
+    ap.add_argument("--no-figures", action="store_true", help="skip the in-process figure-layout comparison")
     args = ap.parse_args()
     compare = not args.no_compare
     print(f"flatbeam reproduce{'' if compare else ' --no-compare'}: fresh processes, OPENBLAS_NUM_THREADS=1, "
@@ -141,6 +179,8 @@ def main() -> None:
             report("empty build cache, compilers' caches warm", cold, 8.0)
             every += [r for rs in cold.values() for r in rs]
         check_same(every)
+    if not args.no_figures:
+        figure_layouts(max(args.repeat, 3))
 
 
 if __name__ == "__main__":

@@ -121,7 +121,7 @@ class Background:
             parent, child = ctx.Pipe(duplex=False)  # child -> parent: the result
             self._process = ctx.Process(target=_child, args=(inbox, child, self.job, self.args), daemon=True)
             # what exists now stays out of the child's garbage collections, so they do not write to (and
-            # copy) every page they share with the parent (measured: ~1 s of system time less per run)
+            # copy) the pages they share with the parent (the gc module's recipe for fork without exec)
             gc.freeze()
             try:
                 self._process.start()

@@ -294,10 +294,16 @@ class ModelTable:
     # ---- reading the table ---------------------------------------------------
 
     def __getitem__(self, name: str) -> Variable:
-        for v in self.variables:
-            if v.name == name:
-                return v
-        raise KeyError(name)
+        # by a name -> position index (a plant table has thousands of variables and is looked up tens of
+        # thousands of times per build); rebuilt whenever it does not match the list
+        index = self.__dict__.get("_positions")
+        i = index.get(name) if index is not None else None
+        if i is None or i >= len(self.variables) or self.variables[i].name != name:
+            index = self.__dict__["_positions"] = {v.name: k for k, v in enumerate(self.variables)}
+            i = index.get(name)
+            if i is None:
+                raise KeyError(name)
+        return self.variables[i]
 
     def vr(self, name: str) -> int:
         return self[name].vr

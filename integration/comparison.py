@@ -15,10 +15,7 @@ fastest flat plan, and the residual against the tip-mass error, for Problem 2's 
 
 from __future__ import annotations
 
-import hashlib
 import math
-import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -292,68 +289,36 @@ def residual_vs_parameter(beam, carts: dict, end: float, parameter: str = "m", f
     return factors, {lab: np.array(v) for lab, v in comp.perturbed.items()}
 
 
-#: the code a shaped plan's optimisation runs (its result is remembered under a hash of these sources)
-_PLAN_CODE = ("common", "fmu_planner", "symbolic")
-
-
-def _plan_code_digest() -> str:
-    root = Path(__file__).resolve().parent.parent
-    h = hashlib.sha256()
-    for package in _PLAN_CODE:
-        for path in sorted((root / package).rglob("*.py")):
-            h.update(str(path.relative_to(root)).encode() + b"\0" + path.read_bytes() + b"\1")
-    return h.hexdigest()
-
-
 def fastest_shaped(beam, start: float, end: float, limits, s: float, w: float, cache=None, gf=None):
     """(T, ShapedPlan) of ``ShapedDesigner(beam, start, end, limits, s=s, w=w).fastest()`` (a bisection
     over linear programmes and exact peak checks: most of the comparison's cost), remembered in the
-    build cache (fmukit.platforms.BuildCache, $FLATBEAM_BUILD_CACHE; "off" disables it) under a key of
-    every input, the numpy and scipy versions and the source of every module the optimisation runs;
+    build cache ``cache`` (default $FLATBEAM_BUILD_CACHE; "off" disables it) by fmu_planner.remembered;
     a hit rebuilds the same plan from its exact shifts and weights (tests/test_comparison.py).
     gf: the beam's generating functions for N = AUTO_N_MAX at 30 digits, if the caller has them
     (what ShapedDesigner computes itself otherwise)."""
-    import json
-
-    import scipy
-
     from fmu_planner.planner import Transfer, make_plan
+    from fmu_planner.remembered import recall, remember
     from fmu_planner.shaped import ShapedDesigner, ShapedPlan
-    from fmukit.platforms import BuildCache
 
-    cache = cache if cache is not None else BuildCache()
     symbolic = beam.rho.expr is not None and beam.EI.expr is not None  # a callable profile has no content key
-    entry = None
-    if symbolic:
-        key = hashlib.sha256("\0".join([
-            "flatbeam fastest shaped plan 1", beam.describe(), float(start).hex(), float(end).hex(),
-            *(f"{name}={value!r}" for name, value in sorted(vars(limits).items())), float(s).hex(), float(w).hex(),
-            np.__version__, scipy.__version__, _plan_code_digest()]).encode()).hexdigest()
-        entry = cache.marker(f"shaped-{key}.json")
-    if entry is not None and entry.is_file():
+    parts = [beam.describe(), float(start).hex(), float(end).hex(),
+             *(f"{name}={value!r}" for name, value in sorted(vars(limits).items())), float(s).hex(), float(w).hex()]
+    data = recall("shaped-plan-1", parts, cache) if symbolic else None
+    if data is not None:
         try:
-            data = json.loads(entry.read_text())
             T = float.fromhex(data["T"])
             shifts = np.array([float.fromhex(v) for v in data["shifts"]])
             weights = np.array([float.fromhex(v) for v in data["weights"]])
-        except (OSError, ValueError, KeyError, TypeError):  # a damaged entry only costs the optimisation
+        except (ValueError, KeyError, TypeError):  # a damaged entry only costs the optimisation
             pass
         else:
             step = make_plan(beam, Transfer(T=w, s=s, N="auto", start=0.0, end=1.0), gf=gf)
             return T, ShapedPlan(beam, s, w, shifts, weights, start, end, step)
     result = ShapedDesigner(beam, start, end, limits, s=s, w=w, gf=gf).fastest()
-    if entry is not None:
+    if symbolic:
         plan = result.plan
-        text = json.dumps({"T": float(result.T).hex(), "shifts": [float(v).hex() for v in plan.shifts],
-                           "weights": [float(v).hex() for v in plan.weights]})
-        try:
-            entry.parent.mkdir(parents=True, exist_ok=True)
-            fd, part = tempfile.mkstemp(dir=entry.parent, prefix=".part-")
-            with os.fdopen(fd, "w") as handle:
-                handle.write(text)
-            os.replace(part, entry)
-        except OSError:  # a read-only or full cache: the next run optimises again
-            pass
+        remember("shaped-plan-1", parts, {"T": float(result.T).hex(), "shifts": [float(v).hex() for v in plan.shifts],
+                                          "weights": [float(v).hex() for v in plan.weights]}, cache)
     return result.T, result.plan
 
 

@@ -413,6 +413,28 @@ def test_a_reset_instance_runs_bit_for_bit_as_a_fresh_one(fmus, tmp_path, versio
     s.freeInstance()
 
 
+def test_the_box_is_remembered_across_runs_and_recomputed_from_a_damaged_entry(tmp_path, monkeypatch):
+    import json
+
+    import fmu_planner.fmu.export as export
+
+    monkeypatch.setenv("FLATBEAM_BUILD_CACHE", str(tmp_path))
+    plan = reference(2, T=2.9)  # a transfer no other test asks for
+    monkeypatch.setattr(export, "_BOXES", {})
+    box = parameter_box(plan)  # computed, and written
+    entries = list(tmp_path.rglob("planner-box-1-*.json"))
+    assert len(entries) == 1
+    monkeypatch.setattr(export, "_BOXES", {})  # a new run: only the entry is left
+    monkeypatch.setattr(export, "_box", lambda *a: pytest.fail("the box was computed again"))
+    assert parameter_box(plan) == box
+    entries[0].write_text("{not json")
+    monkeypatch.setattr(export, "_BOXES", {})
+    monkeypatch.undo()  # the real _box again, the same cache
+    monkeypatch.setenv("FLATBEAM_BUILD_CACHE", str(tmp_path))
+    monkeypatch.setattr(export, "_BOXES", {})
+    assert parameter_box(plan) == box and json.loads(entries[0].read_text())["T_min"] == box.T_min.hex()
+
+
 # ---- errors: bad values and wrong call sequences ------------------------------------
 
 def test_bad_parameters_are_rejected_with_a_message(fmus, tmp_path):

@@ -49,6 +49,7 @@ from symbolic.beam import Beam
 from ..flat_output import Constant, ExponentialPolynomial, PlanError
 from ..gevrey import GevreyStep
 from ..planner import MotionPlan, Transfer, make_plan
+from ..remembered import recall, remember
 
 MODEL_IDENTIFIER = "flatbeam_planner"
 C_DIR = Path(__file__).parent
@@ -134,13 +135,23 @@ def parameter_box(plan: MotionPlan) -> ParameterBox:
     T_min / T_MARGIN (bisection to 5e-4, rounded inwards to 1e-3): s near 1 makes the step sharp, s
     near 2 its derivatives grow fast, both need a longer T.
     A longer T only helps (each term c_l p^(2l) shrinks like T^-2l relative to the first), so the box's
-    worst pairs are at T_min; the tests check a grid of the box and its corners with the C check."""
+    worst pairs are at T_min; the tests check a grid of the box and its corners with the C check.
+    Remembered in this process and across runs (fmu_planner.remembered: keyed on the coefficients, the
+    transfer and the planner's code)."""
     tr = plan.transfer
     T0, s0 = float(tr.T), float(tr.s)
     key = (plan.N, *(float(getattr(plan.coefficients, name)[l]) for name in ("input", "tip", "tip_slope")
                      for l in range(plan.N + 1)), repr(tr.p0), repr(tr.pT), T0, s0)
     if key not in _BOXES:
-        _BOXES[key] = _box(plan, T0, s0)
+        parts = [float(v).hex() if isinstance(v, float) else repr(v) for v in key]
+        data = recall("planner-box-1", parts)
+        try:
+            box = ParameterBox(*(float.fromhex(data[k]) for k in ("T_min", "T_max", "s_min", "s_max")))
+        except (TypeError, KeyError, ValueError):  # none remembered, or a damaged entry: compute it
+            box = _box(plan, T0, s0)
+            remember("planner-box-1", parts, {k: float(getattr(box, k)).hex() for k in ("T_min", "T_max", "s_min",
+                                                                                       "s_max")})
+        _BOXES[key] = box
     return _BOXES[key]
 
 

@@ -258,14 +258,14 @@ class ModelTable:
         unknown = self[name]
         if isinstance(on, str):
             raise ValueError(f"{name}: dependencies must be a list of variable names, not the string {on!r}")
+        state_vrs = self._state_vrs()
         if initial:
-            if unknown not in self.initial_unknowns:
+            if not self._is_initial_unknown(unknown, state_vrs):
                 raise ValueError(f"{name}: only an initial unknown (a calculated output, calculated parameter, "
                                  "state or derivative) has initial dependencies")
         elif unknown.causality != "output" and unknown.derivative_of is None:
             raise ValueError(f"{name}: only outputs and state derivatives have dependencies "
                              f"(it is {unknown.causality})")
-        state_vrs = {s.vr for s, _ in self.states}
         vrs = set()
         for known_name in on:
             try:
@@ -333,10 +333,23 @@ class ModelTable:
     def initial_unknowns(self) -> list[Variable]:
         """ModelStructure's initial unknowns, by value reference: calculated outputs and calculated
         parameters, and states or derivatives without a start value."""
-        unknown = {v.vr for v in self.variables
-                   if v.causality in ("output", "calculatedParameter") and v.initial == "calculated"}
-        unknown |= {v.vr for pair in self.states for v in pair if v.initial == "calculated"}
-        return [self.variables[vr] for vr in sorted(unknown)]
+        state_vrs = self._state_vrs()
+        return [v for v in self.variables if self._is_initial_unknown(v, state_vrs)]
+
+    def _state_vrs(self) -> frozenset[int]:
+        """The states' value references (declared with their derivatives, never changed afterwards: kept
+        while no variable is added; depends() runs once per unknown of a table of thousands)."""
+        kept = self.__dict__.get("_states_for")
+        if kept is None or kept[0] != len(self.variables):
+            kept = self.__dict__["_states_for"] = (len(self.variables), frozenset(
+                d.derivative_of for d in self.variables if d.derivative_of is not None))
+        return kept[1]
+
+    @staticmethod
+    def _is_initial_unknown(v: Variable, state_vrs: frozenset[int]) -> bool:
+        if v.initial != "calculated":
+            return False
+        return v.causality in ("output", "calculatedParameter") or v.vr in state_vrs or v.derivative_of is not None
 
     @property
     def units(self) -> list[str]:

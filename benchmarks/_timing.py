@@ -18,3 +18,14 @@ def timed(fn, repeat: int):
 def best_of(fn, repeat: int) -> float:
     """The shortest of ``repeat`` wall-clock timings of fn() (the least disturbed run)."""
     return timed(fn, repeat)[0]
+
+
+def cpu_timed(fn, repeat: int):
+    """(shortest CPU time of ``repeat`` calls of fn(), the last call's result): what the work costs on a
+    machine whose load inflates wall-clock times."""
+    best, result = float("inf"), None
+    for _ in range(repeat):
+        t0 = time.process_time()
+        result = fn()
+        best = min(best, time.process_time() - t0)
+    return best, result

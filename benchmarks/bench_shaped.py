@@ -29,15 +29,7 @@ import time
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-
-def cpu_timed(fn, repeat: int):
-    """(shortest CPU time of ``repeat`` calls of fn(), the last call's result)."""
-    best, result = float("inf"), None
-    for _ in range(repeat):
-        t0 = time.process_time()
-        result = fn()
-        best = min(best, time.process_time() - t0)
-    return best, result
+from _timing import cpu_timed  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
 
 
 def main():

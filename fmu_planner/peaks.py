@@ -82,6 +82,19 @@ def _refine(fun: Signal, dfun: Signal | None, grid: np.ndarray, values: np.ndarr
     return float(best_t), float(best_v)
 
 
+def _sample_grid(t0: float, t1: float, samples: int, extra) -> np.ndarray:
+    """``samples`` uniform times on [t0, t1] and the ``extra`` times inside it, sorted."""
+    if not (math.isfinite(t0) and math.isfinite(t1) and t1 > t0):
+        raise ValueError(f"interval [{t0!r}, {t1!r}]: must be finite with t1 > t0")
+    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 3:
+        raise ValueError(f"samples = {samples!r}: must be a whole number >= 3")
+    grid = np.linspace(t0, t1, samples)
+    if extra is not None:
+        extra = np.asarray(extra, dtype=float)
+        grid = np.union1d(grid, extra[(extra >= t0) & (extra <= t1)])
+    return grid
+
+
 def continuous_peaks(fun: Signal, t0: float, t1: float, dfun: Signal | None = None, samples: int = 2001,
                      extra: np.ndarray | None = None) -> Peaks:
     """Largest and smallest value of the smooth signal ``fun`` on [t0, t1].
@@ -92,14 +105,7 @@ def continuous_peaks(fun: Signal, t0: float, t1: float, dfun: Signal | None = No
     choose the grid for the signal (the planner's signals vary on the scale of T / 100 at most
     for s >= 1.2; the Gevrey step's transition points cover s near 1).
     """
-    if not (math.isfinite(t0) and math.isfinite(t1) and t1 > t0):
-        raise ValueError(f"interval [{t0!r}, {t1!r}]: must be finite with t1 > t0")
-    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 3:
-        raise ValueError(f"samples = {samples!r}: must be a whole number >= 3")
-    grid = np.linspace(t0, t1, samples)
-    if extra is not None:
-        extra = np.asarray(extra, dtype=float)
-        grid = np.union1d(grid, extra[(extra >= t0) & (extra <= t1)])
+    grid = _sample_grid(t0, t1, samples, extra)
     values = np.asarray(fun(grid), dtype=float)
     if values.shape != grid.shape or not np.all(np.isfinite(values)):
         raise ValueError("the signal is not finite on the sample grid")
@@ -136,14 +142,7 @@ def joint_peaks(evaluate: Callable[[np.ndarray, int], np.ndarray], count: int, t
     1e-15 of the time. A call of ``evaluate`` per Newton step serves every signal, instead of one
     per Brent step per extremum per signal: the same peaks (the value at the root of q' agrees to
     rounding; only the peak time of two equal extrema may differ)."""
-    if not (math.isfinite(t0) and math.isfinite(t1) and t1 > t0):
-        raise ValueError(f"interval [{t0!r}, {t1!r}]: must be finite with t1 > t0")
-    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 3:
-        raise ValueError(f"samples = {samples!r}: must be a whole number >= 3")
-    grid = np.linspace(t0, t1, samples)
-    if extra is not None:
-        extra = np.asarray(extra, dtype=float)
-        grid = np.union1d(grid, extra[(extra >= t0) & (extra <= t1)])
+    grid = _sample_grid(t0, t1, samples, extra)
     sampled = np.asarray(evaluate(grid, 2), dtype=float)
     if sampled.shape != (count, 2, grid.size) or not np.all(np.isfinite(sampled[:, 0])):
         raise ValueError("the signal is not finite on the sample grid")

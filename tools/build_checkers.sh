@@ -26,30 +26,10 @@ mkdir -p "$CACHE/bin" "$CACHE/build"
 CACHE=$(cd "$CACHE" && pwd)
 WORK=$CACHE/build
 
-for name in FMUComplianceChecker fmi-library Reference-FMUs zlib; do
-    [ -e "$SOURCES/$name" ] || { echo "missing $SOURCES/$name" >&2; exit 2; }
-done
-for tool in git cmake make cc c++; do
-    command -v "$tool" >/dev/null || { echo "needs $tool (apt-get install cmake build-essential git)" >&2; exit 2; }
-done
-
-git_dir() {  # the git directory of a repository (bare or not), or nothing for a plain tree
-    git -C "$1" rev-parse --absolute-git-dir 2>/dev/null || true
-}
-
-# unpack SRC REF DEST [PATH...]: a clean copy of the sources at REF (HEAD if empty) in DEST,
-# only the given paths if any (a mirror may lack large files nobody here needs)
-unpack() {
-    local src=$1 ref=$2 dest=$3 gd
-    shift 3
-    rm -rf "$dest"; mkdir -p "$dest"
-    gd=$(git_dir "$src")
-    if [ -n "$gd" ]; then
-        git --git-dir="$gd" archive "${ref:-HEAD}" "$@" | tar -x -C "$dest"
-    else
-        cp -a "$src/." "$dest/"
-    fi
-}
+# shellcheck source=tools/sources.sh
+. "$(dirname "$0")/sources.sh"
+require_sources "$SOURCES" FMUComplianceChecker fmi-library Reference-FMUs zlib
+require_tools git cmake make cc c++
 
 # --- the FMI Compliance Checker ------------------------------------------------------------------
 if [ ! -x "$CACHE/bin/fmuCheck" ]; then

@@ -28,24 +28,10 @@ mkdir -p "$CACHE/build"
 CACHE=$(cd "$CACHE" && pwd)
 WORK=$CACHE/build
 
-for name in OMSimulator OMSimulator-3rdParty; do
-    [ -e "$SOURCES/$name" ] || { echo "missing $SOURCES/$name" >&2; exit 2; }
-done
-for tool in git cmake make cc c++; do
-    command -v "$tool" >/dev/null || { echo "needs $tool (apt-get install cmake build-essential git)" >&2; exit 2; }
-done
-
-git_dir() {  # the git directory of a repository (bare or not), or nothing for a plain tree
-    git -C "$1" rev-parse --absolute-git-dir 2>/dev/null || true
-}
-
-# archive GITDIR REF DEST [PATH...]: the sources at REF in DEST (only PATHs if given)
-archive() {
-    local gd=$1 ref=$2 dest=$3
-    shift 3
-    rm -rf "$dest"; mkdir -p "$dest"
-    git --git-dir="$gd" archive "$ref" "$@" | tar -x -C "$dest"
-}
+# shellcheck source=tools/sources.sh
+. "$(dirname "$0")/sources.sh"
+require_sources "$SOURCES" OMSimulator OMSimulator-3rdParty
+require_tools git cmake make cc c++
 
 oms_gd=$(git_dir "$SOURCES/OMSimulator")
 third_gd=$(git_dir "$SOURCES/OMSimulator-3rdParty")
@@ -78,17 +64,16 @@ if [ -n "$oms_gd" ]; then
     # (git archive still names a missing one, "error: invalid object ... for 'testsuite/...'", and goes on)
     paths=$(git --git-dir="$oms_gd" ls-tree --name-only "$oms_ref" | grep -v -x -e testsuite -e 3rdParty)
     # shellcheck disable=SC2086
-    archive "$oms_gd" "$oms_ref" "$WORK/src" $paths
+    unpack "$SOURCES/OMSimulator" "$oms_ref" "$WORK/src" $paths
     oms_commit=$(git --git-dir="$oms_gd" rev-parse --short=10 "$oms_ref")
 else
-    rm -rf "$WORK/src"; mkdir -p "$WORK/src"; cp -a "$SOURCES/OMSimulator/." "$WORK/src/"; oms_commit=tree
+    unpack "$SOURCES/OMSimulator" "" "$WORK/src"; oms_commit=tree
 fi
+unpack "$SOURCES/OMSimulator-3rdParty" "$third_ref" "$WORK/src/3rdParty"
 if [ -n "$third_gd" ]; then
-    archive "$third_gd" "$third_ref" "$WORK/src/3rdParty"
     third_commit=$(git --git-dir="$third_gd" rev-parse --short=10 "$third_ref")
 else
-    rm -rf "$WORK/src/3rdParty"; mkdir -p "$WORK/src/3rdParty"
-    cp -a "$SOURCES/OMSimulator-3rdParty/." "$WORK/src/3rdParty/"; third_commit=tree
+    third_commit=tree
 fi
 echo "OMSimulator $oms_commit, OMSimulator-3rdParty $third_commit"
 # without .git the version comes from version.txt (CMakeLists.txt reads it if present)

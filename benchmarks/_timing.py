@@ -5,13 +5,13 @@ from __future__ import annotations
 import time
 
 
-def timed(fn, repeat: int):
-    """(shortest wall-clock time of ``repeat`` calls of fn(), the last call's result)."""
+def timed(fn, repeat: int, clock=time.perf_counter):
+    """(shortest ``clock`` time of ``repeat`` calls of fn(), the last call's result); wall-clock by default."""
     best, result = float("inf"), None
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0 = clock()
         result = fn()
-        best = min(best, time.perf_counter() - t0)
+        best = min(best, clock() - t0)
     return best, result
 
 
@@ -23,9 +23,4 @@ def best_of(fn, repeat: int) -> float:
 def cpu_timed(fn, repeat: int):
     """(shortest CPU time of ``repeat`` calls of fn(), the last call's result): what the work costs on a
     machine whose load inflates wall-clock times."""
-    best, result = float("inf"), None
-    for _ in range(repeat):
-        t0 = time.process_time()
-        result = fn()
-        best = min(best, time.process_time() - t0)
-    return best, result
+    return timed(fn, repeat, time.process_time)

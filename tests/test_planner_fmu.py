@@ -424,14 +424,13 @@ def test_the_box_is_remembered_across_runs_and_recomputed_from_a_damaged_entry(t
     box = parameter_box(plan)  # computed, and written
     entries = list(tmp_path.rglob("planner-box-1-*.json"))
     assert len(entries) == 1
+    compute = export._box
     monkeypatch.setattr(export, "_BOXES", {})  # a new run: only the entry is left
     monkeypatch.setattr(export, "_box", lambda *a: pytest.fail("the box was computed again"))
     assert parameter_box(plan) == box
-    entries[0].write_text("{not json")
+    entries[0].write_text("{not json")  # a damaged entry: computed again, and written again
     monkeypatch.setattr(export, "_BOXES", {})
-    monkeypatch.undo()  # the real _box again, the same cache
-    monkeypatch.setenv("FLATBEAM_BUILD_CACHE", str(tmp_path))
-    monkeypatch.setattr(export, "_BOXES", {})
+    monkeypatch.setattr(export, "_box", compute)
     assert parameter_box(plan) == box and json.loads(entries[0].read_text())["T_min"] == box.T_min.hex()
 
 

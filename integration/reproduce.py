@@ -22,6 +22,7 @@ from pathlib import Path
 import mpmath
 import numpy as np
 
+from common.errors import InputError
 from common.files import atomic_write
 from fmu_planner.planner import MotionPlan, Transfer, load_config, make_plan, problem
 from plant import FiniteDifferenceBeam, HermiteBeam, simulate
@@ -30,7 +31,7 @@ from symbolic.beam import Beam
 from symbolic.generating import GeneratingFunctions, generating_functions
 
 from .background import Background
-from .plots import TipCase, plot_plan, plot_plan_detail, plot_profile, plot_sign_error, plot_tip
+from .plots import TipCase, layout, plot_plan, plot_plan_detail, plot_profile, plot_sign_error, plot_tip
 from .report import FigureEntry, write_report
 from .scenario import cart_signal, run_python_plant
 from .system import build_system, export_ssp, run_system
@@ -99,7 +100,8 @@ def run(out: str | Path = "out", config: str | None = None, n_intervals: int = 1
     serial path). None: $FLATBEAM_REPRODUCE_BACKGROUND ("0" for the serial path), default on.
     """
     if background is None:
-        background = os.environ.get("FLATBEAM_REPRODUCE_BACKGROUND", "1").strip().lower() not in ("0", "no", "off")
+        background = background_setting()
+    layout()  # a bad $FLATBEAM_FIGURE_LAYOUT is refused before anything is written
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     todo = cases(config)
@@ -206,6 +208,18 @@ def _figure_job(receive, out: Path, plans: dict, n_intervals: int, gf: Generatin
 
 def _comparison_job(receive, out: Path, gf: GeneratingFunctions) -> list:
     return more_figures(out, gf)
+
+
+BACKGROUND_VALUES = {"1": True, "on": True, "yes": True, "0": False, "off": False, "no": False}
+
+
+def background_setting() -> bool:
+    """$FLATBEAM_REPRODUCE_BACKGROUND: on (the default) or off (the serial path)."""
+    value = os.environ.get("FLATBEAM_REPRODUCE_BACKGROUND", "1").strip().lower() or "1"
+    if value not in BACKGROUND_VALUES:
+        raise InputError(f"FLATBEAM_REPRODUCE_BACKGROUND = {value!r}: must be one of "
+                         f"{', '.join(BACKGROUND_VALUES)}")
+    return BACKGROUND_VALUES[value]
 
 
 def more_figures(out: Path, gf: GeneratingFunctions | None = None) -> list[tuple[Path, str, str]]:

@@ -36,6 +36,17 @@ def test_reproduce_with_a_config(tmp_path, capsys):
     assert "in process" in printed and "figure 4 (the co-simulations)" in printed  # drawn in the second process
 
 
+@pytest.mark.parametrize("variable, value", [("FLATBEAM_REPRODUCE_BACKGROUND", "maybe"),
+                                             ("FLATBEAM_FIGURE_LAYOUT", "tight")])
+def test_a_bad_setting_is_one_line_and_nothing_is_written(tmp_path, capsys, monkeypatch, variable, value):
+    monkeypatch.setenv(variable, value)
+    out = tmp_path / "o"
+    assert main(["reproduce", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and f"{variable} = {value!r}: must be one of" in err
+    assert not out.exists()
+
+
 @pytest.mark.fmu
 @pytest.mark.slow
 @needs_fork

@@ -132,9 +132,12 @@ def rejected(instance, call, *args) -> str:
 
 
 def checker(name: str) -> str:
-    """A third-party tool built by tools/build_checkers.sh (fmuCheck, fmusim); skips the test if it is not built."""
+    """A third-party tool built by tools/build_checkers.sh (fmuCheck, fmusim); skips the test if it is not built
+    (fails instead under FLATBEAM_CHECKERS_REQUIRED=1, which .ci/run sets once it has built them)."""
     base = Path(os.environ.get("FLATBEAM_CHECKERS") or Path.home() / ".cache" / "flatbeam" / "checkers")
     exe = base / "bin" / name
+    if not exe.is_file() and os.environ.get("FLATBEAM_CHECKERS_REQUIRED") == "1":  # .ci/run built them
+        pytest.fail(f"{name} is not in {base}/bin although FLATBEAM_CHECKERS_REQUIRED=1")
     if not exe.is_file():
         pytest.skip(f"{name} is not built: run tools/build_checkers.sh SOURCES (sources of FMUComplianceChecker, "
                     f"fmi-library, Reference-FMUs, zlib; see the README) to build it into {base}/bin")

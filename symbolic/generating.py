@@ -37,8 +37,8 @@ import mpmath
 import numpy as np
 import sympy as sp
 
-from common.checks import terms, whole_number
-from common.errors import InputError, NumericalError
+from flatbeam.common.checks import terms, whole_number
+from flatbeam.common.errors import InputError, NumericalError
 
 from .beam import Beam, x
 from .closed_form import ClosedForms, closed_forms
@@ -321,6 +321,8 @@ class SeriesCoefficients:
 
 
 def series_coefficients(gf: GeneratingFunctions) -> SeriesCoefficients:
+    """c_l = sum_(j+k=l) g_k(L) h_j'(L) - h_k(L) g_j'(L) (the sign the paper prints as +), with the tip's
+    and the tip slope's series, summed at the working precision and rounded once."""
     N = gf.N
     with mpmath.workdps(gf.working_dps):
         c = [mpmath.fsum(gf.g_L[k] * gf.dh_L[l - k] - gf.h_L[k] * gf.dg_L[l - k] for k in range(l + 1))

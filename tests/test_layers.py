@@ -37,11 +37,11 @@ def _python_files(package: str) -> list[Path]:
     return sorted((ROOT / package).rglob("*.py"))
 
 
-def _imported_packages(path: Path, package: str, root: Path = ROOT) -> set[str]:
-    """Top-level project packages imported by ``path`` (relative imports resolved)."""
+def _imported_names(path: Path, root: Path = ROOT) -> list[str]:
+    """The modules ``path`` imports, relative imports resolved to ``flatbeam.``-qualified names."""
     tree = ast.parse(path.read_text(), filename=str(path))
-    module_parts = path.relative_to(root).with_suffix("").parts  # a/b/__init__ -> (a, b, __init__)
-    found = set()
+    module_parts = ("flatbeam",) + path.relative_to(root).with_suffix("").parts  # flatbeam/a/b/__init__
+    found = []
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):
             names = [alias.name for alias in node.names]
@@ -53,8 +53,14 @@ def _imported_packages(path: Path, package: str, root: Path = ROOT) -> set[str]:
                 names = [node.module or ""]
         else:
             continue
-        found |= {name.split(".")[0] for name in names} & PROJECT
-    return found - {package}
+        found += names
+    return found
+
+
+def _imported_packages(path: Path, package: str, root: Path = ROOT) -> set[str]:
+    """The project's layers (flatbeam's subpackages) imported by ``path``."""
+    parts = [name.split(".") for name in _imported_names(path, root)]
+    return {p[1] for p in parts if len(p) > 1 and p[0] == "flatbeam"} & PROJECT - {package}
 
 
 def test_every_package_is_in_the_table():
@@ -76,9 +82,22 @@ def test_the_import_reader_sees_relative_and_absolute_imports(tmp_path):
     # the checker itself must be able to fail: a planner module importing upwards in three ways
     probe = tmp_path / "fmu_planner" / "sub" / "probe.py"
     probe.parent.mkdir(parents=True)
-    probe.write_text("from plant import simulate\nfrom ...integration import cli\nimport fmukit.build\n"
-                     "from . import sibling\n")
+    probe.write_text("from flatbeam.plant import simulate\nfrom ...integration import cli\n"
+                     "import flatbeam.fmukit.build\nfrom . import sibling\n")
     assert _imported_packages(probe, "fmu_planner", root=tmp_path) == {"plant", "integration", "fmukit"}
+
+
+def test_every_import_of_the_project_goes_through_the_flatbeam_namespace():
+    # a bare ``import plant`` works from a checkout (its root is on sys.path) but not once installed,
+    # and would load a second copy of the module beside flatbeam.plant
+    bare = {}
+    for path in sorted(ROOT.rglob("*.py")):
+        if ".venv" in str(path.relative_to(ROOT)) or "build" in path.relative_to(ROOT).parts:
+            continue
+        names = [n for n in _imported_names(path) if n.split(".")[0] in PROJECT]
+        if names:
+            bare[str(path.relative_to(ROOT))] = names
+    assert not bare, f"imports of the project outside the flatbeam namespace: {bare}"
 
 
 def _includes(path: Path) -> list[str]:
@@ -102,3 +121,12 @@ def test_c_includes_stay_in_their_folder_or_the_toolkit():
     for model in ("fmu_planner/fmu/planner.c", "plant/fmu/plant.c"):
         assert "fmu_model.h" in _includes(ROOT / model)
         assert not (ROOT / model).with_name("fmu_model.h").exists()
+
+
+def test_the_public_api_is_importable_and_documented():
+    import flatbeam
+
+    missing = [name for name in flatbeam.__all__ if not (getattr(flatbeam, name).__doc__ or "").strip()]
+    assert not missing, f"public names without a docstring: {missing}"
+    with pytest.raises(AttributeError, match="no attribute 'plant_table'"):
+        flatbeam.plant_table  # noqa: B018  (only the listed names are the API)

@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import integration.regression as regression
-from integration.cli import main
+import flatbeam.integration.regression as regression
+from flatbeam.integration.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -106,9 +106,14 @@ def test_installed_package_runs_regression(tmp_path):
     wheel = next(dist.glob("flatbeam-*.whl"))
     subprocess.run([str(py), "-m", "pip", "install", "--quiet", "--no-deps", "--no-index", str(wheel)],
                    check=True, env=env, cwd=tmp_path)
-    where = subprocess.run([str(py), "-c", "import integration, sys; print(integration.__file__)"],
+    where = subprocess.run([str(py), "-c", "import flatbeam.integration as i; print(i.__file__)"],
                            check=True, capture_output=True, text=True, env=env, cwd=tmp_path).stdout
     assert where.startswith(site), where  # the installed copy, not the source tree
+    # one namespace: the wheel puts nothing at the top of site-packages but flatbeam and its metadata
+    import zipfile
+    top = {name.split("/")[0] for name in zipfile.ZipFile(wheel).namelist()}
+    assert top == {"flatbeam", next(t for t in top if t.endswith(".dist-info"))}, top
+    assert not Path(site, "pyproject.toml").exists() and not Path(site, "flatbeam", "pyproject.toml").exists()
     flatbeam = venv / "bin" / "flatbeam"
     version = subprocess.run([str(flatbeam), "--version"], capture_output=True, text=True, env=env, cwd=tmp_path)
     assert version.returncode == 0 and version.stdout.startswith("flatbeam 0.")
@@ -116,7 +121,7 @@ def test_installed_package_runs_regression(tmp_path):
                          timeout=1800)
     assert run.returncode == 0, run.stdout + run.stderr
     assert "compared" in run.stdout and "all within tolerance" in run.stdout
-    shipped = Path(site, "integration", "data", "regression_problem1.csv")
+    shipped = Path(site, "flatbeam", "integration", "data", "regression_problem1.csv")
     assert str(shipped) in run.stdout and shipped.exists()
     shipped.write_text("t,planner.f\n0.0,garbage\n")
     bad = subprocess.run([str(flatbeam), "regression"], capture_output=True, text=True, env=env, cwd=tmp_path,

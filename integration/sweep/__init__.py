@@ -14,6 +14,8 @@ __all__ = ["StudyError", "add_parser", "cmd_sweep", "load_study", "parse_study",
 
 
 def run_study(*args, **kwargs):
+    """Run a study's cases on dask (see :func:`flatbeam.integration.sweep.engine.run_study`); imports dask
+    only when called."""
     from .engine import run_study as run
 
     return run(*args, **kwargs)

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .platforms import MACOS_MIN
 from .table import ModelTable
 
 
@@ -160,11 +161,18 @@ def build_notes(table: ModelTable, source_files: Sequence[str], fmi_version: int
         f"Library name: {table.model_identifier} + the platform's extension (.so, .dll, .dylib).",
         "Only the FMI functions may be visible: compile with -fvisibility=hidden (GCC, Clang);",
         "the FMI headers mark the FMI functions for export.",
+        _macos_note(),
         "",
         "One command (Linux, from the unzipped FMU):",
         f"  {build_command}",
         "",
     ])
+
+
+def _macos_note() -> str:
+    x86, arm = (".".join(map(str, MACOS_MIN[n])) for n in ("x86_64-darwin", "aarch64-darwin"))
+    return (f"The macOS binaries load on macOS {x86} and later (x86_64) and {arm} and later (arm64);\n"
+            f"to keep that range, build with -mmacosx-version-min={x86} (x86_64), -mmacosx-version-min={arm} (arm64).")
 
 
 def host_build_command(identifier: str, source_files: Sequence[str], platform_folder: str) -> str:

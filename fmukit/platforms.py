@@ -9,13 +9,24 @@ FMI 3 folder      FMI 2        zig target                   the binary links onl
 x86_64-linux      linux64      x86_64-linux-gnu.2.17        libc, libm (symbol versions <= 2.17)
 aarch64-linux     --           aarch64-linux-gnu.2.17       libc, libm (symbol versions <= 2.17)
 x86_64-windows    win64        x86_64-windows-gnu           KERNEL32 and the UCRT api-ms-win-crt-*
-x86_64-darwin     darwin64 *   x86_64-macos                 libSystem
-aarch64-darwin    darwin64 *   aarch64-macos                libSystem
+x86_64-darwin     darwin64 *   x86_64-macos.10.13           libSystem (macOS 10.13 and later)
+aarch64-darwin    darwin64 *   aarch64-macos.11.0           libSystem (macOS 11.0 and later)
 ================  ===========  ===========================  =====================================
 
 FMI 2 names no ARM platform: its ``darwin64`` folder holds a universal (fat) Mach-O made here from
 the x86_64 and arm64 builds (:func:`fat_macho`, the layout of Apple's ``lipo``), so the FMU loads on
 Intel and Apple-silicon Macs; ``aarch64-linux`` has no FMI 2 folder and is left out there.
+
+A zig target without a version means zig's default, macOS 15.0, so the Mac targets name their
+minimum (:data:`MACOS_MIN`). zig 0.17's C runtime reaches down to 10.7 (x86_64) and 11.0 (arm64, the
+first release for Apple silicon); x86_64 stops at 10.13, the oldest deployment target Apple's own
+toolchain (Xcode 14 and later) still builds for, so nothing older is tested with today's tools.
+Below 10.14 zig writes LC_VERSION_MIN_MACOSX, as Apple's ld64 does, instead of LC_BUILD_VERSION.
+
+zig's Mach-O linker writes LC_LOAD_DYLINKER into every image, dylibs too; Apple's ld64 writes it
+only into executables (the one image that names its dynamic linker). No flag turns it off, so
+:func:`drop_load_dylinker` removes it after linking and re-hashes the ad-hoc code signature of the
+arm64 slice over the changed header page.
 
 Every binary is cached by content (:class:`BuildCache`): the key hashes every source file, the
 flags, the compiler's identity and the target, so a rebuild of an unchanged FMU costs a file copy.
@@ -42,6 +53,8 @@ from common.errors import InputError
 #: Warnings are errors and only the FMI functions (marked by the FMI headers) are visible, so two
 #: FMUs in one process cannot bind to each other's model_* and fmu_* functions.
 CFLAGS = ("-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-fvisibility=hidden")
+#: What is done to a binary after linking, per system (part of the cache key)
+POST_LINK = {"darwin": ("drop LC_LOAD_DYLINKER 1",)}
 
 
 @dataclass(frozen=True)
@@ -59,12 +72,15 @@ class Target:
         return self.name.split("-", 1)[1]
 
 
+#: The oldest macOS each Mac binary loads on, written into its LC_VERSION_MIN_MACOSX / LC_BUILD_VERSION.
+MACOS_MIN = {"x86_64-darwin": (10, 13), "aarch64-darwin": (11, 0)}
+
 TARGETS: dict[str, Target] = {t.name: t for t in (
     Target("x86_64-linux", "linux64", "x86_64-linux-gnu.2.17", ".so"),
     Target("aarch64-linux", None, "aarch64-linux-gnu.2.17", ".so"),
     Target("x86_64-windows", "win64", "x86_64-windows-gnu", ".dll"),
-    Target("x86_64-darwin", "darwin64", "x86_64-macos", ".dylib"),
-    Target("aarch64-darwin", "darwin64", "aarch64-macos", ".dylib"),
+    Target("x86_64-darwin", "darwin64", "x86_64-macos.{}.{}".format(*MACOS_MIN["x86_64-darwin"]), ".dylib"),
+    Target("aarch64-darwin", "darwin64", "aarch64-macos.{}.{}".format(*MACOS_MIN["aarch64-darwin"]), ".dylib"),
 )}
 ALL = tuple(TARGETS)
 #: The FMI 2 folder names, accepted where platforms are chosen
@@ -185,7 +201,7 @@ class BuildCache:
     @staticmethod
     def key(target: Target, compiler: str, cmd_flags: Sequence[str], sources: Path) -> str:
         h = hashlib.sha256(BuildCache.VERSION)
-        for part in (target.name, target.zig, compiler, *cmd_flags):
+        for part in (target.name, target.zig, compiler, *cmd_flags, *POST_LINK.get(target.system, ())):
             h.update(b"\0" + part.encode())
         for path in sorted(p for p in sources.iterdir() if p.suffix in (".c", ".h")):
             h.update(b"\1" + path.name.encode() + b"\0" + hashlib.sha256(path.read_bytes()).digest())
@@ -266,6 +282,8 @@ def build_binaries(sources: Path, c_files: Sequence[str], out_dir: Path, identif
                     output = (result.stdout + result.stderr).strip()
                     raise BuildError(f"compiling {identifier} failed for {target.name}:\n$ {' '.join(cmd)}\n{output}",
                                      compiler_output=output)
+                if target.system == "darwin":
+                    binary.write_bytes(drop_load_dylinker(binary.read_bytes()))
                 cache.put(key, target, binary)
             staged = out_dir / ".staged" / target.name / binary.name
             staged.parent.mkdir(parents=True, exist_ok=True)
@@ -327,3 +345,87 @@ def fat_macho(slices: Sequence[bytes], align_log2: int = 14) -> bytes:
     for off, data in zip(offsets, slices):
         out[off: off + len(data)] = data
     return bytes(out)
+
+
+# ---- the dylib's load commands -------------------------------------------------------------------------
+
+_MH_DYLIB = 6
+_LC_LOAD_DYLINKER = 0xE
+_LC_CODE_SIGNATURE = 0x1D
+_CS_EMBEDDED_SIGNATURE = 0xFADE0CC0
+_CS_CODEDIRECTORY = 0xFADE0C02
+_CS_HASHES = {1: hashlib.sha1, 2: hashlib.sha256}
+
+
+def load_commands(data: bytes) -> list[tuple[int, int, int]]:
+    """(offset, cmd, cmdsize) of each load command of a thin 64-bit Mach-O."""
+    magic, ncmds = struct.unpack_from("<I12xI", data)
+    if magic != _MH_MAGIC_64:
+        raise ValueError("not a thin 64-bit little-endian Mach-O")
+    commands, offset = [], 32
+    for _ in range(ncmds):
+        cmd, size = struct.unpack_from("<II", data, offset)
+        commands.append((offset, cmd, size))
+        offset += size
+    return commands
+
+
+def drop_load_dylinker(data: bytes) -> bytes:
+    """The dylib without LC_LOAD_DYLINKER, its code signature (if any) re-hashed; raises if not valid after."""
+    filetype, ncmds, sizeofcmds = struct.unpack_from("<III", data, 12)
+    drop = [c for c in load_commands(data) if c[1] == _LC_LOAD_DYLINKER]
+    if filetype != _MH_DYLIB or not drop:
+        return data
+    out = bytearray(data)
+    offset, _, size = drop[0]
+    end = 32 + sizeofcmds
+    out[offset:end] = out[offset + size:end] + bytes(size)  # later commands move up, the gap joins the padding
+    struct.pack_into("<II", out, 16, ncmds - 1, sizeofcmds - size)
+    _code_directories(out, rehash=True)
+    problems = macho_problems(bytes(out))
+    if problems:
+        raise BuildError("dropping LC_LOAD_DYLINKER left an invalid dylib: " + "; ".join(problems))
+    return bytes(out)
+
+
+def macho_problems(data: bytes) -> list[str]:
+    """What is wrong with a thin Mach-O's load command table and code signature hashes (empty: nothing)."""
+    _, ncmds, sizeofcmds = struct.unpack_from("<III", data, 12)
+    commands = load_commands(data)
+    problems = []
+    if sum(size for _, _, size in commands) != sizeofcmds:
+        problems.append(f"the {ncmds} load commands do not add up to sizeofcmds {sizeofcmds}")
+    problems += [f"code page {i} does not match its hash" for i in _code_directories(bytearray(data))]
+    return problems
+
+
+def _code_directories(data: bytearray, rehash: bool = False) -> list[int]:
+    """The code pages whose hash in a code directory is wrong; with ``rehash``, they are rewritten first."""
+    sig = [struct.unpack_from("<II", data, off + 8) for off, cmd, _ in load_commands(data) if cmd == _LC_CODE_SIGNATURE]
+    if not sig:
+        return []
+    start = sig[0][0]
+    magic, _, count = struct.unpack_from(">III", data, start)
+    if magic != _CS_EMBEDDED_SIGNATURE:
+        raise ValueError("LC_CODE_SIGNATURE does not point at an embedded signature")
+    wrong = []
+    for i in range(count):
+        blob = start + struct.unpack_from(">II", data, start + 12 + 8 * i)[1]
+        if struct.unpack_from(">I", data, blob)[0] == _CS_CODEDIRECTORY:
+            wrong += _code_pages(data, blob, rehash)
+    return wrong
+
+
+def _code_pages(data: bytearray, cd: int, rehash: bool) -> list[int]:
+    hash_offset, _, _, n_code, code_limit, hash_size, hash_type, _, page_log2 = struct.unpack_from(
+        ">IIIIIBBBB", data, cd + 16)
+    page = 1 << page_log2
+    wrong = []
+    for i in range(n_code):
+        digest = _CS_HASHES[hash_type](data[i * page: min((i + 1) * page, code_limit)]).digest()[:hash_size]
+        slot = cd + hash_offset + i * hash_size
+        if rehash:
+            data[slot: slot + hash_size] = digest
+        elif data[slot: slot + hash_size] != digest:
+            wrong.append(i)
+    return wrong

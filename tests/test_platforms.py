@@ -27,6 +27,7 @@ import pytest
 from fmi_harness import checker, initialized, rejected, slave2
 from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
+from test_macos import check_mac_binary
 
 from fmu_planner.fmu import export as planner_export
 from fmu_planner.planner import make_plan, problem
@@ -122,6 +123,8 @@ def test_every_binary_links_only_its_c_runtime_and_exports_only_fmi(exported, ki
         folder = name.split("/")[1]
         assert check_binary(path, SYSTEM_OF_FOLDER[folder], fmi) == [], name
         slices = read_binary(path)
+        if SYSTEM_OF_FOLDER[folder] == "darwin":  # the oldest macOS each slice names, no LC_LOAD_DYLINKER
+            assert check_mac_binary(path) == [], name
         if folder == "darwin64":  # FMI 2: one universal binary of both Mac architectures
             assert sorted(s.arch for s in slices) == ["aarch64", "x86_64"]
         else:

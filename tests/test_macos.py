@@ -12,9 +12,9 @@ from pathlib import Path
 
 import pytest
 
-from fmukit import build_fmu
-from fmukit.examples.oscillator import MODEL_C, oscillator_table
-from fmukit.platforms import (
+from flatbeam.fmukit import build_fmu
+from flatbeam.fmukit.examples.oscillator import MODEL_C, oscillator_table
+from flatbeam.fmukit.platforms import (
     MACOS_MIN,
     TARGETS,
     BuildCache,

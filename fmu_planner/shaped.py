@@ -48,6 +48,7 @@ from .flat_output import Constant
 from .gevrey import GevreyStep, gevrey_step
 from .limits import Feasibility, Limits, check, quantities
 from .planner import AUTO_N_MAX, MotionPlan, Signals, Transfer, make_plan
+from .robust import MODE_SHARE, BoxModes, ResidualTarget, flat_output_spectrum, polygon_rows
 from .superposition import StepTable, superpose
 
 MAX_STEPS = 400
@@ -155,12 +156,36 @@ class ShapedPlan(MotionPlan):
 
 
 @dataclass
+class ResidualReport:
+    """What a tolerance-designed plan claims: the spectrum formula's residual (fmu_planner.robust) at
+    every sample of the check grid, all of them within ``tolerance``."""
+
+    tolerance: float
+    samples: list[dict[str, float]]  # the check grid's factors
+    residuals: np.ndarray  # m, per sample (sum over the MAX_MODES modes of each sample beam)
+    modes: list[int]  # the modes (0 = first) that had rows in the programme
+    design_samples: int  # samples whose rows the final programme had (the design grid and any that joined)
+
+    @property
+    def worst(self) -> float:
+        return float(self.residuals.max())
+
+    @property
+    def worst_sample(self) -> dict[str, float]:
+        return self.samples[int(np.argmax(self.residuals))]
+
+
+@dataclass
 class ShapedResult:
+    """The fastest shaped plan: ``plan`` (its T, s, w, shifts and weights describe it completely), the
+    exact limit check ``report``, and for a tolerance design the residual claim ``residual``."""
+
     plan: ShapedPlan
     T: float
     report: Feasibility
     lp_value: float  # z of the linear programme (max peak / limit on its grid)
     evaluations: int
+    residual: ResidualReport | None = None
 
     @property
     def active(self) -> list[str]:
@@ -269,7 +294,7 @@ class ShapedDesigner:
 
     def __init__(self, beam, start: float, end: float, limits: Limits, s: float = 1.5, w: float = 0.3,
                  per_width: int = 32, gf=None, grid: int = 2500, robust_frequencies=(), table_samples: int = 6001,
-                 exchange: bool = True, table: bool = True):
+                 exchange: bool = True, table: bool = True, residual: ResidualTarget | None = None):
         if not limits:
             raise PlanError("a shaped plan needs at least one limit: add a [limits] table")
         if not (isinstance(per_width, int) and 1 <= per_width <= 100):
@@ -286,6 +311,17 @@ class ShapedDesigner:
         # (today's methods before the issue-15 speed-up, kept as the references of tests and benchmarks)
         self.exchange, self.table, self._warm, self.fallbacks = bool(exchange), bool(table), None, 0
         self.relaxations: dict[str, int] = {}  # how the exchange's relaxations were solved (see _Relaxation)
+        self.target, self.residual_shrink = residual, 1.0
+        if residual is not None:
+            self._set_design(residual.design)
+
+    def _set_design(self, design: BoxModes) -> None:
+        """The design samples' gains per unit |A(omega)| and the (sample, mode) pairs that get rows: those
+        whose potential residual (|A| = 1) exceeds MODE_SHARE of the tolerance."""
+        step = np.abs(flat_output_spectrum(self.step, design.omega.ravel())).reshape(design.omega.shape)
+        self.design = design
+        self.design_gain = design.flat * step * abs(self.end - self.start)
+        self.design_rows = self.design_gain > MODE_SHARE * self.target.tolerance
 
     def _lp(self, T: float, shrink: float = 1.0, extra=(), exchange: bool | None = None):
         """(z, weights) of the linear programme for duration T (z = inf if infeasible); ``extra``:
@@ -301,29 +337,34 @@ class ShapedDesigner:
         shifts = h * np.arange(K)
         tj = np.union1d(np.linspace(0.0, T, self.grid), np.clip(np.asarray(extra, dtype=float), 0.0, T))
         jump = self.end - self.start
+        fixed_A, fixed_b = self._residual_rows(shifts)
+        n_u = fixed_A.shape[1] - K
+        pad = np.zeros((len(tj), n_u))
         A_ub, b_ub = [], []
         for name, limit in self.limits.items():
             G = jump * self.tables[name](tj[:, None] - shifts[None, :])  # (grid, K)
             if name == "position":
                 lo, hi = limit
-                A_ub += [np.c_[G, np.zeros(len(tj))], np.c_[-G, np.zeros(len(tj))]]
+                A_ub += [np.c_[G, pad, np.zeros(len(tj))], np.c_[-G, pad, np.zeros(len(tj))]]
                 b_ub += [np.full(len(tj), hi - self.start), np.full(len(tj), self.start - lo)]
             else:
                 col = -np.full((len(tj), 1), limit * shrink)
-                A_ub += [np.c_[G, col], np.c_[-G, col]]
+                A_ub += [np.c_[G, pad, col], np.c_[-G, pad, col]]
                 b_ub += [np.zeros(len(tj))] * 2
-        A_eq = [np.r_[np.ones(K), 0.0]]
+        A_ub.append(np.c_[fixed_A, np.zeros(len(fixed_b))])
+        b_ub.append(fixed_b)
+        A_eq = [np.r_[np.ones(K), np.zeros(n_u), 0.0]]
         b_eq = [1.0]
         for om in self.robust:
-            A_eq += [np.r_[np.cos(om * shifts), 0.0], np.r_[np.sin(om * shifts), 0.0]]
+            A_eq += [np.r_[np.cos(om * shifts), np.zeros(n_u), 0.0], np.r_[np.sin(om * shifts), np.zeros(n_u), 0.0]]
             b_eq += [0.0, 0.0]
-        cost = np.r_[np.zeros(K), 1.0]
+        cost = np.r_[np.zeros(K + n_u), 1.0]
         self.evaluations += 1
         A_ub, b_ub, A_eq, b_eq = np.vstack(A_ub), np.concatenate(b_ub), np.array(A_eq), np.array(b_eq)
-        bounds = [(None, None)] * K + [(0, None)]
+        bounds = [(None, None)] * K + [(0, None)] * (n_u + 1)
         if self.exchange if exchange is None else exchange:
             must = ~np.isin(tj, np.linspace(0.0, T, self.grid))
-            res = self._solve_exchange(cost, A_ub, b_ub, A_eq, b_eq, bounds, len(tj), tj / T, must)
+            res = self._solve_exchange(cost, A_ub, b_ub, A_eq, b_eq, bounds, len(tj), tj / T, must, len(fixed_b))
         else:
             res = scipy.optimize.linprog(cost, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=b_eq, bounds=bounds,
                                          method="highs")
@@ -331,7 +372,32 @@ class ShapedDesigner:
             return math.inf, None
         return float(res.x[-1]), (shifts, res.x[:K])
 
-    def _solve_exchange(self, cost, A_ub, b_ub, A_eq, b_eq, bounds, n_grid, frac, must):
+    def _residual_rows(self, shifts) -> tuple[np.ndarray, np.ndarray]:
+        """The tolerance design's rows over the columns (weights, u): for each design (sample, mode) pair
+        with rows, |g A(omega)| <= u by a polygon, and per sample sum_k u_k <= tolerance minus the
+        potential residual of its modes without rows. (0 rows, K columns without a target.)"""
+        K = shifts.size
+        if self.target is None:
+            return np.zeros((0, K)), np.zeros(0)
+        pairs = np.argwhere(self.design_rows)
+        n_u = len(pairs)
+        blocks, rhs = [], []
+        budget = self.target.tolerance * self.residual_shrink
+        for n, (j, k) in enumerate(pairs):
+            om, g = self.design.omega[j, k], self.design_gain[j, k]
+            rows, c = polygon_rows(g * np.cos(om * shifts), -g * np.sin(om * shifts))
+            u = np.zeros((rows.shape[0], n_u))
+            u[:, n] = -c
+            blocks.append(np.c_[rows, u])
+            rhs.append(np.zeros(rows.shape[0]))
+        for j in range(self.design_rows.shape[0]):
+            row = np.zeros(K + n_u)
+            row[K + np.flatnonzero(pairs[:, 0] == j)] = 1.0
+            blocks.append(row[None, :])
+            rhs.append([budget - self.design_gain[j][~self.design_rows[j]].sum()])
+        return np.vstack(blocks), np.concatenate(rhs)
+
+    def _solve_exchange(self, cost, A_ub, b_ub, A_eq, b_eq, bounds, n_grid, frac, must, n_fixed: int = 0):
         """The linear programme over every row of A_ub, solved on a subset of its rows: every
         ``EXCHANGE_STRIDE``-th grid time, the extra times and the rows that bound the previous
         programme's optimum (``frac``: each grid time / T, to map them across T), then the full grid is
@@ -339,15 +405,16 @@ class ShapedDesigner:
         until no row is violated by more than ``EXCHANGE_TOL`` of its scale. A relaxation whose optimum
         satisfies every row is optimal for the full programme: the same z (to the solver's
         tolerance). An infeasible relaxation means the full programme is infeasible; any other
-        failure falls back to the full programme."""
-        blocks = A_ub.shape[0] // n_grid
+        failure falls back to the full programme. The last ``n_fixed`` rows (the residual's) are always in."""
+        blocks = (A_ub.shape[0] - n_fixed) // n_grid
+        n_rows = blocks * n_grid
         scale = np.maximum(np.abs(A_ub).max(axis=1), np.abs(b_ub))  # each row's own size
         scale = np.where(scale > 0, scale, 1.0)
         base = np.zeros(n_grid, dtype=bool)
         base[::EXCHANGE_STRIDE] = True
         base[[-1]] = True
         base |= must  # the extra times
-        rows = np.tile(base, blocks)
+        rows = np.r_[np.tile(base, blocks), np.ones(n_fixed, dtype=bool)]
         A_s, b_s = A_ub / scale[:, None], b_ub / scale  # the same rows, each of size 1 (better conditioned)
         if self._warm is not None:  # the rows that were active in the previous programme, at the same t / T
             for block, fr in self._warm:
@@ -364,18 +431,45 @@ class ShapedDesigner:
             bad = (slack > EXCHANGE_TOL) & ~rows  # (the subset's own rows hold to the solver's tolerance)
             if not bad.any():  # remember the rows that bound the optimum (the next T starts there)
                 self._warm = [(int(i // n_grid), float(frac[i % n_grid]))
-                              for i in np.flatnonzero(rows & (slack > -1e-9))]
+                              for i in np.flatnonzero(rows[:n_rows] & (slack[:n_rows] > -1e-9))]
                 return res
             # per block, the local maxima of the violation and their neighbours
-            v = np.where(bad, slack, -np.inf).reshape(blocks, n_grid)
+            v = np.where(bad, slack, -np.inf)[:n_rows].reshape(blocks, n_grid)
             left = np.pad(v, ((0, 0), (1, 0)), constant_values=-np.inf)[:, :-1]
             right = np.pad(v, ((0, 0), (0, 1)), constant_values=-np.inf)[:, 1:]
             peak = np.isfinite(v) & (v >= left) & (v >= right)
             peak = peak | np.pad(peak, ((0, 0), (1, 0)))[:, :-1] | np.pad(peak, ((0, 0), (0, 1)))[:, 1:]
-            rows |= peak.ravel()
+            rows[:n_rows] |= peak.ravel()
         self.fallbacks += 1
         return scipy.optimize.linprog(cost, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=b_eq, bounds=bounds,
                                       method="highs")
+
+    def residual_report(self, plan: ShapedPlan) -> ResidualReport | None:
+        """The spectrum formula's residual of ``plan`` at every check sample, every mode (None without a
+        target): sum_k flat_k |U_w(omega_k)| |p_T - p_0| |A(omega_k)|, the P1 of a shaped plan factored."""
+        if self.target is None:
+            return None
+        box = self.target.check
+        if getattr(self, "_check_gain", None) is None:
+            step = np.abs(flat_output_spectrum(self.step, box.omega.ravel())).reshape(box.omega.shape)
+            self._check_gain = box.flat * step * abs(self.end - self.start)
+        A = np.abs(plan.spectrum_factor(box.omega.ravel())).reshape(box.omega.shape)
+        modes = sorted({int(k) for k in np.flatnonzero(self.design_rows.any(axis=0))})
+        return ResidualReport(self.target.tolerance, box.samples, (self._check_gain * A).sum(axis=1), modes,
+                              len(self.design.samples))
+
+    def _tighten(self, claim: ResidualReport) -> None:
+        """A check sample above the tolerance joins the design; if every such sample already has rows (the
+        polygon and the unconstrained modes' share were not enough), the residual budget shrinks."""
+        have = {tuple(sorted(s.items())) for s in self.design.samples}
+        over = [i for i, r in enumerate(claim.residuals) if r > claim.tolerance]
+        new = [i for i in over if tuple(sorted(claim.samples[i].items())) not in have]
+        if new:
+            box, add = self.design, self.target.check.subset(new)
+            self._set_design(BoxModes(box.samples + add.samples, np.vstack([box.omega, add.omega]),
+                                      np.vstack([box.gain, add.gain]), np.vstack([box.flat, add.flat])))
+        else:
+            self.residual_shrink *= claim.tolerance / claim.worst * (1 - 1e-3)
 
     def plan(self, T: float, shrink: float = 1.0, extra=()) -> tuple[float, ShapedPlan | None]:
         z, sol = self._lp(T, shrink, extra)
@@ -410,7 +504,12 @@ class ShapedDesigner:
                     continue
                 report = check(plan, self.limits)
                 if report.ok:
-                    return ShapedResult(plan=plan, T=hi, report=report, lp_value=z, evaluations=self.evaluations)
+                    claim = self.residual_report(plan)
+                    if claim is None or claim.worst <= self.target.tolerance:
+                        return ShapedResult(plan=plan, T=hi, report=report, lp_value=z, evaluations=self.evaluations,
+                                            residual=claim)
+                    self._tighten(claim)
+                    continue
                 failed_checks += 1
                 if failed_checks % 6 == 0:  # narrow peaks the grid keeps missing: a finer grid
                     self.grid *= 2
@@ -422,9 +521,10 @@ class ShapedDesigner:
 
 
 def shaped_fastest(beam, start: float, end: float, limits: Limits, s_values=(1.6, 1.75, 1.9),
-                   w_values=None, per_width: int = 32, gf=None, robust_frequencies=(), grid: int = 2500
-                   ) -> ShapedResult:
-    """The best shaped plan over a few Gevrey orders s and step widths w (each a full T search)."""
+                   w_values=None, per_width: int = 32, gf=None, robust_frequencies=(), grid: int = 2500,
+                   residual: ResidualTarget | None = None) -> ShapedResult:
+    """The best shaped plan over a few Gevrey orders s and step widths w (each a full T search);
+    ``robust_frequencies`` / ``residual``: the zeros or the tolerance design (fmu_planner.robust)."""
     if gf is None:
         from flatbeam.symbolic.generating import generating_functions
 
@@ -434,7 +534,7 @@ def shaped_fastest(beam, start: float, end: float, limits: Limits, s_values=(1.6
         for w in (w_values if w_values is not None else (0.25, 0.35, 0.5)):
             try:
                 des = ShapedDesigner(beam, start, end, limits, s=s, w=w, per_width=per_width, gf=gf, grid=grid,
-                                     robust_frequencies=robust_frequencies)
+                                     robust_frequencies=robust_frequencies, residual=residual)
                 res = des.fastest()
             except PlanError:
                 continue

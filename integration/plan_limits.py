@@ -63,25 +63,7 @@ def _fastest(args, beam, transfer, family, limits, robust):
     if not limits:
         raise PlanError("--fastest needs a [limits] table in the --config file")
     if family == "shaped" or robust is not None:
-        from flatbeam.fmu_planner.robust import robust_frequencies
-        from flatbeam.fmu_planner.shaped import default_width, is_rest_to_rest, shaped_fastest
-
-        if not is_rest_to_rest(transfer):
-            raise PlanError("the shaped flat output plans rest-to-rest moves: transfer.start and transfer.end "
-                            "must be numbers")
-        freqs = robust_frequencies(beam, robust) if robust is not None else ()
-        lo, hi = args.s_range
-        start, end = transfer.p0.value, transfer.pT.value
-        res = shaped_fastest(beam, start, end, limits, s_values=(min(max(1.9, lo), hi),),
-                             w_values=(default_width(limits, end - start),), robust_frequencies=freqs)
-        print(f"fastest ({res.plan.describe()}): T = {res.T:.4f} s, s = {res.plan.s:g}, N = {res.plan.N}, "
-              f"active: {', '.join(res.active) or ('the spectrum zeros' if len(freqs) else 'none')}")
-        if len(freqs):
-            print(f"  robust: flat-output spectrum zero at omega = {', '.join(f'{w:.5g}' for w in freqs)} rad/s")
-        if args.write_transfer:
-            raise PlanError("--write-transfer: a shaped plan is not described by a [transfer] table; "
-                            "use --family gevrey")
-        return res.plan
+        return _shaped(args, beam, transfer, limits, robust)
     res = fastest(beam, transfer, limits, s_range=tuple(args.s_range))
     print(f"fastest (Gevrey step): T = {res.T:.4f} s, s = {res.s:.4f}, N = {res.N}, "
           f"active: {', '.join(res.active) or 'none'} ({res.evaluations} plans tried)")
@@ -89,6 +71,40 @@ def _fastest(args, beam, transfer, family, limits, robust):
         path = write_transfer(args.write_transfer, replace(transfer, N="auto"), res)
         print(f"  wrote {path}")
     return res.plan
+
+
+def _shaped(args, beam, transfer, limits, robust):
+    """--family shaped (or a [robust] table): the fastest shaped plan, robust if asked, and what it claims."""
+    from flatbeam.common.errors import PlanError
+    from flatbeam.fmu_planner.robust import residual_target, robust_frequencies
+    from flatbeam.fmu_planner.shaped import default_width, is_rest_to_rest, shaped_fastest
+
+    if not is_rest_to_rest(transfer):
+        raise PlanError("the shaped flat output plans rest-to-rest moves: transfer.start and transfer.end "
+                        "must be numbers")
+    if args.write_transfer:
+        raise PlanError("--write-transfer: a shaped plan is not described by a [transfer] table; use --family gevrey")
+    tolerance = robust is not None and robust.tolerance is not None
+    freqs = robust_frequencies(beam, robust) if robust is not None and not tolerance else ()
+    target = residual_target(beam, robust) if tolerance else None
+    lo, hi = args.s_range
+    start, end = transfer.p0.value, transfer.pT.value
+    res = shaped_fastest(beam, start, end, limits, s_values=(min(max(1.9, lo), hi),),
+                         w_values=(default_width(limits, end - start),), robust_frequencies=freqs, residual=target)
+    print(f"fastest ({res.plan.describe()}): T = {res.T:.4f} s, s = {res.plan.s:g}, N = {res.plan.N}, "
+          f"active: {', '.join(res.active) or ('the spectrum zeros' if len(freqs) else 'none')}")
+    if len(freqs):
+        print(f"  robust: flat-output spectrum zero at omega = {', '.join(f'{w:.5g}' for w in freqs)} rad/s")
+    if res.residual is not None:
+        print(_residual_line(res.residual))
+    return res.plan
+
+
+def _residual_line(claim) -> str:
+    worst = ", ".join(f"{k} x{v:.3g}" for k, v in claim.worst_sample.items())
+    return (f"  robust: residual <= {claim.tolerance:.3g} m over the box ({len(claim.samples)} samples, spectrum "
+            f"formula): worst {claim.worst:.3g} m at {worst}; modes with rows: "
+            f"{', '.join(str(k + 1) for k in claim.modes)}")
 
 
 def prepare(args, beam, transfer):

@@ -110,3 +110,126 @@ def test_plan_fastest_with_a_robust_table(tmp_path, capsys):
     assert main(["plan", "--config", str(cfg), "--fastest", "--dt", "0.01"]) == 0
     out = capsys.readouterr().out
     assert "robust: flat-output spectrum zero at omega = 5.8" in out and "all limits hold" in out
+
+
+# -- the tolerance design: a joint box, corners and an interior grid, each sample's own modes ---------
+
+
+def test_tolerance_table_errors_are_one_line_name_value_rule():
+    r = Robust.from_mapping({"m": 0.1, "EI": 0.05, "tolerance": 1e-3, "grid": 2})
+    assert r.tolerance == 1e-3 and r.grid == 2
+    assert len(r.samples(2)) == 4 and len(r.samples(3)) == 9  # corners; corners, edges and the centre
+    assert {"m": 0.9, "EI": 1.05} in r.samples(2) and {"m": 1.0, "EI": 1.0} in r.samples(3)
+    for table, msg in (({"m": 0.1, "tolerance": -1}, r"robust.tolerance = -1: must be a finite residual > 0"),
+                       ({"m": 0.1, "tolerance": True}, r"robust.tolerance = True"),
+                       ({"m": 0.1, "tolerance": 1e-3, "grid": 9}, r"robust.grid = 9: must be a whole number"),
+                       ({"m": 0.1, "tolerance": 1e-3, "points": 2}, r"robust.points = 2: belongs to the zeros"),
+                       ({"m": 0.1, "grid": 3}, r"robust.grid = 3: needs robust.tolerance")):
+        with pytest.raises(PlanError, match=msg) as err:
+            Robust.from_mapping(table)
+        assert "\n" not in str(err.value)
+
+
+def test_box_modes_share_generating_functions_across_EI_and_match_the_direct_ones():
+    """EI x a maps omega to omega sqrt(a) with the same gain: the shared route against each beam's own
+    generating functions; the design grid is the check grid's every other point."""
+    from flatbeam.fmu_planner.robust import box_modes, residual_target, series_modes
+
+    beam = Beam.experiment()
+    samples = [{"m": 0.9, "EI": 1.05}, {"m": 0.9, "EI": 0.95}, {"m": 1.1, "EI": 1.0}]
+    box = box_modes(beam, samples, count=3)
+    for i, sample in enumerate(samples):
+        omega, gain = series_modes(perturbed(beam, **sample), 3)
+        assert np.allclose(box.omega[i], omega, rtol=1e-10) and np.allclose(box.gain[i], gain, rtol=1e-8)
+    target = residual_target(beam, Robust({"m": 0.1, "EI": 0.05}, tolerance=1e-3))
+    assert len(target.check.samples) == 25 and len(target.design.samples) == 9
+    assert all(s in target.check.samples for s in target.design.samples)
+
+
+@pytest.mark.slow
+def test_spectrum_formula_residual_matches_the_fe_plant_for_flat_and_non_flat_motions():
+    """The residual the design bounds (sum over modes of G_k |V(omega_k)|, fmu_planner.robust) against
+    the Hermite FE plant's simulation (n = 50, integration.comparison), on perturbed plants: for a plain
+    flat plan of the nominal beam (through P1 and C_nom) and for a cart motion that is no flat plan (a
+    quintic, through its own velocity spectrum). The FE residual lies between the largest mode's share
+    and the sum (to the plant's discretisation)."""
+    from flatbeam.fmu_planner.planner import make_plan
+    from flatbeam.fmu_planner.robust import box_modes
+    from flatbeam.integration.comparison import plan_residuals, residuals
+
+    beam, transfer = problem(2)
+    samples = [{"m": 0.9, "EI": 1.05}, {"m": 1.1}, {"J": 1.5, "rho": 0.95}]
+    box = box_modes(beam, samples)
+    models = [HermiteBeam(perturbed(beam, **s), 50) for s in samples]
+    plan = make_plan(beam, transfer)
+    fe = np.array(plan_residuals(plan, models))
+    spectrum = box.flat_residuals(lambda om: flat_output_spectrum(plan, om.ravel()).reshape(om.shape))
+    assert np.allclose(fe, spectrum, rtol=2e-3), (fe, spectrum)
+
+    class Quintic:  # 0.4 m -> 0 in 1.2 s, no flat plan of any beam
+        duration = 1.2
+
+        def __call__(self, t):
+            s = np.clip(np.atleast_1d(t) / self.duration, 0.0, 1.0)
+            f = 0.4 * (1 - (10 * s**3 - 15 * s**4 + 6 * s**5))
+            v = -0.4 * 30 * s**2 * (1 - s) ** 2 / self.duration
+            a = -0.4 * 60 * s * (1 - s) * (1 - 2 * s) / self.duration**2
+            return f, v, a
+
+    t = np.linspace(0.0, 1.2, 40001)
+
+    def velocity_spectrum(om):
+        v = Quintic()(t)[1]
+        wts = np.full(t.size, t[1] - t[0])
+        wts[[0, -1]] *= 0.5
+        return (np.exp(-1j * np.outer(om.ravel(), t)) @ (wts * v)).reshape(om.shape)
+
+    fe = np.array(residuals(models, Quintic(), 0.0, dt=2e-4))
+    amp = box.gain * np.abs(velocity_spectrum(box.omega))
+    assert np.all(fe <= amp.sum(axis=1) * (1 + 1e-3)) and np.all(fe >= amp.max(axis=1) * (1 - 1e-3)), (fe, amp)
+
+
+@pytest.fixture(scope="module")
+def tolerance_plan():
+    """Problem 2 within the paper plan's peaks, residual <= 1 mm over tip mass +-10 % with EI +-5 %."""
+    from flatbeam.fmu_planner.robust import residual_target
+
+    beam, _ = problem(2)
+    gf = generating_functions(beam, N=AUTO_N_MAX, digits=30)
+    limits = Limits(velocity=0.578141, acceleration=2.51921, jerk=29.0674)
+    spec = Robust({"m": 0.1, "EI": 0.05}, tolerance=1e-3)
+    target = residual_target(beam, spec)
+    designer = ShapedDesigner(beam, 0.4, 0.0, limits, s=1.9, w=0.45, gf=gf, residual=target)
+    return beam, spec, designer, designer.fastest()
+
+
+@pytest.mark.slow
+def test_tolerance_plan_keeps_its_claim_on_the_fe_plant(tolerance_plan):
+    """The claim (spectrum formula <= tolerance at every check sample) holds on the FE plant at the worst
+    sample, the box's corners and the nominal beam, and between the check points (random factors)."""
+    from flatbeam.integration.comparison import plan_residuals
+
+    beam, spec, designer, res = tolerance_plan
+    claim = res.residual
+    assert res.report.ok and claim.worst <= spec.tolerance and len(claim.samples) == 25
+    assert claim.modes[0] == 0 and 1 <= len(claim.modes) <= 3
+    points = [claim.worst_sample, *spec.samples(2), {"m": 1.0, "EI": 1.0}]
+    rng = np.random.default_rng(24)
+    points += [{"m": float(a), "EI": float(b)} for a, b in zip(rng.uniform(0.9, 1.1, 4), rng.uniform(0.95, 1.05, 4))]
+    fe = plan_residuals(res.plan, [HermiteBeam(perturbed(beam, **p), 50) for p in points])
+    assert max(fe) <= spec.tolerance * (1 + 1e-3), fe
+    assert fe[0] > 0.9 * spec.tolerance  # the tolerance binds: the plan is no longer than it must be
+    assert fe[5] < 1e-8  # nominal: exact
+
+
+@pytest.mark.slow
+def test_tolerance_plan_modes_and_the_shorter_duration_fails(tolerance_plan):
+    """Modes without rows are those whose potential residual stays below MODE_SHARE of the tolerance;
+    1 % shorter, the programme (limits and residual rows) has no solution."""
+    from flatbeam.fmu_planner.robust import MODE_SHARE
+
+    _, spec, designer, res = tolerance_plan
+    potential = designer.design_gain.max(axis=0)
+    for k in range(potential.size):
+        assert (k in res.residual.modes) == (potential[k] > MODE_SHARE * spec.tolerance)
+    assert designer._lp(0.99 * res.T)[0] > 1.0

@@ -2,9 +2,9 @@
 
 - Ruckig (PyPI ``ruckig``, optional extra ``compare``): the time-optimal jerk-limited trajectory
   within velocity, acceleration and jerk limits (a lower bound on the duration of any trajectory
-  within those limits), alone and followed by a ZV or ZVD input shaper tuned to the beam's first
-  mode (undamped: impulses 1/2, 1/2 at 0, pi/omega_1; 1/4, 1/2, 1/4 at 0, pi/omega_1, 2 pi/omega_1).
-  A shaped trajectory is a convex combination of shifted copies, so it keeps the limits.
+  within those limits), alone and followed by an input shaper (integration.shapers: ZV, ZVD, ZVDD,
+  MZV, EI, 2-hump EI on the beam's first mode, SI over a band). A shaped trajectory is a convex
+  combination of shifted copies, so it keeps the limits.
 - The residual of any cart motion: max |tip - end position| after its duration T, on a Hermite
   finite-element plant (plant.HermiteBeam, default n = 50) driven from rest (plant.simulate).
 - Model error: the same trajectories on plants whose tip mass (or another parameter) is off.
@@ -26,10 +26,9 @@ from flatbeam.fmu_planner.robust import perturbed
 from flatbeam.plant import HermiteBeam, simulate
 from flatbeam.plant.simulate import _evaluate_cart, _quintic_coefficients, initial_state
 
-SHAPERS = {
-    "ZV": (np.array([0.5, 0.5]), np.array([0.0, 1.0])),
-    "ZVD": (np.array([0.25, 0.5, 0.25]), np.array([0.0, 1.0, 2.0])),
-}
+from . import shapers
+from .shapers import Shaper
+
 MASS_FACTORS = (0.90, 0.95, 1.00, 1.05, 1.10)
 
 
@@ -67,17 +66,16 @@ class RuckigCart:
 
 
 class ShapedCart:
-    """A cart motion convolved with an input shaper: sum_i A_i cart(t - t_i)."""
+    """A cart motion convolved with an input shaper: sum_i A_i cart(t - t_i).
 
-    def __init__(self, cart, kind: str, omega: float):
-        if kind not in SHAPERS:
-            from flatbeam.common.errors import InputError
+    ``kind``: a name of integration.shapers.SHAPERS (tuned to ``omega``) or a Shaper (omega unused)."""
 
-            raise InputError(f"shaper = {kind!r}: must be one of {', '.join(SHAPERS)}")
-        amps, periods = SHAPERS[kind]
-        self.cart, self.kind, self.omega = cart, kind, float(omega)
-        self.amplitudes, self.delays = amps, periods * math.pi / omega
-        self.duration = cart.duration + float(self.delays[-1])
+    def __init__(self, cart, kind, omega: float | None = None):
+        shaper = kind if isinstance(kind, Shaper) else shapers.shaper(kind, omega)
+        self.cart, self.kind, self.shaper = cart, shaper.name, shaper
+        self.omega = None if omega is None else float(omega)
+        self.amplitudes, self.delays = shaper.amplitudes, shaper.times
+        self.duration = cart.duration + shaper.duration
 
     def __call__(self, t):
         t = np.atleast_1d(np.asarray(t, dtype=float))
@@ -274,12 +272,17 @@ def compare(beam, end: float, carts: dict, n: int = 50, parameter: str = "m", fa
 
 
 def baseline_carts(beam, start: float, end: float, velocity: float, acceleration: float, jerk: float,
-                   n: int = 50) -> dict:
-    """Ruckig, Ruckig + ZV, Ruckig + ZVD (shapers on the first mode of the n-element plant)."""
+                   n: int = 50, kinds=("ZV", "ZVD"), band: tuple[float, float] | None = None) -> dict:
+    """Ruckig, and Ruckig + each shaper of ``kinds`` (integration.shapers) on the first mode of the
+    n-element plant; with ``band`` (rad/s) also Ruckig + SI over it."""
     rk = RuckigCart(start, end, velocity, acceleration, jerk)
     omega = first_mode(beam, n)
-    return {"Ruckig (time-optimal, jerk-limited)": rk, "Ruckig + ZV (mode 1)": ShapedCart(rk, "ZV", omega),
-            "Ruckig + ZVD (mode 1)": ShapedCart(rk, "ZVD", omega)}
+    out = {"Ruckig (time-optimal, jerk-limited)": rk}
+    for kind in kinds:
+        out[f"Ruckig + {kind} (mode 1)"] = ShapedCart(rk, kind, omega)
+    if band is not None:
+        out[f"Ruckig + SI ({band[0]:.4g}..{band[1]:.4g} rad/s)"] = ShapedCart(rk, shapers.si(*band))
+    return out
 
 
 def residual_vs_parameter(beam, carts: dict, end: float, parameter: str = "m", factors=None, n: int = 50,

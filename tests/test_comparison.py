@@ -193,3 +193,46 @@ def test_fastest_shaped_plan_is_remembered_bit_for_bit(tmp_path, monkeypatch):
     comparison.fastest_shaped(beam, 0.4, 0.0, Limits(velocity=V, acceleration=A, jerk=1.01 * J), s=1.9, w=0.45,
                               cache=cache)
     assert len(calls) == 2
+
+
+# -- the LP lower bound (integration.lower_bound) ------------------------------------------------------
+
+
+def test_lower_bound_without_vibration_is_ruckigs_duration():
+    """Piecewise-constant jerk on a grid, bisected: the time-optimal jerk-limited duration (Ruckig's
+    closed-form seven segments, D/v + v/a + a/j here) to the grid's resolution, and a move that keeps
+    the limits and ends at rest at the target."""
+    from flatbeam.fmu_planner.limits import Limits
+    from flatbeam.integration.lower_bound import lower_bound
+
+    rk = RuckigCart(0.4, 0.0, V, A, J)
+    lb = lower_bound(0.4, 0.0, Limits(velocity=V, acceleration=A, jerk=J), intervals=600, rel_tol=2e-4)
+    assert rk.duration * (1 - 2e-4) <= lb.T <= rk.duration * (1 + 3 * 1 / 600 + 2e-4), (lb.T, rk.duration)
+    t = np.linspace(0.0, lb.T, 6001)
+    f, v, a = lb(t)
+    assert abs(f[0] - 0.4) < 1e-12 and abs(f[-1]) < 1e-9 and abs(v[-1]) < 1e-9 and abs(a[-1]) < 1e-9
+    h = lb.T / 600  # v is held at the nodes: between them it may exceed by h^2 J / 8 (a vertex of a parabola)
+    assert np.abs(v).max() <= V + h**2 * J / 8 and np.abs(a).max() <= A * (1 + 1e-9)
+    assert np.abs(lb.jerk).max() <= J * (1 + 1e-9)
+
+
+@pytest.mark.slow
+def test_lower_bound_with_a_residual_tolerance_keeps_it_and_is_longer():
+    """With the residual rows at the box's corners (mode 1), the bound's own move meets the tolerance
+    by the spectrum formula (up to the outer polygon's 1/cos(pi/16)) and takes longer than without."""
+    from flatbeam.fmu_planner.limits import Limits
+    from flatbeam.fmu_planner.robust import Robust, box_modes
+    from flatbeam.integration.lower_bound import lower_bound
+
+    beam, _ = problem(2)
+    box = box_modes(beam, Robust({"m": 0.1, "EI": 0.05}).samples(2), count=1)
+    limits = Limits(velocity=V, acceleration=A, jerk=J)
+    lb = lower_bound(0.4, 0.0, limits, box, 1e-3, modes=1, intervals=400)
+    free = lower_bound(0.4, 0.0, limits, intervals=400)
+    assert lb.T > 1.3 * free.T
+    t = np.linspace(0.0, lb.T, 40001)
+    v = lb(t)[1]
+    w = np.full(t.size, t[1] - t[0])
+    w[[0, -1]] *= 0.5
+    spectrum = np.exp(-1j * np.outer(box.omega[:, 0], t)) @ (w * v)
+    assert np.all(box.gain[:, 0] * np.abs(spectrum) <= 1e-3 / math.cos(math.pi / 16) * (1 + 1e-6))

@@ -36,7 +36,7 @@ residual of a plant between those frequencies is of the order of the product of 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.interpolate
@@ -186,6 +186,7 @@ class ShapedResult:
     lp_value: float  # z of the linear programme (max peak / limit on its grid)
     evaluations: int
     residual: ResidualReport | None = None
+    curve: list[tuple[float, float, int, float]] = field(default_factory=list)  # shaped_fastest: (s, w, K, T)
 
     @property
     def active(self) -> list[str]:
@@ -520,29 +521,67 @@ class ShapedDesigner:
         raise PlanError("the shaped plan violates its limits between grid points: increase the grid")
 
 
+WIDTH_FACTORS = (0.8, 0.9, 1.0, 1.15, 1.3)  # the search's first widths, x default_width
+GOLDEN_STEPS = 5  # golden-section steps on w around the best first width (0.236^... of the bracket)
+
+
 def shaped_fastest(beam, start: float, end: float, limits: Limits, s_values=(1.6, 1.75, 1.9),
                    w_values=None, per_width: int = 32, gf=None, robust_frequencies=(), grid: int = 2500,
-                   residual: ResidualTarget | None = None) -> ShapedResult:
-    """The best shaped plan over a few Gevrey orders s and step widths w (each a full T search);
-    ``robust_frequencies`` / ``residual``: the zeros or the tolerance design (fmu_planner.robust)."""
+                   residual: ResidualTarget | None = None, refine: bool = False) -> ShapedResult:
+    """The best shaped plan over Gevrey orders s and step widths w, each (s, w) a full T search; the
+    result's ``curve`` lists (s, w, K, T) of every design tried. ``w_values`` (default: default_width x
+    WIDTH_FACTORS) are tried for every s; ``refine``: then GOLDEN_STEPS of golden-section search on w
+    between the best width's neighbours, for that s. The claim: no width tried (nor any between the
+    neighbours, if T(w) is unimodal there) gives a shorter T at the same s and spacing w / per_width
+    (tests/test_fastest.py scans it). ``robust_frequencies`` / ``residual``: the zeros or the tolerance
+    design (fmu_planner.robust)."""
     if gf is None:
         from flatbeam.symbolic.generating import generating_functions
 
         gf = generating_functions(beam, N=AUTO_N_MAX, digits=30)
-    best = None
-    for s in s_values:
-        for w in (w_values if w_values is not None else (0.25, 0.35, 0.5)):
+    if w_values is None:
+        w0 = default_width(limits, end - start)
+        w_values = tuple(round(w0 * f, 4) for f in WIDTH_FACTORS)
+    tried: dict[tuple[float, float], ShapedResult | None] = {}
+
+    def at(s, w):
+        if (s, w) not in tried:
+            T_hi = 1.05 * min((r.T for r in tried.values() if r is not None), default=4 * w)
             try:
-                des = ShapedDesigner(beam, start, end, limits, s=s, w=w, per_width=per_width, gf=gf, grid=grid,
-                                     robust_frequencies=robust_frequencies, residual=residual)
-                res = des.fastest()
+                tried[s, w] = ShapedDesigner(beam, start, end, limits, s=s, w=w, per_width=per_width, gf=gf,
+                                             grid=grid, robust_frequencies=robust_frequencies,
+                                             residual=residual).fastest(T_hi=max(T_hi, 1.5 * w))
             except PlanError:
-                continue
-            if best is None or res.T < best.T:
-                best = res
-    if best is None:
+                tried[s, w] = None
+        return math.inf if tried[s, w] is None else tried[s, w].T
+
+    for s in s_values:
+        for w in w_values:
+            at(float(s), float(w))
+    if refine:
+        _refine_width(at, tried, sorted(float(w) for w in w_values))
+    found = {k: r for k, r in tried.items() if r is not None}
+    if not found:
         raise PlanError("no shaped plan satisfies the limits for the given s and w")
+    best = min(found.values(), key=lambda r: r.T)
+    best.curve = sorted((s, w, r.plan.weights.size, r.T) for (s, w), r in found.items())
     return best
+
+
+def _refine_width(at, tried, widths) -> None:
+    """Golden-section search on w between the neighbours of the best (s, w) tried so far, at its s."""
+    s, w = min(tried, key=lambda k: at(*k))
+    i = widths.index(w)
+    a, b = widths[max(i - 1, 0)], widths[min(i + 1, len(widths) - 1)]
+    g = (math.sqrt(5) - 1) / 2
+    c, d = b - g * (b - a), a + g * (b - a)
+    for _ in range(GOLDEN_STEPS if b > a else 0):
+        if at(s, c) <= at(s, d):
+            b, d = d, c
+            c = b - g * (b - a)
+        else:
+            a, c = c, d
+            d = a + g * (b - a)
 
 
 def default_width(limits: Limits, distance: float) -> float:

@@ -182,3 +182,30 @@ def test_shaped_plan_rests_on_the_fe_plant_and_beats_ruckig_within_1_3(setup, sh
     assert ruckig and res.T <= 1.3 * rk.duration
     r50 = residual(HermiteBeam(beam, 50), PlanCart(res.plan), 0.0, dt=1e-3)
     assert r50 <= 1e-8  # the plant's discretisation level (the paper's plan: 4e-10 on this mesh)
+
+
+@pytest.mark.slow
+def test_width_search_finds_the_optimum_it_claims(setup):
+    """shaped_fastest with refine: the (s, w, K, T) it returns against a dense scan of the widths around
+    it (every 5 ms across the bracket it refined, each a full T search) and the other s: none is
+    shorter beyond the T search's own resolution (0.1 %: T(w) is rugged at that level, K steps with w).
+    At the claimed (s, w) the programme is infeasible on a dense grid of shorter durations."""
+    from flatbeam.fmu_planner.shaped import WIDTH_FACTORS, default_width, shaped_fastest
+
+    beam, _, limits, gf = setup
+    res = shaped_fastest(beam, 0.4, 0.0, limits, s_values=(1.9, 1.95), gf=gf, refine=True)
+    s, w, K, T = min(res.curve, key=lambda c: c[3])
+    assert (s, w, K, T) == (res.plan.s, res.plan.w, res.plan.weights.size, res.T)
+    w0 = default_width(limits, -0.4)
+    widths = sorted(round(w0 * f, 4) for f in WIDTH_FACTORS)
+    i = min(range(len(widths)), key=lambda k: abs(widths[k] - w))
+    lo, hi = widths[max(i - 1, 0)], widths[min(i + 1, len(widths) - 1)]
+    lo, hi = min(lo, w), max(hi, w)
+    scan = []
+    for width in np.arange(lo, hi + 1e-9, 0.005):
+        des = ShapedDesigner(beam, 0.4, 0.0, limits, s=s, w=float(width), gf=gf)
+        scan.append(des.fastest(T_hi=1.1 * T).T)
+    other = [c[3] for c in res.curve if c[0] != s]
+    assert min(scan) >= T * (1 - 2e-3) and min(other) >= T, (min(scan), T)
+    des = ShapedDesigner(beam, 0.4, 0.0, limits, s=s, w=w, gf=gf)
+    assert all(des._lp(t)[0] > 1.0 for t in np.linspace(0.9 * T, T * (1 - 1e-3), 12))

@@ -148,16 +148,17 @@ def natural_frequencies(beam: Beam, count: int = 1, N: int = 20, gf=None) -> np.
             lam = -mpmath.mpf(omega) ** 2
             return mpmath.fsum(c[l] * lam**l for l in range(len(c)))
 
-        # the roots grow like k^2: scan on a geometric grid from below the first
+        # the roots grow like k^2: scan on a geometric grid from below the first; the signs in float64
+        # first (one vectorised pass), each sign change confirmed and refined in mpmath
         roots, grid = [], np.geomspace(1e-3, 1e5, 4000) / math.sqrt(abs(float(c[1])) or 1.0)
-        prev = C(grid[0])
-        for a, b in itertools.pairwise(grid):
-            cur = C(b)
-            if prev * cur < 0:
+        with np.errstate(over="ignore", invalid="ignore"):
+            rough = np.polynomial.polynomial.polyval(-grid**2, np.array([float(v) for v in c]))
+        for i in np.flatnonzero(np.sign(rough[:-1]) * np.sign(rough[1:]) <= 0):
+            a, b = grid[i], grid[i + 1]
+            if C(a) * C(b) < 0:
                 roots.append(float(mpmath.findroot(C, (a, b), solver="anderson")))
                 if len(roots) == count:
                     break
-            prev = cur
     if len(roots) < count:
         raise PlanError(f"found only {len(roots)} natural frequencies in the series' range of validity")
     return np.array(roots)

@@ -546,11 +546,12 @@ def shaped_fastest(beam, start: float, end: float, limits: Limits, s_values=(1.6
 
     def at(s, w):
         if (s, w) not in tried:
-            T_hi = 1.05 * min((r.T for r in tried.values() if r is not None), default=4 * w)
+            best = min((r.T for r in tried.values() if r is not None), default=None)  # a bracket to start from
+            T_hi = None if best is None else max(1.05 * best, 1.5 * w)
             try:
                 tried[s, w] = ShapedDesigner(beam, start, end, limits, s=s, w=w, per_width=per_width, gf=gf,
                                              grid=grid, robust_frequencies=robust_frequencies,
-                                             residual=residual).fastest(T_hi=max(T_hi, 1.5 * w))
+                                             residual=residual).fastest(T_hi=T_hi)
             except PlanError:
                 tried[s, w] = None
         return math.inf if tried[s, w] is None else tried[s, w].T

@@ -184,7 +184,27 @@ def cmd_robustness(args) -> int:
         print(f"  {'':<8}" + "".join(f"{q:>10.3f}" for q in factors))
         for i, f in enumerate(factors):
             print(f"  {f:<8.3f}" + "".join(f"{v:>10.1e}" for v in grid[i]))
+    _, robust = _config_tables(args)
+    if robust is not None and robust.tolerance is not None:
+        _box_check(plan, robust, args.n)
     if args.plot:
         robustness_figure(args.plot, factors, table, (args.map, factors, grid) if args.map else None)
         print(f"  wrote {args.plot}")
     return 0
+
+
+def _box_check(plan, robust, n: int) -> None:
+    """The [robust] tolerance on the FE plant at every sample of the design's check grid (joint box)."""
+    import numpy as np
+
+    from flatbeam.fmu_planner.robust import perturbed
+    from flatbeam.integration.comparison import plan_residuals
+    from flatbeam.plant import HermiteBeam
+
+    samples = robust.samples(2 * robust.grid - 1)
+    fe = np.array(plan_residuals(plan, [HermiteBeam(perturbed(plan.beam, **s), n) for s in samples]))
+    worst = samples[int(np.argmax(fe))]
+    verdict = "holds" if fe.max() <= robust.tolerance else "EXCEEDED"
+    print(f"joint box ({len(samples)} samples, every parameter in its [robust] range at once): worst residual "
+          f"{fe.max():.3g} m at {', '.join(f'{k} x{v:.3g}' for k, v in worst.items())}; tolerance "
+          f"{robust.tolerance:.3g} m {verdict}")

@@ -233,3 +233,24 @@ def test_tolerance_plan_modes_and_the_shorter_duration_fails(tolerance_plan):
     for k in range(potential.size):
         assert (k in res.residual.modes) == (potential[k] > MODE_SHARE * spec.tolerance)
     assert designer._lp(0.99 * res.T)[0] > 1.0
+
+
+@pytest.mark.slow
+def test_plan_and_robustness_commands_with_a_tolerance(tmp_path, capsys):
+    """plan --fastest prints the claim over the box; robustness checks it on the FE plant at every sample of
+    the check grid (both parameters at once) and says whether the tolerance holds."""
+    from flatbeam.integration.cli import main
+
+    cfg = tmp_path / "t.toml"
+    cfg.write_text("[transfer]\nstart = 0.4\nend = 0.0\n[limits]\nvelocity = 0.578141\nacceleration = 2.51921\n"
+                   "jerk = 29.0674\n[robust]\nm = 0.1\nEI = 0.05\ntolerance = 1e-3\n")
+    assert main(["plan", "--config", str(cfg), "--fastest", "--dt", "0.01"]) == 0
+    out = capsys.readouterr().out
+    assert "robust: residual <= 0.001 m over the box (25 samples" in out and "modes with rows: 1" in out
+    assert main(["robustness", "--config", str(cfg), "--fastest", "--parameters", "m", "--points", "3"]) == 0
+    out = capsys.readouterr().out
+    line = next(x for x in out.splitlines() if x.startswith("joint box (25 samples"))
+    assert line.endswith("tolerance 0.001 m holds"), line
+    cfg.write_text(cfg.read_text().replace("tolerance = 1e-3", "tolerance = 0"))
+    assert main(["plan", "--config", str(cfg), "--fastest"]) == 2
+    assert "robust.tolerance = 0: must be a finite residual > 0 (m)" in capsys.readouterr().err

@@ -150,6 +150,29 @@ class ShapedPlan(MotionPlan):
         omega = np.atleast_1d(np.asarray(omega, dtype=float))
         return np.exp(-1j * np.outer(omega, self.shifts)) @ self.weights
 
+    def to_mapping(self) -> dict:
+        """Everything that fixes the plan besides the beam, exactly (floats as hex strings): the Gevrey
+        order s, the width w, the step plan's N, the shifts t_i and weights a_i, start and end. What a
+        planner that evaluates the superposition itself (e.g. a planner FMU) needs; :meth:`from_mapping`
+        rebuilds the same plan."""
+        def hex_(v):
+            return float(v).hex()
+
+        return {"family": "shaped", "s": hex_(self.s), "w": hex_(self.w), "N": int(self.N),
+                "start": hex_(self.p_start), "end": hex_(self.p_end),
+                "shifts": [hex_(v) for v in self.shifts], "weights": [hex_(v) for v in self.weights]}
+
+    @classmethod
+    def from_mapping(cls, beam, data: dict, gf=None) -> ShapedPlan:
+        """The plan of :meth:`to_mapping`'s ``data`` for ``beam`` (its step plan made again with the same N)."""
+        if data.get("family") != "shaped":
+            raise PlanError(f"family = {data.get('family')!r}: must be 'shaped'")
+        s, w = float.fromhex(data["s"]), float.fromhex(data["w"])
+        start, end = float.fromhex(data["start"]), float.fromhex(data["end"])
+        step = make_plan(beam, Transfer(T=w, s=s, N=int(data["N"]), start=0.0, end=1.0), gf=gf)
+        return cls(beam, s, w, [float.fromhex(v) for v in data["shifts"]], [float.fromhex(v) for v in data["weights"]],
+                   start, end, step)
+
     def describe(self) -> str:
         return (f"shaped flat output: {self.weights.size} Gevrey steps (s = {self.s:g}, width w = {self.w:.4g} s, "
                 f"spacing h = {self.shifts[1] - self.shifts[0] if self.shifts.size > 1 else 0:.4g} s)")

@@ -209,3 +209,24 @@ def test_width_search_finds_the_optimum_it_claims(setup):
     assert min(scan) >= T * (1 - 2e-3) and min(other) >= T, (min(scan), T)
     des = ShapedDesigner(beam, 0.4, 0.0, limits, s=s, w=w, gf=gf)
     assert all(des._lp(t)[0] > 1.0 for t in np.linspace(0.9 * T, T * (1 - 1e-3), 12))
+
+
+def test_shaped_plan_round_trips_through_its_mapping(setup):
+    """ShapedPlan.to_mapping holds everything besides the beam (floats exact, as hex): the rebuilt plan
+    has the same T and the same signals, bit for bit; a mapping of another family is refused."""
+    import json
+
+    from flatbeam.fmu_planner.flat_output import PlanError
+    from flatbeam.fmu_planner.planner import Transfer
+    from flatbeam.fmu_planner.shaped import ShapedPlan
+
+    beam, _, _, gf = setup
+    step = make_plan(beam, Transfer(T=0.45, s=1.9, N="auto", start=0.0, end=1.0), gf=gf)
+    plan = ShapedPlan(beam, 1.9, 0.45, [0.0, 0.1 / 3, 0.2], [0.3, 0.5 + 1e-13, 0.2 - 1e-13], 0.4, 0.0, step)
+    again = ShapedPlan.from_mapping(beam, json.loads(json.dumps(plan.to_mapping())), gf=gf)
+    assert again.T == plan.T and again.N == plan.N and np.array_equal(again.weights, plan.weights)
+    t = np.linspace(-0.1, plan.T + 0.1, 1001)
+    a, b = plan.signals(t), again.signals(t)
+    assert all(np.array_equal(getattr(a, k), getattr(b, k)) for k in ("f", "f_dot", "f_ddot", "tip", "tip_slope"))
+    with pytest.raises(PlanError, match="family = 'gevrey': must be 'shaped'"):
+        ShapedPlan.from_mapping(beam, {**plan.to_mapping(), "family": "gevrey"})

@@ -56,6 +56,8 @@ FLAT_TABLE_ORDER = 3  # ShapedPlan.flat_output up to this order from the table (
 EXCHANGE_STRIDE = 25  # the first subset of the constraint exchange: every 25th grid time
 EXCHANGE_TOL = 1e-9  # a row is violated when it exceeds its bound by this much of its own size
 EXCHANGE_MAXITER = 20000  # simplex iterations of one relaxation (deterministic, unlike a time limit)
+POLYGON_SIDES = 16  # |g A(omega)| <= u by this many rows (inside the circle: at most 2 % too strict)
+FIRST_SIDES = 4  # the constraint exchange starts with every 4th side of each polygon
 _BINDINGS = True  # keep one HiGHS model across the exchange (scipy's bundled bindings); False: linprog each time
 
 
@@ -261,6 +263,7 @@ class _Relaxation:
             self.core, inf = _core, _core.kHighsInf
             h = _core._Highs()
             h.setOptionValue("output_flag", False)
+            h.setOptionValue("presolve", "off")
             h.setOptionValue("simplex_iteration_limit", EXCHANGE_MAXITER)
             lp = _core.HighsLp()
             n = len(cost)
@@ -361,7 +364,7 @@ class ShapedDesigner:
         shifts = h * np.arange(K)
         tj = np.union1d(np.linspace(0.0, T, self.grid), np.clip(np.asarray(extra, dtype=float), 0.0, T))
         jump = self.end - self.start
-        fixed_A, fixed_b = self._residual_rows(shifts)
+        fixed_A, fixed_b, fixed_first = self._residual_rows(shifts)
         n_u = fixed_A.shape[1] - K
         pad = np.zeros((len(tj), n_u))
         A_ub, b_ub = [], []
@@ -388,7 +391,7 @@ class ShapedDesigner:
         bounds = [(None, None)] * K + [(0, None)] * (n_u + 1)
         if self.exchange if exchange is None else exchange:
             must = ~np.isin(tj, np.linspace(0.0, T, self.grid))
-            res = self._solve_exchange(cost, A_ub, b_ub, A_eq, b_eq, bounds, len(tj), tj / T, must, len(fixed_b))
+            res = self._solve_exchange(cost, A_ub, b_ub, A_eq, b_eq, bounds, len(tj), tj / T, must, fixed_first)
         else:
             res = scipy.optimize.linprog(cost, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=b_eq, bounds=bounds,
                                          method="highs")
@@ -399,17 +402,18 @@ class ShapedDesigner:
     def _residual_rows(self, shifts) -> tuple[np.ndarray, np.ndarray]:
         """The tolerance design's rows over the columns (weights, u): for each design (sample, mode) pair
         with rows, |g A(omega)| <= u by a polygon, and per sample sum_k u_k <= tolerance minus the
-        potential residual of its modes without rows. (0 rows, K columns without a target.)"""
+        potential residual of its modes without rows; and which rows the first relaxation has (every
+        FIRST_SIDES-th side and the sums: the exchange adds the others that bind). (0 rows without a target.)"""
         K = shifts.size
         if self.target is None:
-            return np.zeros((0, K)), np.zeros(0)
+            return np.zeros((0, K)), np.zeros(0), np.zeros(0, dtype=bool)
         pairs = np.argwhere(self.design_rows)
         n_u = len(pairs)
         blocks, rhs = [], []
         budget = self.target.tolerance * self.residual_shrink
         for n, (j, k) in enumerate(pairs):
             om, g = self.design.omega[j, k], self.design_gain[j, k]
-            rows, c = polygon_rows(g * np.cos(om * shifts), -g * np.sin(om * shifts))
+            rows, c = polygon_rows(g * np.cos(om * shifts), -g * np.sin(om * shifts), POLYGON_SIDES)
             u = np.zeros((rows.shape[0], n_u))
             u[:, n] = -c
             blocks.append(np.c_[rows, u])
@@ -419,9 +423,10 @@ class ShapedDesigner:
             row[K + np.flatnonzero(pairs[:, 0] == j)] = 1.0
             blocks.append(row[None, :])
             rhs.append([budget - self.design_gain[j][~self.design_rows[j]].sum()])
-        return np.vstack(blocks), np.concatenate(rhs)
+        first = np.r_[np.tile(np.arange(POLYGON_SIDES) % FIRST_SIDES == 0, n_u), np.ones(len(rhs) - n_u, dtype=bool)]
+        return np.vstack(blocks), np.concatenate(rhs), first
 
-    def _solve_exchange(self, cost, A_ub, b_ub, A_eq, b_eq, bounds, n_grid, frac, must, n_fixed: int = 0):
+    def _solve_exchange(self, cost, A_ub, b_ub, A_eq, b_eq, bounds, n_grid, frac, must, fixed_first=()):
         """The linear programme over every row of A_ub, solved on a subset of its rows: every
         ``EXCHANGE_STRIDE``-th grid time, the extra times and the rows that bound the previous
         programme's optimum (``frac``: each grid time / T, to map them across T), then the full grid is
@@ -429,8 +434,10 @@ class ShapedDesigner:
         until no row is violated by more than ``EXCHANGE_TOL`` of its scale. A relaxation whose optimum
         satisfies every row is optimal for the full programme: the same z (to the solver's
         tolerance). An infeasible relaxation means the full programme is infeasible; any other
-        failure falls back to the full programme. The last ``n_fixed`` rows (the residual's) are always in."""
-        blocks = (A_ub.shape[0] - n_fixed) // n_grid
+        failure falls back to the full programme. The last rows (the residual's, ``fixed_first``: those
+        the first relaxation has) join whenever violated."""
+        fixed_first = np.asarray(fixed_first, dtype=bool)
+        blocks = (A_ub.shape[0] - fixed_first.size) // n_grid
         n_rows = blocks * n_grid
         scale = np.maximum(np.abs(A_ub).max(axis=1), np.abs(b_ub))  # each row's own size
         scale = np.where(scale > 0, scale, 1.0)
@@ -438,7 +445,7 @@ class ShapedDesigner:
         base[::EXCHANGE_STRIDE] = True
         base[[-1]] = True
         base |= must  # the extra times
-        rows = np.r_[np.tile(base, blocks), np.ones(n_fixed, dtype=bool)]
+        rows = np.r_[np.tile(base, blocks), fixed_first]
         A_s, b_s = A_ub / scale[:, None], b_ub / scale  # the same rows, each of size 1 (better conditioned)
         if self._warm is not None:  # the rows that were active in the previous programme, at the same t / T
             for block, fr in self._warm:
@@ -464,6 +471,7 @@ class ShapedDesigner:
             peak = np.isfinite(v) & (v >= left) & (v >= right)
             peak = peak | np.pad(peak, ((0, 0), (1, 0)))[:, :-1] | np.pad(peak, ((0, 0), (0, 1)))[:, 1:]
             rows[:n_rows] |= peak.ravel()
+            rows[n_rows:] |= bad[n_rows:]
         self.fallbacks += 1
         return scipy.optimize.linprog(cost, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=b_eq, bounds=bounds,
                                       method="highs")
@@ -503,9 +511,10 @@ class ShapedDesigner:
                              table=self.table)
 
     def fastest(self, T_hi: float | None = None, rel_tol: float = 1e-3, abs_tol: float = 1e-3) -> ShapedResult:
-        """Shortest T with z <= 1 on the grid (bisection), then the exact continuous check. Where the
-        check finds a violation between grid points, that time joins the constraints and the
-        programme is solved again (an exchange step); if that is not enough, T grows by 0.2 %."""
+        """Shortest T with z <= 1 on the grid (bisection), then the exact continuous check. Where
+        the check finds a violation between grid points, that time and the grid spacing around it join
+        the constraints and the programme is solved again (an exchange step); if that is not enough, T
+        grows by 0.2 %."""
         with np.errstate(over="ignore", invalid="ignore"):
             hi = T_hi or 4.0 * self.w
             while self._lp(hi)[0] > 1.0:
@@ -537,10 +546,12 @@ class ShapedDesigner:
                 failed_checks += 1
                 if failed_checks % 6 == 0:  # narrow peaks the grid keeps missing: a finer grid
                     self.grid *= 2
-                extra.extend(r.time for r in report.rows if not r.ok)
+                spacing = hi / self.grid  # each violation and the grid spacing around it, in quarters
+                extra.extend(r.time + spacing * k / 4 for r in report.rows if not r.ok for k in range(-4, 5))
                 ratio = max((r.peak / r.limit for r in report.rows if not r.ok and not isinstance(r.limit, tuple)),
                             default=1.0)
-                shrink /= max(1.0, ratio) * (1 + 1e-4)
+                # 3x the excess: the next peaks between grid points sit elsewhere but exceed by as much
+                shrink /= max(1.0, ratio) ** 3 * (1 + 1e-4)
         raise PlanError("the shaped plan violates its limits between grid points: increase the grid")
 
 

@@ -13,7 +13,8 @@ run, and their ratio:
 - fastest: the whole search, baseline exchange=False and table=False;
 - Gevrey fastest (fmu_planner.fastest.fastest, s in [1.8, 1.95]): baseline per-quantity Brent
   refinement of the peaks (joint=False), new joint Newton refinement;
-- with --robust: the robust plan of tests/test_robust.py (m +-5 %, points = 2), whole search.
+- with --robust: the robust plan of tests/test_robust.py (m +-5 %, points = 2), whole search; and the
+  tolerance design over the joint box (tip mass +-10 %, EI +-5 %, 2.4e-4 m), its box included.
 
 Each pair must give the same T (bit for bit: the bisection takes the same decisions); the script
 says so. OPENBLAS_NUM_THREADS=1 is set before numpy loads.
@@ -42,7 +43,7 @@ def main():
     from flatbeam.fmu_planner.fastest import fastest
     from flatbeam.fmu_planner.limits import Limits, check, signal_peaks
     from flatbeam.fmu_planner.planner import AUTO_N_MAX, Transfer, make_plan, problem
-    from flatbeam.fmu_planner.robust import Robust, robust_frequencies
+    from flatbeam.fmu_planner.robust import Robust, residual_target, robust_frequencies
     from flatbeam.fmu_planner.shaped import ShapedDesigner, ShapedPlan, default_width
     from flatbeam.symbolic.generating import generating_functions
 
@@ -141,6 +142,20 @@ def main():
             base_t, base_res = cpu_timed(lambda: robust(exchange=False, table=False), args.repeat)
             same = f"T = {new_res.T!r} (same: {new_res.T == base_res.T})"
         row("robust fastest (whole search)", base_t, new_t, same)
+
+        print("robust tolerance design (tip mass +-10 %, EI +-5 % at once, residual <= 2.4e-4 m), s = 1.9, w = 0.45")
+        spec = Robust({"m": 0.1, "EI": 0.05}, tolerance=2.4e-4)
+
+        def tolerance(**kw):
+            target = residual_target(beam, spec, nominal_gf=gf)
+            return ShapedDesigner(beam, 0.4, 0.0, lim, s=1.9, w=0.45, gf=gf, residual=target, **kw).fastest()
+
+        new_t, new_res = cpu_timed(tolerance, args.repeat)
+        base_t, same = None, ""
+        if not args.skip_baseline:
+            base_t, base_res = cpu_timed(lambda: tolerance(exchange=False, table=False), args.repeat)
+            same = f"T = {new_res.T!r} (same: {new_res.T == base_res.T}), worst {new_res.residual.worst:.4g} m"
+        row("tolerance design (box, then search)", base_t, new_t, same)
 
 
 if __name__ == "__main__":

@@ -511,10 +511,9 @@ class ShapedDesigner:
                              table=self.table)
 
     def fastest(self, T_hi: float | None = None, rel_tol: float = 1e-3, abs_tol: float = 1e-3) -> ShapedResult:
-        """Shortest T with z <= 1 on the grid (bisection), then the exact continuous check. Where
-        the check finds a violation between grid points, that time and the grid spacing around it join
-        the constraints and the programme is solved again (an exchange step); if that is not enough, T
-        grows by 0.2 %."""
+        """Shortest T with z <= 1 on the grid (bisection), then the exact continuous check. Where the
+        check finds a violation between grid points, that time joins the constraints and the
+        programme is solved again (an exchange step); if that is not enough, T grows by 0.2 %."""
         with np.errstate(over="ignore", invalid="ignore"):
             hi = T_hi or 4.0 * self.w
             while self._lp(hi)[0] > 1.0:
@@ -546,12 +545,10 @@ class ShapedDesigner:
                 failed_checks += 1
                 if failed_checks % 6 == 0:  # narrow peaks the grid keeps missing: a finer grid
                     self.grid *= 2
-                spacing = hi / self.grid  # each violation and the grid spacing around it, in quarters
-                extra.extend(r.time + spacing * k / 4 for r in report.rows if not r.ok for k in range(-4, 5))
+                extra.extend(r.time for r in report.rows if not r.ok)
                 ratio = max((r.peak / r.limit for r in report.rows if not r.ok and not isinstance(r.limit, tuple)),
                             default=1.0)
-                # 3x the excess: the next peaks between grid points sit elsewhere but exceed by as much
-                shrink /= max(1.0, ratio) ** 3 * (1 + 1e-4)
+                shrink /= max(1.0, ratio) * (1 + 1e-4)
         raise PlanError("the shaped plan violates its limits between grid points: increase the grid")
 
 

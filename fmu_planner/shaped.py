@@ -58,6 +58,7 @@ EXCHANGE_TOL = 1e-9  # a row is violated when it exceeds its bound by this much 
 EXCHANGE_MAXITER = 20000  # simplex iterations of one relaxation (deterministic, unlike a time limit)
 POLYGON_SIDES = 16  # |g A(omega)| <= u by this many rows (inside the circle: at most 2 % too strict)
 FIRST_SIDES = 4  # the constraint exchange starts with every 4th side of each polygon
+NEAR_LIMIT, NEAR_LIMIT_FINER = 1e-3, 4  # after a failed check: the times within 0.1 % of a violated limit
 _BINDINGS = True  # keep one HiGHS model across the exchange (scipy's bundled bindings); False: linprog each time
 
 
@@ -476,6 +477,19 @@ class ShapedDesigner:
         return scipy.optimize.linprog(cost, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=b_eq, bounds=bounds,
                                       method="highs")
 
+    def _near_limit(self, plan: ShapedPlan, names) -> np.ndarray:
+        """Times on a grid NEAR_LIMIT_FINER x finer than the programme's where a violated quantity is within
+        NEAR_LIMIT of its limit: the other peaks between grid points that would break the next check."""
+        t = np.linspace(0.0, plan.T, NEAR_LIMIT_FINER * self.grid)
+        qs = quantities(plan, names, self.limits.cart_mass)
+        out = []
+        for name in names:
+            limit = getattr(self.limits, name)
+            if isinstance(limit, tuple):
+                continue
+            out.append(t[np.abs(qs[name].evaluate(plan, t)) > (1 - NEAR_LIMIT) * limit])
+        return np.concatenate(out) if out else np.zeros(0)
+
     def residual_report(self, plan: ShapedPlan) -> ResidualReport | None:
         """The spectrum formula's residual of ``plan`` at every check sample, every mode (None without a
         target): sum_k flat_k |U_w(omega_k)| |p_T - p_0| |A(omega_k)|, the P1 of a shaped plan factored."""
@@ -516,11 +530,11 @@ class ShapedDesigner:
         programme is solved again (an exchange step); if that is not enough, T grows by 0.2 %."""
         with np.errstate(over="ignore", invalid="ignore"):
             hi = T_hi or 4.0 * self.w
+            lo = self.w * (1 + 1e-9)
             while self._lp(hi)[0] > 1.0:
-                hi *= 1.5
+                lo, hi = hi, 1.5 * hi  # (an infeasible duration is the bracket's lower end)
                 if hi > 1e3:
                     raise PlanError("no shaped plan up to 1000 s satisfies the limits")
-            lo = self.w * (1 + 1e-9)
             while hi - lo > max(rel_tol * hi, abs_tol):
                 mid = 0.5 * (lo + hi)
                 if self._lp(mid)[0] <= 1.0:
@@ -546,6 +560,7 @@ class ShapedDesigner:
                 if failed_checks % 6 == 0:  # narrow peaks the grid keeps missing: a finer grid
                     self.grid *= 2
                 extra.extend(r.time for r in report.rows if not r.ok)
+                extra.extend(self._near_limit(plan, [r.name for r in report.rows if not r.ok]))
                 ratio = max((r.peak / r.limit for r in report.rows if not r.ok and not isinstance(r.limit, tuple)),
                             default=1.0)
                 shrink /= max(1.0, ratio) * (1 + 1e-4)

@@ -12,9 +12,10 @@ rest, on the 5 x 5 grid of the box (corners included). Rows:
   nominal first mode (SI over the box's band of first frequencies, 5 % vibration);
 - the LP lower bound (integration.lower_bound) without vibration constraints (= Ruckig) and with
   residual <= the tolerance at the box's design samples (modes 1, 2);
-- the flat plans: Gevrey --fastest, shaped --fastest, and the tolerance design (fmu_planner.robust)
-  with the tolerance set to the best shaper's worst residual over the box (so the durations compare
-  at equal robustness).
+- the flat plans: Gevrey --fastest, shaped --fastest (its three widths), and the tolerance design
+  (fmu_planner.robust) with the tolerance set to the best shaper's worst residual over the box (so the
+  durations compare at equal robustness), as plan --fastest makes it and (without --quick) with the
+  width search (s = 1.9, 1.95; shaped_fastest refine=True).
 
 Durations are printed as ratios against Ruckig's and the LP bound's, both computed in the same run;
 the robust plan's planning CPU time is printed beside the zeros design's (the baseline) measured here.
@@ -38,7 +39,7 @@ from flatbeam.fmu_planner.fastest import fastest  # noqa: E402
 from flatbeam.fmu_planner.limits import Limits, signal_peaks  # noqa: E402
 from flatbeam.fmu_planner.planner import AUTO_N_MAX, Transfer, make_plan, problem  # noqa: E402
 from flatbeam.fmu_planner.robust import Robust, box_modes, residual_target  # noqa: E402
-from flatbeam.fmu_planner.shaped import ShapedDesigner, default_width  # noqa: E402
+from flatbeam.fmu_planner.shaped import CLI_WIDTH_FACTORS, default_width, shaped_fastest  # noqa: E402
 from flatbeam.integration.comparison import PlanCart, baseline_carts, box_residuals  # noqa: E402
 from flatbeam.integration.lower_bound import lower_bound  # noqa: E402
 from flatbeam.integration.shapers import SHAPERS  # noqa: E402
@@ -100,11 +101,17 @@ def run(quick: bool, uniform: bool) -> None:
         fg = fastest(beam, transfer, limits, s_range=(1.8, 1.95) if quick else (1.05, 1.95), gf=gf)
         plans[f"flat, Gevrey fastest (s = {fg.s:.3f})"] = (fg.plan, None)
         w = default_width(limits, end - start)
-        sh = ShapedDesigner(beam, start, end, limits, s=1.9, w=w, gf=gf).fastest()
-        plans[f"flat, shaped fastest (s = 1.9, w = {w:.3g} s)"] = (sh.plan, None)
-        t_rob, rob = cpu(lambda: ShapedDesigner(beam, start, end, limits, s=1.9, w=w, gf=gf,
-                                                residual=residual_target(beam, spec, nominal_gf=gf)).fastest())
-        plans[f"flat, robust, tolerance {tol:.2e} m over the box"] = (rob.plan, rob.residual.worst)
+        widths = tuple(round(w * f, 4) for f in CLI_WIDTH_FACTORS)  # as plan --fastest
+        sh = shaped_fastest(beam, start, end, limits, s_values=(1.9,), w_values=widths, gf=gf)
+        plans[f"flat, shaped fastest (s = 1.9, w = {sh.plan.w:.3g} s)"] = (sh.plan, None)
+        t_rob, rob = cpu(lambda: shaped_fastest(beam, start, end, limits, s_values=(1.9,), w_values=widths, gf=gf,
+                                                residual=residual_target(beam, spec, nominal_gf=gf)))
+        plans[f"flat, robust, tolerance {tol:.2e} m (w = {rob.plan.w:.3g} s)"] = (rob.plan, rob.residual.worst)
+        if not quick:
+            t_search, found = cpu(lambda: shaped_fastest(beam, start, end, limits, s_values=(1.9, 1.95), gf=gf,
+                                                         residual=target, refine=True))
+            plans[f"flat, robust, width search (s = {found.plan.s:g}, w = {found.plan.w:.3g} s)"] = (
+                found.plan, found.residual.worst)
         fe_plans = box_residuals(beam, {lab: PlanCart(p) for lab, (p, _) in plans.items()}, end, samples)
         rows += [(lab, p.T, fe_plans[lab][nominal_index], fe_plans[lab].max(), claim)
                  for lab, (p, claim) in plans.items()]
@@ -112,16 +119,17 @@ def run(quick: bool, uniform: bool) -> None:
               f"|f'''| <= {limits.jerk:.4g} m/s^3; box: tip mass +-10 %, EI +-5 % ({len(samples)} FE plants, n = 50)")
         table(rows, carts["Ruckig (time-optimal, jerk-limited)"].duration, bound.T)
         print(f"  best shaper over the box: {best} (worst {tol:.2e} m), the robust plan's tolerance")
-        t_zero, _ = cpu(lambda: ShapedDesigner(beam, start, end, limits, s=1.9, w=w, gf=gf,
-                                               robust_frequencies=np.unique(band)).fastest())
-        print(f"  planning CPU: robust tolerance design {t_rob:.2f} s (box and search), zeros design at the box's "
-              f"first frequencies {t_zero:.2f} s (baseline); ratio {t_zero / t_rob:.2f}x")
+        t_zero, _ = cpu(lambda: shaped_fastest(beam, start, end, limits, s_values=(1.9,), w_values=widths, gf=gf,
+                                               robust_frequencies=np.unique(band)))
+        print(f"  planning CPU: robust tolerance design {t_rob:.2f} s (box and search over {len(widths)} widths), "
+              f"zeros design at the box's first frequencies {t_zero:.2f} s (baseline); ratio {t_zero / t_rob:.2f}x"
+              + ("" if quick else f"; the width search {t_search:.1f} s"))
         print(f"  ({time.perf_counter() - t0:.0f} s wall; load {os.getloadavg()[0]:.2f})")
 
 
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="Gevrey --fastest over s in [1.8, 1.95] only")
+    ap.add_argument("--quick", action="store_true", help="Gevrey --fastest over s in [1.8, 1.95] only, no width search")
     ap.add_argument("--uniform", action="store_true", help="also the uniform beam")
     args = ap.parse_args()
     run(args.quick, args.uniform)

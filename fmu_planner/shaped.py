@@ -568,6 +568,10 @@ class ShapedDesigner:
 
 
 WIDTH_FACTORS = (0.8, 0.9, 1.0, 1.15, 1.3)  # the search's first widths, x default_width
+#: the command line's widths, x default_width: T(w) rises steeply below a width that depends on the beam
+#: (Problem 2 at s = 1.9: 2.58 s at w = 0.40, 1.254 s at 0.45; the uniform beam of bench_comparison: 2.04 s at
+#: 0.45, 1.31 s at 0.53) and slowly above it, so the wider widths guard against landing below it
+CLI_WIDTH_FACTORS = (1.0, 1.15, 1.3)
 GOLDEN_STEPS = 5  # golden-section steps on w around the best first width (0.236^... of the bracket)
 
 

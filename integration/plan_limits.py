@@ -77,7 +77,7 @@ def _shaped(args, beam, transfer, limits, robust):
     """--family shaped (or a [robust] table): the fastest shaped plan, robust if asked, and what it claims."""
     from flatbeam.common.errors import PlanError
     from flatbeam.fmu_planner.robust import residual_target, robust_frequencies
-    from flatbeam.fmu_planner.shaped import default_width, is_rest_to_rest, shaped_fastest
+    from flatbeam.fmu_planner.shaped import CLI_WIDTH_FACTORS, default_width, is_rest_to_rest, shaped_fastest
 
     if not is_rest_to_rest(transfer):
         raise PlanError("the shaped flat output plans rest-to-rest moves: transfer.start and transfer.end "
@@ -89,8 +89,10 @@ def _shaped(args, beam, transfer, limits, robust):
     target = residual_target(beam, robust) if tolerance else None
     lo, hi = args.s_range
     start, end = transfer.p0.value, transfer.pT.value
+    w0 = default_width(limits, end - start)
     res = shaped_fastest(beam, start, end, limits, s_values=(min(max(1.9, lo), hi),),
-                         w_values=(default_width(limits, end - start),), robust_frequencies=freqs, residual=target)
+                         w_values=tuple(round(w0 * f, 4) for f in CLI_WIDTH_FACTORS), robust_frequencies=freqs,
+                         residual=target)
     print(f"fastest ({res.plan.describe()}): T = {res.T:.4f} s, s = {res.plan.s:g}, N = {res.plan.N}, "
           f"active: {', '.join(res.active) or ('the spectrum zeros' if len(freqs) else 'none')}")
     if len(freqs):

@@ -254,3 +254,19 @@ def test_plan_and_robustness_commands_with_a_tolerance(tmp_path, capsys):
     cfg.write_text(cfg.read_text().replace("tolerance = 1e-3", "tolerance = 0"))
     assert main(["plan", "--config", str(cfg), "--fastest"]) == 2
     assert "robust.tolerance = 0: must be a finite residual > 0 (m)" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_residual_gains_are_the_fe_plants_modal_participation():
+    """G_k = |T(-omega_k^2)| / (|C'(-omega_k^2)| omega_k^2), the residue of the series transfer function,
+    against the FE plant's modes (n = 100): |c_tip phi_k| |phi_k^T load| (tip amplitude per |V|), the first
+    four modes of three beams, and the frequencies."""
+    from flatbeam.fmu_planner.robust import series_modes
+
+    for factors in ({}, {"m": 1.1, "EI": 0.95}, {"J": 1.5, "rho": 0.9}):
+        b = perturbed(Beam.experiment(), **factors)
+        omega, gain = series_modes(b, 4)
+        model = HermiteBeam(b, 100)
+        w, phi = model.modes
+        fe = np.abs((model.outputs["tip"].c @ phi[:, :4]) * (phi[:, :4].T @ model.relative_load))
+        assert np.allclose(gain, fe, rtol=1e-7) and np.allclose(omega, w[:4], rtol=1e-7), factors

@@ -340,6 +340,7 @@ class ShapedDesigner:
         self.exchange, self.table, self._warm, self.fallbacks = bool(exchange), bool(table), None, 0
         self.relaxations: dict[str, int] = {}  # how the exchange's relaxations were solved (see _Relaxation)
         self.target, self.residual_shrink = residual, 1.0
+        self.last_K = 0  # the number of steps of the last programme built (0: none yet)
         if residual is not None:
             self._set_design(residual.design)
 
@@ -362,6 +363,7 @@ class ShapedDesigner:
         if K > MAX_STEPS:
             return math.inf, None
         h = (T - w) / (K - 1)
+        self.last_K = K
         shifts = h * np.arange(K)
         tj = np.union1d(np.linspace(0.0, T, self.grid), np.clip(np.asarray(extra, dtype=float), 0.0, T))
         jump = self.end - self.start
@@ -572,6 +574,7 @@ WIDTH_FACTORS = (0.8, 0.9, 1.0, 1.15, 1.3)  # the search's first widths, x defau
 #: (Problem 2 at s = 1.9: 2.58 s at w = 0.40, 1.254 s at 0.45; the uniform beam of bench_comparison: 2.04 s at
 #: 0.45, 1.31 s at 0.53) and slowly above it, so the wider widths guard against landing below it
 CLI_WIDTH_FACTORS = (1.0, 1.15, 1.3)
+PRUNE_MARGIN = 1e-3  # without refine, a width must be feasible this far below the best T to be searched
 GOLDEN_STEPS = 5  # golden-section steps on w around the best first width (0.236^... of the bracket)
 
 
@@ -580,11 +583,13 @@ def shaped_fastest(beam, start: float, end: float, limits: Limits, s_values=(1.6
                    residual: ResidualTarget | None = None, refine: bool = False) -> ShapedResult:
     """The best shaped plan over Gevrey orders s and step widths w, each (s, w) a full T search; the
     result's ``curve`` lists (s, w, K, T) of every design tried. ``w_values`` (default: default_width x
-    WIDTH_FACTORS) are tried for every s; ``refine``: then GOLDEN_STEPS of golden-section search on w
-    between the best width's neighbours, for that s. The claim: no width tried (nor any between the
-    neighbours, if T(w) is unimodal there) gives a shorter T at the same s and spacing w / per_width
-    (tests/test_fastest.py scans it). ``robust_frequencies`` / ``residual``: the zeros or the tolerance
-    design (fmu_planner.robust)."""
+    WIDTH_FACTORS) are tried for every s; without ``refine`` a width whose programme is infeasible
+    PRUNE_MARGIN below the best T so far is not searched further (T = inf in the curve: not shorter, as
+    the bisection also takes z(T) to fall with T); ``refine``: every width searched, then GOLDEN_STEPS of
+    golden-section search on w between the best width's neighbours, for that s. The claim: no width
+    tried (nor any between the neighbours, if T(w) is unimodal there) gives a shorter T at the same s
+    and spacing w / per_width (tests/test_fastest.py scans it). ``robust_frequencies`` / ``residual``:
+    the zeros or the tolerance design (fmu_planner.robust)."""
     if gf is None:
         from flatbeam.symbolic.generating import generating_functions
 
@@ -593,29 +598,33 @@ def shaped_fastest(beam, start: float, end: float, limits: Limits, s_values=(1.6
         w0 = default_width(limits, end - start)
         w_values = tuple(round(w0 * f, 4) for f in WIDTH_FACTORS)
     tried: dict[tuple[float, float], ShapedResult | None] = {}
+    pruned: list[tuple[float, float, int, float]] = []
 
-    def at(s, w):
+    def at(s, w, prune=False):
         if (s, w) not in tried:
             best = min((r.T for r in tried.values() if r is not None), default=None)  # a bracket to start from
-            T_hi = None if best is None else max(1.05 * best, 1.5 * w)
+            des = ShapedDesigner(beam, start, end, limits, s=s, w=w, per_width=per_width, gf=gf, grid=grid,
+                                 robust_frequencies=robust_frequencies, residual=residual)
+            if prune and best is not None and des._lp(best * (1 - PRUNE_MARGIN))[0] > 1.0:
+                pruned.append((s, w, des.last_K, math.inf))  # infeasible just below the best: not shorter
+                tried[s, w] = None
+                return math.inf
             try:
-                tried[s, w] = ShapedDesigner(beam, start, end, limits, s=s, w=w, per_width=per_width, gf=gf,
-                                             grid=grid, robust_frequencies=robust_frequencies,
-                                             residual=residual).fastest(T_hi=T_hi)
+                tried[s, w] = des.fastest(T_hi=None if best is None else max(1.05 * best, 1.5 * w))
             except PlanError:
                 tried[s, w] = None
         return math.inf if tried[s, w] is None else tried[s, w].T
 
     for s in s_values:
         for w in w_values:
-            at(float(s), float(w))
+            at(float(s), float(w), prune=not refine)
     if refine:
         _refine_width(at, tried, sorted(float(w) for w in w_values))
     found = {k: r for k, r in tried.items() if r is not None}
     if not found:
         raise PlanError("no shaped plan satisfies the limits for the given s and w")
     best = min(found.values(), key=lambda r: r.T)
-    best.curve = sorted((s, w, r.plan.weights.size, r.T) for (s, w), r in found.items())
+    best.curve = sorted([(s, w, r.plan.weights.size, r.T) for (s, w), r in found.items()] + pruned)
     return best
 
 

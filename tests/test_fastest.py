@@ -230,3 +230,20 @@ def test_shaped_plan_round_trips_through_its_mapping(setup):
     assert all(np.array_equal(getattr(a, k), getattr(b, k)) for k in ("f", "f_dot", "f_ddot", "tip", "tip_slope"))
     with pytest.raises(PlanError, match="family = 'gevrey': must be 'shaped'"):
         ShapedPlan.from_mapping(beam, {**plan.to_mapping(), "family": "gevrey"})
+
+
+@pytest.mark.slow
+def test_pruned_widths_are_not_shorter(setup):
+    """Without refine, a width whose programme is infeasible just below the best T is not searched (T = inf
+    in the curve): its own full search finds no shorter T (to the T search's resolution)."""
+    from flatbeam.fmu_planner.shaped import CLI_WIDTH_FACTORS, default_width, shaped_fastest
+
+    beam, _, limits, gf = setup
+    widths = tuple(round(default_width(limits, -0.4) * f, 4) for f in CLI_WIDTH_FACTORS)
+    res = shaped_fastest(beam, 0.4, 0.0, limits, s_values=(1.9,), w_values=widths, gf=gf)
+    pruned = [c for c in res.curve if c[3] == float("inf")]
+    assert len(res.curve) == len(widths) and pruned
+    for s, w, K, _ in pruned:
+        assert K > 0
+        full = ShapedDesigner(beam, 0.4, 0.0, limits, s=s, w=w, gf=gf).fastest()
+        assert full.T >= res.T * (1 - 2e-3), (w, full.T, res.T)

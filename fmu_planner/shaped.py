@@ -603,13 +603,13 @@ def shaped_fastest(beam, start: float, end: float, limits: Limits, s_values=(1.6
     def at(s, w, prune=False):
         if (s, w) not in tried:
             best = min((r.T for r in tried.values() if r is not None), default=None)  # a bracket to start from
-            des = ShapedDesigner(beam, start, end, limits, s=s, w=w, per_width=per_width, gf=gf, grid=grid,
-                                 robust_frequencies=robust_frequencies, residual=residual)
-            if prune and best is not None and des._lp(best * (1 - PRUNE_MARGIN))[0] > 1.0:
-                pruned.append((s, w, des.last_K, math.inf))  # infeasible just below the best: not shorter
-                tried[s, w] = None
-                return math.inf
-            try:
+            try:  # (a step plan whose series does not converge at this width, or no plan up to 1000 s)
+                des = ShapedDesigner(beam, start, end, limits, s=s, w=w, per_width=per_width, gf=gf, grid=grid,
+                                     robust_frequencies=robust_frequencies, residual=residual)
+                if prune and best is not None and des._lp(best * (1 - PRUNE_MARGIN))[0] > 1.0:
+                    pruned.append((s, w, des.last_K, math.inf))  # infeasible just below the best: not shorter
+                    tried[s, w] = None
+                    return math.inf
                 tried[s, w] = des.fastest(T_hi=None if best is None else max(1.05 * best, 1.5 * w))
             except PlanError:
                 tried[s, w] = None

@@ -247,3 +247,15 @@ def test_pruned_widths_are_not_shorter(setup):
         assert K > 0
         full = ShapedDesigner(beam, 0.4, 0.0, limits, s=s, w=w, gf=gf).fastest()
         assert full.T >= res.T * (1 - 2e-3), (w, full.T, res.T)
+
+
+def test_a_width_whose_step_series_does_not_converge_is_skipped():
+    """A step of 0.36 s at s = 1.9 on a uniform beam: its series does not converge within N <= 30, so
+    that width is left out of the search (not an error) and the other one is planned."""
+    from flatbeam.fmu_planner.shaped import shaped_fastest
+    from flatbeam.symbolic.beam import Beam
+
+    beam = Beam(L="0.6", m="0.2", J="1e-4", rho="0.2", EI="0.5")
+    res = shaped_fastest(beam, 0.0, 0.3, Limits(velocity=0.5, acceleration=2.0, jerk=20.0), s_values=(1.9,),
+                         w_values=(0.36, 0.5), per_width=8)
+    assert [c[1] for c in res.curve] == [0.5] and res.report.ok

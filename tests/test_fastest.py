@@ -257,5 +257,5 @@ def test_a_width_whose_step_series_does_not_converge_is_skipped():
 
     beam = Beam(L="0.6", m="0.2", J="1e-4", rho="0.2", EI="0.5")
     res = shaped_fastest(beam, 0.0, 0.3, Limits(velocity=0.5, acceleration=2.0, jerk=20.0), s_values=(1.9,),
-                         w_values=(0.36, 0.5), per_width=8)
+                         w_values=(0.36, 0.5))
     assert [c[1] for c in res.curve] == [0.5] and res.report.ok

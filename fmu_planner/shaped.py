@@ -351,6 +351,11 @@ class ShapedDesigner:
         self.design = design
         self.design_gain = design.flat * step * abs(self.end - self.start)
         self.design_rows = self.design_gain > MODE_SHARE * self.target.tolerance
+        at_stake = float(self.design_gain.max(initial=0.0))
+        if self.target.tolerance < TOLERANCE_FLOOR * at_stake:
+            raise PlanError(f"robust.tolerance = {self.target.tolerance:g}: must be at least {TOLERANCE_FLOOR:g} of "
+                            f"the residual at stake ({at_stake:.3g} m for one step of {self.w:g} s): the programme's "
+                            "rows cannot resolve less")
 
     def _lp(self, T: float, shrink: float = 1.0, extra=(), exchange: bool | None = None):
         """(z, weights) of the linear programme for duration T (z = inf if infeasible); ``extra``:
@@ -459,6 +464,8 @@ class ShapedDesigner:
             res = solver.solve(rows)
             if res.status == 2:
                 return res
+            if res.status != 0 and fixed_first.size:  # the residual rows make it numerically hard (a tolerance
+                return res  # far below the residuals at stake): no plan here, the full programme would stall too
             if res.status != 0:  # e.g. the iteration limit (a stalling relaxation): the full programme
                 break
             slack = A_s @ res.x - b_s
@@ -536,7 +543,8 @@ class ShapedDesigner:
             while self._lp(hi)[0] > 1.0:
                 lo, hi = hi, 1.5 * hi  # (an infeasible duration is the bracket's lower end)
                 if hi > 1e3:
-                    raise PlanError("no shaped plan up to 1000 s satisfies the limits")
+                    raise PlanError("no shaped plan up to 1000 s satisfies the limits" + (
+                        f" and robust.tolerance = {self.target.tolerance:g} m" if self.target else ""))
             while hi - lo > max(rel_tol * hi, abs_tol):
                 mid = 0.5 * (lo + hi)
                 if self._lp(mid)[0] <= 1.0:
@@ -574,6 +582,7 @@ WIDTH_FACTORS = (0.8, 0.9, 1.0, 1.15, 1.3)  # the search's first widths, x defau
 #: (Problem 2 at s = 1.9: 2.58 s at w = 0.40, 1.254 s at 0.45; the uniform beam of bench_comparison: 2.04 s at
 #: 0.45, 1.31 s at 0.53) and slowly above it, so the wider widths guard against landing below it
 CLI_WIDTH_FACTORS = (1.0, 1.15, 1.3)
+TOLERANCE_FLOOR = 1e-6  # the least tolerance / potential residual the programme resolves (HiGHS: 1e-7 rows)
 PRUNE_MARGIN = 1e-3  # without refine, a width must be feasible this far below the best T to be searched
 GOLDEN_STEPS = 5  # golden-section steps on w around the best first width (0.236^... of the bracket)
 
@@ -599,6 +608,7 @@ def shaped_fastest(beam, start: float, end: float, limits: Limits, s_values=(1.6
         w_values = tuple(round(w0 * f, 4) for f in WIDTH_FACTORS)
     tried: dict[tuple[float, float], ShapedResult | None] = {}
     pruned: list[tuple[float, float, int, float]] = []
+    failures: list[str] = []
 
     def at(s, w, prune=False):
         if (s, w) not in tried:
@@ -611,7 +621,8 @@ def shaped_fastest(beam, start: float, end: float, limits: Limits, s_values=(1.6
                     tried[s, w] = None
                     return math.inf
                 tried[s, w] = des.fastest(T_hi=None if best is None else max(1.05 * best, 1.5 * w))
-            except PlanError:
+            except PlanError as exc:
+                failures.append(str(exc))
                 tried[s, w] = None
         return math.inf if tried[s, w] is None else tried[s, w].T
 
@@ -622,7 +633,8 @@ def shaped_fastest(beam, start: float, end: float, limits: Limits, s_values=(1.6
         _refine_width(at, tried, sorted(float(w) for w in w_values))
     found = {k: r for k, r in tried.items() if r is not None}
     if not found:
-        raise PlanError("no shaped plan satisfies the limits for the given s and w")
+        raise PlanError("no shaped plan satisfies the limits for the given s and w" + (f": {failures[-1]}" if failures
+                                                                                      else ""))
     best = min(found.values(), key=lambda r: r.T)
     best.curve = sorted([(s, w, r.plan.weights.size, r.T) for (s, w), r in found.items()] + pruned)
     return best

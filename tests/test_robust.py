@@ -270,3 +270,15 @@ def test_residual_gains_are_the_fe_plants_modal_participation():
         w, phi = model.modes
         fe = np.abs((model.outputs["tip"].c @ phi[:, :4]) * (phi[:, :4].T @ model.relative_load))
         assert np.allclose(gain, fe, rtol=1e-7) and np.allclose(omega, w[:4], rtol=1e-7), factors
+
+
+def test_a_tolerance_below_what_the_programme_resolves_is_a_one_line_error():
+    """1e-9 m against centimetres at stake: refused at once, naming the floor, instead of HiGHS stalling."""
+    from flatbeam.fmu_planner.robust import residual_target
+
+    beam, _ = problem(2)
+    gf = generating_functions(beam, N=AUTO_N_MAX, digits=30)
+    target = residual_target(beam, Robust({"m": 0.1, "EI": 0.05}, tolerance=1e-9), nominal_gf=gf)
+    limits = Limits(velocity=0.578141, acceleration=2.51921, jerk=29.0674)
+    with pytest.raises(PlanError, match=r"robust.tolerance = 1e-09: must be at least 1e-06 of the residual at stake"):
+        ShapedDesigner(beam, 0.4, 0.0, limits, s=1.9, w=0.45, gf=gf, residual=target)

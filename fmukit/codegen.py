@@ -63,8 +63,13 @@ def config_header(table: ModelTable) -> str:
         "/* Metadata for the shared layer (fmu_core.c), one row per value reference. */",
         "#define FMU_VARIABLE_TABLE { \\",
     ]
-    lines += [f"    {_table_row(table, v)}, \\" for v in table.variables]
+    dependency_vrs: list[int] = []
+    initial = {v.vr for v in table.initial_unknowns}
+    lines += [f"    {_table_row(table, v, v.vr in initial, dependency_vrs)}, \\" for v in table.variables]
     lines += ["}", ""]
+    lines.append("/* The declared dependencies (ModelStructure) of every unknown, one list after another. */")
+    lines.append("#define FMU_DEPENDENCY_VRS { " + (", ".join(map(str, dependency_vrs)) or "0") + " }")
+    lines.append("")
 
     if table.states:
         lines.append("#define FMU_STATE_VRS { " + ", ".join(str(s.vr) for s, _ in table.states) + " }")
@@ -88,7 +93,21 @@ def config_header(table: ModelTable) -> str:
     return "\n".join(lines)
 
 
-def _table_row(table: ModelTable, v: Variable) -> str:
+def _dependency_fields(v: Variable, initial: bool, vrs: list[int]) -> list[str]:
+    """first and count of v's runtime and (``initial``: v is an initial unknown) initial dependencies, their
+    value references appended to vrs (count FMU_ALL_KNOWNS: no declaration, FMU_NOT_UNKNOWN: no unknown)."""
+    runtime = v.causality == "output" or v.derivative_of is not None
+    fields = []
+    for key, is_unknown, deps in (("dependency", runtime, v.dependencies),
+                                  ("initial_dependency", initial, v.initial_dependencies)):
+        count = "FMU_NOT_UNKNOWN" if not is_unknown else "FMU_ALL_KNOWNS" if deps is None else str(len(deps))
+        fields += [f".first_{key} = {len(vrs)}", f".n_{key.replace('dependency', 'dependencies')} = {count}"]
+        if is_unknown and deps is not None:
+            vrs.extend(deps)
+    return fields
+
+
+def _table_row(table: ModelTable, v: Variable, initial: bool, dependency_vrs: list[int]) -> str:
     ctype = _CTYPE[v.type]
     offset = f"offsetof(ModelData, {v.field})"
     if v.index:
@@ -109,6 +128,7 @@ def _table_row(table: ModelTable, v: Variable) -> str:
         if v.index:
             ders += f" + {v.index * table.max_input_derivative_order} * sizeof(double)"
         row += [".has_derivatives = true", f".derivatives_offset = {ders}"]
+    row += _dependency_fields(v, initial, dependency_vrs)
     return "{ " + ", ".join(row) + " }"
 
 

@@ -42,6 +42,9 @@ CAUSALITIES = ("parameter", "calculatedParameter", "input", "output", "local")
 LOG_CATEGORIES = (
     ("LOG_EVENTS", "logEvents", "Mode changes and other events (debug logging)"),
     ("LOG_STATUS_WARNING", "logStatusWarning", "Calls that returned a warning"),
+    ("LOG_STATUS_DISCARD", "logStatusDiscard",
+     "Calls that were refused and changed nothing (a value outside what the model accepts, a function it does not "
+     "provide), with the reason: fmi3Discard in FMI 3, fmi2Error in FMI 2"),
     ("LOG_STATUS_ERROR", "logStatusError", "Calls that returned an error, with the reason"),
 )
 

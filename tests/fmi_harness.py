@@ -8,7 +8,8 @@ test process alive live in one place:
   through it too: each callback registered here is kept alive for the whole session
   (``tests/conftest.py`` points the proxy back at fmpy's printer after each test).
 - ``instance.log`` collects :class:`LogEntry` (status, category, message) for every message.
-- :func:`rejected` is the check of a refused call: an error status AND a logged message.
+- :func:`rejected` is the check of a refused call: an error status AND a logged message;
+  :func:`discarded` the same for a recoverable refusal (fmi3Discard: FMI 3 refuses a value so).
 """
 from __future__ import annotations
 
@@ -33,6 +34,7 @@ from fmpy.fmi3 import FMU3Slave
 from fmpy.logging import addLoggerProxy
 
 FMI_ERROR = 3  # fmi2Error / fmi3Error
+FMI_DISCARD = 2  # fmi2Discard / fmi3Discard
 
 _LOGGERS_KEPT_ALIVE: list = []  # see the module docstring: never freed while the process runs
 
@@ -120,15 +122,21 @@ def initialized(instance, start_time: float = 0.0, **parameters):
     return instance
 
 
-def rejected(instance, call, *args) -> str:
-    """Call, expect an error status, and return the error messages it logged (there must be one)."""
+def rejected(instance, call, *args, status: int = FMI_ERROR) -> str:
+    """Call, expect an error status (or ``status``), and return the messages it logged with that status (there
+    must be one)."""
     before = len(instance.log)
     with pytest.raises(FMICallException) as e:
         call(*args)
-    assert e.value.status == FMI_ERROR
-    messages = [entry.message for entry in instance.log[before:] if entry.status == FMI_ERROR]
-    assert messages, "an error must come with a log message"
+    assert e.value.status == status
+    messages = [entry.message for entry in instance.log[before:] if entry.status == status]
+    assert messages, "a refusal must come with a log message"
     return "\n".join(messages)
+
+
+def discarded(instance, call, *args) -> str:
+    """:func:`rejected` for fmi3Discard: a refusal that left the instance as it was."""
+    return rejected(instance, call, *args, status=FMI_DISCARD)
 
 
 def checker(name: str) -> str:

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from c_host import HOST_PREAMBLE  # tests/ is on sys.path (conftest)
-from fmi_harness import initialized, rejected, slave2, slave3
+from fmi_harness import discarded, initialized, rejected, slave2, slave3
 from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi3 import FMU3Slave
 from fmpy.validation import validate_fmu
@@ -195,19 +195,20 @@ def test_fmu_state_round_trip_restores_outputs(fmus, tmp_path, version):
     def advance(t0, t1, h=0.05):
         for n in range(round((t1 - t0) / h)):
             s.doStep(t0 + n * h, h)
-        return get(s, ["time"] + OUTPUTS)
+        return get(s, TIMED)
 
+    TIMED = OUTPUTS if version == 2 else ["time"] + OUTPUTS  # FMI 2 leaves time undeclared
     at_1 = advance(0.0, 1.0)
     state = get_state()
     at_2 = advance(1.0, 2.0)
     assert at_2 != at_1
     set_state(state)
-    assert get(s, ["time"] + OUTPUTS) == at_1
+    assert get(s, TIMED) == at_1
     assert advance(1.0, 2.0) == at_2  # and the continuation is bit for bit the same
 
     restored = deserialize(serialize(state))
     set_state(restored)
-    assert get(s, ["time"] + OUTPUTS) == at_1
+    assert get(s, TIMED) == at_1
     assert "not a serialized FMU state" in rejected(s, deserialize, b"\0" * 16)
     free_state(restored)
     free_state(state)
@@ -222,7 +223,7 @@ def test_bad_parameter_values_are_rejected_with_a_message(fmus, tmp_path):
     s = slave2(fmus[2], tmp_path)
     s.setupExperiment(startTime=0.0)
     assert "must be a finite number" in rejected(s, s.setReal, [VR["m"]], [math.nan])
-    assert "outside [0, 1e+06]" in rejected(s, s.setReal, [VR["c"]], [-1.0])
+    assert "outside [0, 1000000]" in rejected(s, s.setReal, [VR["c"]], [-1.0])
     # a rejected call changes nothing, also not the valid values before the bad one
     assert "outside" in rejected(s, s.setReal, [VR["k[1]"], VR["c"]], [2.0, 2e6])
     assert "is a Real variable, not Integer" in rejected(s, s.setInteger, [VR["m"]], [1])
@@ -233,9 +234,10 @@ def test_bad_parameter_values_are_rejected_with_a_message(fmus, tmp_path):
 
     s.enterInitializationMode()
     assert s.getReal([VR["m"], VR["k[1]"], VR["c"]]) == [1.0, 1.0, 0.4]
-    s.setReal([VR["m"]], [0.0])  # inside [min, max], but model_check wants m > 0
-    assert "the mass m must be > 0" in rejected(s, s.exitInitializationMode)
-    s.setReal([VR["m"]], [2.0])  # still in initialization mode: fix it and go on
+    # inside [min, max], but model_check wants m > 0: refused at the set call, not later, the old value kept
+    assert "the mass m must be > 0" in rejected(s, s.setReal, [VR["m"]], [0.0])
+    assert s.getReal([VR["m"]]) == [1.0]
+    s.setReal([VR["m"]], [2.0])
     s.exitInitializationMode()
     assert s.getReal([VR["omega[2]"]]) == [pytest.approx(math.sqrt(2.0))]
 
@@ -266,14 +268,16 @@ def test_wrong_call_sequences_fmi2(fmus, tmp_path):
     assert "fmi2EnterEventMode is a Model Exchange function" in s.log[-1].message
     s.doStep(0.0, 0.1)
     s.terminate()
-    assert s.getReal([VR["time"]]) == [pytest.approx(0.1)]  # reading after terminate is fine
+    assert s.getReal([VR["x[1]"]]) == [pytest.approx(1.0, abs=0.1)]  # reading after terminate is fine
+    # FMI 2 declares no time (value reference 0): unknown, like any undeclared value reference
+    assert "unknown value reference 0" in rejected(s, s.getReal, [VR["time"]])
     assert "must not be called in terminated mode" in rejected(s, s.doStep, 0.1, 0.1)
     assert "fmi2SetReal must not be called in terminated mode" in rejected(s, s.setReal, [VR["u"]], [1.0])
     s.reset()  # back to instantiated, with the start values
-    assert "fmi2GetReal must not be called in instantiated mode" in rejected(s, s.getReal, [VR["time"]])
+    assert "fmi2GetReal must not be called in instantiated mode" in rejected(s, s.getReal, [VR["x[1]"]])
     s.setupExperiment(startTime=0.0)
     s.enterInitializationMode()
-    assert s.getReal([VR["time"], VR["x[1]"]]) == [0.0, 1.0]
+    assert s.getReal([VR["x[1]"]]) == [1.0]
     s.exitInitializationMode()
     s.doStep(0.0, 0.1)
     s.terminate()
@@ -295,7 +299,7 @@ def test_wrong_call_sequences_model_exchange(fmus, tmp_path):
     m.enterContinuousTimeMode()
     x = (c_double * 6)()
     assert "expected 6 continuous states, got 5" in rejected(m, m.getContinuousStates, x, 5)
-    assert "must be finite" in rejected(m, m.setContinuousStates, (c_double * 6)(*[math.nan] * 6), 6)
+    assert "must be a finite number" in rejected(m, m.setContinuousStates, (c_double * 6)(*[math.nan] * 6), 6)
     assert "must not be called in continuous-time mode" in rejected(m, m.newDiscreteStates)
     m.setTime(0.5)
     m.getDerivatives(x, 6)
@@ -307,7 +311,8 @@ def test_wrong_call_sequences_model_exchange(fmus, tmp_path):
 
 
 def test_wrong_call_sequences_fmi3(fmus, tmp_path):
-    """Each refusal (with its message) puts the instance in Terminated (FMI 3.0, 2.3.1); a reset starts again."""
+    """Each refusal of a call or an argument (with its message) puts the instance in Terminated (FMI 3.0, 2.3.1);
+    a reset starts again. A refused value is fmi3Discard and changes nothing."""
     s = slave3(fmus[3], tmp_path)
 
     def stepping():
@@ -318,7 +323,10 @@ def test_wrong_call_sequences_fmi3(fmus, tmp_path):
     assert "fmi3DoStep must not be called in instantiated mode" in rejected(s, s.doStep, 0.0, 0.1)
     assert "must not be called in terminated mode" in rejected(s, s.doStep, 0.0, 0.1)
     s.reset()
-    assert "must be a finite number" in rejected(s, s.setFloat64, [VR["k[2]"]], [math.inf])
+    assert "must be a finite number" in discarded(s, s.setFloat64, [VR["k[2]"]], [math.inf])
+    assert "is outside [0, 1000000]" in discarded(s, s.setFloat64, [VR["c"]], [-1.0])
+    s.enterInitializationMode(startTime=0.0)  # still in Instantiated: nothing changed
+    assert get(s, ["c"]) == [TABLE["c"].start]
     stepping()
     assert "fmi3EnterEventMode is a Model Exchange function" in rejected(s, s.enterEventMode)
     stepping()

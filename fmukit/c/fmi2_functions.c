@@ -9,7 +9,9 @@
  * FMI. The behavior of an FMU is undefined for such a calling sequence." So FMI 2 asks nothing of
  * the FMU after an error beyond accepting fmi2Reset, fmi2SetFMUstate and fmi2FreeInstance (and the
  * getters, for debugging), which it does; a refused argument leaves the instance as it was, and a
- * failing model function moves it to MODE_ERROR (fmu_core.h). */
+ * failing model function moves it to MODE_ERROR (fmu_core.h). A refused value is fmi2Error too (FMI 2.0
+ * keeps fmi2Discard for a model evaluation a smaller step may avoid and for missing status information).
+ * Value reference 0 (time) is not declared here, so it is unknown like any other undeclared one. */
 #include "fmi2Functions.h"
 #include "fmu_core.h"
 
@@ -38,11 +40,14 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
                               fmi2Boolean visible, fmi2Boolean loggingOn) {
     (void)fmuResourceLocation;
     (void)visible;
+    FmuInstance *inst;
     if (!functions) return NULL;
-    return fmu_instantiate("fmi2Instantiate", instanceName, fmuGUID,
+    inst = fmu_instantiate("fmi2Instantiate", instanceName, fmuGUID,
                            fmuType == fmi2ModelExchange ? FMU_MODEL_EXCHANGE : FMU_CO_SIMULATION,
                            loggingOn, log_fmi2, (void (*)(void))functions->logger,
                            functions->componentEnvironment);
+    if (inst) inst->time_undeclared = true;  /* FMI 2 descriptions leave time implicit (describe.py) */
+    return inst;
 }
 
 void fmi2FreeInstance(fmi2Component c) { fmu_free(INST); }

@@ -2,7 +2,14 @@
  *
  * Every function that takes an instance returns through done(), which applies the FMI 3.0 rule
  * (standard 2.3.1, super state FMU State Settable): "If any function called in super state
- * FMUStateSettable returns fmi3Error, the FMU enters state Terminated." See fmu_fmi3_status. */
+ * FMUStateSettable returns fmi3Error, the FMU enters state Terminated." See fmu_fmi3_status.
+ * fmi3Error is for what 2.2.4 says must return it ("illegal arguments or a function call not allowed in
+ * the current state") and for failures of the model. A refusal that changes nothing and that the
+ * importer may recover from returns fmi3Discard ("the FMU is in the same state as before the call [...]
+ * the computation may continue") and keeps the instance: a value outside what the model accepts (its
+ * declared [min, max], a finite number, model_check; 2.2.4 names "handling of min/max violation" as the
+ * example), and a call of an optional function this FMU does not provide (directional and adjoint
+ * derivatives, configuration mode, discrete-state evaluation), which a host may probe. */
 #include "fmi3Functions.h"
 #include "fmu_core.h"
 
@@ -36,11 +43,14 @@ fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String in
                                           fmi3String resourcePath, fmi3Boolean visible, fmi3Boolean loggingOn,
                                           fmi3InstanceEnvironment instanceEnvironment,
                                           fmi3LogMessageCallback logMessage) {
+    FmuInstance *inst;
     (void)resourcePath;
     (void)visible;
-    return fmu_instantiate("fmi3InstantiateModelExchange", instanceName, instantiationToken,
+    inst = fmu_instantiate("fmi3InstantiateModelExchange", instanceName, instantiationToken,
                            FMU_MODEL_EXCHANGE, loggingOn, log_fmi3, (void (*)(void))logMessage,
                            instanceEnvironment);
+    if (inst) inst->recoverable = FMU_DISCARD;
+    return inst;
 }
 
 fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String instantiationToken,
@@ -66,6 +76,7 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
         fmu_free(inst);
         return NULL;
     }
+    if (inst) inst->recoverable = FMU_DISCARD;
     return inst;
 }
 
@@ -247,22 +258,29 @@ fmi3Status fmi3SetClock(fmi3Instance instance, const fmi3ValueReference valueRef
 
 fmi3Status fmi3GetNumberOfVariableDependencies(fmi3Instance instance, fmi3ValueReference valueReference,
                                                size_t *nDependencies) {
-    (void)valueReference;
-    (void)nDependencies;
-    return done(instance, "fmi3GetNumberOfVariableDependencies", fmu_unsupported(INST, "fmi3GetNumberOfVariableDependencies"));
+    const char *f = "fmi3GetNumberOfVariableDependencies";
+    return done(instance, f, fmu_number_of_dependencies(INST, f, valueReference, nDependencies));
 }
 
+/* All variables are scalars (element index 0) and the description gives no dependenciesKind, which
+ * means "dependent" (FMI 3.0, 2.4.8). */
 fmi3Status fmi3GetVariableDependencies(fmi3Instance instance, fmi3ValueReference dependent,
                                        size_t elementIndicesOfDependent[], fmi3ValueReference independents[],
                                        size_t elementIndicesOfIndependents[], fmi3DependencyKind dependencyKinds[],
                                        size_t nDependencies) {
-    (void)dependent;
-    (void)elementIndicesOfDependent;
-    (void)independents;
-    (void)elementIndicesOfIndependents;
-    (void)dependencyKinds;
-    (void)nDependencies;
-    return done(instance, "fmi3GetVariableDependencies", fmu_unsupported(INST, "fmi3GetVariableDependencies"));
+    const char *f = "fmi3GetVariableDependencies";
+    FmuStatus s;
+    if (nDependencies > 0 && (!elementIndicesOfDependent || !elementIndicesOfIndependents || !dependencyKinds)) {
+        fmu_error(INST, "%s: a result array is NULL", f);
+        return done(instance, f, FMU_ERROR);
+    }
+    s = fmu_dependencies(INST, f, dependent, independents, nDependencies);
+    for (size_t i = 0; s == FMU_OK && i < nDependencies; i++) {
+        elementIndicesOfDependent[i] = 0;
+        elementIndicesOfIndependents[i] = 0;
+        dependencyKinds[i] = fmi3Dependent;
+    }
+    return done(instance, f, s);
 }
 
 fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *FMUState) {
@@ -327,8 +345,10 @@ fmi3Status fmi3EnterConfigurationMode(fmi3Instance instance) {
     return done(instance, "fmi3EnterConfigurationMode (no structural parameters)", fmu_unsupported(INST, "fmi3EnterConfigurationMode (no structural parameters)"));
 }
 
+/* Only allowed in Configuration Mode, which this FMU never enters: a call its state forbids. */
 fmi3Status fmi3ExitConfigurationMode(fmi3Instance instance) {
-    return done(instance, "fmi3ExitConfigurationMode (no structural parameters)", fmu_unsupported(INST, "fmi3ExitConfigurationMode (no structural parameters)"));
+    const char *f = "fmi3ExitConfigurationMode";
+    return done(instance, f, fmu_allowed(INST, f, 0) ? FMU_OK : FMU_ERROR);
 }
 
 fmi3Status fmi3GetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference valueReferences[],
@@ -485,8 +505,10 @@ fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance instance, size_t *nConti
 
 /* ---- Co-Simulation ---- */
 
+/* Only allowed in Event Mode of Co-Simulation, which this FMU never enters (hasEventMode="false"). */
 fmi3Status fmi3EnterStepMode(fmi3Instance instance) {
-    return done(instance, "fmi3EnterStepMode (no event mode in Co-Simulation)", fmu_unsupported(INST, "fmi3EnterStepMode (no event mode in Co-Simulation)"));
+    const char *f = "fmi3EnterStepMode";
+    return done(instance, f, fmu_allowed(INST, f, 0) ? FMU_OK : FMU_ERROR);
 }
 
 fmi3Status fmi3GetOutputDerivatives(fmi3Instance instance, const fmi3ValueReference valueReferences[],

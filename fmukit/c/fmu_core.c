@@ -60,15 +60,40 @@ static double *real_slot(ModelData *m, unsigned int vr) { return slot(m, VARIABL
 
 /* ---- logging and mode checks ------------------------------------------- */
 
+static void log_v(const FmuInstance *inst, FmuLogCategory category, FmuStatus status, const char *fmt,
+                  va_list args) {
+    char message[FMU_MSG_SIZE];
+    if (!inst || !inst->log_enabled[category]) return;
+    vsnprintf(message, sizeof message, fmt, args);
+    inst->log(inst, status, LOG_CATEGORY_NAMES[category], message);
+}
+
 void fmu_log(const FmuInstance *inst, FmuLogCategory category, FmuStatus status,
              const char *fmt, ...) {
-    char message[FMU_MSG_SIZE];
     va_list args;
-    if (!inst || !inst->log_enabled[category]) return;
     va_start(args, fmt);
-    vsnprintf(message, sizeof message, fmt, args);
+    log_v(inst, category, status, fmt, args);
     va_end(args);
-    inst->log(inst, status, LOG_CATEGORY_NAMES[category], message);
+}
+
+FmuStatus fmu_refuse(FmuInstance *inst, const char *fmt, ...) {
+    va_list args;
+    if (!inst) return FMU_ERROR;
+    va_start(args, fmt);
+    log_v(inst, inst->recoverable == FMU_DISCARD ? LOG_STATUS_DISCARD : LOG_STATUS_ERROR, inst->recoverable, fmt,
+          args);
+    va_end(args);
+    return inst->recoverable;
+}
+
+/* Shortest of %.15g, %.16g, %.17g that reads back exactly (%.17g always does): %g would print
+ * 0.24399999999999997 as 0.244, the very bound it is refused for. */
+const char *fmu_number(char buf[FMU_NUMBER_SIZE], double x) {
+    for (int digits = 15; digits <= 17; digits++) {
+        snprintf(buf, FMU_NUMBER_SIZE, "%.*g", digits, x);
+        if (!isfinite(x) || strtod(buf, NULL) == x) break;
+    }
+    return buf;
 }
 
 bool fmu_allowed(FmuInstance *inst, const char *f, unsigned modes) {
@@ -97,14 +122,14 @@ FmuStatus fmu_fmi3_status(FmuInstance *inst, const char *f, FmuStatus status) {
 }
 
 FmuStatus fmu_unsupported(FmuInstance *inst, const char *f) {
-    fmu_error(inst, "%s is not supported by this FMU", f);
-    return FMU_ERROR;
+    return fmu_refuse(inst, "%s is not supported by this FMU", f);
 }
 
 /* A model function failed: the instance cannot continue until it is reset. */
 static FmuStatus fail(FmuInstance *inst, const char *f, const char *what, const char *msg) {
     inst->mode = MODE_ERROR;
-    fmu_error(inst, "%s: %s at t = %g: %s", f, what, inst->data.time, msg);
+    char t[FMU_NUMBER_SIZE];
+    fmu_error(inst, "%s: %s at t = %s: %s", f, what, fmu_number(t, inst->data.time), msg);
     return FMU_ERROR;
 }
 
@@ -190,7 +215,9 @@ FmuInstance *fmu_instantiate(const char *f, const char *name, const char *token,
     inst->environment = environment;
     inst->log_enabled[LOG_EVENTS] = logging_on;
     inst->log_enabled[LOG_STATUS_WARNING] = true;
+    inst->log_enabled[LOG_STATUS_DISCARD] = true;
     inst->log_enabled[LOG_STATUS_ERROR] = true;
+    inst->recoverable = FMU_ERROR;
 
     if (!token || strcmp(token, FMU_INSTANTIATION_TOKEN) != 0) {
         fmu_error(inst, "%s: the instantiation token \"%s\" does not match \"%s\" of this binary",
@@ -243,7 +270,9 @@ FmuStatus fmu_setup_experiment(FmuInstance *inst, const char *f, double start_ti
                                bool has_stop_time, double stop_time) {
     if (!fmu_allowed(inst, f, MODE_INSTANTIATED)) return FMU_ERROR;
     if (!isfinite(start_time) || (has_stop_time && !(stop_time >= start_time))) {
-        fmu_error(inst, "%s: invalid experiment (start time %g, stop time %g)", f, start_time, stop_time);
+        char t0[FMU_NUMBER_SIZE], t1[FMU_NUMBER_SIZE];
+        fmu_error(inst, "%s: start time = %s, stop time = %s: need a finite start time and a stop time >= it", f,
+                  fmu_number(t0, start_time), fmu_number(t1, stop_time));
         return FMU_ERROR;
     }
     inst->data.time = start_time;
@@ -259,22 +288,22 @@ FmuStatus fmu_enter_initialization_mode(FmuInstance *inst, const char *f) {
     return FMU_OK;
 }
 
-static bool check_and_initialize(FmuInstance *inst, const char *f) {
+/* FMU_OK, a recoverable refusal (parameters model_check refuses: every set checks them, so only start
+ * values could), or FMU_ERROR (the model's initialization failed). */
+static FmuStatus check_and_initialize(FmuInstance *inst, const char *f) {
     char msg[FMU_MSG_SIZE] = "";
-    if (!model_check(&inst->data, msg)) {
-        fmu_error(inst, "%s: invalid parameters: %s", f, msg);
-        return false;
-    }
+    if (!model_check(&inst->data, msg)) return fmu_refuse(inst, "%s: invalid parameters: %s", f, msg);
     if (!model_initialize(&inst->data, msg)) {
         fmu_error(inst, "%s: initialization failed: %s", f, msg);
-        return false;
+        return FMU_ERROR;
     }
-    return true;
+    return FMU_OK;
 }
 
 FmuStatus fmu_exit_initialization_mode(FmuInstance *inst, const char *f) {
+    FmuStatus s;
     if (!fmu_allowed(inst, f, MODE_INITIALIZATION)) return FMU_ERROR;
-    if (!check_and_initialize(inst, f)) return FMU_ERROR;  /* stay: parameters may be corrected */
+    if ((s = check_and_initialize(inst, f)) != FMU_OK) return s;  /* stay: parameters may be corrected */
     inst->mode = inst->interface == FMU_MODEL_EXCHANGE ? MODE_EVENT : MODE_STEP;
     inst->dirty = inst->states_dirty = true;
     fmu_log(inst, LOG_EVENTS, FMU_OK, "%s: entering %s at t = %g", f, mode_name(inst->mode),
@@ -313,7 +342,7 @@ static bool evaluate(FmuInstance *inst, const char *f) {
     const char *name = "";
     if (!inst->dirty && !inst->states_dirty) return true;
     if (inst->mode == MODE_INITIALIZATION) {
-        if (!check_and_initialize(inst, f)) return false;
+        if (check_and_initialize(inst, f) != FMU_OK) return false;
     } else if (!(inst->mode & MODES_READY)) {
         return true;
     }
@@ -356,8 +385,13 @@ FmuStatus fmu_reset(FmuInstance *inst, const char *f) {
 
 /* ---- getting and setting values ------------------------------------------ */
 
+/* A value reference the model description declares (FMI 2 leaves time undeclared). */
+static bool declared(const FmuInstance *inst, unsigned int vr) {
+    return vr < FMU_N_VARIABLES && !(inst->time_undeclared && VARIABLES[vr].causality == FMU_INDEPENDENT);
+}
+
 static const FmuVariable *lookup(FmuInstance *inst, const char *f, unsigned int vr, FmuType type) {
-    if (vr >= FMU_N_VARIABLES) {
+    if (!declared(inst, vr)) {
         fmu_error(inst, "%s: unknown value reference %u", f, vr);
         return NULL;
     }
@@ -382,8 +416,7 @@ static bool ensure_locals(FmuInstance *inst, const char *f, const FmuVariable *v
 /* The last guard of every read: no call returns OK with a NaN or an infinity. */
 static bool finite_value(FmuInstance *inst, const char *f, const char *name, double value) {
     if (isfinite(value)) return true;
-    fmu_error(inst, "%s: \"%s\" = %g is not finite: the model has diverged or its parameters are invalid", f, name,
-              value);
+    fmu_error(inst, "%s: %s = %g: not finite, the model has diverged or its parameters are invalid", f, name, value);
     return false;
 }
 
@@ -441,7 +474,8 @@ bool fmu_begin_set(FmuInstance *inst, const char *f) {
     if (!fmu_allowed(inst, f, MODES_SET)) return false;
     inst->n_undo = 0;
     inst->setting = true;
-    inst->tuned = false;
+    inst->parameter_set = false;
+    inst->value_refused = false;
     return true;
 }
 
@@ -454,7 +488,7 @@ static const FmuVariable *settable_variable(FmuInstance *inst, const char *f, un
                   mode_name(inst->mode));
         return NULL;
     }
-    if (v->causality == FMU_PARAMETER && (inst->mode & MODES_READY)) inst->tuned = true;
+    if (v->causality == FMU_PARAMETER) inst->parameter_set = true;
     if (!inst->logged[vr]) {  /* the slot's value before this call, once per call */
         const void *p = slot(&inst->data, v->offset);
         inst->logged[vr] = 1;
@@ -486,30 +520,29 @@ static void close_undo_log(FmuInstance *inst, bool undo) {
     inst->n_undo = 0;
 }
 
+/* A value outside the declared [min, max] (or not finite): refused, recoverably. */
+static bool in_range(FmuInstance *inst, const char *f, const FmuVariable *v, double value) {
+    char x[FMU_NUMBER_SIZE], lo[FMU_NUMBER_SIZE], hi[FMU_NUMBER_SIZE];
+    if (isfinite(value) && value >= v->min && value <= v->max) return true;
+    inst->value_refused = true;
+    if (!isfinite(value))
+        fmu_refuse(inst, "%s: %s \"%s\" = %g: must be a finite number", f, kind_name(v), v->name, value);
+    else
+        fmu_refuse(inst, "%s: %s \"%s\" = %s is outside [%s, %s]", f, kind_name(v), v->name, fmu_number(x, value),
+                   fmu_number(lo, v->min), fmu_number(hi, v->max));
+    return false;
+}
+
 bool fmu_set_real(FmuInstance *inst, const char *f, unsigned int vr, double value) {
     const FmuVariable *v = settable_variable(inst, f, vr, FMU_REAL);
-    if (!v) return false;
-    if (!isfinite(value)) {
-        fmu_error(inst, "%s: %s \"%s\" must be a finite number, not %g", f, kind_name(v), v->name, value);
-        return false;
-    }
-    if (value < v->min || value > v->max) {
-        fmu_error(inst, "%s: %s \"%s\" = %g is outside [%g, %g]", f, kind_name(v), v->name, value,
-                  v->min, v->max);
-        return false;
-    }
+    if (!v || !in_range(inst, f, v, value)) return false;
     *(double *)slot(&inst->data, v->offset) = value;
     return true;
 }
 
 bool fmu_set_integer(FmuInstance *inst, const char *f, unsigned int vr, int value) {
     const FmuVariable *v = settable_variable(inst, f, vr, FMU_INTEGER);
-    if (!v) return false;
-    if (value < v->min || value > v->max) {
-        fmu_error(inst, "%s: %s \"%s\" = %d is outside [%g, %g]", f, kind_name(v), v->name, value,
-                  v->min, v->max);
-        return false;
-    }
+    if (!v || !in_range(inst, f, v, (double)value)) return false;
     *(int *)slot(&inst->data, v->offset) = value;
     return true;
 }
@@ -524,15 +557,16 @@ bool fmu_set_boolean(FmuInstance *inst, const char *f, unsigned int vr, bool val
 FmuStatus fmu_end_set(FmuInstance *inst, const char *f, bool ok) {
     if (!inst || !inst->setting) return FMU_ERROR;  /* fmu_begin_set failed and logged why */
     inst->setting = false;
-    if (ok && inst->tuned) {
+    if (ok && inst->parameter_set) {  /* in every mode: a value the model refuses is refused now, not later */
         char msg[FMU_MSG_SIZE] = "";
         if (!model_check(&inst->data, msg)) {
-            fmu_error(inst, "%s: rejected, the parameters would be invalid: %s", f, msg);
+            fmu_refuse(inst, "%s: rejected, the parameters would be invalid: %s", f, msg);
             ok = false;
+            inst->value_refused = true;
         }
     }
     close_undo_log(inst, !ok);
-    if (!ok) return FMU_ERROR;
+    if (!ok) return inst->value_refused ? inst->recoverable : FMU_ERROR;
     inst->dirty = inst->states_dirty = true;
     return FMU_OK;
 }
@@ -552,8 +586,9 @@ FmuStatus fmu_do_step(FmuInstance *inst, const char *f, double t, double h) {
     m = &inst->data;
     /* FMI 2 and 3 require h > 0; t + h must also stay finite and move the time on */
     if (!isfinite(t) || !(h > 0.0) || !isfinite(t + h) || !(t + h > t)) {
-        fmu_error(inst, "%s: communication point %g, step size %g: need a finite t, h > 0 and a finite t + h > t",
-                  f, t, h);
+        char ts[FMU_NUMBER_SIZE], hs[FMU_NUMBER_SIZE];
+        fmu_error(inst, "%s: communication point %s, step size %s: need a finite t, h > 0 and a finite t + h > t",
+                  f, fmu_number(ts, t), fmu_number(hs, h));
         return FMU_ERROR;
     }
     if (fabs(t - m->time) > TIME_TOLERANCE(t)) {
@@ -561,7 +596,9 @@ FmuStatus fmu_do_step(FmuInstance *inst, const char *f, double t, double h) {
         return FMU_ERROR;
     }
     if (inst->has_stop_time && t + h > inst->stop_time + TIME_TOLERANCE(inst->stop_time)) {
-        fmu_error(inst, "%s: the step to %g would pass the stop time %g", f, t + h, inst->stop_time);
+        char end[FMU_NUMBER_SIZE], stop[FMU_NUMBER_SIZE];
+        fmu_error(inst, "%s: the step to %s would pass the stop time %s", f, fmu_number(end, t + h),
+                  fmu_number(stop, inst->stop_time));
         return FMU_ERROR;
     }
     m->time = t;
@@ -591,10 +628,9 @@ FmuStatus fmu_set_input_derivative(FmuInstance *inst, const char *f, unsigned in
                   FMU_MAX_INPUT_DERIVATIVE_ORDER);
         return FMU_ERROR;
     }
-    if (!isfinite(value)) {
-        fmu_error(inst, "%s: derivative of \"%s\" must be a finite number, not %g", f, v->name, value);
-        return FMU_ERROR;
-    }
+    if (!isfinite(value))
+        return fmu_refuse(inst, "%s: derivative %d of \"%s\" = %g: must be a finite number", f, order, v->name,
+                          value);
     ((double *)slot(&inst->data, v->derivatives_offset))[order - 1] = value;
     return FMU_OK;
 }
@@ -643,7 +679,7 @@ FmuStatus fmu_set_time(FmuInstance *inst, const char *f, double time) {
     if (!fmu_allowed_me(inst, f, FMU_N_STATES > 0 ? MODE_CONTINUOUS_TIME : MODE_EVENT | MODE_CONTINUOUS_TIME))
         return FMU_ERROR;
     if (!isfinite(time)) {
-        fmu_error(inst, "%s: time must be finite, not %g", f, time);
+        fmu_error(inst, "%s: time = %g: must be a finite number", f, time);
         return FMU_ERROR;
     }
     inst->data.time = time;
@@ -662,7 +698,7 @@ FmuStatus fmu_set_continuous_states(FmuInstance *inst, const char *f, const doub
 #if FMU_N_STATES > 0
     for (int i = 0; i < FMU_N_STATES; i++) {
         if (!isfinite(x[i])) {
-            fmu_error(inst, "%s: state \"%s\" must be finite, not %g", f, VARIABLES[STATE_VRS[i]].name, x[i]);
+            fmu_error(inst, "%s: state \"%s\" = %g: must be a finite number", f, VARIABLES[STATE_VRS[i]].name, x[i]);
             return FMU_ERROR;
         }
     }
@@ -680,7 +716,10 @@ FmuStatus fmu_get_continuous_states(FmuInstance *inst, const char *f, double x[]
     if (!fmu_allowed_me(inst, f, MODES_ME_READ) || !check_n_states(inst, f, n) || !evaluate(inst, f))
         return FMU_ERROR;
 #if FMU_N_STATES > 0
-    for (int i = 0; i < FMU_N_STATES; i++) x[i] = *real_slot(&inst->data, STATE_VRS[i]);
+    for (int i = 0; i < FMU_N_STATES; i++) {  /* after termination or an error they are not evaluated */
+        x[i] = *real_slot(&inst->data, STATE_VRS[i]);
+        if (!finite_value(inst, f, VARIABLES[STATE_VRS[i]].name, x[i])) return FMU_ERROR;
+    }
 #else
     (void)x;
 #endif
@@ -744,6 +783,89 @@ void fmu_rk4(ModelData *m, double h, int n) {
     m->time = t0 + h;
 }
 #endif
+
+/* ---- dependencies ------------------------------------------------------------ */
+
+static const unsigned int DEPENDENCY_VRS[] = FMU_DEPENDENCY_VRS;
+
+/* Initial dependencies before initialization mode is left (FMI 3.0, 2.2.10), runtime ones after. */
+static bool initial_phase(const FmuInstance *inst) {
+    return (inst->mode & (MODE_INSTANTIATED | MODE_INITIALIZATION)) != 0;
+}
+
+/* A known an undeclared dependency stands for (ModelTable.depends: inputs, time and continuous states;
+ * initially also parameters, and only the states with a start value). */
+static bool known(const FmuVariable *k, bool initial) {
+    if (k->causality == FMU_INPUT || k->causality == FMU_INDEPENDENT) return true;
+    if (initial && k->causality == FMU_PARAMETER) return true;
+    return is_state(k) && (!initial || k->has_start);
+}
+
+/* The dependencies of v in this phase: count (FMU_NOT_UNKNOWN: none), and the first in DEPENDENCY_VRS. */
+static int dependency_list(const FmuInstance *inst, const FmuVariable *v, int *first) {
+    const bool initial = initial_phase(inst);
+    const int n = initial ? v->n_initial_dependencies : v->n_dependencies;
+    *first = initial ? v->first_initial_dependency : v->first_dependency;
+    return n;
+}
+
+/* The knowns other than v, into out (at most n of them; out may be NULL): returns how many there are. */
+static int all_knowns(const FmuVariable *v, bool initial, unsigned int *out, size_t n) {
+    size_t count = 0;
+    for (unsigned int vr = 0; vr < FMU_N_VARIABLES; vr++) {
+        if (&VARIABLES[vr] == v || !known(&VARIABLES[vr], initial)) continue;
+        if (out && count < n) out[count] = vr;
+        count++;
+    }
+    return (int)count;
+}
+
+static size_t dependency_count(const FmuInstance *inst, const FmuVariable *v) {
+    int first;
+    const int n = dependency_list(inst, v, &first);
+    if (n == FMU_NOT_UNKNOWN) return 0;
+    if (n == FMU_ALL_KNOWNS) return (size_t)all_knowns(v, initial_phase(inst), NULL, 0);
+    return (size_t)n;
+}
+
+static const FmuVariable *dependent(FmuInstance *inst, const char *f, unsigned int vr) {
+    if (!fmu_allowed(inst, f, MODES_ANY)) return NULL;
+    if (declared(inst, vr)) return &VARIABLES[vr];
+    fmu_error(inst, "%s: unknown value reference %u", f, vr);
+    return NULL;
+}
+
+FmuStatus fmu_number_of_dependencies(FmuInstance *inst, const char *f, unsigned int vr, size_t *n) {
+    const FmuVariable *v = dependent(inst, f, vr);
+    if (!v) return FMU_ERROR;
+    if (!n) {
+        fmu_error(inst, "%s: the result pointer is NULL", f);
+        return FMU_ERROR;
+    }
+    *n = dependency_count(inst, v);
+    return FMU_OK;
+}
+
+FmuStatus fmu_dependencies(FmuInstance *inst, const char *f, unsigned int vr, unsigned int independents[],
+                           size_t n) {
+    const FmuVariable *v = dependent(inst, f, vr);
+    int first;
+    int count;
+    if (!v) return FMU_ERROR;
+    if (n != dependency_count(inst, v)) {
+        fmu_error(inst, "%s: nDependencies = %lu, but \"%s\" has %lu", f, (unsigned long)n, v->name,
+                  (unsigned long)dependency_count(inst, v));
+        return FMU_ERROR;
+    }
+    if (n > 0 && !independents) {
+        fmu_error(inst, "%s: a result array is NULL", f);
+        return FMU_ERROR;
+    }
+    count = dependency_list(inst, v, &first);
+    if (count == FMU_ALL_KNOWNS) all_knowns(v, initial_phase(inst), independents, n);
+    for (int i = 0; count > 0 && i < count; i++) independents[i] = DEPENDENCY_VRS[first + i];
+    return FMU_OK;
+}
 
 /* ---- FMU state ------------------------------------------------------------- */
 
@@ -821,8 +943,39 @@ static unsigned long long fnv1a(const unsigned char *bytes, size_t n) {
     return h;
 }
 
-/* The fields of a deserialized snapshot, checked as a set call would check them. The bool
- * fields are read as bytes: a damaged byte must not be loaded as a _Bool. */
+/* A variable whose value only a set call (or the start value) writes: a snapshot holds it as a set call
+ * accepted it. Everything else the model computes; a snapshot may hold it non-finite (a state of a
+ * diverged Co-Simulation step is checked when it is read), and every read refuses that. */
+static bool set_only(const FmuVariable *v) {
+    return v->causality == FMU_PARAMETER || v->causality == FMU_INPUT || v->causality == FMU_INDEPENDENT;
+}
+
+/* The variables of a deserialized snapshot: Booleans are read as bytes (a damaged byte must not be loaded
+ * as a _Bool), set-only values must be what a set call accepts. */
+static bool valid_values(FmuInstance *inst, const char *f, Snapshot *s) {
+    for (unsigned int vr = 0; vr < FMU_N_VARIABLES; vr++) {
+        const FmuVariable *v = &VARIABLES[vr];
+        const unsigned char *p = slot(&s->data, v->offset);
+        double value;
+        char x[FMU_NUMBER_SIZE];
+        if (v->type == FMU_BOOLEAN) {
+            if (*p <= 1) continue;
+            fmu_error(inst, "%s: the FMU state holds a damaged Boolean \"%s\"", f, v->name);
+            return false;
+        }
+        if (!set_only(v)) continue;
+        value = v->type == FMU_REAL ? *(const double *)(const void *)p : (double)*(const int *)(const void *)p;
+        if (isfinite(value) && value >= v->min && value <= v->max) continue;
+        fmu_error(inst, "%s: the FMU state holds \"%s\" = %s, outside what a set call accepts", f, v->name,
+                  fmu_number(x, value));
+        return false;
+    }
+    return true;
+}
+
+/* The fields of a deserialized snapshot, checked as a set call would check them. model_check only for a
+ * running instance: before initialization mode is left a state may hold parameters that leaving it will
+ * refuse (and an FMI 3 instance terminated by that refusal too); its own state must load all the same. */
 static bool valid_fields(FmuInstance *inst, const char *f, Snapshot *s) {
     const unsigned char *flags[] = {(const unsigned char *)&s->dirty, (const unsigned char *)&s->states_dirty,
                                     (const unsigned char *)&s->has_stop_time};
@@ -842,26 +995,8 @@ static bool valid_fields(FmuInstance *inst, const char *f, Snapshot *s) {
         fmu_error(inst, "%s: the FMU state holds a non-finite stop time", f);
         return false;
     }
-    for (unsigned int vr = 0; vr < FMU_N_VARIABLES; vr++) {
-        const FmuVariable *v = &VARIABLES[vr];
-        const unsigned char *p = slot(&s->data, v->offset);
-        double value;
-        if (v->type == FMU_BOOLEAN) {
-            if (*p > 1) {
-                fmu_error(inst, "%s: the FMU state holds a damaged Boolean \"%s\"", f, v->name);
-                return false;
-            }
-            continue;
-        }
-        value = v->type == FMU_REAL ? *(const double *)(const void *)p : (double)*(const int *)(const void *)p;
-        if (!isfinite(value) || ((v->causality == FMU_PARAMETER || v->causality == FMU_INPUT) &&
-                                 (value < v->min || value > v->max))) {
-            fmu_error(inst, "%s: the FMU state holds \"%s\" = %g, outside what a set call accepts", f,
-                      v->name, value);
-            return false;
-        }
-    }
-    if (!model_check(&s->data, msg)) {
+    if (!valid_values(inst, f, s)) return false;
+    if ((mode & MODES_READY) && !model_check(&s->data, msg)) {
         fmu_error(inst, "%s: the FMU state holds invalid parameters: %s", f, msg);
         return false;
     }

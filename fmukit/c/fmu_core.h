@@ -3,12 +3,18 @@
  * fmi2_functions.c and fmi3_functions.c are thin adapters on top of it.
  *
  * Every function takes the name of the calling FMI function (f) for its log
- * messages. A call that is rejected (wrong mode, bad value reference, value
- * out of range) logs an error, returns FMU_ERROR / false and leaves the
- * instance unchanged; only a failing model function moves it to MODE_ERROR.
- * That is the FMI 2 behaviour. The FMI 3 adapter then passes every status
- * through fmu_fmi3_status, which moves the instance to MODE_TERMINATED after
- * any error, as FMI 3.0 demands (see there).
+ * messages. A call that is rejected leaves the instance unchanged and logs why;
+ * only a failing model function moves it to MODE_ERROR. Two kinds of refusal:
+ * - a value refused by the model's rules (not finite, outside the declared
+ *   [min, max], refused by model_check), or a call of a function the FMU does
+ *   not provide: inst->recoverable, FMU_ERROR in
+ *   FMI 2, FMU_DISCARD in FMI 3 (FMI 3.0, 2.2.4: "the FMU is in the same state
+ *   as before the call [...] the computation may continue"; its example is a
+ *   min/max violation), so an FMI 3 importer may correct the value and go on;
+ * - a call the state machine or the argument rules forbid (wrong mode, unknown
+ *   value reference, wrong type, NULL pointer, damaged FMU state): FMU_ERROR.
+ * The FMI 3 adapter passes every status through fmu_fmi3_status, which moves
+ * the instance to MODE_TERMINATED after FMU_ERROR, as FMI 3.0 demands.
  */
 #ifndef FMU_CORE_H
 #define FMU_CORE_H
@@ -35,7 +41,13 @@ typedef struct {
     size_t offset;              /* of the value in ModelData */
     bool has_derivatives;       /* continuous input with fmi2SetRealInputDerivatives slots */
     size_t derivatives_offset;  /* of those slots in ModelData */
+    /* declared dependencies: first index into FMU_DEPENDENCY_VRS and count; FMU_ALL_KNOWNS: every known
+     * (no declaration), FMU_NOT_UNKNOWN: not an output or derivative (runtime) / initial unknown */
+    int first_dependency, n_dependencies, first_initial_dependency, n_initial_dependencies;
 } FmuVariable;
+
+#define FMU_ALL_KNOWNS (-1)
+#define FMU_NOT_UNKNOWN (-2)
 
 #include "fmu_model.h"
 
@@ -73,7 +85,7 @@ struct FmuInstance {
     bool dirty;               /* outputs must be recomputed before reading */
     bool states_dirty;        /* derivatives (and with them states and locals) too, see evaluate */
     bool setting;             /* between fmu_begin_set and fmu_end_set */
-    bool tuned;               /* the current set call changed a tunable parameter */
+    bool parameter_set;       /* the current set call wrote a parameter: model_check decides */
     bool log_enabled[FMU_N_LOG_CATEGORIES];
     char *name;
     FmuLogFunction log;
@@ -81,6 +93,11 @@ struct FmuInstance {
     void *environment;        /* the host's component/instance environment */
     bool has_stop_time;
     double stop_time;
+    /* set by the adapter after instantiation: the status of a recoverable refusal (see above), and whether the
+     * independent variable is undeclared (FMI 2: its value reference is then unknown to the host too) */
+    FmuStatus recoverable;
+    bool time_undeclared;
+    bool value_refused;       /* the current set call was refused for a value (recoverable applies) */
     /* undo log of the current set call: the old values of the slots it wrote, each slot once */
     int n_undo;
     struct { unsigned int vr; double real; int integer; bool boolean; } undo[FMU_N_VARIABLES];
@@ -100,6 +117,8 @@ struct FmuInstance {
 void fmu_log(const FmuInstance *inst, FmuLogCategory category, FmuStatus status,
              const char *fmt, ...) FMU_PRINTF(4, 5);
 #define fmu_error(inst, ...) fmu_log((inst), LOG_STATUS_ERROR, FMU_ERROR, __VA_ARGS__)
+/* Logs a recoverable refusal (see above) with the status inst->recoverable and returns that status. */
+FmuStatus fmu_refuse(FmuInstance *inst, const char *fmt, ...) FMU_PRINTF(2, 3);
 
 /* True if inst is in one of the modes; logs an error otherwise. */
 bool fmu_allowed(FmuInstance *inst, const char *f, unsigned modes);
@@ -111,6 +130,7 @@ bool fmu_allowed_me(FmuInstance *inst, const char *f, unsigned modes);
  * FMI 3 allows in Terminated is accepted: the getters, the FMU state functions (fmi3SetFMUState
  * restores the mode of the state), fmi3SetDebugLogging, fmi3Reset and fmi3FreeInstance. */
 FmuStatus fmu_fmi3_status(FmuInstance *inst, const char *f, FmuStatus status);
+/* A function this FMU does not provide (an optional one a host may probe): a recoverable refusal. */
 FmuStatus fmu_unsupported(FmuInstance *inst, const char *f);
 
 FmuInstance *fmu_instantiate(const char *f, const char *name, const char *token,
@@ -160,6 +180,13 @@ FmuStatus fmu_get_continuous_states(FmuInstance *inst, const char *f, double x[]
 FmuStatus fmu_get_derivatives(FmuInstance *inst, const char *f, double dx[], size_t n);
 FmuStatus fmu_get_nominals(FmuInstance *inst, const char *f, double nominals[], size_t n);
 FmuStatus fmu_get_event_indicators(FmuInstance *inst, const char *f, size_t n);
+
+/* Dependencies as the model description declares them (ModelStructure), for fmi3GetVariableDependencies:
+ * the initial ones before initialization mode is left, the runtime ones after; none for a variable that
+ * is not an unknown then. fmu_dependencies writes the n value references of the independents. */
+FmuStatus fmu_number_of_dependencies(FmuInstance *inst, const char *f, unsigned int vr, size_t *n);
+FmuStatus fmu_dependencies(FmuInstance *inst, const char *f, unsigned int vr, unsigned int independents[],
+                           size_t n);
 
 /* FMU state: a snapshot of ModelData and the mode; serialized as raw bytes,
  * so only valid for the same build on the same platform. */

@@ -15,9 +15,14 @@
  *
  *  1. model_check(m, msg)      Validate the parameters beyond their [min, max]
  *                              (the shared layer already rejects NaN and values
- *                              outside [min, max]). Called on leaving
- *                              initialization mode and after a tunable
- *                              parameter is set; a failure there undoes the set.
+ *                              outside [min, max]). Called after every set call
+ *                              that writes a parameter, in any mode (a failure
+ *                              refuses and undoes the set, so a value is refused
+ *                              at once, not later), on leaving initialization
+ *                              mode and on loading a serialized state of a
+ *                              running instance. Declare [min, max] so that
+ *                              every combination inside passes: then this is a
+ *                              safety net that never refuses.
  *  2. model_initialize(m, msg) Compute calculated parameters and internal data
  *                              from the parameters; may overwrite start values
  *                              of states. Called when leaving initialization
@@ -73,6 +78,11 @@ bool model_check(const ModelData *m, char *msg);
 bool model_initialize(ModelData *m, char *msg);
 bool model_do_step(ModelData *m, double h, char *msg);
 void model_update_outputs(ModelData *m);
+
+/* Helper for messages: x with the fewest significant digits (at most 17) that read back as x, into buf,
+ * which it returns; so a refused value is shown as it was given ("name = value: rule"). */
+#define FMU_NUMBER_SIZE 32
+const char *fmu_number(char buf[FMU_NUMBER_SIZE], double x);
 
 #if FMU_N_STATES > 0
 void model_derivatives(ModelData *m);

@@ -43,7 +43,8 @@ import faulthandler
 import json
 import math
 import random
-from ctypes import byref, c_double, c_void_p
+from ctypes import byref, c_double, c_int, c_size_t, c_void_p
+from typing import NamedTuple
 
 from fmpy import calloc, extract, free, read_model_description
 from fmpy.fmi1 import FMICallException
@@ -55,12 +56,12 @@ from fmpy.fmi2 import (
     fmi2CallbackFunctions,
     fmi2CallbackLoggerTYPE,
 )
-from fmpy.fmi3 import FMU3Slave
+from fmpy.fmi3 import FMU3Slave, fmi3ValueReference
 from fmpy.logging import addLoggerProxy
 
 SPECIAL = [math.nan, math.inf, -math.inf, 0.0, -0.0, 5e-324, 1e-300, -1.0, 1e300, -1e300, 1e-9, 0.1, 0.4, 1.0,
            1.02, 1.03, 1.5, 1.999, 2.0, 3.0, 1e9]
-OK, ERROR = 0, 3
+OK, DISCARD, ERROR = 0, 2, 3
 MAX_TRACE = 25  # calls quoted with a violation
 EXTREME = [5e-324, 1e-310, 1e-300, 1e-200, 1e-30, 1e30, 1e200, 1e300]
 BAD_STEPS = [0.0, -1e-3, -0.0, math.nan, math.inf, 1e308]  # communicationStepSize values to refuse
@@ -145,7 +146,202 @@ def _real_variables(md, real: str):
             [v.valueReference for v in variables if v.causality == "parameter" and v.variability == "fixed"])
 
 
-class Fuzzer:
+#: what a run counts ("errors": calls refused with any status but OK and Warning)
+COUNTS = {"sequences": 0, "calls": 0, "errors": 0, "probes": 0, "corruptions": 0, "steps": 0, "round trips": 0,
+          "bound sets": 0, "bound rounds": 0, "violations": 0}
+
+
+# ---- declared bounds and FMU state round trips ---------------------------------------------------------------
+
+#: how far inside or outside a bound the fuzzer sets values besides the next double: relative to max(1, |bound|)
+NEAR = 1e-9
+NUMERIC = ("Real", "Float64", "Integer", "Int32")
+
+
+class Bounded(NamedTuple):
+    """A settable variable (parameter or input with a start value) with at least one finite declared bound."""
+
+    vr: int
+    name: str
+    integer: bool
+    causality: str
+    variability: str
+    start: float
+    min: float
+    max: float
+
+
+def bounded_variables(md) -> list[Bounded]:
+    out = []
+    for v in md.modelVariables:
+        if v.causality not in ("parameter", "input") or v.start is None or v.type not in NUMERIC:
+            continue
+        lo = -math.inf if v.min is None else float(v.min)
+        hi = math.inf if v.max is None else float(v.max)
+        if math.isfinite(lo) or math.isfinite(hi):
+            out.append(Bounded(v.valueReference, v.name, v.type in ("Integer", "Int32"), v.causality, v.variability,
+                               float(v.start), lo, hi))
+    return out
+
+
+def bound_values(b: Bounded) -> list[tuple[str, float]]:
+    """(kind, value) at ("at"), just inside ("inside") and just outside ("outside") each finite bound: the next
+    double (integers: the next integer) and a relative step NEAR."""
+    values = []
+    for bound, inward in ((b.min, 1.0), (b.max, -1.0)):
+        if not math.isfinite(bound):
+            continue
+        if b.integer:
+            candidates = [("at", bound), ("inside", bound + inward), ("outside", bound - inward)]
+        else:
+            step = NEAR * max(1.0, abs(bound))
+            candidates = [("at", bound), ("inside", math.nextafter(bound, inward * math.inf)),
+                          ("inside", bound + inward * step), ("outside", math.nextafter(bound, -inward * math.inf)),
+                          ("outside", bound - inward * step)]
+        for kind, x in candidates:
+            if (kind == "outside") != (b.min <= x <= b.max) and (not b.integer or abs(x) < 2**31):
+                values.append((kind, x))
+    return values
+
+
+class BoundsAndStates:
+    """What both fuzzers share: sets at, just inside and just outside every declared bound (random moves and
+    systematic rounds), and get/serialize/deserialize/set round trips of the FMU state in every state. Needs
+    get_value, set_value, state_functions, instantiate, free_instance and round_steps of the version."""
+
+    running = "step"  # the state a set of a tunable parameter or an input is probed in (ME: event)
+    rounds = True  # run bound_rounds after the random sequences
+
+    def refusal_said(self, before: int) -> str:
+        """The first refusal message since log entry ``before`` (the reason; later ones say what followed)."""
+        return next((m for s, m in self.log[before:] if s >= DISCARD), "")
+
+    def read(self, b: Bounded):
+        status, values = self.call("get bounded", self.get_value, b)
+        return values[0] if status == OK and values else None
+
+    def settable_now(self, b: Bounded) -> bool:
+        """The state table's answer for a set of b in the fuzzer's current state."""
+        if b.causality == "parameter" and b.variability != "tunable":
+            return self.state in ("instantiated", "init")
+        return self.state in self.allowed["set_input" if b.causality == "input" else "set_parameter"]
+
+    # -- round trips ------------------------------------------------------------------------------------
+
+    def round_trip(self) -> None:
+        """getFMUState, serialize, deserialize, setFMUState in the current state: a state the FMU gave must
+        come back (and the FMU be where it was)."""
+        get_state, serialize, deserialize, set_state, free_state = self.state_functions()
+        status, state = self.call("round trip get", get_state)
+        if status != OK or state is None:
+            return
+        self.counts["round trips"] += 1
+        before, copy = len(self.log), None
+        status, blob = self.call("round trip serialize", serialize, state)
+        if status == OK:
+            status, copy = self.call("round trip deserialize", deserialize, bytes(blob))
+        if status == OK:
+            status, _ = self.call("round trip set", set_state, copy)
+        for s in (copy, state):
+            if s is not None:
+                self.call("free state", free_state, s)
+        if status != OK:
+            self.violation("own state refused", f"in {self.state}: {self.refusal_said(before)!r}")
+            if status is not None and status >= ERROR and self.fmi3:
+                self.state = "terminated"
+
+    def m_round_trip(self, f, rng):
+        if self.state != UNKNOWN:
+            self.round_trip()
+
+    # -- random sets at the bounds --------------------------------------------------------------------
+
+    def m_bound_set(self, f, rng):
+        """A variable at, just inside or just outside a bound in whatever state: outside is refused with a
+        message and the old value kept; a value the model refuses where the set is allowed is fmi3Discard in
+        FMI 3 (the instance goes on)."""
+        if not self.bounded or self.state == UNKNOWN:
+            return
+        b = rng.choice(self.bounded)
+        kind, x = rng.choice(bound_values(b))
+        self.checked_set(b, kind, x)
+
+    def checked_set(self, b: Bounded, kind: str, x: float):
+        """The set and its checks; its status (None: fmpy refused the arguments)."""
+        allowed = self.settable_now(b)
+        old = self.read(b) if self.state in self.allowed["get"] else None
+        before = len(self.log)
+        status, _ = self.call(f"set {kind} bound", self.set_value, b, x)
+        if status is None:
+            return None
+        self.counts["bound sets"] += 1
+        if status == OK:
+            if kind == "outside":
+                self.violation("outside accepted", f"{b.name} = {x!r} outside [{b.min!r}, {b.max!r}]")
+            elif not allowed:
+                self.violation("state table", f"set of {b.name} accepted (OK) although not allowed")
+            return status
+        if self.logging_on and not self.refusal_said(before):
+            self.violation("silent error", f"set of {b.name} = {x!r}")
+        if allowed and self.fmi3 and status != DISCARD:
+            self.violation("terminated by a value", f"{b.name} = {x!r}: status {status}, not fmi3Discard")
+        if old is not None:
+            self.old_value_kept(b, x, old)
+        if status >= ERROR and not allowed:  # a set the state forbids: as any error (FMI 3: already Terminated)
+            self.state = self.state_after_error
+        return status  # a refused value leaves the instance as it was (FMI 2: fmukit's choice; FMI 3: fmi3Discard)
+
+    def old_value_kept(self, b: Bounded, x: float, old: float) -> None:
+        now = self.read(b)
+        if now is not None and now != old:
+            self.violation("old value lost", f"{b.name} = {x!r} refused, but it is {now!r}, not {old!r}")
+
+    # -- systematic rounds ------------------------------------------------------------------------------
+
+    def bound_rounds(self) -> None:
+        """Every bounded variable at every value of bound_values, set in each phase that allows it (Instantiated,
+        Initialization Mode, and the running mode for tunable parameters and inputs) of a fresh instance that then
+        initializes and runs (round_steps), with an FMU state round trip in every state it passes. An accepted
+        value must work to the end: a value inside the bounds is either accepted and works or refused at once."""
+        for b in self.bounded:
+            phases = ["instantiated", "init"]
+            if b.causality == "input" or b.variability == "tunable":
+                phases.append(self.running)
+            for kind, x in bound_values(b):
+                for phase in phases:
+                    self.bound_round(b, kind, x, phase)
+
+    def bound_round(self, b: Bounded, kind: str, x: float, phase: str) -> None:
+        self.state, self.t, self.states, self.trace = "instantiated", 0.0, [], []
+        self.logging_on = True
+        self.instantiate()
+        self.counts["bound rounds"] += 1
+        accepted, done, refused_before_get = False, False, False
+        for name, call, then in self.round_steps():
+            if not done and self.state == phase:
+                done = True
+                status = self.checked_set(b, kind, x)
+                if status is not None and status >= ERROR and self.fmi3:
+                    break  # Terminated: checked_set has said why that is wrong for a value
+                accepted = status == OK
+                refused_before_get = not accepted and self.state not in self.allowed["get"]
+            self.round_trip()
+            before = len(self.log)
+            status, _ = self.call(name, call)
+            if status != OK:
+                what = f"{b.name} = {x!r} ({kind} a bound) was accepted" if accepted else "with the start values"
+                self.violation("refused later", f"{what}, then {name} was refused: {self.refusal_said(before)!r}")
+                break
+            self.state = then or self.state
+            if refused_before_get and self.state in self.allowed["get"]:
+                refused_before_get = False
+                self.old_value_kept(b, x, b.start)
+        else:
+            self.round_trip()
+        self.free_instance()
+
+
+class Fuzzer(BoundsAndStates):
     fmi2 = True  # the moves of FMI 2's own functions (its Integer/Boolean calls, ME calls on a CS instance)
 
     def __init__(self, fmu: str, interface: str, seed: int):
@@ -160,6 +356,8 @@ class Fuzzer:
         self.rng = random.Random(seed)
         self.reals, self.outputs, self.inputs, self.parameters, self.fixed = _real_variables(md, "Real")
         self.integers = [v.valueReference for v in md.modelVariables if v.type == "Integer"]
+        self.bounded = bounded_variables(md)
+        self.running = "event" if self.me else "step"
         self.set_real = self.fmu.setReal
         self.extreme_parameters = False
         self.n_states = len(md.derivatives)
@@ -172,8 +370,7 @@ class Fuzzer:
         self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         addLoggerProxy(byref(self.callbacks))
-        self.counts = {"sequences": 0, "calls": 0, "errors": 0, "probes": 0, "corruptions": 0,
-                       "steps": 0, "violations": 0}
+        self.counts = dict(COUNTS)
         self.violations: list[str] = []  # the first 20, with where they happened
         self.by_kind: dict[str, int] = {}
 
@@ -201,9 +398,9 @@ class Fuzzer:
             status, result = e.status, None
         except (ValueError, TypeError, OverflowError):  # fmpy's own argument conversion, not the FMU's
             return None, None
-        if status >= ERROR:
+        if status >= DISCARD:
             self.counts["errors"] += 1
-            if self.logging_on and not any(s >= ERROR for s, _ in self.log[before:]):
+            if self.logging_on and not any(s >= DISCARD for s, _ in self.log[before:]):
                 self.violation("silent error", name)
         elif name.startswith("get") and result is not None:
             values = result if isinstance(result, (list, tuple)) else [result]
@@ -224,10 +421,11 @@ class Fuzzer:
         self.counts["probes"] += 1
         allowed = state in self.allowed[name]
         if allowed and status != OK:
-            said = next((m for s, m in reversed(self.log[before:]) if s >= ERROR), "")
+            said = self.refusal_said(before)
             if WRONG_STATE in said:  # refused for the state it is in, not for the values it holds
                 self.violation("state table", f"{name} refused (status {status}) although allowed: {said!r}")
-            self.state = self.state_after_error
+            if status >= ERROR:  # fmi3Discard: the FMU is where it was
+                self.state = self.state_after_error
         elif not allowed and status == OK:
             self.violation("state table", f"{name} accepted (OK) although not allowed")
             self.state = UNKNOWN
@@ -256,9 +454,10 @@ class Fuzzer:
             (1, self.m_setup), (1, self.m_enter), (1, self.m_exit), (1, self.m_terminate), (1, self.m_reset),
             (3, self.m_get), (2, self.m_set_parameter), (2, self.m_set_input), (3, self.m_set_garbage),
             (2, self.m_get_state), (2, self.m_corrupted_state), (1, self.m_garbage_state), (1, self.m_logging),
+            (1, self.m_bound_set), (1, self.m_round_trip),
         ]
         if self.fmi2:
-            moves.append((1, self.m_other_types))
+            moves += [(1, self.m_other_types), (1, self.m_time_vr)]
         if self.extreme_parameters:
             moves.append((2, self.m_extreme_parameter))
         if self.me:
@@ -275,6 +474,55 @@ class Fuzzer:
                 moves.append((2, self.m_input_derivative))
         self.weights = [w for w, _ in moves]
         self.moves = [m for _, m in moves]
+
+    # ---- what BoundsAndStates needs ---------------------------------------------------------------------
+
+    fmi3 = False
+
+    def get_value(self, b: Bounded):
+        return self.fmu.getInteger([b.vr]) if b.integer else self.fmu.getReal([b.vr])
+
+    def set_value(self, b: Bounded, x: float):
+        return self.fmu.setInteger([b.vr], [int(x)]) if b.integer else self.fmu.setReal([b.vr], [x])
+
+    def state_functions(self):
+        f = self.fmu
+        return f.getFMUstate, f.serializeFMUstate, f.deSerializeFMUstate, f.setFMUstate, f.freeFMUstate
+
+    def instantiate(self) -> None:
+        self.fmu.instantiate(callbacks=self.callbacks, loggingOn=self.logging_on)
+
+    def free_instance(self) -> None:
+        for state in self.states:
+            self.call("free state", self.fmu.freeFMUstate, state)
+        self.fmu.fmi2FreeInstance(self.fmu.component)  # fmpy's freeInstance also unloads the library
+
+    def round_steps(self):
+        """(name, call, state after it) of a run from Instantiated to Terminated."""
+        f = self.fmu
+        steps = [("setup", lambda: f.setupExperiment(None, 0.0), None), ("enter", f.enterInitializationMode, "init"),
+                 ("exit", f.exitInitializationMode, self.running)]
+        if self.me:
+            steps += [("new discrete states", f.newDiscreteStates, None),
+                      ("enter continuous", f.enterContinuousTimeMode, "continuous"),
+                      ("set time", lambda: f.setTime(1e-3), None)]
+            if self.n_states:
+                steps.append(("get derivatives", lambda: f.getDerivatives((c_double * self.n_states)(),
+                                                                          self.n_states), None))
+        else:
+            steps += [("step", lambda: f.doStep(0.0, 0.01), None), ("step", lambda: f.doStep(0.01, 0.01), None)]
+        if self.outputs:
+            steps.append(("get outputs", lambda: f.getReal(self.outputs), None))
+        return steps + [("terminate", f.terminate, "terminated")]
+
+    def m_time_vr(self, f, rng):
+        """Value reference 0 is time, which FMI 2 descriptions leave undeclared: refused like any unknown one."""
+        get = rng.random() < 0.5
+        status, _ = self.call("time vr", (lambda: f.getReal([0])) if get else (lambda: f.setReal([0], [1.0])))
+        if status == OK:
+            self.violation("undeclared value reference answered", f"{'get' if get else 'set'} of value reference 0")
+        elif status is not None and status >= ERROR:
+            self.after_error()
 
     def m_setup(self, f, rng):
         status, _ = self.probe("setup", f.setupExperiment, None, 0.0)
@@ -488,7 +736,7 @@ class Fuzzer:
         for _ in range(sequences):
             self.state, self.t, self.states, self.trace = "instantiated", 0.0, [], []
             self.logging_on = self.rng.random() < 0.7
-            self.fmu.instantiate(callbacks=self.callbacks, loggingOn=self.logging_on)
+            self.instantiate()
             if self.extreme_parameters and self.rng.random() < 0.5:
                 self.m_extreme_parameter(self.fmu, self.rng)
             prefix = [self.m_setup, self.m_enter, self.m_exit] if self.rng.random() < 0.7 else []
@@ -497,10 +745,10 @@ class Fuzzer:
                     prefix[n](self.fmu, self.rng)
                 else:
                     self.move()
-            for state in self.states:
-                self.call("free state", self.fmu.freeFMUstate, state)
-            self.fmu.fmi2FreeInstance(self.fmu.component)  # fmpy's freeInstance also unloads the library
+            self.free_instance()
             self.counts["sequences"] += 1
+        if self.rounds:
+            self.bound_rounds()
         return {"counts": self.counts, "by_kind": self.by_kind, "violations": self.violations}
 
 
@@ -510,6 +758,68 @@ class Fuzzer3(Fuzzer):
 
     state_after_error = "terminated"
     fmi2 = False
+    fmi3 = True
+
+    def get_value(self, b: Bounded):
+        return self.fmu.getInt32([b.vr]) if b.integer else self.fmu.getFloat64([b.vr])
+
+    def set_value(self, b: Bounded, x: float):
+        return self.fmu.setInt32([b.vr], [int(x)]) if b.integer else self.fmu.setFloat64([b.vr], [x])
+
+    def state_functions(self):
+        f = self.fmu
+        return f.getFMUState, f.serializeFMUState, f.deserializeFMUState, f.setFMUState, f.freeFMUState
+
+    def instantiate(self) -> None:
+        self.fmu.instantiate(loggingOn=self.logging_on, logMessage=self.log_message)
+
+    def free_instance(self) -> None:
+        for state in self.states:
+            self.call("free state", self.fmu.freeFMUState, state)
+        self.fmu.fmi3FreeInstance(self.fmu.component)  # freeInstance would unload the library
+
+    def round_steps(self):
+        f = self.fmu
+        steps = [("enter", lambda: f.enterInitializationMode(None, 0.0), "init"),
+                 ("exit", f.exitInitializationMode, "step"),
+                 ("step", lambda: f.doStep(0.0, 0.01), None), ("step", lambda: f.doStep(0.01, 0.01), None)]
+        if self.outputs:
+            steps.append(("get outputs", lambda: f.getFloat64(self.outputs), None))
+        return steps + [("terminate", f.terminate, "terminated")]
+
+    def m_optional(self, f, rng):
+        """An optional function this FMU does not provide, probed in any state: refused with fmi3Discard, so the
+        host keeps its instance (an error status would end in Terminated)."""
+        c, one = f.component, (c_double * 1)()
+        vr = (fmi3ValueReference * 1)(*(self.outputs[:1] or [0]))
+        name, call = rng.choice([
+            ("directional derivative", lambda: f.fmi3GetDirectionalDerivative(c, vr, 1, vr, 1, one, 1, one, 1)),
+            ("adjoint derivative", lambda: f.fmi3GetAdjointDerivative(c, vr, 1, vr, 1, one, 1, one, 1)),
+            ("enter configuration mode", lambda: f.fmi3EnterConfigurationMode(c)),
+            ("evaluate discrete states", lambda: f.fmi3EvaluateDiscreteStates(c))])
+        status, _ = self.call(name, call)
+        if status == OK:
+            self.violation("state table", f"{name}, which this FMU does not provide, returned OK")
+        elif status is not None and status >= ERROR:
+            self.violation("probe terminated", f"{name} returned status {status}, not fmi3Discard")
+
+    def m_dependencies(self, f, rng):
+        """fmi3GetNumberOfVariableDependencies and fmi3GetVariableDependencies of a declared variable: allowed in
+        every state (their contents: tests/test_conformance.py); of an undeclared one: refused."""
+        bad = rng.random() < 0.1
+        vr = rng.choice([2**31, 4294967295]) if bad else rng.choice(self.declared)
+        n = c_size_t()
+        status, _ = self.call("number of dependencies", f.fmi3GetNumberOfVariableDependencies, f.component, vr,
+                              byref(n))
+        if status == OK and not bad:
+            k = n.value
+            arrays = [(c_size_t * k)(), (fmi3ValueReference * k)(), (c_size_t * k)(), (c_int * k)()]
+            status, _ = self.call("dependencies", f.fmi3GetVariableDependencies, f.component, vr, *arrays, k)
+        if bad and status == OK:
+            self.violation("undeclared value reference answered", f"dependencies of value reference {vr}")
+        elif not bad and status != OK and self.state != UNKNOWN:
+            self.violation("state table", f"the dependencies of value reference {vr} refused (status {status}): "
+                                          f"{self.refusal_said(0)!r}")
 
     def call(self, name: str, fn, *args):
         status, result = super().call(name, fn, *args)
@@ -541,6 +851,8 @@ class Fuzzer3(Fuzzer):
         self.allowed = CS3_ALLOWED
         self.rng = random.Random(seed)
         self.reals, self.outputs, self.inputs, self.parameters, self.fixed = _real_variables(md, "Float64")
+        self.declared = [v.valueReference for v in md.modelVariables]
+        self.bounded = bounded_variables(md)
         self.set_real = self.fmu.setFloat64
         self.extreme_parameters = False
         self.n_states = len(md.derivatives)
@@ -549,8 +861,7 @@ class Fuzzer3(Fuzzer):
         self.log = []
         self.log_message = lambda env, status, category, message: self.log.append(
             (status, message.decode(errors="replace")))
-        self.counts = {"sequences": 0, "calls": 0, "errors": 0, "probes": 0, "corruptions": 0,
-                       "steps": 0, "violations": 0}
+        self.counts = dict(COUNTS)
         self.violations = []
         self.by_kind = {}
         self.set_since_step = False
@@ -561,7 +872,8 @@ class Fuzzer3(Fuzzer):
             (3, self.m_get), (2, self.m_set_parameter), (2, self.m_set_input), (3, self.m_set_garbage),
             (2, self.m_get_state), (2, self.m_corrupted_state), (1, self.m_garbage_state), (1, self.m_logging),
             (10, self.m_do_step), (3, self.m_bad_step), (1, self.m_enter_event), (1, self.m_enter_step),
-            (1, self.m_me_only), (2, self.m_set_state),
+            (1, self.m_me_only), (2, self.m_set_state), (1, self.m_bound_set), (1, self.m_round_trip),
+            (1, self.m_optional), (1, self.m_dependencies),
         ]
         if self.max_output_order:
             moves.append((2, self.m_output_derivative))
@@ -709,7 +1021,7 @@ class Fuzzer3(Fuzzer):
             self.state, self.t, self.states, self.set_since_step = "instantiated", 0.0, [], False
             self.trace, self.taken_in = [], {}
             self.logging_on = self.rng.random() < 0.7
-            self.fmu.instantiate(loggingOn=self.logging_on, logMessage=self.log_message)
+            self.instantiate()
             if self.extreme_parameters and self.rng.random() < 0.5:
                 self.m_extreme_parameter(self.fmu, self.rng)
             prefix = [self.m_enter, self.m_exit] if self.rng.random() < 0.7 else []
@@ -718,10 +1030,10 @@ class Fuzzer3(Fuzzer):
                     prefix[n](self.fmu, self.rng)
                 else:
                     self.move()
-            for state in self.states:
-                self.call("free state", self.fmu.freeFMUState, state)
-            self.fmu.fmi3FreeInstance(self.fmu.component)  # freeInstance would unload the library
+            self.free_instance()
             self.counts["sequences"] += 1
+        if self.rounds:
+            self.bound_rounds()
         return {"counts": self.counts, "by_kind": self.by_kind, "violations": self.violations}
 
 
@@ -748,6 +1060,8 @@ def main(argv=None) -> int:
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--extreme-parameters", action="store_true",
                         help="also set fixed Real parameters to extreme values before initialization")
+    parser.add_argument("--no-bound-rounds", action="store_true",
+                        help="leave out the systematic rounds at the declared bounds after the sequences")
     args = parser.parse_args(argv)
     faulthandler.enable()
     version = read_model_description(args.fmu).fmiVersion
@@ -758,6 +1072,7 @@ def main(argv=None) -> int:
     else:
         fuzzer = Fuzzer(args.fmu, args.interface, args.seed)
     fuzzer.extreme_parameters = args.extreme_parameters
+    fuzzer.rounds = not args.no_bound_rounds
     print(json.dumps(fuzzer.run(args.sequences)))
     return 0
 

@@ -20,11 +20,11 @@ import re
 import subprocess
 import sys
 import textwrap
-from ctypes import c_double
+from ctypes import byref, c_double, c_int, c_size_t, c_uint
 from pathlib import Path
 
 import pytest
-from fmi_harness import initialized, rejected, slave2, slave3
+from fmi_harness import discarded, initialized, rejected, slave2, slave3
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
@@ -234,6 +234,68 @@ def test_plant_dependencies_are_the_ones_found_numerically(fmus, tmp_path):
                       "clamp_shear": {"f", "f_ddot"}, "energy": {"f", "f_dot"}}
 
 
+def _declared_dependencies(fmu, initial: bool) -> dict[int, list[int]]:
+    """value reference -> the dependencies modelDescription.xml declares (FMI 3.0, 2.4.8), read from the XML
+    itself: an unknown without a dependencies attribute depends on every known (inputs, time, continuous states;
+    in Initialization Mode also the parameters, and only the states with a start value); a variable that is no
+    unknown (Output and ContinuousStateDerivative at run time, InitialUnknown before) has none."""
+    import xml.etree.ElementTree as ET
+    import zipfile
+
+    with zipfile.ZipFile(fmu) as z:
+        root = ET.fromstring(z.read("modelDescription.xml"))
+    variables = list(root.find("ModelVariables"))
+    states = {int(v.get("derivative")) for v in variables if v.get("derivative") is not None}
+
+    def known(v) -> bool:
+        vr, causality = int(v.get("valueReference")), v.get("causality", "local")
+        if causality in ("input", "independent") or (initial and causality == "parameter"):
+            return True
+        return vr in states and (not initial or v.get("start") is not None)
+
+    knowns = [int(v.get("valueReference")) for v in variables if known(v)]
+    tags = ("InitialUnknown",) if initial else ("Output", "ContinuousStateDerivative")
+    declared = {int(v.get("valueReference")): [] for v in variables}
+    for u in root.find("ModelStructure"):
+        if u.tag in tags:
+            vr, deps = int(u.get("valueReference")), u.get("dependencies")
+            declared[vr] = [int(d) for d in deps.split()] if deps is not None else [k for k in knowns if k != vr]
+    return declared
+
+
+def _fmi3_dependencies(s, vr: int) -> list[int]:
+    """fmi3GetNumberOfVariableDependencies, then fmi3GetVariableDependencies: the independents (every element
+    index 0, every kind fmi3Dependent: scalars, and no dependenciesKind declared)."""
+    n = c_size_t()
+    s.fmi3GetNumberOfVariableDependencies(s.component, vr, byref(n))
+    k = n.value
+    elements, independents, their_elements, kinds = (c_size_t * k)(), (c_uint * k)(), (c_size_t * k)(), (c_int * k)()
+    s.fmi3GetVariableDependencies(s.component, vr, elements, independents, their_elements, kinds, k)
+    assert list(elements) == [0] * k and list(their_elements) == [0] * k and list(kinds) == [5] * k  # fmi3Dependent
+    return list(independents)
+
+
+@pytest.mark.fmu
+@pytest.mark.slow
+@pytest.mark.parametrize("model", ["planner", "plant"])
+def test_fmi3_get_variable_dependencies_answers_what_the_description_declares(fmus, tmp_path, model):
+    """FMI 3.0, 2.2.10: "If this function is called before the fmi3ExitInitializationMode call, it returns the
+    initial dependencies. If this function is called after [it], it returns the runtime dependencies." It used to
+    return fmi3Error, which terminated the instance."""
+    fmu = fmus[model, 3]
+    s = slave3(fmu, tmp_path)
+    for initial in (True, False):
+        if not initial:
+            initialized(s)
+        declared = _declared_dependencies(fmu, initial)
+        assert {vr: sorted(_fmi3_dependencies(s, vr)) for vr in declared} == {vr: sorted(d) for vr, d in
+                                                                               declared.items()}
+        assert any(declared.values())
+    assert "unknown value reference" in rejected(s, s.fmi3GetNumberOfVariableDependencies, s.component, 2**31,
+                                                 byref(c_size_t()))
+    s.freeInstance()
+
+
 @pytest.mark.fmu
 @pytest.mark.slow
 def test_fmi3_declares_the_same_dependencies_and_the_planner_depends_on_time_only(fmus):
@@ -407,15 +469,15 @@ def test_a_tiny_positive_density_is_refused_before_any_non_finite_output(fmus, t
     with finite outputs (1e-200: a node of negligible but representable mass)."""
     refused, values = _tiny_density_run(fmus["plant", 2], tmp_path, rho, after_refusal=False)
     assert refused or (values is not None and all(math.isfinite(v) for v in values))
-    if rho == 5e-324:  # its mass rho h underflows to 0: the mesh check refuses it on leaving initialization
-        assert refused == ["fmi2ExitInitializationMode"]
+    if rho == 5e-324:  # its mass rho h underflows to 0: the mesh check refuses it at once, at the set call
+        assert refused == ["fmi2SetReal(rho[4])"]
 
 
 @pytest.mark.fmu
 @pytest.mark.slow
 def test_no_read_after_a_refused_step_returns_ok_with_non_finite_values(fmus, tmp_path):
     refused, values = _tiny_density_run(fmus["plant", 2], tmp_path, 5e-324, after_refusal=True)
-    assert refused[0] == "fmi2ExitInitializationMode"
+    assert refused[0] == "fmi2SetReal(rho[4])"
     assert values is None or all(math.isfinite(v) for v in values)
 
 
@@ -508,7 +570,7 @@ def _fmi3_errors(s):
     the state forbids, a corrupted FMU state, a bad step."""
     blob = bytearray(s.serializeFMUState(s.getFMUState()))
     blob[len(blob) // 2] ^= 0xFF
-    return [("invalid argument", lambda: s.setFloat64([s.vr["f"]], [math.nan])),
+    return [("invalid argument", lambda: s.setFloat64([2**31], [0.0])),
             ("not allowed in Step Mode", lambda: s.enterInitializationMode(startTime=0.0)),
             ("corrupted FMU state", lambda: s.deserializeFMUState(bytes(blob))),
             ("communication point", lambda: s.doStep(0.5, 0.01))]
@@ -573,18 +635,68 @@ def test_fmi3_instance_is_terminated_after_an_error(fmus, tmp_path, kind):
 @pytest.mark.fmu
 @pytest.mark.slow
 def test_fmi3_error_in_initialization_mode_enters_terminated_too(fmus, tmp_path):
-    """A model failure (parameters the beam check refuses when initialization mode is left) is an fmi3Error
-    like any other: Terminated, not Initialization Mode."""
+    """An illegal argument in Initialization Mode is an fmi3Error like any other: Terminated, not Initialization
+    Mode."""
     s = slave3(fmus["plant", 3], tmp_path)
     s.enterInitializationMode(startTime=0.0)
-    s.setFloat64([s.vr["rho[4]"]], [5e-324])  # in range, but its node mass underflows (see the tiny-density test)
-    said = rejected(s, s.exitInitializationMode)
-    assert NOW_TERMINATED in said
+    said = rejected(s, s.setFloat64, [2**31], [1.0])
+    assert "unknown value reference 2147483648" in said and NOW_TERMINATED in said
     assert TERMINATED in rejected(s, s.exitInitializationMode)
     assert TERMINATED in rejected(s, s.setFloat64, [s.vr["rho[4]"]], [1.0])
     s.reset()
     initialized(s)
     s.doStep(0.0, 0.01)
+    s.freeInstance()
+
+
+@pytest.mark.fmu
+@pytest.mark.slow
+@pytest.mark.parametrize("phase", ["instantiated", "initialization", "step"])
+def test_fmi3_a_refused_value_is_discard_and_the_instance_goes_on(fmus, tmp_path, phase):
+    """FMI 3.0, 2.2.4: fmi3Discard "the FMU is in the same state as before the call [...] the computation may
+    continue", with "handling of min/max violation" as its example. A value outside the declared range, not
+    finite, or refused by the model's own check (rho[4] = 5e-324: its node mass underflows) is refused at the
+    set call with fmi3Discard, the old value kept, and the instance runs on as without the call."""
+    def run(refuse: bool):
+        s = slave3(fmus["plant", 3], tmp_path / f"{phase}{refuse}")
+        bad = [("rho[4]", 5e-324, "normal numbers"), ("dt", 0.0, "is outside [1e-06, 1]"),
+               ("f_ddot", math.inf, "must be a finite number")]
+        if phase != "instantiated":
+            s.enterInitializationMode(startTime=0.0)
+        if phase == "step":
+            s.exitInitializationMode()
+            bad = bad[1:]  # rho is fixed: cannot be set in Step Mode at all
+        for name, value, rule in bad if refuse else []:
+            assert rule in discarded(s, s.setFloat64, [s.vr[name]], [value])
+        if phase == "instantiated":
+            s.enterInitializationMode(startTime=0.0)
+        if phase != "step":
+            s.exitInitializationMode()
+        for n in range(3):
+            s.doStep(n * 0.01, 0.01)
+        values = s.getFloat64([s.vr[name] for name in [*OUTPUTS, "rho[4]", "dt", "f_ddot"]])  # the old values kept
+        s.freeInstance()
+        return values
+
+    assert run(refuse=True) == run(refuse=False)
+
+
+@pytest.mark.fmu
+@pytest.mark.slow
+def test_fmi3_probing_an_optional_function_keeps_the_instance(fmus, tmp_path):
+    """Directional and adjoint derivatives, configuration mode and discrete-state evaluation are not provided:
+    refused with fmi3Discard and a message, and the instance steps on."""
+    s = initialized(slave3(fmus["planner", 3], tmp_path))
+    c, one, vr = s.component, (c_double * 1)(), (c_uint * 1)(s.vr["f"])
+    for name, call in [("fmi3GetDirectionalDerivative", lambda: s.fmi3GetDirectionalDerivative(c, vr, 1, vr, 1, one,
+                                                                                                 1, one, 1)),
+                       ("fmi3GetAdjointDerivative", lambda: s.fmi3GetAdjointDerivative(c, vr, 1, vr, 1, one, 1, one,
+                                                                                         1)),
+                       ("fmi3EnterConfigurationMode", lambda: s.fmi3EnterConfigurationMode(c)),
+                       ("fmi3EvaluateDiscreteStates", lambda: s.fmi3EvaluateDiscreteStates(c))]:
+        assert f"{name}" in discarded(s, call) and "is not supported" in s.log[-1].message
+    s.doStep(0.0, 0.01)
+    assert math.isfinite(s.getFloat64([s.vr["f"]])[0])
     s.freeInstance()
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import itertools
 import math
 import re
 import subprocess
@@ -15,6 +16,7 @@ import pytest
 from c_host import HOST_PREAMBLE  # tests/ is on sys.path (conftest)
 from fmi_harness import initialized, rejected, slave2, slave3, value_references
 from fmpy import extract, read_model_description, simulate_fmu
+from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
 from fmu_planner.flat_output import PlanError
@@ -443,8 +445,11 @@ def test_bad_parameters_are_rejected_with_a_message(fmus, tmp_path):
     s.setupExperiment(startTime=0.0)
     box = parameter_box(reference(2))
     assert "must be a finite number" in rejected(s, s.setReal, [vr["T"]], [math.nan])
-    assert f"outside [{box.T_min:g}, 1e+06]" in rejected(s, s.setReal, [vr["T"]], [-1.0])
-    assert f"outside [{box.s_min:g}, {box.s_max:g}]" in rejected(s, s.setReal, [vr["s"]], [1.02])
+    assert f"outside [{box.T_min!r}, 1000000]" in rejected(s, s.setReal, [vr["T"]], [-1.0])
+    assert f"outside [{box.s_min!r}, {box.s_max!r}]" in rejected(s, s.setReal, [vr["s"]], [1.02])
+    # a refused value is printed with every digit it has: just below the bound is not the bound
+    below = math.nextafter(box.T_min, 0.0)
+    assert f"\"T\" = {below!r} is outside [{box.T_min!r}, 1000000]" in rejected(s, s.setReal, [vr["T"]], [below])
     assert "must be a finite number" in rejected(s, s.setReal, [vr["p_end"]], [math.inf])
     assert "calculated parameter \"N\"" in rejected(s, s.setInteger, [vr["N"]], [3])
     s.enterInitializationMode()
@@ -469,6 +474,41 @@ def test_bad_parameters_are_rejected_with_a_message(fmus, tmp_path):
     assert "fmi2DoStep must not be called in instantiated mode" in rejected(s, s.doStep, 0.0, 0.1)
     assert s.dll.fmi2SetTime(c_void_p(s.component), c_double(1.0)) == 3  # a Model Exchange function
     assert "is a Model Exchange function" in s.log[-1].message
+    s.freeInstance()
+
+
+def _corners(fmu) -> tuple[list[str], list[tuple[float, ...]]]:
+    """The parameters with their declared [min, max] (from the FMU's description) and every corner of that box."""
+    bounds = {v.name: (float(v.min), float(v.max)) for v in read_model_description(fmu).modelVariables
+              if v.causality == "parameter"}
+    return list(bounds), list(itertools.product(*bounds.values()))
+
+
+@pytest.mark.parametrize("k, version", [(1, 2), (2, 2), (2, 3)])
+def test_every_corner_of_the_declared_ranges_initializes_and_runs(fmus, tmp_path, k, version):
+    """The declared min and max are exactly what the planner accepts (issue 21): every parameter at either bound,
+    all at once (the box's worst case: T at its shortest with s at either end, the rest positions and t_start at
+    their extremes), initializes and steps with finite outputs, before the motion, in it and after it; and each
+    parameter next to a bound but outside is refused at the set call. The declared ranges are read from the
+    description, the run is the FMU's own."""
+    fmu = fmus[k, version]
+    names, corners = _corners(fmu)
+    s = slave2(fmu, tmp_path) if version == 2 else slave3(fmu, tmp_path)
+    get, set_ = (s.getReal, s.setReal) if version == 2 else (s.getFloat64, s.setFloat64)
+    for corner in corners:
+        values = dict(zip(names, corner))
+        for t in (values["t_start"] - 1.0, values["t_start"] + values["T"] / 2, values["t_start"] + values["T"] + 1):
+            s.reset()
+            initialized(s, start_time=t, **values)
+            s.doStep(t, 1e-3)
+            out = get([s.vr[n] for n in ("f", "f_dot", "f_ddot", "tip", "tip_slope")])
+            assert all(math.isfinite(v) for v in out), (values, t, out)
+    s.reset()
+    for name, (lo, hi) in zip(names, zip(*[corners[0], corners[-1]])):
+        for x in (math.nextafter(lo, -math.inf), math.nextafter(hi, math.inf)):
+            with pytest.raises(FMICallException):
+                set_([s.vr[name]], [x])
+            assert f"\"{name}\" = {x!r} is outside" in s.log[-1].message
     s.freeInstance()
 
 

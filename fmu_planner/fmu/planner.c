@@ -452,8 +452,9 @@ static bool converged(const Plan *v, double s, char *msg) {
         double out[N_SIGNALS], P[N_ORDERS];
         direct(v, check_point(&v->g, i), out, NULL, P);
         if (!all_finite(out, N_SIGNALS)) {
-            snprintf(msg, FMU_MSG_SIZE, "the series overflows for T = %g, s = %g: choose a longer T or a "
-                     "larger s", v->T, s);
+            char Ts[FMU_NUMBER_SIZE], ss[FMU_NUMBER_SIZE];
+            snprintf(msg, FMU_MSG_SIZE, "T = %s, s = %s: the series overflows, choose a longer T or a larger s",
+                     fmu_number(Ts, v->T), fmu_number(ss, s));
             return false;
         }
         for (int l = 0; l < N_TERMS; l++) sizes[l] = fmax(sizes[l], fabs(v->c_input[l] * P[2 * l]));
@@ -466,9 +467,10 @@ static bool converged(const Plan *v, double s, char *msg) {
     }
 #endif
     if (remainder > CONVERGENCE_TOL * f_max) {
-        snprintf(msg, FMU_MSG_SIZE, "the series of N = %d terms has not converged for T = %g, s = %g "
-                 "(estimated remainder %.2g of max|f| = %.3g): choose a longer T or a larger s",
-                 PLAN_N, v->T, s, f_max > 0.0 ? remainder / f_max : remainder, f_max);
+        char Ts[FMU_NUMBER_SIZE], ss[FMU_NUMBER_SIZE];
+        snprintf(msg, FMU_MSG_SIZE, "T = %s, s = %s: the series of N = %d terms has not converged (estimated "
+                 "remainder %.2g of max|f| = %.3g), choose a longer T or a larger s", fmu_number(Ts, v->T),
+                 fmu_number(ss, s), PLAN_N, f_max > 0.0 ? remainder / f_max : remainder, f_max);
         return false;
     }
     return true;
@@ -484,15 +486,18 @@ bool model_check(const ModelData *m, char *msg) {
     /* the box of (T, s) checked at export to converge everywhere (see export.py): also the declared
      * [min, max], so the shared layer refuses a value outside first; this covers FMU states too */
     if (!(m->T >= PLAN_T_MIN && m->T <= PLAN_T_MAX)) {
-        snprintf(msg, FMU_MSG_SIZE, "the duration T = %g is outside [%.17g, %g] s, where the series of N = %d "
-                 "terms converges for every s in [%.17g, %.17g]", m->T, PLAN_T_MIN, PLAN_T_MAX, PLAN_N,
-                 PLAN_S_MIN, PLAN_S_MAX);
+        char x[FMU_NUMBER_SIZE], lo[FMU_NUMBER_SIZE], slo[FMU_NUMBER_SIZE], shi[FMU_NUMBER_SIZE];
+        snprintf(msg, FMU_MSG_SIZE, "the duration T = %s is outside [%s, %.17g] s, where the series of N = %d "
+                 "terms converges for every s in [%s, %s]", fmu_number(x, m->T), fmu_number(lo, PLAN_T_MIN),
+                 PLAN_T_MAX, PLAN_N, fmu_number(slo, PLAN_S_MIN), fmu_number(shi, PLAN_S_MAX));
         return false;
     }
     if (!(m->s >= PLAN_S_MIN && m->s <= PLAN_S_MAX)) {
-        snprintf(msg, FMU_MSG_SIZE, "the Gevrey order s = %g is outside [%.17g, %.17g], where the series of "
-                 "N = %d terms converges for every T in [%.17g, %g] s", m->s, PLAN_S_MIN, PLAN_S_MAX, PLAN_N,
-                 PLAN_T_MIN, PLAN_T_MAX);
+        char x[FMU_NUMBER_SIZE], lo[FMU_NUMBER_SIZE], hi[FMU_NUMBER_SIZE], tlo[FMU_NUMBER_SIZE];
+        snprintf(msg, FMU_MSG_SIZE, "the Gevrey order s = %s is outside [%s, %s], where the series of "
+                 "N = %d terms converges for every T in [%s, %.17g] s", fmu_number(x, m->s),
+                 fmu_number(lo, PLAN_S_MIN), fmu_number(hi, PLAN_S_MAX), PLAN_N, fmu_number(tlo, PLAN_T_MIN),
+                 PLAN_T_MAX);
         return false;
     }
     /* checked before for these values (the verdict is kept with the table, computed, never restored) */
@@ -510,7 +515,7 @@ bool model_check(const ModelData *m, char *msg) {
         n_ends = gevrey_build(m->s, ends, sums, CAPACITY);
     }
     if (n_ends < 0) {
-        snprintf(msg, FMU_MSG_SIZE, "s = %g needs more than %d quadrature panels", m->s, CAPACITY);
+        snprintf(msg, FMU_MSG_SIZE, "s = %.17g: needs more than %d quadrature panels", m->s, CAPACITY);
         return false;
     }
     scale_coefficients(PLAN_INPUT, m->T, c_input);
@@ -529,7 +534,7 @@ bool model_check(const ModelData *m, char *msg) {
 bool model_initialize(ModelData *m, char *msg) {
     m->N = PLAN_N;
     if (!refresh(m)) {
-        snprintf(msg, FMU_MSG_SIZE, "s = %g needs more than %d quadrature panels", m->s, CAPACITY);
+        snprintf(msg, FMU_MSG_SIZE, "s = %.17g: needs more than %d quadrature panels", m->s, CAPACITY);
         return false;
     }
     return true;

@@ -27,6 +27,12 @@ int planner_probe_table_order(void);
 
 #define MAX_SIGNALS 64
 
+/* The shared layer's message helper (fmu_core.c, not linked here): all digits are as good. */
+const char *fmu_number(char buf[FMU_NUMBER_SIZE], double x) {
+    snprintf(buf, FMU_NUMBER_SIZE, "%.17g", x);
+    return buf;
+}
+
 static double cpu_now(void) {
     struct timespec ts;
     clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);

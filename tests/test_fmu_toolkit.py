@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from c_host import HOST_PREAMBLE  # tests/ is on sys.path (conftest)
-from fmi_harness import discarded, initialized, rejected, slave2, slave3
+from fmi_harness import discarded, initialized, rejected, set_reals, slave2, slave3
 from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi3 import FMU3Slave
 from fmpy.validation import validate_fmu
@@ -308,6 +308,41 @@ def test_wrong_call_sequences_model_exchange(fmus, tmp_path):
     assert m.getReal([VR["x[1]"], VR["v[3]"], VR["energy"]]) == [0.0, 1.0, 1.5]
     m.terminate()
     m.freeInstance()
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_an_fmu_state_the_fmu_gave_always_loads_again(fmus, tmp_path, version):
+    """An FMU state serialized by the FMU deserializes in the same FMU whatever it holds: one taken in
+    Initialization Mode, and (FMI 3) one of an instance Terminated by a step whose outputs overflowed (u = 1e308:
+    the energy is infinite). The latter used to be refused (its outputs are not finite), and in FMI 3 the refusal
+    terminated the instance that tried to load it. Loaded, a non-finite value is refused by every read."""
+    fmi3 = version == 3
+    s = slave3(fmus[3], tmp_path) if fmi3 else slave2(fmus[2], tmp_path)
+    get_state, set_state, serialize, deserialize = (
+        (s.getFMUState, s.setFMUState, s.serializeFMUState, s.deserializeFMUState) if fmi3 else
+        (s.getFMUstate, s.setFMUstate, s.serializeFMUstate, s.deSerializeFMUstate))
+    if fmi3:
+        s.enterInitializationMode(startTime=0.0)
+    else:
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+    set_reals(s, {"m": 2.0})
+    in_init = serialize(get_state())
+    s.exitInitializationMode()
+    blobs = [in_init]
+    if fmi3:
+        s.setFloat64([VR["u"]], [1e308])
+        assert "non-finite" in rejected(s, s.doStep, 0.0, 0.1)
+        blobs.append(serialize(get_state()))  # of Terminated, with an infinite energy
+    for blob in blobs:
+        set_state(deserialize(blob))
+    if fmi3:
+        assert "not finite" in rejected(s, s.getFloat64, [VR["energy"]])
+    set_state(deserialize(in_init))  # Initialization Mode again, m = 2 kept
+    assert get(s, ["m"]) == [2.0]
+    s.exitInitializationMode()
+    s.doStep(0.0, 0.1)
+    s.freeInstance()
 
 
 def test_wrong_call_sequences_fmi3(fmus, tmp_path):

@@ -2,8 +2,14 @@
 FMI 2.0 state tables, or for an FMI 3 Co-Simulation FMU against the FMI 3.0 state machine.
 
     python tests/fmi_fuzz.py FMU --interface cs|me --sequences N --seed S [--extreme-parameters]
+                             [--no-bound-rounds]
 
-The FMI version is the FMU's (its modelDescription.xml); FMI 3 is fuzzed in Co-Simulation only.
+The FMI version is the FMU's (its modelDescription.xml); FMI 3 is fuzzed in Co-Simulation only. After the
+random sequences come the bound rounds (unless --no-bound-rounds): every parameter and input with a finite
+declared min or max, set at, just inside and just outside each bound (the next double and a relative 1e-9;
+integers: the next integer) in every phase that allows the set (Instantiated, Initialization Mode, and Step /
+Event Mode for tunable parameters and inputs) of a fresh instance that then initializes, runs two steps (Model
+Exchange: an evaluation in Continuous-Time Mode) and terminates, with an FMU state round trip in every state.
 
 Run it in a subprocess (a crash must not take the caller down): it prints one JSON line with
 the counts and the first violations found. What counts as a violation:
@@ -14,8 +20,20 @@ the counts and the first violations found. What counts as a violation:
   the table allows it; for FMI 3 also an fmi3DoStep that returned OK without completing its step;
 - ``corrupted state accepted``: fmi2DeSerializeFMUstate returned OK for a serialized state
   with a changed, missing or extra byte;
-- ``silent error``: an error status with no error message while logging was on;
-- ``reset refused``: fmi2Reset / fmi3Reset, allowed in every state but Fatal, did not return OK.
+- ``silent error``: a refusal (fmi2Error, fmi3Discard or worse) with no message while logging was on;
+- ``reset refused``: fmi2Reset / fmi3Reset, allowed in every state but Fatal, did not return OK;
+- ``outside accepted``: a value just outside a declared bound returned OK;
+- ``old value lost``: after a refused set the variable no longer reads its old value;
+- ``refused later``: a value inside the declared range was accepted by its set call, and a later call of the
+  run (initialization, a step, a read) was refused: inside the range a value must work or be refused at once;
+- ``terminated by a value`` (FMI 3): a value refused where the set is allowed returned fmi3Error (which
+  terminates the instance) instead of fmi3Discard;
+- ``own state refused``: an FMU state the FMU itself gave (fmi2GetFMUstate / fmi3GetFMUState) was refused
+  by the serialize, deserialize or set that followed;
+- ``undeclared value reference answered``: FMI 2 answered value reference 0 (time, which its description
+  leaves undeclared) or FMI 3 the dependencies of an undeclared value reference with OK;
+- ``probe terminated`` (FMI 3): an optional function this FMU does not provide (directional and adjoint
+  derivatives, configuration mode, discrete-state evaluation) returned fmi3Error instead of fmi3Discard.
 
 FMI 2 sequences also call the Integer and Boolean functions on any value reference, and Model
 Exchange functions on a Co-Simulation instance (which must refuse them).
@@ -30,11 +48,15 @@ state is exact while every call succeeds as the table says. After an error statu
 - FMI 2: the FMU may be in its error state or may have undone the call (FMI 2.0 leaves calls outside
   the state chart undefined), so the fuzzer either resets (back to Instantiated) or goes on without
   state-table checks until it does;
-- FMI 3: the FMU is in Terminated, whatever the call was. FMI 3.0, 2.3.1 (super state FMU State
-  Settable): "If any function called in super state FMUStateSettable returns fmi3Error, the FMU
+- FMI 3: after fmi3Error the FMU is in Terminated, whatever the call was. FMI 3.0, 2.3.1 (super state FMU
+  State Settable): "If any function called in super state FMUStateSettable returns fmi3Error, the FMU
   enters state Terminated." The model follows, so every later probe checks that rule (no set, step
   or terminate accepted; getters, the FMU state functions and reset accepted), and fmi3SetFMUState of
-  a state taken earlier returns the model to the state it was taken in.
+  a state taken earlier returns the model to the state it was taken in. After fmi3Discard ("the FMU is
+  in the same state as before the call", 2.2.4) the model stays where it was.
+
+A refused value (outside its range, not finite, refused by the model's check) leaves the instance as it was
+in both versions (FMI 2: fmukit's choice, which the bound moves check; FMI 3: fmi3Discard).
 """
 from __future__ import annotations
 

@@ -1,10 +1,13 @@
 """Both FMUs under the project's FMI fuzzer (tests/fmi_fuzz.py): 2,000 random call sequences per
-variant (FMI 2 Co-Simulation and Model Exchange, FMI 3 Co-Simulation) with a fixed seed, in a
-subprocess so that a crash fails the test instead of the run.
+variant (FMI 2 Co-Simulation and Model Exchange, FMI 3 Co-Simulation) with a fixed seed, then the bound rounds
+(every bounded parameter and input at, just inside and just outside each declared bound, in every mode that
+allows the set, followed by a whole run), in a subprocess so that a crash fails the test instead of the run.
 
-No crash, no OK with a non-finite output, every error logged, fmi2Reset accepted in every state,
-no departure from the FMI 2.0 state tables or the FMI 3.0 state machine, and no corrupted serialized
-state accepted (several hundred corruptions per variant: flipped bytes, truncated, extended, zero-filled).
+No crash, no OK with a non-finite output, every refusal logged, fmi2Reset accepted in every state,
+no departure from the FMI 2.0 state tables or the FMI 3.0 state machine, no corrupted serialized
+state accepted (several hundred corruptions per variant: flipped bytes, truncated, extended, zero-filled),
+every FMU state the FMU gave loaded again (round trips in every state), values just outside a bound refused
+with the old value kept, and values inside either working or refused at the set call (issue 21).
 """
 from __future__ import annotations
 
@@ -28,6 +31,12 @@ SEQUENCES, SEED = 2000, 2026
 VARIANTS = [("planner", "cs"), ("planner", "me"), ("plant", "cs"), ("plant", "me")]
 VARIANTS3 = [("planner", "cs"), ("plant", "cs")]
 MUST_NOT_HAPPEN = ("non-finite", "silent error", "reset refused")
+#: findings of the bound rounds that are the plant's declarations, not the FMI runtime's: strict xfails until
+#: plant/fmu/export.py declares what plant.c accepts (the declared min 0 of J admits J = 5e-324, which passes
+#: the set call and makes the first Co-Simulation step's tip non-finite)
+PLANT_LATER = pytest.mark.xfail(strict=True, reason="plant: J = 5e-324 (inside its declared [0, inf]) is accepted, "
+                                "then the first doStep fails with a non-finite tip (issue 21: the plant's declared "
+                                "ranges must be what plant.c accepts)")
 
 
 @pytest.fixture(scope="module")
@@ -67,6 +76,8 @@ def test_random_call_sequences_never_crash_or_return_non_finite_values(fmus, fmu
     assert counts["sequences"] == SEQUENCES and counts["calls"] > 15 * SEQUENCES, counts
     assert counts["errors"] > 0.1 * counts["calls"] and counts["probes"] > 5 * SEQUENCES, counts  # both paths
     assert counts["corruptions"] > 0.2 * SEQUENCES, counts
+    assert counts["round trips"] > 0.5 * SEQUENCES and counts["bound sets"] > 0.3 * SEQUENCES, counts
+    assert counts["bound rounds"] >= 100, counts
     if interface == "cs":
         assert counts["steps"] > 0.5 * SEQUENCES, counts
     grave = {kind: n for kind, n in result["by_kind"].items() if kind in MUST_NOT_HAPPEN}
@@ -76,8 +87,19 @@ def test_random_call_sequences_never_crash_or_return_non_finite_values(fmus, fmu
 @pytest.mark.parametrize("version, model, interface", ALL_VARIANTS)
 def test_no_departure_from_the_fmi_state_tables_and_no_corrupted_state_accepted(fmus, fmus3, version, model,
                                                                                 interface):
+    """Every kind of violation but "refused later" (the next test): 0."""
     result = _fuzz(_variant(fmus, fmus3, version, model), interface)
-    assert result["counts"]["violations"] == 0, (result["by_kind"], result["violations"])
+    found = {kind: n for kind, n in result["by_kind"].items() if kind != "refused later"}
+    assert not found, (found, [v for v in result["violations"] if not v.startswith("refused later")])
+
+
+@pytest.mark.parametrize("version, model, interface", [
+    pytest.param(v, m, i, marks=PLANT_LATER) if (m, i) == ("plant", "cs") else (v, m, i) for v, m, i in ALL_VARIANTS])
+def test_every_value_inside_the_declared_ranges_works_or_is_refused_at_once(fmus, fmus3, version, model, interface):
+    """Issue 21: a value inside the declared range is either accepted and works through initialization, two
+    steps (an evaluation in Model Exchange) and termination, or refused at its set call; never refused later."""
+    result = _fuzz(_variant(fmus, fmus3, version, model), interface)
+    assert not result["by_kind"].get("refused later"), [v for v in result["violations"] if "refused later" in v]
 
 
 @pytest.mark.parametrize("model, version", [("planner", 2), ("plant", 2), ("planner", 3), ("plant", 3)])

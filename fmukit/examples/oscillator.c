@@ -24,12 +24,13 @@ static double largest_rate(const ModelData *m) {
 }
 
 bool model_check(const ModelData *m, char *msg) {
+    char x[FMU_NUMBER_SIZE];
     if (!(m->m > 0.0)) {  /* min = 0 in the table is inclusive */
-        snprintf(msg, FMU_MSG_SIZE, "the mass m must be > 0, got %g", m->m);
+        snprintf(msg, FMU_MSG_SIZE, "m = %s: the mass m must be > 0", fmu_number(x, m->m));
         return false;
     }
     if (!(m->dt_max > 0.0)) {
-        snprintf(msg, FMU_MSG_SIZE, "dt_max must be > 0, got %g", m->dt_max);
+        snprintf(msg, FMU_MSG_SIZE, "dt_max = %s: must be > 0", fmu_number(x, m->dt_max));
         return false;
     }
     if (largest_rate(m) * m->dt_max > RK4_LIMIT) {

@@ -279,7 +279,7 @@ def _fmi3_dependencies(s, vr: int) -> list[int]:
 @pytest.mark.slow
 @pytest.mark.parametrize("model", ["planner", "plant"])
 def test_fmi3_get_variable_dependencies_answers_what_the_description_declares(fmus, tmp_path, model):
-    """FMI 3.0, 2.2.10: "If this function is called before the fmi3ExitInitializationMode call, it returns the
+    """FMI 3.0, 2.2.9: "If this function is called before the fmi3ExitInitializationMode call, it returns the
     initial dependencies. If this function is called after [it], it returns the runtime dependencies." It used to
     return fmi3Error, which terminated the instance."""
     fmu = fmus[model, 3]

@@ -127,8 +127,8 @@ FmuStatus fmu_unsupported(FmuInstance *inst, const char *f) {
 
 /* A model function failed: the instance cannot continue until it is reset. */
 static FmuStatus fail(FmuInstance *inst, const char *f, const char *what, const char *msg) {
-    inst->mode = MODE_ERROR;
     char t[FMU_NUMBER_SIZE];
+    inst->mode = MODE_ERROR;
     fmu_error(inst, "%s: %s at t = %s: %s", f, what, fmu_number(t, inst->data.time), msg);
     return FMU_ERROR;
 }
@@ -788,7 +788,7 @@ void fmu_rk4(ModelData *m, double h, int n) {
 
 static const unsigned int DEPENDENCY_VRS[] = FMU_DEPENDENCY_VRS;
 
-/* Initial dependencies before initialization mode is left (FMI 3.0, 2.2.10), runtime ones after. */
+/* Initial dependencies before initialization mode is left (FMI 3.0, 2.2.9), runtime ones after. */
 static bool initial_phase(const FmuInstance *inst) {
     return (inst->mode & (MODE_INSTANTIATED | MODE_INITIALIZATION)) != 0;
 }

@@ -233,13 +233,20 @@ class BoundsAndStates:
 
     running = "step"  # the state a set of a tunable parameter or an input is probed in (ME: event)
     rounds = True  # run bound_rounds after the random sequences
+    in_round = False
 
     def refusal_said(self, before: int) -> str:
         """The first refusal message since log entry ``before`` (the reason; later ones say what followed)."""
         return next((m for s, m in self.log[before:] if s >= DISCARD), "")
 
     def read(self, b: Bounded):
+        """b's value, None if fmpy or the FMU refused the get (the FMU's refusal counts as an error status)."""
+        before = len(self.log)
         status, values = self.call("get bounded", self.get_value, b)
+        if status is not None and status >= ERROR:
+            self.state = self.state_after_error
+            if self.in_round:
+                self.violation("refused later", f"reading {b.name} was refused: {self.refusal_said(before)!r}")
         return values[0] if status == OK and values else None
 
     def settable_now(self, b: Bounded) -> bool:
@@ -290,8 +297,10 @@ class BoundsAndStates:
 
     def checked_set(self, b: Bounded, kind: str, x: float):
         """The set and its checks; its status (None: fmpy refused the arguments)."""
-        allowed = self.settable_now(b)
-        old = self.read(b) if self.state in self.allowed["get"] else None
+        allowed, readable = self.settable_now(b), self.state in self.allowed["get"]
+        old = self.read(b) if readable else None
+        if readable and old is None:
+            return None  # the read was refused (an error status: the model follows): the set would test nothing
         before = len(self.log)
         status, _ = self.call(f"set {kind} bound", self.set_value, b, x)
         if status is None:
@@ -338,8 +347,11 @@ class BoundsAndStates:
         self.logging_on = True
         self.instantiate()
         self.counts["bound rounds"] += 1
+        self.in_round = True
         accepted, done, refused_before_get = False, False, False
         for name, call, then in self.round_steps():
+            if self.state in (UNKNOWN, "terminated"):
+                break  # a read refused (said so) or an error status: the round is over
             if not done and self.state == phase:
                 done = True
                 status = self.checked_set(b, kind, x)
@@ -360,6 +372,7 @@ class BoundsAndStates:
                 self.old_value_kept(b, x, b.start)
         else:
             self.round_trip()
+        self.in_round = False
         self.free_instance()
 
 

@@ -343,7 +343,7 @@ def test_fmu_plant_agrees_with_the_python_plant_and_the_cosim_master(tmp_path):
 @pytest.mark.slow
 @pytest.mark.fmu
 def test_fmu_instance_in_error_state_is_reset_before_the_next_case(tmp_path):
-    """A case whose plant FMU fails (a denormal node mass: fmi2ExitInitializationMode returns fmi2Error)
+    """A case whose plant FMU fails (a denormal node mass: refused at once, fmi2SetReal returns fmi2Error)
     is a row; the kept instances are fmi2Reset, not abandoned, and the next case on them gives the
     numbers of fresh instances."""
     from integration.sweep import cases
@@ -361,7 +361,7 @@ def test_fmu_instance_in_error_state_is_reset_before_the_next_case(tmp_path):
                      progress=False, figures=False,
                      on_batch=lambda n, r: seen.append([id(p) for p in cases._FMU_PAIRS.values()])).rows
     assert [r["status"] for r in rows][::2] == ["ok", "ok"]
-    assert rows[1]["status"].startswith("failed: FMICallException: fmi2ExitInitializationMode")
+    assert rows[1]["status"].startswith("failed: FMICallException: fmi2SetReal")
     assert seen[0] == seen[1] == seen[2] and len(seen[0]) == 1  # the same instances throughout
     same_rows([fresh], [{**rows[2], "case": fresh["case"]}])
 

@@ -116,11 +116,13 @@ def test_modelica_toolchain_simulation_matches_the_python_reference(modelica_pyt
 N_FLANGE = 10  # mesh of the flange checks: small for speed; every reference is the FD plant at the same n
 PLAN_STEP = 0.05  # the export's step: Problem 2's plan sampled every 50 ms (the reference takes the same samples)
 HORIZON = 5.0  # the plan lasts T = 3 s, then 2 s at rest
-TIP_BOUND = 1e-10  # m, the issue's bound on the tip against the FD plant (measured 1.2e-11)
-# Measured: flange force against the reference clamp shear 3e-8 and against the signal plant's 1e-10 (the
-# same run), impulse against the momentum 2e-11, cart + beam momentum against the impulse 3e-11 (relative to
-# the largest value). Bounds about 30x above.
-FORCE_BOUND, SAME_RUN_BOUND, MOMENTUM_BOUND = 1e-6, 3e-9, 1e-9
+TIP_BOUND = 1e-10  # m, the issue's bound on the tip against the FD plant (measured 1.4e-13)
+# Relative to the largest value. Measured: tip_slope 3.6e-11, clamp_moment 8.2e-9, energy 3.9e-12; the flange
+# force against the reference's clamp shear 2.0e-7 (a third difference: it amplifies the integration error of
+# the high modes) and against the signal plant's in the same run 0; impulse of the flange force against the
+# beam's momentum 2.4e-11; cart + beam momentum against the applied impulse 4.1e-13. Bounds about 25x above.
+OUTPUT_BOUNDS = {"tip_slope": 1e-9, "clamp_moment": 2e-7, "energy": 1e-10}
+FORCE_BOUND, SAME_RUN_BOUND, MOMENTUM_BOUND = 5e-6, 1e-9, 1e-9
 
 # Test models beside the exported packages: the planned move with the signal plant on the same motion and
 # the flange's impulse, and three wirings the toolchain must refuse.
@@ -227,6 +229,8 @@ def test_flange_plant_on_the_plan_matches_the_fd_plant_and_its_force_is_the_mome
 
     np.testing.assert_allclose(got["plant.f"], reference.f, rtol=0, atol=1e-15)  # the table is the plan's samples
     assert np.max(np.abs(got["plant.tip"] - reference.tip)) < TIP_BOUND
+    errors = {name: _relative(got[f"plant.{name}"], getattr(reference, name)) for name in OUTPUT_BOUNDS}
+    assert all(errors[name] < OUTPUT_BOUNDS[name] for name in OUTPUT_BOUNDS), errors
     force = got["plant.flange.f"]
     assert _relative(force, -reference.clamp_shear) < FORCE_BOUND  # the force on the beam: minus the clamp shear
     assert _relative(force, -got["signal.clamp_shear"]) < SAME_RUN_BOUND

@@ -67,6 +67,7 @@ _KEYWORDS = frozenset(
     "while within".split())
 MSL_VERSION = "4.1.0"
 MSL_SUFFIX = "MSL"  # the flange package is <package>MSL
+_CART_MASS, _PULSE_PEAK = 1.0, 1.0  # kg, N: ForceDrivenCart's defaults, for the user to replace
 
 _UNITS = """\
   package Units "SI types of the interface"
@@ -165,8 +166,8 @@ _FLANGE_PLANT = """\
 _PLANNED = """\
     block PlanTable "The planned cart motion: f, f', f'' of the plan at its step dt, quintic Hermite in between"
       extends Modelica.Blocks.Interfaces.SO(y(unit = "m"));
-      parameter SI.Time dt = {dt} "Step of the plan's samples, from t = 0 to {t_end} s ({samples} samples)";
-      parameter SI.Length f_start = {f_start} "Cart position at t = 0";
+      final parameter SI.Time dt = {dt} "Step of the plan's samples, from t = 0 to {t_end} s ({samples} samples)";
+      final parameter SI.Length f_start = {f_start} "Cart position at t = 0";
     protected
       constant SI.Length metre = 1 "The coefficients of the table are in metres";
       final parameter SI.Frequency rate = 1 / dt "1 / dt";
@@ -322,7 +323,7 @@ def _flange_package(package: str, fields: dict, f0: float, move: dict, plan: Car
                                  equations=equation_lines(fields), clamp_shear=CLAMP_SHEAR,
                                  documentation=_FLANGE_DOCUMENTATION.replace('"', "'"))
     examples = _FLANGE_EXAMPLES.format(**move, planned=_planned(plan, float(move["stop_time"])),
-                                       m_cart="1", force="1")
+                                       m_cart=number(_CART_MASS), force=number(_PULSE_PEAK))
     name = package + MSL_SUFFIX
     return (f'package {name} "The beam of {package} with a translational flange at the clamp, for models '
             f'of the Modelica Standard Library {MSL_VERSION}"\n'

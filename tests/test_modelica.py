@@ -249,6 +249,16 @@ def test_force_driven_cart_conserves_the_applied_impulse(modelica_python, msl, f
     assert np.ptp(got["plant.w[1]"]) > 0.1 and np.max(np.abs(got["plant.tip_slope"])) > 1e-3  # the beam moved
 
 
+def test_flange_rest_to_rest_matches_the_fd_plant(modelica_python, msl, flange_source, tmp_path):
+    got = _simulate(modelica_python, flange_source, "FlatBeamMSL.Examples.RestToRest", tmp_path / "r.npz",
+                    STOP, 201, msl)
+    reference = simulate(FiniteDifferenceBeam(Beam.experiment(), N_FLANGE), smoothstep_cart(START, END, MOVE), STOP,
+                         1e-3)
+    every = 20  # the reference steps 1 ms, the grid 20 ms. Measured: tip 9.6e-13, flange force 1.9e-7
+    assert _relative(got["plant.tip"], reference.tip[::every]) < TOLERANCES["tip"]
+    assert _relative(got["plant.flange.f"], -reference.clamp_shear[::every]) < FORCE_BOUND
+
+
 @pytest.mark.parametrize("model, refusal", [
     ("Checks.Rotational", "joins RotationalFlange to Flange_a, and the two do not carry the same variables"),
     ("Checks.Signal", "joins RealInput to Flange_a, and the two do not carry the same variables"),

@@ -277,7 +277,8 @@ PLANT_UNITS = {"L": "m", "m": "kg", "J": "kg.m2", "rho[1]": "kg/m", "EI[1]": "N.
 SIGNAL_UNITS = {**PLANT_UNITS, "clamp_shear": "N"}
 FLANGE_UNITS = {**PLANT_UNITS, "flange.s": "m", "flange.f": "N"}
 MODELS = ["plain:FlatBeam.Plant", "plain:FlatBeam.Examples.RestToRest", "FlatBeamMSL.Plant",
-          "FlatBeamMSL.Examples.PlannedMove", "FlatBeamMSL.Examples.RestToRest", "FlatBeamMSL.Examples.ForceDrivenCart"]
+          "FlatBeamMSL.Examples.PlannedMove", "FlatBeamMSL.Examples.RestToRest", "FlatBeamMSL.Examples.ForceDrivenCart",
+          "plain:NoTip.Plant", "NoTipMSL.Plant", "NoTipMSL.Examples.ForceDrivenCart"]  # NoTip: J = 0
 
 
 def _broken(text: str) -> str:
@@ -291,7 +292,7 @@ def test_units_of_every_equation_agree_with_the_declared_si_types(modelica_pytho
     beam, plan, _ = problem2
     text = modelica_text(beam, 6, plan=plan)
     source = tmp_path / "units.mo"
-    source.write_text(text + _broken(text), encoding="utf-8")
+    source.write_text(text + _broken(text) + modelica_text(Beam(J=0), 6, package="NoTip"), encoding="utf-8")
     broken = ["plain:Broken.Plant", "BrokenMSL.Plant"]
     ran = _run([modelica_python, UNITS, tmp_path / "units.json", "--msl", msl, source, *MODELS, *broken,
                 "plain:FlatBeamMSL.Plant"], timeout=300)
@@ -301,6 +302,7 @@ def test_units_of_every_equation_agree_with_the_declared_si_types(modelica_pytho
         assert "error" not in report[model] and report[model]["problems"] == [], (model, report[model].get("error"))
     for model, expected in (("plain:FlatBeam.Plant", SIGNAL_UNITS), ("FlatBeamMSL.Plant", FLANGE_UNITS)):
         assert {name: report[model]["units"][name] for name in expected} == expected
+    for model in ("plain:FlatBeam.Plant", "FlatBeamMSL.Plant", "plain:NoTip.Plant", "NoTipMSL.Plant"):
         assert report[model]["unitless"] == []  # every Real of the plants is checked, none is unknown
     assert {name: report["FlatBeamMSL.Examples.PlannedMove"]["units"][name] for name in ("plan.y", "plan.dt")} == \
         {"plan.y": "m", "plan.dt": "s"}

@@ -24,8 +24,10 @@ r"""Modelica export of the finite-difference plant (the scheme of :mod:`plant.fd
     parameters (f0: where the flange starts) and outputs
     (w, tip, tip_slope, clamp_moment, energy).
   - ``Examples.PlannedMove`` (when a plan is given): the plan as ``Examples.PlanTable``, the samples
-    (f, f', f'') at the plan's grid with the quintic Hermite interpolant in between, the input of
-    :class:`plant.simulate.CartSamples`, through ``Sources.Position(exact = true)``.
+    (f, f', f'') on the plan's uniform grid with the quintic Hermite interpolant in between, the input
+    of :class:`plant.simulate.CartSamples`, through ``Sources.Position(exact = true)``. The table is a
+    balanced tree of if-expressions over literal coefficients (the `modelica` toolchain of the tests can
+    index an array only by a constant, and it differentiates the table twice).
   - ``Examples.RestToRest``: the smoothstep move through ``Sources.Position(exact = true)``.
   - ``Examples.ForceDrivenCart``: a force pulse, ``Sources.Force`` -> ``Components.Mass`` (the cart)
     -> the beam.
@@ -247,6 +249,11 @@ def _checked_plan(plan) -> CartSamples | None:
         raise InputError(f"plan = {plan!r}: must be a plant.CartSamples (f, f', f'' on a time grid) or None")
     if plan.t[0] != 0.0:
         raise InputError(f"plan t[0] = {plan.t[0]!r}: must be 0 (the examples start at time 0)")
+    for name in ("f_t", "f_tt"):  # the plant starts at rest: a plan that starts moving needs another start
+        values = getattr(plan, name)
+        if abs(values[0]) > 1e-9 * np.max(np.abs(values)):
+            raise InputError(f"plan {name}[0] = {float(values[0])!r}: must be 0 (the exported plant starts at rest, "
+                             "so the plan must start from rest)")
     steps = np.diff(plan.t)
     if np.max(np.abs(steps - steps[0])) > 1e-9 * steps[0]:
         raise InputError(f"plan steps = {float(steps.min())!r} .. {float(steps.max())!r} s: must be one step dt "
@@ -366,7 +373,8 @@ def export_modelica(out_path, beam, n_intervals: int = 150, **options) -> Path:
                  plant's initial cart position), the smoothstep examples' move: ``move_from``,
                  ``move_to``, ``move_time`` (s) and ``stop_time`` (s), and ``plan``: a
                  :class:`plant.simulate.CartSamples` of the planned move starting at t = 0 (the
-                 planner's f, f', f'' at its grid), written as ``<package>MSL.Examples.PlannedMove``.
+                 planner's f, f', f'' on a uniform grid, starting from rest), written as
+                 ``<package>MSL.Examples.PlannedMove``.
 
     Raises
     ------

@@ -382,6 +382,7 @@ def test_options_reach_the_text(tmp_path):
     ({"package": "2beam"}, "package"), ({"package": "model"}, "package"),
     ({"plan": [0.0, 1.0]}, "plan"), ({"plan": CartSamples([1, 2], [0, 0], [0, 0], [0, 0])}, "plan t\\[0\\]"),
     ({"plan": CartSamples([0, 1, 3], [0, 0, 0], [0, 0, 0], [0, 0, 0])}, "plan steps"),
+    ({"plan": CartSamples([0, 1, 2], [0, 1, 2], [1, 1, 1], [0, 0, 0])}, "plan f_t\\[0\\]"),
 ])
 def test_bad_arguments_raise_naming_the_parameter_and_write_nothing(tmp_path, arguments, name):
     with pytest.raises(ValueError, match=rf"^{name} = "):

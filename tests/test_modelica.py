@@ -238,8 +238,8 @@ def test_flange_plant_on_the_plan_matches_the_fd_plant_and_its_force_is_the_mome
     assert _relative(got["impulse"], momentum - momentum[0]) < MOMENTUM_BOUND  # flange.f = d/dt momentum
 
 
-def test_force_driven_cart_conserves_the_applied_impulse(modelica_python, msl, flange_source, tmp_path):
-    beam = Beam.experiment()
+def test_force_driven_cart_conserves_the_applied_impulse(modelica_python, msl, problem2, flange_source, tmp_path):
+    beam = problem2[0]
     got = _simulate(modelica_python, flange_source, "FlatBeamMSL.Examples.ForceDrivenCart", tmp_path / "r.npz",
                     STOP, 201, msl)
     t, F, T = np.linspace(0.0, STOP, 201), got["F"][0], got["T"][0]
@@ -249,11 +249,10 @@ def test_force_driven_cart_conserves_the_applied_impulse(modelica_python, msl, f
     assert np.ptp(got["plant.w[1]"]) > 0.1 and np.max(np.abs(got["plant.tip_slope"])) > 1e-3  # the beam moved
 
 
-def test_flange_rest_to_rest_matches_the_fd_plant(modelica_python, msl, flange_source, tmp_path):
+def test_flange_rest_to_rest_matches_the_fd_plant(modelica_python, msl, problem2, flange_source, tmp_path):
     got = _simulate(modelica_python, flange_source, "FlatBeamMSL.Examples.RestToRest", tmp_path / "r.npz",
                     STOP, 201, msl)
-    reference = simulate(FiniteDifferenceBeam(Beam.experiment(), N_FLANGE), smoothstep_cart(START, END, MOVE), STOP,
-                         1e-3)
+    reference = simulate(FiniteDifferenceBeam(problem2[0], N_FLANGE), smoothstep_cart(START, END, MOVE), STOP, 1e-3)
     every = 20  # the reference steps 1 ms, the grid 20 ms. Measured: tip 9.6e-13, flange force 1.9e-7
     assert _relative(got["plant.tip"], reference.tip[::every]) < TOLERANCES["tip"]
     assert _relative(got["plant.flange.f"], -reference.clamp_shear[::every]) < FORCE_BOUND

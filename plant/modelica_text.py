@@ -153,7 +153,7 @@ def declarations(fields: dict, types: dict) -> dict:
 
 
 def initial_section(fields: dict, start: str) -> str:
-    """The initial equations: the beam at rest and straight at ``start`` (a parameter or the cart)."""
+    """The initial equations: the beam at rest and straight at ``start`` (the name of the start position)."""
     return _INITIAL.replace("{start}", start).replace("{initial}", fields["initial"])
 
 

@@ -43,9 +43,9 @@ from pathlib import Path
 
 import numpy as np
 
-from common.checks import finite, positive
-from common.errors import InputError
-from common.files import atomic_write
+from flatbeam.common.checks import finite, positive
+from flatbeam.common.errors import InputError
+from flatbeam.common.files import atomic_write
 
 from .fd import FiniteDifferenceBeam
 from .modelica_text import (

@@ -22,11 +22,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fmu_planner.planner import make_plan, problem
-from plant import CartSamples, FiniteDifferenceBeam, simulate
-from plant.inputs import smoothstep_cart
-from plant.modelica import export_modelica, modelica_text
-from symbolic.beam import Beam
+from flatbeam.fmu_planner.planner import make_plan, problem
+from flatbeam.plant import CartSamples, FiniteDifferenceBeam, simulate
+from flatbeam.plant.inputs import smoothstep_cart
+from flatbeam.plant.modelica import export_modelica, modelica_text
+from flatbeam.symbolic.beam import Beam
 
 pytestmark = [pytest.mark.slow]
 

@@ -18,13 +18,13 @@ from fmpy.validation import validate_fmu
 from scipy.integrate import solve_ivp
 from scipy.interpolate import BPoly
 
-from fmu_planner.planner import make_plan, problem
-from fmukit.build import CFLAGS
-from plant import CartSamples, FiniteDifferenceBeam, simulate
-from plant.fmu import INPUTS, OUTPUTS, export_plant_fmu, start_parameters
-from plant.inputs import smoothstep_cart
-from plant.simulate import initial_state
-from symbolic.beam import Beam
+from flatbeam.fmu_planner.planner import make_plan, problem
+from flatbeam.fmukit.build import CFLAGS
+from flatbeam.plant import CartSamples, FiniteDifferenceBeam, simulate
+from flatbeam.plant.fmu import INPUTS, OUTPUTS, export_plant_fmu, start_parameters
+from flatbeam.plant.inputs import smoothstep_cart
+from flatbeam.plant.simulate import initial_state
+from flatbeam.symbolic.beam import Beam
 
 pytestmark = [pytest.mark.fmu, pytest.mark.slow]
 

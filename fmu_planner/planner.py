@@ -35,12 +35,14 @@ AUTO_N_MAX = 30
 TRANSFER_KEYS = ("T", "s", "N", "start", "end", "tol")
 
 
-@dataclass
+@dataclass(frozen=True)
 class Transfer:
     """What to plan: duration T, Gevrey order s, truncation N (or "auto"), start and end flat outputs.
 
     The defaults are the paper's Problem 2 (T = 3, s = 1.5, N = 20, rest at 0.4 m -> rest at 0):
-    one rule for every missing value, in Python, in a config file and on the command line."""
+    one rule for every missing value, in Python, in a config file and on the command line. Immutable
+    (``dataclasses.replace(transfer, T=2)`` makes a checked copy): a field changed after the checks
+    would be planned with neither the check nor the flat outputs derived from it."""
 
     T: float = 3.0
     s: float = 1.5
@@ -52,17 +54,18 @@ class Transfer:
     pT: FlatOutputSource = field(init=False, repr=False)
 
     def __post_init__(self):
-        self.T = positive("transfer.T", self.T, PlanError)
-        self.s = in_range("transfer.s", self.s, 1, 2, PlanError, open_low=True, open_high=True)
-        self.tol = in_range("transfer.tol", self.tol, 0, 1, PlanError, open_low=True, open_high=True)
+        checked = object.__setattr__  # the checked values replace the given ones once, here
+        checked(self, "T", positive("transfer.T", self.T, PlanError))
+        checked(self, "s", in_range("transfer.s", self.s, 1, 2, PlanError, open_low=True, open_high=True))
+        checked(self, "tol", in_range("transfer.tol", self.tol, 0, 1, PlanError, open_low=True, open_high=True))
         if self.N != "auto":
             try:
-                self.N = terms("transfer.N", self.N)
+                checked(self, "N", terms("transfer.N", self.N))
             except InputError:
                 raise PlanError(f"transfer.N = {self.N!r}: must be \"auto\" or a whole number in "
                                 f"[0, {MAX_TERMS}]") from None
-        self.p0 = as_source(self.start, "transfer.start")
-        self.pT = as_source(self.end, "transfer.end")
+        checked(self, "p0", as_source(self.start, "transfer.start"))
+        checked(self, "pT", as_source(self.end, "transfer.end"))
 
     @classmethod
     def from_mapping(cls, table: dict) -> "Transfer":

@@ -227,3 +227,17 @@ def test_transfer_that_moves_nothing():
     beam, _ = problem(2)
     plan = make_plan(beam, Transfer(start=0, end=0, N="auto"))
     assert plan.N == 0 and np.all(plan.f(np.linspace(-1, 4, 11)) == 0)
+
+
+def test_a_transfer_cannot_change_after_its_checks():
+    # a changed field would be planned without its check and with the flat outputs of the old value
+    import dataclasses
+
+    t = Transfer()
+    for name, value in (("start", 0.7), ("T", -1.0), ("p0", None)):
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            setattr(t, name, value)
+    moved = dataclasses.replace(t, start=0.7)  # a copy goes through the checks again
+    assert (moved.p0.value, t.p0.value) == (0.7, 0.4)
+    with pytest.raises(PlanError, match="transfer.T = -1"):
+        dataclasses.replace(t, T=-1.0)

@@ -321,6 +321,8 @@ class SeriesCoefficients:
 
 
 def series_coefficients(gf: GeneratingFunctions) -> SeriesCoefficients:
+    """c_l = sum_(j+k=l) g_k(L) h_j'(L) - h_k(L) g_j'(L) (the sign the paper prints as +), with the tip's
+    and the tip slope's series, summed at the working precision and rounded once."""
     N = gf.N
     with mpmath.workdps(gf.working_dps):
         c = [mpmath.fsum(gf.g_L[k] * gf.dh_L[l - k] - gf.h_L[k] * gf.dg_L[l - k] for k in range(l + 1))

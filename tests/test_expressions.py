@@ -17,7 +17,14 @@ from pathlib import Path
 import pytest
 import sympy as sp
 
-from flatbeam.symbolic.expressions import FUNCTIONS, MAX_DEPTH, MAX_LENGTH, ExpressionError, parse_expression, parse_number
+from flatbeam.symbolic.expressions import (
+    FUNCTIONS,
+    MAX_DEPTH,
+    MAX_LENGTH,
+    ExpressionError,
+    parse_expression,
+    parse_number,
+)
 
 X = sp.Symbol("x", real=True)
 T = sp.Symbol("t", real=True)

@@ -219,16 +219,40 @@ def cmd_export_plant(args, progress) -> int:
     return 0
 
 
+#: Step of the plan table in the Modelica export's PlannedMove (10 ms: 1.1e-12 m in f, 1.1e-7 relative in
+#: f'' from the quintic Hermite curve between samples, tests/test_modelica.py)
+MODELICA_PLAN_STEP = 0.01
+
+
+def _modelica_plan(args, progress):
+    """The plan's f, f', f'' at MODELICA_PLAN_STEP for the PlannedMove example, or None for a plan that
+    does not start at rest (the flange example starts the beam at rest)."""
+    import numpy as np
+
+    from flatbeam.plant.simulate import CartSamples
+
+    beam, transfer = _plan_inputs(args)
+    if not transfer.rest_to_rest:
+        return None
+    plan = _make_plan(beam, transfer, progress)
+    t = np.linspace(0.0, transfer.T, int(round(transfer.T / MODELICA_PLAN_STEP)) + 1)
+    s = plan.signals(t)
+    return CartSamples(t, s.f, s.f_dot, s.f_ddot)
+
+
 def cmd_export_modelica(args, progress) -> int:
     from flatbeam.plant.modelica import export_modelica
 
     out = writable_path(args.out, "OUT")
     n = mesh(args)
     beam = _beam(args)
+    plan = _modelica_plan(args, progress)
     progress(f"Modelica package ({n} intervals)")
-    path = export_modelica(out, beam, n_intervals=n)
+    path = export_modelica(out, beam, n_intervals=n, plan=plan)
     progress.close()
-    print(f"wrote {path} (package FlatBeam: Plant, Examples.RestToRest)")
+    planned = "PlannedMove, " if plan is not None else ""
+    print(f"wrote {path} (package FlatBeam: Plant, Examples.RestToRest; package FlatBeamMSL: Plant, "
+          f"Examples.{planned}RestToRest, ForceDrivenCart)")
     return 0
 
 
@@ -389,7 +413,7 @@ def build_parser() -> argparse.ArgumentParser:
     q = _sub(kinds, "modelica", "the finite-difference plant as a Modelica package (.mo)",
              ["flatbeam export modelica beam.mo", "flatbeam export modelica beam.mo --config beam.toml -n 60"])
     q.add_argument("out", metavar="OUT.mo", help="the Modelica file to write (its folder must exist)")
-    _source(q, problem=False, transfer=False)
+    _source(q, problem=False)  # the beam, and the transfer of FlatBeamMSL.Examples.PlannedMove
     _mesh_option(q)
     q.set_defaults(func=cmd_export_modelica)
 

@@ -61,6 +61,27 @@ def test_export_modelica(tmp_path, capsys):
     assert "-n = 1" in capsys.readouterr().err and not (tmp_path / "bad.mo").exists()
 
 
+def test_export_modelica_carries_the_configs_plan_as_the_planned_move(tmp_path, capsys):
+    import numpy as np
+
+    from flatbeam.fmu_planner.planner import Transfer, make_plan
+    from flatbeam.plant.modelica import modelica_text
+    from flatbeam.plant.simulate import CartSamples
+    from flatbeam.symbolic.beam import Beam
+
+    config = tmp_path / "c.toml"
+    config.write_text("[transfer]\nT = 2.0\nstart = 0.1\nend = 0.3\n")
+    assert main(["export", "modelica", str(tmp_path / "b.mo"), "-n", "8", "--config", str(config)]) == 0
+    assert "Examples.PlannedMove" in capsys.readouterr().out
+    t = np.arange(201) * 0.01  # the plan at the CLI's 10 ms table step
+    s = make_plan(Beam(), Transfer(T=2.0, start=0.1, end=0.3)).signals(t)
+    expected = modelica_text(Beam(), 8, plan=CartSamples(t, s.f, s.f_dot, s.f_ddot))
+    assert (tmp_path / "b.mo").read_text() == expected and "model PlannedMove" in expected
+    config.write_text("[transfer]\nstart = \"1 + 10*t**2*exp(-2*t)\"\n")  # not from rest: no planned move
+    assert main(["export", "modelica", str(tmp_path / "p1.mo"), "-n", "8", "--config", str(config)]) == 0
+    assert "model PlannedMove" not in (tmp_path / "p1.mo").read_text()
+
+
 @pytest.mark.fmu
 @pytest.mark.slow
 def test_export_plant_fmu_and_system(tmp_path, capsys):

@@ -106,7 +106,7 @@ def test_sources_compile_with_warnings_as_errors(fmus, tmp_path, version):
     folder = Path(extract(fmus[1, version], tmp_path / "fmu"))
     md = read_model_description(fmus[1, version])
     files = md.buildConfigurations[0].sourceFileSets[0].sourceFiles
-    assert files == ["planner.c", "gevrey.c", "fmu_core.c", f"fmi{version}_functions.c"]
+    assert files == ["planner.c", "gevrey.c", "motion.c", "fmu_core.c", f"fmi{version}_functions.c"]
     subprocess.run(["cc", *CFLAGS, *files, "-o", str(tmp_path / "rebuilt.so"), "-lm"], cwd=folder / "sources",
                    check=True, capture_output=True)
 
@@ -249,7 +249,8 @@ def probes(cases, tmp_path_factory):
         sources = Path(extract(fmu, folder / name.replace(" ", "-"))) / "sources"
         exe = sources.parent / "probe"
         subprocess.run(["cc", "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-DPLANNER_PROBE", "-I", str(sources),
-                        str(PROBE), str(sources / "planner.c"), str(sources / "gevrey.c"), "-o", str(exe), "-lm"],
+                        str(PROBE), str(sources / "planner.c"), str(sources / "gevrey.c"), str(sources / "motion.c"),
+                        "-o", str(exe), "-lm"],
                        check=True, capture_output=True)
         v = {x.name: x for x in read_model_description(fmu).modelVariables}
         out[name] = exe, (float(v["T"].min), float(v["T"].max), float(v["s"].min), float(v["s"].max))
@@ -332,7 +333,9 @@ def test_the_declared_box_is_what_the_c_check_accepts(probes, cases, case):
     assert s_max == 1.99  # the upper limit of the box's search: the series converges up to there
 
 
-def test_fmu_state_round_trip_and_tunable_parameters_between_steps(fmus, tmp_path):
+def test_fmu_state_round_trip_and_no_jump_of_tunable_parameters(fmus, tmp_path):
+    """A change of the scripted move's parameters after it started is refused (the outputs would jump) and
+    changes nothing; an FMU state restores the outputs and continues bit for bit."""
     fmu = fmus[2, 2]
     s = slave2(fmu, tmp_path)
     vr = s.vr
@@ -349,10 +352,12 @@ def test_fmu_state_round_trip_and_tunable_parameters_between_steps(fmus, tmp_pat
 
     at_1 = advance(0.0, 1.0)
     state = s.getFMUstate()
-    s.setReal([vr["p_end"], vr["T"]], [-0.3, 2.5])  # tunable: the new plan holds from the next point on
-    assert advance(1.0, 2.0) == pytest.approx(planned(reference(2, **CHANGED), 2.0), rel=1e-13)
-    s.setFMUstate(state)  # restores the parameters too
-    assert s.getReal(out) == at_1 and s.getReal([vr["p_end"], vr["T"]]) == [0.0, 3.0]
+    for name, value in CHANGED.items():  # mid-move: refused, "T 3 -> 2 at 1.5 s moves f by 0.2 m" no more
+        assert "cannot change any more" in rejected(s, s.setReal, [vr[name]], [value])
+    assert s.getReal([vr["p_end"], vr["T"]]) == [0.0, 3.0]
+    assert advance(1.0, 2.0) == pytest.approx(planned(reference(2), 2.0), rel=1e-13)
+    s.setFMUstate(state)
+    assert s.getReal(out) == at_1
     restored = s.deSerializeFMUstate(s.serializeFMUstate(state))
     at_2 = advance(1.0, 2.0)
     assert at_2 == pytest.approx(planned(reference(2), 2.0), rel=1e-13)
@@ -361,6 +366,24 @@ def test_fmu_state_round_trip_and_tunable_parameters_between_steps(fmus, tmp_pat
     assert advance(1.0, 2.0) == at_2  # and the continuation is bit for bit the same
     s.freeFMUstate(restored)
     s.freeFMUstate(state)
+    s.terminate()
+    s.freeInstance()
+
+
+def test_tunable_parameters_take_effect_before_the_move(fmus, tmp_path):
+    """Before t_start the scripted move can be retuned (the outputs are at rest at p_start: no jump)."""
+    s = slave2(fmus[2, 2], tmp_path)
+    vr = s.vr
+    initialized(s, t_start=1.0)
+    s.doStep(0.0, 0.5)
+    s.setReal([vr["p_end"], vr["T"]], [-0.3, 2.5])
+    assert "before the current time" in rejected(s, s.setReal, [vr["t_start"]], [0.25])
+    t = 0.5
+    for _ in range(30):
+        s.doStep(t, 0.05)
+        t += 0.05
+    plan = reference(2, **CHANGED)
+    assert s.getReal([vr["f"]])[0] == pytest.approx(plan.signals([t - 1.0]).f[0], rel=1e-13)
     s.terminate()
     s.freeInstance()
 

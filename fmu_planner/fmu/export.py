@@ -53,8 +53,9 @@ from ..remembered import recall, remember
 
 MODEL_IDENTIFIER = "flatbeam_planner"
 C_DIR = Path(__file__).parent
-MODEL_FILES = ("planner.c", "gevrey.c", "gevrey.h")
+MODEL_FILES = ("planner.c", "gevrey.c", "gevrey.h", "motion.c", "motion.h")
 PLAN_HEADER = "plan_data.h"
+MOTION_HEADER = "motion_data.h"
 OUTPUTS = ("f", "f_dot", "f_ddot", "tip", "tip_slope")
 OUTPUT_DERIVATIVE_ORDER = 3
 S_MIN, S_MAX = 1.03, 2.0
@@ -188,8 +189,10 @@ def _box(plan: MotionPlan, T0: float, s0: float) -> ParameterBox:
                         s_max=widest(S_BOX_LIMITS[1], 1))
 
 
-def planner_table(plan: MotionPlan, fmi_version: int = 2, box: ParameterBox | None = None) -> ModelTable:
-    """The variables of the planner FMU for ``plan``: Co-Simulation, plus Model Exchange for FMI 2."""
+def planner_table(plan: MotionPlan, fmi_version: int = 2, box: ParameterBox | None = None, ladder=None) -> ModelTable:
+    """The variables of the planner FMU for ``plan``: Co-Simulation, plus Model Exchange for FMI 2; with a
+    ladder (fmu_planner.moves.Ladder) the motion block's input ``target`` and outputs ``moving``, ``move``,
+    ``refused``."""
     tr = plan.transfer
     start_rest, end_rest = _rest(tr.p0), _rest(tr.pT)
     t = ModelTable(MODEL_IDENTIFIER,
@@ -199,23 +202,25 @@ def planner_table(plan: MotionPlan, fmi_version: int = 2, box: ParameterBox | No
                    default_experiment=DefaultExperiment(stop_time=1.25 * tr.T, step_size=tr.T / 600))
     box = box or parameter_box(plan)
     t.parameter("T", tr.T, tunable=True, min=box.T_min, max=box.T_max, unit="s",
-                description=f"Duration of the motion. Bounds: the series of N = {plan.N} terms converges for "
-                            f"every T >= min and every s in [{box.s_min}, {box.s_max}] (checked at export with "
-                            f"a margin of {T_MARGIN}: min is the shortest such T for s = {S_BOX_LIMITS[1]}); "
-                            "a shorter T is refused")
+                description=f"Duration of the scripted move. {NO_JUMP} Bounds: the series of N = {plan.N} "
+                            f"terms converges for every T >= min and every s in [{box.s_min}, {box.s_max}] "
+                            f"(checked at export with a margin of {T_MARGIN}: min is the shortest such T for "
+                            f"s = {S_BOX_LIMITS[1]}); a shorter T is refused")
     t.parameter("t_start", 0.0, tunable=True, min=T_START_RANGE[0], max=T_START_RANGE[1], unit="s",
-                description="Start time of the motion")
-    if start_rest:
-        t.parameter("p_start", tr.p0.value, tunable=True, min=POSITION_RANGE[0], max=POSITION_RANGE[1], unit="m",
-                    display_unit="mm", description="Cart position of the rest state at the start")
+                description=f"Start time of the scripted move. {NO_JUMP} A t_start before the current time is "
+                            "refused too")
+    if start_rest:  # fixed: a new start position would move the outputs at once
+        t.parameter("p_start", tr.p0.value, min=POSITION_RANGE[0], max=POSITION_RANGE[1], unit="m",
+                    display_unit="mm", description="Cart position of the rest state at the start (fixed: a change "
+                                                   "after initialization would make the outputs jump)")
     if end_rest:
         t.parameter("p_end", tr.pT.value, tunable=True, min=POSITION_RANGE[0], max=POSITION_RANGE[1], unit="m",
-                    display_unit="mm", description="Cart position of the rest state at the end")
+                    display_unit="mm", description=f"Cart position of the rest state at the end. {NO_JUMP}")
     t.parameter("s", tr.s, tunable=True, min=box.s_min, max=box.s_max,
-                description=f"Gevrey order of the step. Bounds: the widest range around s_start within "
-                            f"[{S_BOX_LIMITS[0]}, {S_BOX_LIMITS[1]}] in which the series of N = {plan.N} terms "
-                            f"converges for every T in [{box.T_min}, {box.T_max}] s (smaller s: a sharper step, "
-                            "larger s: faster-growing derivatives; both need a longer T)")
+                description=f"Gevrey order of the step of the scripted move. {NO_JUMP} Bounds: the widest range "
+                            f"around s_start within [{S_BOX_LIMITS[0]}, {S_BOX_LIMITS[1]}] in which the series of "
+                            f"N = {plan.N} terms converges for every T in [{box.T_min}, {box.T_max}] s (smaller s: "
+                            "a sharper step, larger s: faster-growing derivatives; both need a longer T)")
     t.calculated_parameter("N", type="Integer", description="Index of the last series term c_N p^(2N) (baked in)")
     t.output("f", unit="m", display_unit="mm", description="Cart position")
     t.output("f_dot", unit="m/s", display_unit="mm/s", description="Cart velocity")
@@ -223,13 +228,17 @@ def planner_table(plan: MotionPlan, fmi_version: int = 2, box: ParameterBox | No
     t.output("tip", unit="m", display_unit="mm", description="Planned tip position w(0, t)")
     t.output("tip_slope", unit="rad", display_unit="deg",
              description="Planned tip slope w_x(0, t) (small-angle: the slope in rad)")
+    if ladder is not None:
+        _motion_variables(t, ladder, tr.pT.value)
+    _motion_internals(t)
     # the outputs are functions of time and the parameters: no input, no state (FMI 2's time is implicit,
     # so there the attribute is left out, which says "every known", i.e. time; FMI 3 lists time)
     parameters = [v.name for v in t.variables if v.causality == "parameter"]
+    inputs = ["target"] if ladder is not None else []
     t.depends("N", [], initial=True)
-    for name in OUTPUTS:
-        t.depends(name, ["time"])
-        t.depends(name, ["time", *parameters], initial=True)
+    for name in OUTPUTS + (MOTION_OUTPUTS if ladder is not None else ()):
+        t.depends(name, ["time", *inputs])
+        t.depends(name, ["time", *inputs, *parameters], initial=True)
     # the Gevrey tables, the scaled coefficients and the table of the signals: keyed on s, T, p_start, p_end
     # (refresh() in planner.c), so a reset keeps them
     def cache(name, **kw):
@@ -257,6 +266,111 @@ def planner_table(plan: MotionPlan, fmi_version: int = 2, box: ParameterBox | No
     t.internal("tip_ders", shape=1 + OUTPUT_DERIVATIVE_ORDER, description="Tip derivatives")
     t.internal("slope_ders", shape=1 + OUTPUT_DERIVATIVE_ORDER, description="Tip slope derivatives")
     return t
+
+
+NO_JUMP = ("A change is refused (fmi2Error, fmi3Discard, logger message) once the scripted move has started "
+           "(t >= t_start) and while the motion block drives the outputs, so that no change makes the outputs jump; "
+           "before t_start it takes effect.")
+MOTION_OUTPUTS = ("moving", "move", "refused")
+
+
+def _motion_variables(t: ModelTable, ladder, rest: float) -> None:
+    lo, hi = ladder.stroke
+    t.input("target", rest, unit="m", display_unit="mm",
+            description=f"Commanded position: a new value starts a rest-to-rest move from the current position at "
+                        f"the next communication point (Co-Simulation) or evaluation (Model Exchange) once the axis "
+                        f"is at rest (the scripted move included); a value that changes during a move is "
+                        f"remembered, the latest wins. A value outside the stroke [{lo!r}, {hi!r}] m, or whose move "
+                        f"would leave it, is refused for that move (counted in refused) and the axis stays")
+    t.output("moving", type="Boolean", description="A move (the scripted one or one on command) is in progress")
+    t.output("move", type="Integer", description="Index of the move in progress, else of the last one (1: the "
+                                                 "scripted move if it goes anywhere)")
+    t.output("refused", type="Integer", description="Targets refused so far (outside the stroke)")
+
+
+def _motion_internals(t: ModelTable) -> None:
+    """The block's state (part of an FMU state, never a cache) and the parameters the outputs are made with."""
+    for name, what in (("run_on", "1 after initialization: the no-jump rule applies"),
+                       ("mv_engaged", "1: the motion block drives the outputs (the scripted move is over)"),
+                       ("mv_moving", "1: a move on command is in progress"), ("mv_rung", "its design"),
+                       ("mv_has_pending", "1: a target waits for the end of the move"),
+                       ("mv_count", "moves on command started")):
+        t.internal(name, ctype="int", description=what)
+    for name, what in (("run_T", "T"), ("run_s", "s"), ("run_t_start", "t_start"), ("run_p_end", "p_end")):
+        t.internal(name, description=f"{what} the outputs are made with")
+    for name, what in (("mv_t0", "start time of the move"), ("mv_from", "its start position"),
+                       ("mv_dist", "its distance"), ("mv_pos", "the rest position"),
+                       ("mv_last", "the last target read"), ("mv_pending", "the remembered target")):
+        t.internal(name, description=what)
+
+
+def ladder_rows(ladder) -> list[tuple[str, str]]:
+    """What the motion block was checked against: the limits, the robustness, and per rung the design and the
+    margin of every limit (peak / limit of the design at its distance; a shorter move scales every peak down)."""
+    rows = [("motion block: limits", repr(ladder.limits.as_mapping())),
+            ("motion block: robustness", repr(ladder.robust) if ladder.robust is not None else "none"),
+            ("motion block: stroke", f"[{ladder.stroke[0]!r}, {ladder.stroke[1]!r}] m")]
+    for k, des in enumerate(ladder.designs):
+        margins = ", ".join(f"{r.name} {r.peak:.6g} of {r.limit:.6g}" for r in des.report.rows
+                            if not isinstance(r.limit, tuple))
+        rows.append((f"rung {k + 1}: D <= {des.distance:.6g} m",
+                     f"{des.family}, T = {des.T:.6g} s, {'OK' if des.report.ok else 'VIOLATED'}: {margins}"))
+    return rows
+
+
+def _doubles(values) -> str:
+    return ", ".join(repr(float(v)) for v in np.ravel(values))
+
+
+def motion_header(ladder, end_rest: bool) -> str:
+    """motion_data.h: the ladder's designs as checked Chebyshev tables of U = signal / D (motion.c)."""
+    lines = [f"/* {MOTION_HEADER}: the motion block's designs, generated by fmu_planner.fmu. Do not edit. */",
+             "#ifndef MOTION_DATA_H", "#define MOTION_DATA_H", f"#define MOTION_END_REST {int(end_rest)}"]
+    if ladder is None:
+        return "\n".join(lines + ["#define MOTION_RUNGS 0", "#endif", ""])
+    from ..superposition import DEGREE
+
+    lo, hi = ladder.stroke
+    lines += [f"#define MOTION_RUNGS {len(ladder.designs)}", f"#define MOTION_DEGREE {DEGREE + 1}",
+              f"#define MOTION_STROKE_MIN {lo!r}", f"#define MOTION_STROKE_MAX {hi!r}",
+              f"static const double MOTION_REST[MOTION_SIGNALS] = {{{_doubles(ladder.designs[0].rest)}}};"]
+    rows = []
+    for k, des in enumerate(ladder.designs):
+        table = motion_table(des)
+        n = table.starts.size
+        coef = np.transpose(table.coef, (2, 1, 0)) / des.distance  # [piece][degree][signal] of U
+        lines += [f"/* rung {k}: {des.family}, D = {des.distance!r} m, T = {des.T!r} s */",
+                  f"static const double RUNG{k}_STARTS[{n}] = {{{_doubles(table.starts)}}};",
+                  f"static const double RUNG{k}_WIDTHS[{n}] = {{{_doubles(table.widths)}}};",
+                  f"static const double RUNG{k}_COEF[{coef.size}] = {{{_doubles(coef)}}};"]
+        rows.append(f"    {{{des.distance!r}, {des.T!r}, {des.excursion[0]!r}, {des.excursion[1]!r}, {n}, "
+                    f"RUNG{k}_STARTS, RUNG{k}_WIDTHS, RUNG{k}_COEF}},")
+    lines += ["static const MotionRung MOTION_LADDER[MOTION_RUNGS] = {", *rows, "};", "#endif", ""]
+    return "\n".join(lines)
+
+
+#: the tolerances a design's table is tried at, relative to each signal's largest value (the direct series of a
+#: shaped plan, a sum of ~60 steps, is itself noisy at ~5e-13 in f^(5) in places)
+MOTION_TABLE_RTOLS = (5e-13, 1e-12, 2e-12)
+
+
+def motion_table(des):
+    """The design's checked table (superposition.StepTable); refused if a piece would need the direct series
+    at every tolerance tried (the FMU has no direct evaluation for designs)."""
+    from ..moves import signal_terms
+    from ..superposition import StepTable
+
+    table = des.__dict__.get("_table")
+    for rtol in MOTION_TABLE_RTOLS if table is None else ():
+        table = StepTable(des.plan, signal_terms(des.plan), rtol=rtol, pieces=16, max_splits=8)
+        if not table.direct.any():
+            des.__dict__["_table"] = table
+            break
+    else:
+        if table is None or table.direct.any():
+            raise PlanError(f"the design for distance = {des.distance!r} m: its table does not reach "
+                            f"{MOTION_TABLE_RTOLS[-1]} of each signal everywhere")
+    return table
 
 
 def plan_header(plan: MotionPlan, box: ParameterBox | None = None) -> str:
@@ -300,7 +414,7 @@ def plan_header(plan: MotionPlan, box: ParameterBox | None = None) -> str:
     return "\n".join(lines)
 
 
-def planner_documentation(plan: MotionPlan, box: ParameterBox | None = None) -> Documentation:
+def planner_documentation(plan: MotionPlan, box: ParameterBox | None = None, ladder=None) -> Documentation:
     """documentation/index.html of the planner FMU: the plan it carries and a plot from the Python planner."""
     tr = plan.transfer
     box = box or parameter_box(plan)
@@ -312,9 +426,8 @@ def planner_documentation(plan: MotionPlan, box: ParameterBox | None = None) -> 
                ("series truncation", f"{plan.truncation:.3g}"),
                ("max |f|, |f'|, |f''|", f"{summary['max_abs_f']:.6g} m, {summary['max_abs_f_dot']:.6g} m/s, "
                                         f"{summary['max_abs_f_ddot']:.6g} m/s2")]
-    limits = getattr(tr, "limits", None)
-    if limits:
-        carries.append(("limits", repr(limits)))
+    if ladder is not None:
+        carries += ladder_rows(ladder)
     return Documentation(
         summary=__doc__.split("\n\n")[0] + "\n\n" + "The cart position f(t) and its derivatives are the "
                 "outputs to connect to a plant's inputs (a drive's set point); the tip outputs are what the "
@@ -329,23 +442,46 @@ def planner_documentation(plan: MotionPlan, box: ParameterBox | None = None) -> 
 
 
 def build_planner_fmu(plan: MotionPlan, out_path: str | os.PathLike, fmi_version: int = 2, *,
-                      platforms=None) -> Path:
-    """Build, package and check the planner FMU of an existing plan (platforms: see fmukit.build_fmu)."""
+                      platforms=None, ladder=None) -> Path:
+    """Build, package and check the planner FMU of an existing plan (platforms: see fmukit.build_fmu); with a
+    ladder (fmu_planner.moves.build_ladder) the motion block too."""
     with tempfile.TemporaryDirectory(prefix="planner-fmu-") as tmp:
-        header = Path(tmp, PLAN_HEADER)
+        header, motion = Path(tmp, PLAN_HEADER), Path(tmp, MOTION_HEADER)
         box = parameter_box(plan)
         header.write_text(plan_header(plan, box))
-        return build_fmu(planner_table(plan, fmi_version, box), [*(C_DIR / f for f in MODEL_FILES), header],
+        motion.write_text(motion_header(ladder, _rest(plan.transfer.pT)))
+        return build_fmu(planner_table(plan, fmi_version, box, ladder),
+                         [*(C_DIR / f for f in MODEL_FILES), header, motion],
                          out_path, fmi_version, platforms=platforms,
-                         documentation=planner_documentation(plan, box), icon="planner")
+                         documentation=planner_documentation(plan, box, ladder), icon="planner")
+
+
+def motion_ladder(beam: Beam, transfer: Transfer, limits=None, robust=None):
+    """The ladder of the motion block, or None: it needs a limit on the motion (velocity, acceleration,
+    jerk, ...) and a rest-to-rest transfer. The stroke: [limits] position, else the transfer's span."""
+    from ..moves import build_ladder, kinematic
+
+    if not limits or not kinematic(limits) or not (_rest(transfer.p0) and _rest(transfer.pT)):
+        return None
+    a, b = transfer.p0.value, transfer.pT.value
+    stroke = limits.position or (min(a, b), max(a, b))
+    key = (repr(beam), repr(limits), stroke, repr(robust))
+    if key not in _LADDERS:
+        _LADDERS[key] = build_ladder(beam, limits, stroke, robust)
+    return _LADDERS[key]
+
+
+_LADDERS: dict[tuple, object] = {}
 
 
 def export_planner_fmu(out_path: str | os.PathLike, beam: Beam, transfer: Transfer, fmi_version: int = 2, *,
-                       platforms=None) -> Path:
+                       platforms=None, limits=None, robust=None) -> Path:
     """Plan the transfer and export it as a planner FMU (FMI 2: CS + ME, FMI 3: CS); returns its path.
 
     (beam, transfer) as from fmu_planner.planner.problem(n) or load_config(path); platforms: None for
-    every platform of the standard, "host" for this machine only, or a list (fmukit.platforms).
+    every platform of the standard, "host" for this machine only, or a list (fmukit.platforms). limits
+    (fmu_planner.limits.Limits) and robust (fmu_planner.robust.Robust): the motion block's designs
+    (:func:`motion_ladder`).
     """
     if fmi_version not in (2, 3):
         raise InputError(f"fmi_version = {fmi_version!r}: must be 2 or 3")
@@ -359,4 +495,5 @@ def export_planner_fmu(out_path: str | os.PathLike, beam: Beam, transfer: Transf
         if isinstance(source, Constant) and not POSITION_RANGE[0] <= source.value <= POSITION_RANGE[1]:
             raise PlanError(f"transfer.{name} = {source.value!r}: the planner FMU needs a position in "
                             f"[{POSITION_RANGE[0]:g}, {POSITION_RANGE[1]:g}] m")
-    return build_planner_fmu(make_plan(beam, transfer), out_path, fmi_version, platforms=platforms)
+    ladder = motion_ladder(beam, transfer, limits, robust)
+    return build_planner_fmu(make_plan(beam, transfer), out_path, fmi_version, platforms=platforms, ladder=ladder)

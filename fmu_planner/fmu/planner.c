@@ -32,6 +32,7 @@
 
 #include "fmu_model.h"
 #include "gevrey.h"
+#include "motion.h"
 
 typedef struct {
     double mantissa;  /* c = mantissa * 2^exponent: c_l T^-2l cannot under- or overflow early */
@@ -53,6 +54,7 @@ typedef struct {
 #define N_TIP_DERS (1 + FMU_MAX_OUTPUT_DERIVATIVE_ORDER)
 /* the signals, in this order: f^(0..N_F_DERS-1), tip^(0..), tip slope^(0..) */
 #define N_SIGNALS (N_F_DERS + 2 * N_TIP_DERS)
+typedef char motion_signals_match[N_SIGNALS == MOTION_SIGNALS ? 1 : -1];
 #define N_CHECK_POINTS 121    /* uniform part of the convergence check's points */
 #define CONVERGENCE_TOL 1e-3  /* estimated remainder / max|f| that counts as not converged */
 #define CAPACITY ((int)(sizeof ((ModelData *)0)->step_ends / sizeof(double)))
@@ -500,6 +502,7 @@ bool model_check(const ModelData *m, char *msg) {
                  PLAN_T_MAX);
         return false;
     }
+    if (!motion_check(m, msg)) return false;
     /* checked before for these values (the verdict is kept with the table, computed, never restored) */
     if (m->tab_converged && m->tab_n != 0 && m->tab_T == m->T && m->tab_s == m->s &&
         m->tab_p_start == p_start_of(m) && m->tab_p_end == p_end_of(m))
@@ -533,6 +536,7 @@ bool model_check(const ModelData *m, char *msg) {
 
 bool model_initialize(ModelData *m, char *msg) {
     m->N = PLAN_N;
+    motion_initialize(m);
     if (!refresh(m)) {
         snprintf(msg, FMU_MSG_SIZE, "s = %.17g: needs more than %d quadrature panels", m->s, CAPACITY);
         return false;
@@ -541,7 +545,7 @@ bool model_initialize(ModelData *m, char *msg) {
 }
 
 bool model_do_step(ModelData *m, double h, char *msg) {
-    (void)m;
+    motion_process(m);  /* a communication point: moves on command start here */
     (void)h;
     (void)msg;
     return true;
@@ -550,11 +554,14 @@ bool model_do_step(ModelData *m, double h, char *msg) {
 void model_update_outputs(ModelData *m) {
     double out[N_SIGNALS];
     const double tau = scaled_time(m, m->time);
+    motion_process(m);
     if (!refresh(m)) {  /* cannot happen: model_check accepted this s */
         m->f = m->f_dot = m->f_ddot = m->tip = m->tip_slope = NAN;
         return;
     }
-    if (m->tab_n > 0) {
+    if (motion_signals(m, out)) {
+        /* the motion block drives the outputs after the scripted move */
+    } else if (m->tab_n > 0) {
         table_signals(m, tau, out);
     } else {
         double P[N_ORDERS];
@@ -583,7 +590,8 @@ bool model_output_derivative(const ModelData *m, unsigned int vr, int order, dou
     default: return false;
     }
     /* the derivatives of the outputs as they are: constant where they are held */
-    *value = local >= 0.0 && local < m->T ? d : 0.0;
+    if (m->mv_engaged) *value = m->mv_moving ? d : 0.0;
+    else *value = local >= 0.0 && local < m->T ? d : 0.0;
     return true;
 }
 

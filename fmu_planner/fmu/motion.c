@@ -1,0 +1,207 @@
+/* The motion block of the planner FMU (see motion.h and fmu_planner/moves.py, the Python reference).
+ *
+ * A move from a to a + d with the design of rung k (a plan from 0 to D_k >= |d|, within every baked-in
+ * limit) is q(t) = a q_rest + d U_k(t - t0): every signal is linear in the flat output, so the peaks of
+ * every limited quantity are |d| / D_k of the design's. U_k is a piecewise Chebyshev table made at
+ * export from the design's direct series and checked against it (superposition.StepTable), so starting
+ * a move is a search of the ladder and a step one Clenshaw sum per signal.
+ *
+ * Rules at each processing instant (every evaluation and the start of every step):
+ * 1. a move whose time is up ends; 2. at rest, the remembered target starts now; 3. a target that
+ * differs from the last one read is checked (inside the stroke, its excursion too): refused and counted,
+ * or started now at rest, or remembered during a move (the latest wins). Every design starts and ends
+ * with all derivatives zero, so f, f', f'' and the tip are continuous at every boundary. */
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "motion.h"
+
+typedef struct {
+    double distance, T;    /* the design's distance D_k and duration */
+    double e_lo, e_hi;     /* min and max of f / D_k over the move: the excursion beyond the ends */
+    int n;                 /* pieces of the table */
+    const double *starts, *widths, *coef;  /* coef[piece][degree][signal] */
+} MotionRung;
+
+#include "motion_data.h"
+
+#if MOTION_RUNGS > 0
+/* The first rung whose distance covers |d| (the ladder's T grows with the distance). */
+static int rung_of(double d) {
+    const double a = fabs(d);
+    for (int k = 0; k < MOTION_RUNGS; k++)
+        if (a <= MOTION_LADDER[k].distance * (1.0 + 1e-12)) return k;
+    return MOTION_RUNGS - 1;
+}
+
+/* U of a rung at local time x in [0, T): the piece's Chebyshev sum for every signal (Clenshaw). */
+static void rung_signals(const MotionRung *r, double x, double out[MOTION_SIGNALS]) {
+    int lo = 0, hi = r->n - 1;
+    double b1[MOTION_SIGNALS] = {0.0}, b2[MOTION_SIGNALS] = {0.0}, u, u2;
+    const double *c;
+    while (lo < hi) {  /* the last piece starting at or before x */
+        const int mid = (lo + hi + 1) / 2;
+        if (r->starts[mid] <= x) lo = mid;
+        else hi = mid - 1;
+    }
+    u = 2.0 * (x - r->starts[lo]) / r->widths[lo] - 1.0;
+    u2 = 2.0 * u;
+    c = r->coef + (size_t)lo * MOTION_DEGREE * MOTION_SIGNALS;
+    for (int k = MOTION_DEGREE - 1; k > 0; k--)
+        for (int q = 0; q < MOTION_SIGNALS; q++) {
+            const double t = c[k * MOTION_SIGNALS + q] + u2 * b1[q] - b2[q];
+            b2[q] = b1[q];
+            b1[q] = t;
+        }
+    for (int q = 0; q < MOTION_SIGNALS; q++) out[q] = c[q] + u * b1[q] - b2[q];
+}
+#endif
+
+/* The scripted move (the parameters): void when it goes nowhere; the block takes over after it. */
+static bool scripted_void(const ModelData *m) {
+#if MOTION_RUNGS > 0
+    return m->p_end == m->p_start;
+#else
+    (void)m;
+    return false;
+#endif
+}
+
+#if MOTION_RUNGS > 0
+static double scripted_end(const ModelData *m) {
+    return m->t_start + (scripted_void(m) ? 0.0 : m->T);
+}
+#endif
+
+void motion_initialize(ModelData *m) {
+    m->run_on = 1;
+    m->run_T = m->T;
+    m->run_s = m->s;
+    m->run_t_start = m->t_start;
+#if MOTION_END_REST
+    m->run_p_end = m->p_end;
+#endif
+    m->mv_engaged = m->mv_moving = m->mv_has_pending = m->mv_count = 0;
+#if MOTION_RUNGS > 0
+    m->mv_last = m->target;
+    m->move = 0;
+    m->moving = false;
+    m->refused = 0;
+#endif
+}
+
+#if MOTION_RUNGS > 0
+/* Why a target cannot be moved to from `from`, or NULL. */
+static const char *refusal(double target, double from) {
+    const MotionRung *r;
+    double d, a, b;
+    if (!isfinite(target)) return "not finite";
+    if (!(target >= MOTION_STROKE_MIN && target <= MOTION_STROKE_MAX)) return "outside the stroke";
+    d = target - from;
+    r = &MOTION_LADDER[rung_of(d)];
+    a = from + d * r->e_lo;
+    b = from + d * r->e_hi;
+    if (fmin(a, b) < MOTION_STROKE_MIN || fmax(a, b) > MOTION_STROKE_MAX) return "its move leaves the stroke";
+    return NULL;
+}
+
+static void start_move(ModelData *m, double target) {
+    const double d = target - m->mv_pos;
+    if (d == 0.0) return;
+    m->mv_moving = 1;
+    m->mv_t0 = m->time;
+    m->mv_from = m->mv_pos;
+    m->mv_dist = d;
+    m->mv_rung = rung_of(d);
+    m->mv_count++;
+}
+
+static void read_target(ModelData *m) {
+    const double from = !m->mv_engaged ? m->p_end : m->mv_moving ? m->mv_from + m->mv_dist : m->mv_pos;
+    if (m->target == m->mv_last) return;
+    m->mv_last = m->target;
+    if (refusal(m->target, from)) {
+        m->refused++;
+    } else if (m->mv_engaged && !m->mv_moving) {
+        start_move(m, m->target);
+    } else {
+        m->mv_pending = m->target;
+        m->mv_has_pending = 1;
+    }
+}
+#endif
+
+void motion_process(ModelData *m) {
+    /* the parameters the outputs are now made with (model_check refused any change that would jump) */
+    m->run_T = m->T;
+    m->run_s = m->s;
+    m->run_t_start = m->t_start;
+#if MOTION_END_REST
+    m->run_p_end = m->p_end;
+#endif
+#if MOTION_RUNGS > 0
+    if (!m->mv_engaged && m->time >= scripted_end(m)) {
+        m->mv_engaged = 1;
+        m->mv_pos = m->p_end;
+    }
+    if (m->mv_engaged) {
+        if (m->mv_moving && m->time - m->mv_t0 >= MOTION_LADDER[m->mv_rung].T) {
+            m->mv_pos = m->mv_from + m->mv_dist;
+            m->mv_moving = 0;
+        }
+        if (!m->mv_moving && m->mv_has_pending) {
+            m->mv_has_pending = 0;
+            start_move(m, m->mv_pending);
+        }
+    }
+    read_target(m);
+    m->move = m->mv_count + (scripted_void(m) || m->time < m->t_start ? 0 : 1);
+    m->moving = motion_moving(m);
+#endif
+}
+
+bool motion_signals(const ModelData *m, double out[MOTION_SIGNALS]) {
+#if MOTION_RUNGS > 0
+    if (!m->mv_engaged) return false;
+    if (!m->mv_moving) {
+        for (int q = 0; q < MOTION_SIGNALS; q++) out[q] = m->mv_pos * MOTION_REST[q];
+    } else {
+        const MotionRung *r = &MOTION_LADDER[m->mv_rung];
+        double u[MOTION_SIGNALS];
+        rung_signals(r, fmin(fmax(m->time - m->mv_t0, 0.0), r->T), u);
+        for (int q = 0; q < MOTION_SIGNALS; q++) out[q] = m->mv_from * MOTION_REST[q] + m->mv_dist * u[q];
+    }
+    return true;
+#else
+    (void)m;
+    (void)out;
+    return false;
+#endif
+}
+
+bool motion_moving(const ModelData *m) {
+    if (m->mv_engaged) return m->mv_moving != 0;
+    return !scripted_void(m) && m->time >= m->t_start && m->time < m->t_start + m->T;
+}
+
+bool motion_check(const ModelData *m, char *msg) {
+    char a[FMU_NUMBER_SIZE], b[FMU_NUMBER_SIZE];
+    bool changed = m->T != m->run_T || m->s != m->run_s || m->t_start != m->run_t_start;
+#if MOTION_END_REST
+    changed = changed || m->p_end != m->run_p_end;
+#endif
+    if (!m->run_on || !changed) return true;
+    if (m->time >= m->run_t_start || m->mv_engaged) {
+        snprintf(msg, FMU_MSG_SIZE, "t = %s: the scripted move (T, s, t_start, p_end) started at t_start = %s and "
+                 "cannot change any more (its outputs would jump); command further moves with the input target",
+                 fmu_number(a, m->time), fmu_number(b, m->run_t_start));
+        return false;
+    }
+    if (m->t_start < m->time) {
+        snprintf(msg, FMU_MSG_SIZE, "t_start = %s: before the current time t = %s (the move would start in the "
+                 "past and the outputs jump)", fmu_number(a, m->t_start), fmu_number(b, m->time));
+        return false;
+    }
+    return true;
+}

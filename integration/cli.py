@@ -172,19 +172,15 @@ def _platforms_label(args) -> str:
 
 
 def cmd_export_planner(args, progress) -> int:
-    from flatbeam.fmu_planner.fmu import export_planner_fmu
-
     out = writable_path(args.out, "OUT")
     _check_cross_check(args)
     beam, transfer = _plan_inputs(args)
-    progress("limits and --fastest")
-    transfer = _fastest_transfer(args, beam, transfer)
-    progress(f"plan and build the planner FMU (FMI {args.fmi}, platforms: {_platforms_label(args)})")
-    path = export_planner_fmu(out, beam, transfer, fmi_version=args.fmi, platforms=args.platforms)
-    progress.close()
-    print(f"wrote {path} (planner, FMI {args.fmi}, validated with fmpy)")
-    _cross_check(args, beam, transfer, progress, planner_fmu=path)
-    return 0
+    from flatbeam.integration import export_planner  # issue 23: every plan, limits checked, the motion block
+
+    status = export_planner.export(args, beam, transfer, out, progress)
+    if status == 0:
+        _cross_check(args, beam, transfer, progress, planner_fmu=out)
+    return status
 
 
 def _check_modal_options(args, n: int) -> None:
@@ -393,7 +389,9 @@ def build_parser() -> argparse.ArgumentParser:
     _source(q)
     q.add_argument("--fmi", type=int, choices=(2, 3), default=2, help="FMI version (default 2: CS + ME)")
     _platform_options(q)
-    plan_limits.add_fastest_options(q)
+    from flatbeam.integration import export_planner
+
+    export_planner.add_options(q)
     q.set_defaults(func=cmd_export_planner)
 
     q = _sub(kinds, "plant-fmu", "the finite-difference plant as a self-contained C FMU (input f, FMI CS)",

@@ -288,3 +288,62 @@ def test_no_parameter_change_jumps(fmus, tmp_path, name, value):
         assert abs(f_now - f_prev) < 0.01 * 0.6  # one step of the unchanged plan
         inst.terminate()
         inst.freeInstance()
+
+
+CONFIG = """[limits]
+position = [-0.05, 0.45]
+velocity = 0.578141
+acceleration = 2.51921
+jerk = 29.0675
+"""
+
+
+def _cs_signals(fmu, folder, t_end, h=H):
+    inst = slave2(fmu, folder)
+    vr = inst.vr
+    initialized(inst)
+    t, times, rows = 0.0, [0.0], [_outputs(inst, vr)]
+    while t < t_end - 0.5 * h:
+        inst.doStep(t, h)
+        t += h
+        times.append(t)
+        rows.append(_outputs(inst, vr))
+    inst.terminate()
+    inst.freeInstance()
+    return np.array(times), np.array(rows)
+
+
+@pytest.mark.parametrize("robust", ["", "[robust]\nm = 0.1\n"])
+def test_export_fastest_delivers_the_plan_fastest_prints(tmp_path, capsys, robust):
+    """`export planner-fmu --fastest` carries the shaped (or robust) plan of `plan --fastest --family shaped`:
+    f, f', f'', tip and tip slope within 1e-12 of each signal's largest value."""
+    from flatbeam.fmu_planner.limits import load_limits
+    from flatbeam.fmu_planner.robust import load_robust, robust_frequencies
+    from flatbeam.fmu_planner.shaped import default_width, shaped_fastest
+    from flatbeam.integration.cli import main
+
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(CONFIG + robust)
+    out = tmp_path / "p.fmu"
+    assert main(["export", "planner-fmu", str(out), "--config", str(cfg), "--fastest", "--platforms", "host"]) == 0
+    beam, tr = problem(2)
+    limits, spec = load_limits(cfg), load_robust(cfg)
+    freqs = robust_frequencies(beam, spec) if spec is not None else ()
+    plan = shaped_fastest(beam, 0.4, 0.0, limits, s_values=(1.9,), w_values=(default_width(limits, -0.4),),
+                          robust_frequencies=freqs).plan
+    times, rows = _cs_signals(out, tmp_path / "x", plan.T + 0.3)
+    sig = plan.signals(times)
+    for j, name in enumerate(OUT):
+        want = getattr(sig, name)
+        scale = np.abs(want).max() or 1.0
+        assert np.abs(rows[:, j] - want).max() <= TOL * scale, name
+
+
+def test_export_of_a_violated_limit_is_refused(tmp_path, capsys):
+    from flatbeam.integration.cli import main
+
+    cfg = tmp_path / "l.toml"
+    cfg.write_text("[limits]\nvelocity = 1e-9\n")
+    out = tmp_path / "p.fmu"
+    assert main(["export", "planner-fmu", str(out), "--config", str(cfg), "--platforms", "host"]) == 3
+    assert "VIOLATED" in capsys.readouterr().out and not out.exists()

@@ -82,7 +82,7 @@ void motion_initialize(ModelData *m) {
 #if MOTION_END_REST
     m->run_p_end = m->p_end;
 #endif
-    m->mv_engaged = m->mv_moving = m->mv_has_pending = m->mv_count = 0;
+    m->mv_engaged = m->mv_moving = m->mv_has_pending = m->mv_count = m->mv_scheduled = 0;
 #if MOTION_RUNGS > 0
     m->mv_last = m->target;
     m->move = 0;
@@ -123,11 +123,32 @@ static void read_target(ModelData *m) {
     m->mv_last = m->target;
     if (refusal(m->target, from)) {
         m->refused++;
-    } else if (m->mv_engaged && !m->mv_moving) {
+    } else if (m->mv_engaged && !m->mv_moving && !m->mv_scheduled) {
         start_move(m, m->target);
     } else {
         m->mv_pending = m->target;
         m->mv_has_pending = 1;
+    }
+}
+#endif
+
+#if MOTION_RUNGS > 0
+/* The scripted move as a baked-in design (MOTION_SCRIPTED >= 0: a shaped or robust plan): the block drives the
+ * outputs from the start, at rest at p_start, and makes the scripted move with that rung at t_start. */
+static void scripted_by_rung(ModelData *m) {
+    if (MOTION_SCRIPTED < 0) return;
+    if (!m->mv_engaged) {
+        m->mv_engaged = 1;
+        m->mv_pos = m->p_start;
+        m->mv_scheduled = m->p_end != m->p_start;
+    }
+    if (m->mv_scheduled && !m->mv_moving && m->time >= m->t_start) {
+        m->mv_scheduled = 0;
+        start_move(m, m->p_end);
+        /* the exported plan itself, unless p_end was retuned beyond its distance (then the ladder's rung) */
+        if (fabs(m->mv_dist) <= MOTION_LADDER[MOTION_SCRIPTED].distance) m->mv_rung = MOTION_SCRIPTED;
+        m->mv_t0 = m->t_start;
+        m->mv_count--;  /* counted as the scripted move */
     }
 }
 #endif
@@ -141,6 +162,7 @@ void motion_process(ModelData *m) {
     m->run_p_end = m->p_end;
 #endif
 #if MOTION_RUNGS > 0
+    scripted_by_rung(m);
     if (!m->mv_engaged && m->time >= scripted_end(m)) {
         m->mv_engaged = 1;
         m->mv_pos = m->p_end;
@@ -150,7 +172,7 @@ void motion_process(ModelData *m) {
             m->mv_pos = m->mv_from + m->mv_dist;
             m->mv_moving = 0;
         }
-        if (!m->mv_moving && m->mv_has_pending) {
+        if (!m->mv_moving && m->mv_has_pending && !m->mv_scheduled) {
             m->mv_has_pending = 0;
             start_move(m, m->mv_pending);
         }
@@ -192,7 +214,7 @@ bool motion_check(const ModelData *m, char *msg) {
     changed = changed || m->p_end != m->run_p_end;
 #endif
     if (!m->run_on || !changed) return true;
-    if (m->time >= m->run_t_start || m->mv_engaged) {
+    if (m->time >= m->run_t_start) {
         snprintf(msg, FMU_MSG_SIZE, "t = %s: the scripted move (T, s, t_start, p_end) started at t_start = %s and "
                  "cannot change any more (its outputs would jump); command further moves with the input target",
                  fmu_number(a, m->time), fmu_number(b, m->run_t_start));

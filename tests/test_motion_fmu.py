@@ -3,11 +3,16 @@ designs baked in at export, against the Python move-sequence planner (fmu_planne
 plant; and the no-jump rule for the scripted move's parameters."""
 from __future__ import annotations
 
+import json
 import math
+import re
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
-from fmi_harness import discarded, initialized, rejected, slave2, slave3  # tests/ is on sys.path (conftest)
+from fmi_harness import checker, discarded, initialized, rejected, slave2, slave3  # tests/ is on sys.path (conftest)
 from fmpy.validation import validate_fmu
 
 from flatbeam.fmu_planner.fmu.export import export_planner_fmu, motion_ladder
@@ -347,3 +352,61 @@ def test_export_of_a_violated_limit_is_refused(tmp_path, capsys):
     out = tmp_path / "p.fmu"
     assert main(["export", "planner-fmu", str(out), "--config", str(cfg), "--platforms", "host"]) == 3
     assert "VIOLATED" in capsys.readouterr().out and not out.exists()
+
+
+@pytest.mark.parametrize("fmi, interface", [(2, "cs"), (2, "me"), (3, "cs")])
+def test_the_fuzzer_finds_nothing(fmus, fmi, interface):
+    """tests/fmi_fuzz.py on the motion block (random sequences with the target input, NaN/Inf, bound rounds)."""
+    fuzzer = Path(__file__).with_name("fmi_fuzz.py")
+    run = subprocess.run([sys.executable, str(fuzzer), str(fmus[fmi]), "--interface", interface, "--sequences", "300",
+                          "--seed", "5"], capture_output=True, text=True, timeout=900)
+    assert run.returncode == 0, run.stderr[-3000:]
+    result = json.loads(run.stdout.strip().splitlines()[-1])
+    assert result["violations"] == [] and result["counts"]["sequences"] == 300, result
+
+
+def test_fmi_compliance_checker_reports_nothing(fmus, tmp_path):
+    exe = checker("fmuCheck")
+    run = subprocess.run([exe, "-l", "3", "-s", "14", "-o", str(tmp_path / "out.csv"), "-t", str(tmp_path),
+                          str(fmus[2])], capture_output=True, text=True, timeout=300)
+    report = run.stdout + run.stderr
+    assert run.returncode == 0, report[-3000:]
+    assert re.search(r"FMU reported:\s+0 warning\(s\) and error\(s\)", report), report[-3000:]
+    assert re.search(r"Checker reported:\s+0 Warning\(s\)\s+0 Error\(s\)", report), report[-3000:]
+
+
+def test_libcosim_runs_the_command_signal(fmus, ladder):
+    pytest.importorskip("libcosimpy", reason="libcosimpy is not installed: pip install libcosimpy")
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimManipulator import CosimManipulator
+    from libcosimpy.CosimObserver import CosimObserver
+    from libcosimpy.CosimSlave import CosimLocalSlave
+
+    log_output_level(CosimLogLevel.FATAL)
+    step = 10_000_000  # ns: 10 ms
+    execution = CosimExecution.from_step_size(step_size=step)
+    index = execution.add_local_slave(CosimLocalSlave(fmu_path=str(fmus[2]), instance_name="planner"))
+    vr = {v.name.decode(): v.reference for v in execution.slave_variables(index)}
+    manipulator = CosimManipulator.create_override()
+    execution.add_manipulator(manipulator=manipulator)
+    observer = CosimObserver.create_last_value()
+    execution.add_observer(observer)
+    n = round(T_END / 0.01)
+    times, rows = [0.0], []
+    for i in range(n):
+        t = i * 0.01
+        manipulator.slave_real_values(index, [vr["target"]], [command(t)])
+        assert execution.step()
+        times.append((i + 1) * step * 1e-9)
+        rows.append(observer.last_real_values(index, [vr[name] for name in OUT]))
+    times = np.array(times)
+    seq = MoveSequence(ladder, position=0.0, target=0.0)
+    after = times[1:] >= T_SCRIPTED
+    start = int(np.argmax(times >= T_SCRIPTED))
+    ref = seq.cosimulate(times[start:], [command(x) for x in times[start:]])
+    want = _signal_columns(ref)[1:, :5]
+    got = np.array(rows)[after][-len(want):]
+    scale = np.abs(want).max(axis=0)
+    scale[scale == 0] = 1.0
+    assert len(seq.moves) >= 5 and (np.abs(got - want).max(axis=0) / scale).max() <= TOL

@@ -410,3 +410,29 @@ def test_libcosim_runs_the_command_signal(fmus, ladder):
     scale = np.abs(want).max(axis=0)
     scale[scale == 0] = 1.0
     assert len(seq.moves) >= 5 and (np.abs(got - want).max(axis=0) / scale).max() <= TOL
+
+
+def test_the_fmu_says_what_it_was_checked_against(fmus, ladder, tmp_path):
+    import zipfile
+
+    from fmpy import read_model_description
+
+    md = read_model_description(str(fmus[2]))
+    assert "checked against the limits velocity 0.578141, acceleration 2.51921, jerk 29.0674" in md.description
+    assert md.description.rstrip(")").count("OK") >= 1
+    with zipfile.ZipFile(fmus[2]) as zf:
+        html = zf.read("documentation/index.html").decode()
+    assert "motion block: limits" in html and f"rung {len(ladder.designs)}:" in html
+    inst = slave2(fmus[2], tmp_path)
+    vr = inst.vr
+    initialized(inst)
+    k = len(ladder.designs)
+    assert inst.getInteger([vr["motion.verdict"]]) == [1]
+    assert _get(inst, [vr["motion.stroke_min"], vr["motion.stroke_max"]]) == list(LIMITS.position)
+    assert _get(inst, [vr[f"motion.duration[{i + 1}]"] for i in range(k)]) == [d.T for d in ladder.designs]
+    for name in ("velocity", "acceleration", "jerk"):
+        limit = _get(inst, [vr[f"limit.{name}"]])[0]
+        assert limit == getattr(LIMITS, name)
+        assert max(_get(inst, [vr[f"peak.{name}[{i + 1}]"] for i in range(k)])) <= limit
+    inst.terminate()
+    inst.freeInstance()

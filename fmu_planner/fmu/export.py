@@ -15,7 +15,10 @@ e.g. Problem 1's start). Tunable parameters (start values from the transfer):
 - ``p_start`` / ``p_end`` rest positions of a start / end that is a rest
   state; a non-rest start or end is baked in as built and has no parameter.
 
-A change between steps takes effect at once: the outputs jump to the new plan.
+A change of T, s, t_start or p_end takes effect before t_start and is refused (logger message) once the scripted
+move has started, so that no change makes the outputs jump; p_start is fixed. With a ladder of designs
+(fmu_planner.moves, :func:`motion_ladder`) the FMU also has the motion block (motion.c): moves on command from
+the input ``target``.
 Every change is checked in C: the box, and (a safety net, it cannot fail inside the box) a series
 that has clearly not converged (estimated remainder after N above 1e-3 of max|f|, sampled on a
 coarse grid and at the level sets of the Gevrey exponent) or that overflows is rejected with a
@@ -199,7 +202,7 @@ def planner_table(plan: MotionPlan, fmi_version: int = 2, box: ParameterBox | No
     start_rest, end_rest = _rest(tr.p0), _rest(tr.pT)
     t = ModelTable(MODEL_IDENTIFIER,
                    description="Flatness-based motion plan of a moving beam with tip mass: cart "
-                               "trajectory f(t) and planned tip motion",
+                               "trajectory f(t) and planned tip motion" + motion_summary(ladder),
                    model_exchange=fmi_version == 2, max_output_derivative_order=OUTPUT_DERIVATIVE_ORDER,
                    default_experiment=DefaultExperiment(stop_time=1.25 * tr.T, step_size=tr.T / 600))
     box = box or parameter_box(plan)
@@ -288,6 +291,43 @@ def _motion_variables(t: ModelTable, ladder, rest: float) -> None:
     t.output("move", type="Integer", description="Index of the move in progress, else of the last one (1: the "
                                                  "scripted move if it goes anywhere)")
     t.output("refused", type="Integer", description="Targets refused so far (outside the stroke)")
+    _checked_against(t, ladder)
+
+
+def motion_summary(ladder) -> str:
+    """The model description's account of the motion block: what every move was checked against."""
+    if ladder is None:
+        return ""
+    lims = ", ".join(f"{n} {getattr(ladder.limits, n):g}" for n in limit_names(ladder))
+    ok = all(d.report.ok for d in ladder.designs)
+    return (f"; moves on command (input target) within the stroke [{ladder.stroke[0]:g}, {ladder.stroke[1]:g}] m, "
+            f"each made with one of {len(ladder.designs)} designs for distances up to "
+            f"{max(d.distance for d in ladder.designs):g} m "
+            f"checked against the limits {lims}"
+            f"{'' if ladder.robust is None else f', robust to {ladder.robust!r}'}: {'OK' if ok else 'VIOLATED'} "
+            "(margins: the parameters peak.* and limit.*, documentation/index.html)")
+
+
+def limit_names(ladder) -> list[str]:
+    """The limits every design was checked against (all but the stroke, which is checked per move)."""
+    return [name for name, _ in ladder.limits.items() if name != "position"]
+
+
+def _checked_against(t: ModelTable, ladder) -> None:
+    """Read-only values (calculated parameters) of what the motion block was checked against."""
+    k = len(ladder.designs)
+    t.calculated_parameter("motion.stroke_min", unit="m", description="Stroke: the smallest target accepted")
+    t.calculated_parameter("motion.stroke_max", unit="m", description="Stroke: the largest target accepted")
+    t.calculated_parameter("motion.verdict", type="Integer",
+                           description="1: every design holds every limit at its distance (checked at export with "
+                                       "the continuous peaks of fmu_planner.limits)")
+    t.calculated_parameter("motion.distance", size=k, unit="m", description="Distance of each design of the ladder")
+    t.calculated_parameter("motion.duration", size=k, unit="s", description="Duration of each design")
+    for name in limit_names(ladder):
+        t.calculated_parameter(f"limit.{name}", description=f"The {name} limit of every move")
+        t.calculated_parameter(f"peak.{name}", size=k,
+                               description=f"The continuous peak of |{name}| of each design at its distance "
+                                           f"(a shorter move scales it by distance / design distance)")
 
 
 def _motion_internals(t: ModelTable) -> None:
@@ -350,8 +390,24 @@ def motion_header(ladder, end_rest: bool, scripted: int = -1) -> str:
                   f"static const double RUNG{k}_COEF[{coef.size}] = {{{_doubles(coef)}}};"]
         rows.append(f"    {{{des.distance!r}, {des.T!r}, {des.excursion[0]!r}, {des.excursion[1]!r}, {n}, "
                     f"RUNG{k}_STARTS, RUNG{k}_WIDTHS, RUNG{k}_COEF}},")
-    lines += ["static const MotionRung MOTION_LADDER[MOTION_RUNGS] = {", *rows, "};", "#endif", ""]
+    lines += ["static const MotionRung MOTION_LADDER[MOTION_RUNGS] = {", *rows, "};", *_constants(ladder),
+              "#endif", ""]
     return "\n".join(lines)
+
+
+def _constants(ladder) -> list[str]:
+    """motion_constants(m): the read-only values of _checked_against."""
+    lo, hi = ladder.stroke
+    body = [f"    m->motion_stroke_min = {lo!r};", f"    m->motion_stroke_max = {hi!r};",
+            f"    m->motion_verdict = {int(all(d.report.ok for d in ladder.designs))};"]
+    for k, des in enumerate(ladder.designs):
+        body += [f"    m->motion_distance[{k}] = {des.distance!r};", f"    m->motion_duration[{k}] = {des.T!r};"]
+        rows = {r.name: r for r in des.report.rows}
+        for name in limit_names(ladder):
+            body.append(f"    m->peak_{name}[{k}] = {float(rows[name].peak)!r};")
+    for name in limit_names(ladder):
+        body.append(f"    m->limit_{name} = {float(getattr(ladder.limits, name))!r};")
+    return ["#define MOTION_CONSTANTS 1", "static void motion_constants(ModelData *m) {", *body, "}"]
 
 
 #: the tolerances a design's table is tried at, relative to each signal's largest value (the direct series of a
@@ -454,7 +510,7 @@ def build_planner_fmu(plan: MotionPlan, out_path: str | os.PathLike, fmi_version
         header, motion = Path(tmp, PLAN_HEADER), Path(tmp, MOTION_HEADER)
         box = parameter_box(plan)
         header.write_text(plan_header(plan, box))
-        ladder, scripted = _with_scripted(plan, ladder)
+        ladder, scripted = _with_scripted(plan, ladder)  # the same ladder in the header and the table
         motion.write_text(motion_header(ladder, _rest(plan.transfer.pT), scripted))
         return build_fmu(planner_table(plan, fmi_version, box, ladder),
                          [*(C_DIR / f for f in MODEL_FILES), header, motion],

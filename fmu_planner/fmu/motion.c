@@ -85,6 +85,7 @@ void motion_initialize(ModelData *m) {
     m->mv_engaged = m->mv_moving = m->mv_has_pending = m->mv_count = m->mv_scheduled = 0;
 #if MOTION_RUNGS > 0
     m->mv_last = m->target;
+    motion_constants(m);  /* the read-only values of what the block was checked against */
     m->move = 0;
     m->moving = false;
     m->refused = 0;
@@ -121,6 +122,7 @@ static void read_target(ModelData *m) {
     const double from = !m->mv_engaged ? m->p_end : m->mv_moving ? m->mv_from + m->mv_dist : m->mv_pos;
     if (m->target == m->mv_last) return;
     m->mv_last = m->target;
+    motion_constants(m);  /* the read-only values of what the block was checked against */
     if (refusal(m->target, from)) {
         m->refused++;
     } else if (m->mv_engaged && !m->mv_moving && !m->mv_scheduled) {

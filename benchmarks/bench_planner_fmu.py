@@ -17,6 +17,10 @@ Prints, for Problems 1 and 2 (N = 20, steps inside the motion, T = 3 s):
 - the Problem 2 co-simulation (planner -> plant, n = 150, 5000 steps of 1 ms) with tools/cosim_host.c,
   the whole process (load, instantiate, initialize, steps), with the table and with the direct planner
   (--cosim-instructions: also its callgrind instruction count).
+- the motion block (issue 23: Problem 2 with the README's limits, stroke [-0.05, 0.45] m): a step inside a
+  move on command, a step at rest, and a step that ends one move and starts the next (target alternating
+  0.35 / 0 m, steps of 1.4 s, longer than any design): the move-start cost is its excess over the step at
+  rest; against today's step (the Problem 2 row above) in the same run (--no-motion skips it).
 The machine's load average is printed with the results: the machine is shared, CPU time and
 instruction counts are the figures to compare.
 
@@ -98,6 +102,79 @@ void model_update_outputs(ModelData *m) { m->f = m->f_dot = m->f_ddot = m->tip =
 """
 
 
+MOTION_HOST_C = HOST_PREAMBLE + r"""
+static double cpu_now(void) {
+    struct timespec ts;
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return ts.tv_sec + 1e-9 * ts.tv_nsec;
+}
+
+/* motion LIB GUID STEPS H T0 VR_TARGET A B VR_F: one step to T0 (the end of the scripted move), then STEPS
+ * steps of H, the target set to A before even and B before odd steps, f read after each. Prints the CPU
+ * time per step and a checksum. */
+int main(int argc, char **argv) {
+    void *lib = argc == 10 ? dlopen(argv[1], RTLD_NOW | RTLD_LOCAL) : NULL;
+    fmi2CallbackFunctions callbacks = {logger, NULL, NULL, NULL, NULL};
+    const int steps = atoi(argv[3]);
+    const double h = atof(argv[4]), t0 = atof(argv[5]), a = atof(argv[7]), b = atof(argv[8]);
+    const fmi2ValueReference vr_target = (fmi2ValueReference)atoi(argv[6]), vr_f = (fmi2ValueReference)atoi(argv[9]);
+    fmi2Real f, checksum = 0.0, t = t0, c0;
+    fmi2Component c;
+    if (!lib) return 1;
+    LOAD(fmi2Instantiate); LOAD(fmi2SetupExperiment); LOAD(fmi2EnterInitializationMode);
+    LOAD(fmi2ExitInitializationMode); LOAD(fmi2DoStep); LOAD(fmi2GetReal); LOAD(fmi2SetReal);
+    LOAD(fmi2FreeInstance);
+    c = fmi2Instantiate("bench", fmi2CoSimulation, argv[2], "", &callbacks, fmi2False, fmi2False);
+    if (!c || fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0) != fmi2OK ||
+        fmi2EnterInitializationMode(c) != fmi2OK || fmi2ExitInitializationMode(c) != fmi2OK ||
+        fmi2DoStep(c, 0.0, t0, fmi2True) != fmi2OK) return 3;
+    c0 = cpu_now();
+    f = now();  /* the wall clock is not reported: the machine is shared */
+    (void)f;
+    for (int i = 0; i < steps; i++) {
+        const fmi2Real target = i % 2 ? b : a;
+        if (fmi2SetReal(c, &vr_target, 1, &target) != fmi2OK || fmi2DoStep(c, t, h, fmi2True) != fmi2OK ||
+            fmi2GetReal(c, &vr_f, 1, &f) != fmi2OK) return 4;
+        checksum += f;
+        t += h;
+    }
+    printf("%.9g %.17g\n", (cpu_now() - c0) / steps, checksum);
+    fmi2FreeInstance(c);
+    (void)argc;
+    return 0;
+}
+"""
+MOTION_CONFIG = dict(position=(-0.05, 0.45), velocity=0.578141, acceleration=2.51921, jerk=29.0674)
+
+
+def motion_rows(folder: Path, include: Path, repeats: int, steps: int) -> dict[str, float]:
+    """CPU per step of the motion block: inside a move, at rest, ending and starting a move (module docstring)."""
+    from flatbeam.fmu_planner.fmu.export import motion_ladder
+    from flatbeam.fmu_planner.limits import Limits
+
+    beam, tr = problem(2)
+    ladder = motion_ladder(beam, tr, Limits(**MOTION_CONFIG))
+    work = folder / "motion"
+    work.mkdir()
+    p = Unpacked(build_planner_fmu(make_plan(beam, tr), work / "motion.fmu", ladder=ladder), work / "fmu")
+    (work / "host.c").write_text(MOTION_HOST_C)
+    run(["cc", "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-I", include, work / "host.c", "-o",
+         work / "host", "-ldl"])
+    by_name = {v.name: v.valueReference for v in read_model_description(p.fmu).modelVariables}
+    longest = max(d.T for d in ladder.designs)
+    cases = {"inside a move": (steps, 1e-4, 0.35, 0.35), "at rest": (steps // 10, longest + 0.05, 0.0, 0.0),
+             "ending one move and starting the next": (steps // 10, longest + 0.05, 0.35, 0.0)}
+    best = {k: float("inf") for k in cases}
+    for _ in range(repeats):
+        for label, (n, h, a, b) in cases.items():
+            out = run([work / "host", p.binary, p.guid, n, repr(h), repr(tr.T), by_name["target"], repr(a), repr(b),
+                       by_name["f"]])
+            best[label] = min(best[label], float(out.split()[0]))
+    best["move start (excess over rest)"] = best["ending one move and starting the next"] - best["at rest"]
+    best["designs"] = len(ladder.designs)
+    return best
+
+
 def run(cmd, **kw) -> str:
     out = subprocess.run([str(c) for c in cmd], capture_output=True, text=True, **kw)
     if out.returncode != 0:
@@ -166,7 +243,7 @@ def probe(sources: Path, folder: Path, T: float, s: float) -> dict[str, float]:
     exe = folder / "probe"
     if not exe.exists():
         run(["cc", "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-DPLANNER_PROBE", "-I", sources, PROBE,
-             sources / "planner.c", sources / "gevrey.c", "-o", exe, "-lm"])
+             sources / "planner.c", sources / "gevrey.c", sources / "motion.c", "-o", exe, "-lm"])
     words = run([exe, repr(T), repr(s)], input="", cwd=folder).splitlines()[0].split()
     return {words[i]: float(words[i + 1]) for i in range(0, len(words), 2)}
 
@@ -272,6 +349,7 @@ def main():
     ap.add_argument("--fmpy-steps", type=int, default=20_000)
     ap.add_argument("--no-instructions", action="store_true", help="skip the callgrind counts")
     ap.add_argument("--no-cosim", action="store_true", help="skip the co-simulation row")
+    ap.add_argument("--no-motion", action="store_true", help="skip the motion block's rows")
     ap.add_argument("--cosim-instructions", action="store_true",
                     help="also count the co-simulation's instructions (callgrind, ~1 min)")
     args = ap.parse_args()
@@ -306,6 +384,7 @@ def main():
         overhead_instr = per_step_instructions(host, trivial.binary, trivial.guid, tvrs, 3.0, folder) if count else None
         fmpy_trivial = fmpy_loop(folder, trivial.fmu, args.fmpy_steps, 3.0)
         cosim = None if args.no_cosim else cosim_rows(folder, args.repeats, count and args.cosim_instructions)
+        motion = None if args.no_motion else motion_rows(folder, trivial.sources, args.repeats, args.c_steps // 4)
         load = os.getloadavg()
 
     print("planner FMU: doStep + getReal of the 5 outputs, C host (steps inside the motion, T = 3 s)")
@@ -344,6 +423,14 @@ def main():
     print(f"\nC host, table: at most {worst * 1e6:.3f} us CPU per step (goal <= 1 us: "
           f"{'met' if worst <= 1e-6 else 'NOT met'}); the direct evaluation is "
           f"{r1['direct'][3] / r1['table'][3]:.1f}x / {r2['direct'][3] / r2['table'][3]:.1f}x slower")
+    if motion:
+        print(f"\nmotion block (Problem 2, README limits, {motion['designs']} designs), C host, CPU per doStep + "
+              "setReal(target) + getReal(f):")
+        for label in ("inside a move", "at rest", "ending one move and starting the next",
+                      "move start (excess over rest)"):
+            print(f"  {label:40} {motion[label] * 1e6:9.3f} us")
+        print(f"  today's step (Problem 2, table, above)   {r2['table'][3] * 1e6:9.3f} us; goal: a step <= 0.2 us "
+              f"({'met' if motion['inside a move'] <= 0.2e-6 else 'NOT met'}), a move start <= tens of us")
     if cosim:
         print("\nProblem 2 co-simulation, tools/cosim_host.c, 5000 steps of 1 ms, whole process (load, "
               "instantiate, initialize, steps):")

@@ -2,7 +2,7 @@
  * in the FMU). planner.c compiled with -DPLANNER_PROBE gives it the table and the direct evaluation
  * side by side. Compile it against an FMU's sources (config.h, plan_data.h):
  *
- *   cc -O2 -DPLANNER_PROBE -I SOURCES probe.c SOURCES/planner.c SOURCES/gevrey.c -lm -o probe
+ *   cc -O2 -DPLANNER_PROBE -I SOURCES probe.c SOURCES/planner.c SOURCES/gevrey.c SOURCES/motion.c -lm -o probe
  *   probe T s [NAME=VALUE ...] < TAU.bin > OUT.bin
  *
  * Parameters start at their start values (NAME=VALUE sets p_start, p_end, t_start). Runs model_check

@@ -436,3 +436,25 @@ def test_the_fmu_says_what_it_was_checked_against(fmus, ladder, tmp_path):
         assert max(_get(inst, [vr[f"peak.{name}[{i + 1}]"] for i in range(k)])) <= limit
     inst.terminate()
     inst.freeInstance()
+
+
+def test_a_target_during_the_scripted_move_waits_for_its_end(fmus, ladder, tmp_path):
+    """The scripted move (0.4 -> 0 in 3 s) is move 1; a target set during it starts at its end (t = 3 s)."""
+    inst = slave2(fmus[2], tmp_path)
+    vr = inst.vr
+    initialized(inst)
+    t, h = 0.0, 0.01
+    seen = []
+    while t < 3.0 + ladder.duration(0.2) + 0.2:
+        if abs(t - 1.0) < 0.5 * h:
+            _set(inst, [vr["target"]], [0.2])
+        inst.doStep(t, h)
+        t += h
+        seen.append((t, inst.getInteger([vr["move"]])[0], inst.getBoolean([vr["moving"]])[0], _get(inst, [vr["f"]])[0]))
+    moves = np.array([s[1] for s in seen])
+    times = np.array([s[0] for s in seen])
+    assert moves[times < 2.99].max() == 1 and moves[-1] == 2
+    assert times[np.argmax(moves == 2)] == pytest.approx(3.0, abs=h)
+    assert seen[-1][3] == pytest.approx(0.2, abs=1e-15) and not seen[-1][2]
+    inst.terminate()
+    inst.freeInstance()

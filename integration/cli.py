@@ -259,9 +259,13 @@ def cmd_export_system(args, progress) -> int:
     n = mesh(args)
     _check_cross_check(args)
     beam, transfer = _plan_inputs(args)
+    from flatbeam.integration import export_planner  # issue 23: the plan's limits checked, exit 3 if violated
+
     progress("limits and --fastest")
-    transfer = _fastest_transfer(args, beam, transfer)
-    plan = _make_plan(beam, transfer, progress)
+    plan, status = export_planner.system_plan(args, beam, transfer)
+    if status:
+        return status
+    transfer = plan.transfer
     modal = args.model_exchange == "modal"
     with tempfile.TemporaryDirectory() as work:
         progress(f"build planner and plant FMUs (FMI {args.fmi}, {n} intervals, platforms: {_platforms_label(args)})")
@@ -275,12 +279,6 @@ def cmd_export_system(args, progress) -> int:
         _cross_check(args, beam, transfer, progress, planner_fmu=fmus.planner, plant_fmu=fmus.plant)
     progress.close()
     return 0
-
-
-def _fastest_transfer(args, beam, transfer):
-    from flatbeam.integration.plan_limits import fastest_transfer
-
-    return fastest_transfer(args, beam, transfer)
 
 
 def cmd_regression(args, progress) -> int:
@@ -427,7 +425,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="modal: the modal plant and the planner in Model Exchange, in a nested system run by "
                         "OMSimulator's CVode at the plant's tolerance (default physical: Co-Simulation)")
     _platform_options(q)
-    plan_limits.add_fastest_options(q)
+    export_planner.add_options(q, families=("gevrey",))
     q.set_defaults(func=cmd_export_system)
     plan_limits.add_robustness_command(sub)
 

@@ -14,11 +14,16 @@ from . import plan_limits
 FAMILIES = ("fastest", "gevrey", "shaped")
 
 
-def add_options(q) -> None:
+def add_options(q, families=FAMILIES) -> None:
+    """--fastest, --s-range, --write-transfer and --family (``export system``: the Gevrey step only, until
+    integration/system.py builds its planner FMU with the motion block that carries a shaped plan)."""
     plan_limits.add_fastest_options(q)
-    q.add_argument("--family", choices=FAMILIES, default="fastest",
-                   help="flat output for --fastest: the faster of the two (default), the Gevrey step, or the "
-                        "shaped superposition of short Gevrey steps (always with [robust])")
+    if len(families) > 1:
+        q.add_argument("--family", choices=families, default=families[0],
+                       help="flat output for --fastest: the faster of the two (default), the Gevrey step, or the "
+                            "shaped superposition of short Gevrey steps (always with [robust])")
+    else:
+        q.set_defaults(family=families[0])
 
 
 def _fastest(args, beam, transfer, limits, robust):
@@ -47,21 +52,41 @@ def plan_of(args, beam, transfer):
     return make_plan(beam, transfer), limits, robust
 
 
+def _violated(plan, limits) -> bool:
+    """Print the feasibility table of a plan that violates a limit (as ``plan`` does); True if it does."""
+    from flatbeam.fmu_planner.limits import check, format_table
+
+    if not limits:
+        return False
+    report = check(plan, limits)
+    if report.ok:
+        return False
+    print("limits:")
+    print(format_table(report))
+    print(f"refused: the plan violates {', '.join(report.violated)}; nothing written")
+    return True
+
+
+def system_plan(args, beam, transfer):
+    """(plan, status) of ``export system``: the Gevrey plan of the transfer or of --fastest; status 3 if it
+    violates one of the config's limits ([robust] is refused: its plans are shaped)."""
+    limits, robust = plan_limits._config_tables(args)
+    if robust is not None:
+        raise PlanError("[robust]: export system carries Gevrey-step plans; export the planner with "
+                        "`export planner-fmu --fastest`")
+    plan, _, _ = plan_of(args, beam, transfer)
+    return plan, (plan_limits.VIOLATED if _violated(plan, limits) else 0)
+
+
 def export(args, beam, transfer, out, progress) -> int:
     """The planner FMU of the plan (the motion block with [limits]); 3 if the plan violates a limit."""
     from flatbeam.fmu_planner.fmu.export import build_planner_fmu, motion_ladder
-    from flatbeam.fmu_planner.limits import check, format_table
 
     progress("plan (limits, --fastest)")
     plan, limits, robust = plan_of(args, beam, transfer)
-    if limits:
-        report = check(plan, limits)
-        if not report.ok:
-            progress.close()
-            print("limits:")
-            print(format_table(report))
-            print(f"refused: the plan violates {', '.join(report.violated)}; nothing written")
-            return plan_limits.VIOLATED
+    if _violated(plan, limits):
+        progress.close()
+        return plan_limits.VIOLATED
     progress("the motion block's designs")
     ladder = motion_ladder(beam, plan.transfer, limits, robust)
     progress(f"build the planner FMU (FMI {args.fmi})")

@@ -458,3 +458,13 @@ def test_a_target_during_the_scripted_move_waits_for_its_end(fmus, ladder, tmp_p
     assert seen[-1][3] == pytest.approx(0.2, abs=1e-15) and not seen[-1][2]
     inst.terminate()
     inst.freeInstance()
+
+
+def test_export_system_of_a_violated_limit_is_refused(tmp_path, capsys):
+    from flatbeam.integration.cli import main
+
+    cfg = tmp_path / "l.toml"
+    cfg.write_text("[limits]\nvelocity = 1e-9\n")
+    out = tmp_path / "s.ssp"
+    assert main(["export", "system", str(out), "--config", str(cfg), "-n", "20", "--platforms", "host"]) == 3
+    assert "VIOLATED" in capsys.readouterr().out and not out.exists()

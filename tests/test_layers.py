@@ -29,7 +29,7 @@ ALLOWED = {
 PROJECT = set(ALLOWED)
 
 TOOLKIT_HEADERS = {p.name for p in (ROOT / "fmukit" / "c").glob("*.h")}
-GENERATED_HEADERS = {"config.h", "plan_data.h"}
+GENERATED_HEADERS = {"config.h", "plan_data.h", "motion_data.h"}  # motion_data.h: the planner's ladder
 FMI_HEADER = re.compile(r"fmi[23]\w*\.h")
 
 

@@ -243,8 +243,7 @@ def test_ladder_durations_against_the_fastest(ladder):
     gf = generating_functions(beam, N=AUTO_N_MAX, digits=30)
     assert all(d.report.ok for d in ladder.designs)
     assert [d.T for d in ladder.designs] == sorted(d.T for d in ladder.designs)
-    k = len(ladder.designs)
-    for i in sorted({1, k // 3, (2 * k) // 3, k - 1}):
+    for i in range(1, len(ladder.designs)):  # every interval (D_(i-1), D_i], just above its lower end
         d = ladder.designs[i - 1].distance * 1.02
         fastest = design(beam, d, kinematic(LIMITS), gf).T
         assert ladder.duration(d) <= RATIO * fastest, (d, ladder.duration(d), fastest)

@@ -335,6 +335,10 @@ def test_export_fastest_delivers_the_plan_fastest_prints(tmp_path, capsys, robus
     freqs = robust_frequencies(beam, spec) if spec is not None else ()
     plan = shaped_fastest(beam, 0.4, 0.0, limits, s_values=(1.9,), w_values=(default_width(limits, -0.4),),
                           robust_frequencies=freqs).plan
+    from fmpy import read_model_description
+
+    described = {v.name: v.description for v in read_model_description(str(out)).modelVariables}
+    assert described["T"].startswith("Not used: the scripted move is the baked-in shaped flat output")
     times, rows = _cs_signals(out, tmp_path / "x", plan.T + 0.3)
     sig = plan.signals(times)
     for j, name in enumerate(OUT):

@@ -35,6 +35,7 @@ these outputs (zero where they are held).
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import tempfile
@@ -233,6 +234,12 @@ def planner_table(plan: MotionPlan, fmi_version: int = 2, box: ParameterBox | No
     t.output("tip", unit="m", display_unit="mm", description="Planned tip position w(0, t)")
     t.output("tip_slope", unit="rad", display_unit="deg",
              description="Planned tip slope w_x(0, t) (small-angle: the slope in rad)")
+    if _shaped(plan):  # T and s only tune the Gevrey step, which this FMU's scripted move does not use
+        for name in ("T", "s"):
+            v = next(x for x in t.variables if x.name == name)
+            t.variables[t.variables.index(v)] = dataclasses.replace(
+                v, description=f"Not used: the scripted move is the baked-in {plan.describe()} (T = {plan.T!r} s). "
+                               + v.description)
     if ladder is not None:
         _motion_variables(t, ladder, tr.pT.value)
     _motion_internals(t)
@@ -277,6 +284,12 @@ NO_JUMP = ("A change is refused (fmi2Error, fmi3Discard, logger message) once th
            "(t >= t_start) and while the motion block drives the outputs, so that no change makes the outputs jump; "
            "before t_start it takes effect.")
 MOTION_OUTPUTS = ("moving", "move", "refused")
+
+
+def _shaped(plan) -> bool:
+    from ..shaped import ShapedPlan
+
+    return isinstance(plan, ShapedPlan)
 
 
 def _motion_variables(t: ModelTable, ladder, rest: float) -> None:

@@ -8,12 +8,47 @@ from __future__ import annotations
 
 import math
 import numbers
+from fractions import Fraction
 
 from .errors import InputError
 
 #: The one limit on series terms (N) and generating-function orders (k):
 #: past it the exact route takes minutes and float64 values underflow anyway.
 MAX_TERMS = 200
+
+#: Physically sensible ranges (low, high, unit) of the model's numbers, checked before any work:
+#: a lab beam is millimetres to metres long; beyond these the float64 plan, its peaks and the plant
+#: over- or underflow (m = 1e300, L = 1e-300), or an exact 1e400 computes for minutes. rho and EI
+#: are checked at every point of [0, L]; start and end on [0, T].
+RANGES = {
+    "beam.L": (1e-3, 1e2, "m"),
+    "beam.m": (0.0, 1e4, "kg"),
+    "beam.J": (0.0, 1e3, "kg m^2"),
+    "beam.rho": (1e-6, 1e5, "kg/m"),
+    "beam.EI": (1e-6, 1e10, "N m^2"),
+    "transfer.T": (1e-2, 1e3, "s"),
+    "transfer.start": (-1e3, 1e3, "m"),
+    "transfer.end": (-1e3, 1e3, "m"),
+}
+
+
+def range_rule(name: str) -> str:
+    """The rule of RANGES[name] as the messages state it."""
+    low, high, unit = RANGES[name]
+    return f"must be in [{low:g}, {high:g}] {unit}"
+
+
+def physical(name: str, value, error: type[InputError] = InputError, shown=None) -> float:
+    """``value`` as a float within RANGES[name], compared exactly (an exact 1e400 is refused, not
+    rounded to inf); ``shown`` is what the message quotes (default ``value``)."""
+    low, high, _ = RANGES[name]
+    try:
+        exact = None if isinstance(value, bool) else Fraction(value)
+    except (TypeError, ValueError, OverflowError, ArithmeticError):  # inf, nan, not a number
+        exact = None
+    if exact is None or not Fraction(repr(low)) <= exact <= Fraction(repr(high)):  # 0.001 as a decimal
+        _fail(name, value if shown is None else shown, range_rule(name), error)
+    return float(exact)
 
 
 def _fail(name: str, value, rule: str, error: type[InputError]):

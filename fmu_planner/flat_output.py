@@ -67,8 +67,8 @@ class ExponentialPolynomial:
             raise PlanError(f"{field} = {expr!r}: may depend on t only, found {', '.join(sorted(map(str, others)))}")
         size = _expanded_terms(e)
         if size > MAX_EXPANDED_TERMS:
-            raise PlanError(f"{field} = {_short(expr)}: expands to about {size:.3g} terms a*t^n*exp(lambda*t); "
-                            f"at most {MAX_EXPANDED_TERMS} are allowed")
+            raise PlanError(f"{field} = {_short(expr)}: expands to about {size:.3g} terms a*t^n*exp(lambda*t) "
+                            f"(t^n counting n + 1); at most {MAX_EXPANDED_TERMS} are allowed")
         e = sp.expand(sp.powsimp(sp.expand(e.rewrite(sp.exp)), combine="exp"))
         terms = []
         for term in sp.Add.make_args(e):
@@ -115,7 +115,7 @@ class ExponentialPolynomial:
         return self.text or " + ".join(f"{a}*t^{n}*exp({lam}*t)" for a, n, lam in self.terms)
 
 
-MAX_EXPANDED_TERMS = 2000  # terms a*t^n*exp(lambda*t) a flat output may expand to
+MAX_EXPANDED_TERMS = 2000  # terms a*t^n*exp(lambda*t) a flat output may expand to, t^n counting n + 1
 
 
 def _short(expr) -> str:
@@ -124,20 +124,33 @@ def _short(expr) -> str:
 
 
 def _expanded_terms(e: sp.Expr) -> float:
-    """An upper bound on the number of terms of the expanded exponential form (before expanding it)."""
+    """An upper bound, before expanding, on the work of the expanded exponential form: its terms,
+    a term a*t^n*exp(lambda*t) counting n + 1 (its derivatives take n + 1 products per order), so
+    (1+t)**300 (301 terms of degree up to 300, a minute's work) is refused as 45451."""
+    terms, degree = _terms_degree(e)
+    return terms * (degree + 1) if math.isfinite(terms) else math.inf
+
+
+def _terms_degree(e: sp.Expr) -> tuple[float, int]:
+    """(upper bound on the terms, upper bound on the degree in t) of e expanded."""
     if e.is_Add:
-        return sum(_expanded_terms(a) for a in e.args)
+        parts = [_terms_degree(a) for a in e.args]
+        return sum(p[0] for p in parts), max(p[1] for p in parts)
     if e.is_Mul:
-        return math.prod(_expanded_terms(a) for a in e.args)
+        parts = [_terms_degree(a) for a in e.args]
+        return math.prod(p[0] for p in parts), sum(p[1] for p in parts)
     if e.is_Pow:
         base, n = e.args
         if n.is_Integer and n >= 0:
-            k = _expanded_terms(base)
-            return float(math.comb(int(k) + int(n) - 1, int(n))) if k < 1e6 else math.inf
-        return 1.0
+            k, d = _terms_degree(base)
+            terms = float(math.comb(int(k) + int(n) - 1, int(n))) if k < 1e6 else math.inf
+            return terms, d * int(n)
+        return 1.0, 0
+    if e == t_sym:
+        return 1.0, 1
     if isinstance(e, (sp.sin, sp.cos, sp.sinh, sp.cosh)):
-        return 2.0
-    return 1.0
+        return 2.0, 0
+    return 1.0, 0
 
 
 def as_source(value: Any, field: str) -> FlatOutputSource:

@@ -22,12 +22,12 @@ from typing import Any
 import mpmath
 import numpy as np
 
-from flatbeam.common.checks import MAX_TERMS, in_range, positive, terms
+from flatbeam.common.checks import MAX_TERMS, RANGES, in_range, physical, positive, range_rule, terms
 from flatbeam.common.errors import InputError
 from flatbeam.symbolic.beam import Beam, load_toml, reject_unknown_keys
 from flatbeam.symbolic.generating import GeneratingFunctions, SeriesCoefficients, generating_functions
 
-from .flat_output import Constant, FlatOutputSource, PlanError, as_source
+from .flat_output import Constant, ExponentialPolynomial, FlatOutputSource, PlanError, as_source
 from .gevrey import GevreyStep, gevrey_step
 
 DEFAULT_TOL = 1e-12
@@ -66,12 +66,32 @@ class Transfer:
 
     @classmethod
     def from_mapping(cls, table: dict) -> "Transfer":
+        """A user's transfer (a config table): also within the physical RANGES of common.checks, which
+        the planner's own probes (T of microseconds in a parameter box) need not meet."""
         reject_unknown_keys(table, TRANSFER_KEYS, "transfer", PlanError)
-        return cls(**table)
+        transfer = cls(**table)
+        physical("transfer.T", transfer.T, PlanError, shown=table.get("T"))
+        _bounded(transfer.p0, transfer.start, "transfer.start", transfer.T)
+        _bounded(transfer.pT, transfer.end, "transfer.end", transfer.T)
+        return transfer
 
     @property
     def rest_to_rest(self) -> bool:
         return isinstance(self.p0, Constant) and isinstance(self.pT, Constant)
+
+
+def _bounded(source: FlatOutputSource, raw: Any, field: str, T: float) -> FlatOutputSource:
+    """A start or end position within RANGES on [0, T] (checked before any work: a flat output of
+    1e180 m overflows the plan's derivatives)."""
+    if not isinstance(source, (Constant, ExponentialPolynomial)):
+        return source  # a caller's own source object: its values are its own business
+    low, high, _ = RANGES[field]
+    with np.errstate(all="ignore"):
+        q = source.derivatives(np.linspace(0.0, T, 201), 0)[0]
+    if not np.all((q >= low) & (q <= high)):
+        worst = q[np.argmax(~((q >= low) & (q <= high)))]
+        raise PlanError(f"{field} = {raw!r}: its values on [0, T] {range_rule(field)} (value {worst:.3g})")
+    return source
 
 
 PROBLEMS = {

@@ -22,6 +22,7 @@ from typing import Any, Callable
 import numpy as np
 import sympy as sp
 
+from flatbeam.common.checks import RANGES, physical, range_rule
 from flatbeam.common.errors import BeamError
 
 from .expressions import check_analytic, parse_expression, parse_number
@@ -57,6 +58,13 @@ def exact_number(value: Any, field: str) -> sp.Expr:
     if not (expr.is_number and expr.is_real and expr.is_finite):
         raise _field_error(field, value, "must be a finite real number")
     return sp.Rational(expr) if expr.is_Rational else expr
+
+
+def _in_range(name: str, value: sp.Expr, raw: Any) -> sp.Expr:
+    """L, m, J within common.checks.RANGES, compared exactly (an irrational one to 30 digits)."""
+    exact = value if value.is_Rational else sp.Rational(str(sp.N(value, 30)))
+    physical(f"beam.{name}", exact, BeamError, shown=raw)
+    return value
 
 
 class Profile:
@@ -132,21 +140,45 @@ class Beam:
 
     def __init__(self, L: Any = "0.5", m: Any = "0.402", J: Any = "1.9e-4",
                  rho: Any = "0.11*(1+3*x)", EI: Any = "0.297*(1+3*x)"):
-        L_ = exact_number(L, "L")
-        if not L_ > 0:
-            raise _field_error("L", L, "must be > 0")
-        m_ = exact_number(m, "m")
-        J_ = exact_number(J, "J")
-        for name, val, raw in (("m", m_, m), ("J", J_, J)):
-            if val < 0:
-                raise _field_error(name, raw, "must be >= 0")
+        L_, m_, J_ = (_in_range(name, exact_number(raw, name), raw) for name, raw in (("L", L), ("m", m), ("J", J)))
+        if not L_.is_Rational:  # the exact routes (Sturm, closed forms) integrate up to x = L in QQ
+            raise _field_error("L", L, "must be a rational number (a decimal such as 0.5 or a fraction such as 1/3)")
         object.__setattr__(self, "L", L_)
         object.__setattr__(self, "m", m_)
         object.__setattr__(self, "J", J_)
         for name, raw in (("rho", rho), ("EI", EI)):
             profile = Profile(raw, name)
             self._check_positive(profile, raw)
+            self._check_poles(profile, raw)
+            self._check_magnitude(profile, raw)
             object.__setattr__(self, name, profile)
+
+    def _check_poles(self, profile: Profile, raw: Any) -> None:
+        """A rational profile has no pole in [0, L] (exactly, Sturm): a grid can step over one."""
+        if profile.expr is None or profile.is_polynomial or not profile.expr.is_rational_function(x):
+            return
+        den = sp.Poly(sp.fraction(sp.together(profile.expr))[1], x, domain="QQ")
+        if den.count_roots(0, self.L) > 0:
+            (a, _), _ = den.intervals(inf=0, sup=self.L, eps=sp.Rational(1, 10**6))[0]
+            raise _field_error(profile.field, str(raw), f"has a pole at x = {float(a):.6g} in [0, L] = [0, {self.L}]; "
+                               "it must be finite on [0, L]")
+
+    def _check_magnitude(self, profile: Profile, raw: Any) -> None:
+        """Values within RANGES on a grid of [0, L] (checked before any work: 1e400 would overflow)."""
+        low, high, _ = RANGES[f"beam.{profile.field}"]
+        xs = np.linspace(0.0, float(self.L), 2001)
+        with np.errstate(all="ignore"):
+            try:
+                vals = profile(xs)
+            except OverflowError:  # an exact number beyond float64 (1e400)
+                vals = None
+        rule = f"values on [0, L] {range_rule('beam.' + profile.field)}"
+        if vals is None:
+            raise _field_error(profile.field, str(raw), f"{rule} (a value beyond the float64 range)")
+        bad = ~((vals >= low) & (vals <= high))
+        if bad.any():
+            i = int(np.argmax(bad))
+            raise _field_error(profile.field, str(raw), f"{rule} (value {vals[i]:.3g} at x = {xs[i]:.4g})")
 
     def _check_positive(self, profile: Profile, raw: Any) -> None:
         """Strictly positive on [0, L]: exactly (Sturm) for polynomials, on a dense grid otherwise."""
@@ -211,13 +243,33 @@ def reject_unknown_keys(table: dict, allowed: tuple[str, ...], section: str, err
 CONFIG_TABLES = ("beam", "transfer", "limits", "cart", "robust", "sweep")
 
 
+#: A config is a few lines; anything longer is not one (a config of /dev/zero never ends).
+MAX_CONFIG_BYTES = 1 << 20
+
+
+def _read_config(path: Path) -> str:
+    """The text of a config file: a regular file of at most MAX_CONFIG_BYTES, UTF-8 without a BOM
+    (TOML forbids one; tomllib would report it as "Invalid statement")."""
+    if path.is_dir():
+        raise IsADirectoryError(path)
+    if path.exists() and not path.is_file():  # a device or a pipe: reading it may never end
+        raise BeamError(f"config file {str(path)!r} is not a regular file")
+    with path.open("rb") as fh:
+        data = fh.read(MAX_CONFIG_BYTES + 1)
+    if len(data) > MAX_CONFIG_BYTES:
+        raise BeamError(f"config file {str(path)!r} is larger than {MAX_CONFIG_BYTES // 1024} KiB: not a config")
+    if data.startswith(b"\xef\xbb\xbf"):
+        raise BeamError(f"config file {str(path)!r} starts with a UTF-8 byte-order mark (BOM), which TOML does "
+                        "not allow: save it as UTF-8 without BOM")
+    return data.decode("utf-8")
+
+
 def load_toml(path: str | Path, tables: tuple[str, ...] = CONFIG_TABLES) -> dict:
     """A config file's tables; its shape is checked as strictly as its values: a key outside any
     table or a table not in ``tables`` is an error naming it and the allowed names."""
     path = Path(path)
     try:
-        with path.open("rb") as fh:
-            data = tomllib.load(fh)
+        text = _read_config(path)
     except FileNotFoundError as exc:
         raise BeamError(f"config file {str(path)!r} does not exist") from exc
     except IsADirectoryError as exc:
@@ -226,6 +278,8 @@ def load_toml(path: str | Path, tables: tuple[str, ...] = CONFIG_TABLES) -> dict
         raise BeamError(f"config file {str(path)!r} cannot be read (permission denied)") from exc
     except UnicodeDecodeError as exc:
         raise BeamError(f"config file {str(path)!r} is not UTF-8 text") from exc
+    try:
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise BeamError(f"config file {str(path)!r} is not valid TOML: {exc}") from exc
     allowed = ", ".join(f"[{t}]" for t in tables)

@@ -23,14 +23,14 @@ ROOT = Path(__file__).resolve().parents[1]
 # CONFIG in argv is replaced by the config file's path; a leading "@" in a word means "case-insensitive".
 CLI_CASES = [
     # beam values
-    ("L zero", ["plan", "--config", "CONFIG"], "[beam]\nL = 0\n", ["beam.L", "> 0"]),
-    ("L negative", ["plan", "--config", "CONFIG"], "[beam]\nL = -1\n", ["beam.L", "> 0"]),
+    ("L zero", ["plan", "--config", "CONFIG"], "[beam]\nL = 0\n", ["beam.L", "[0.001, 100] m"]),
+    ("L negative", ["plan", "--config", "CONFIG"], "[beam]\nL = -1\n", ["beam.L", "[0.001, 100] m"]),
     ("L word", ["plan", "--config", "CONFIG"], '[beam]\nL = "abc"\n', ["beam.L", "unknown name 'abc'"]),
     ("L inf", ["plan", "--config", "CONFIG"], "[beam]\nL = inf\n", ["beam.L", "finite"]),
     ("L nan", ["plan", "--config", "CONFIG"], "[beam]\nL = nan\n", ["beam.L", "finite"]),
     ("L bool", ["plan", "--config", "CONFIG"], "[beam]\nL = true\n", ["beam.L", "number"]),
-    ("m negative", ["plan", "--config", "CONFIG"], "[beam]\nm = -0.1\n", ["beam.m", ">= 0"]),
-    ("J negative", ["plan", "--config", "CONFIG"], "[beam]\nJ = -1e-4\n", ["beam.J", ">= 0"]),
+    ("m negative", ["plan", "--config", "CONFIG"], "[beam]\nm = -0.1\n", ["beam.m", "[0, 10000] kg"]),
+    ("J negative", ["plan", "--config", "CONFIG"], "[beam]\nJ = -1e-4\n", ["beam.J", "[0, 1000] kg m^2"]),
     ("m with x", ["plan", "--config", "CONFIG"], '[beam]\nm = "x"\n', ["beam.m", "must be a number"]),
     ("rho nan", ["plan", "--config", "CONFIG"], '[beam]\nrho = "nan"\n', ["beam.rho", "unknown name 'nan'"]),
     ("rho negative", ["plan", "--config", "CONFIG"], '[beam]\nrho = "-1"\n', ["beam.rho", "strictly positive"]),

@@ -41,11 +41,11 @@ def test_toml(tmp_path):
 
 
 @pytest.mark.parametrize("kwargs, words", [
-    (dict(L=0), ["beam.L", "0", "> 0"]),
-    (dict(L=-1.5), ["beam.L", "-1.5", "> 0"]),
+    (dict(L=0), ["beam.L", "0", "must be in [0.001, 100] m"]),
+    (dict(L=-1.5), ["beam.L", "-1.5", "must be in [0.001, 100] m"]),
     (dict(L="abc"), ["beam.L", "abc", "unknown name 'abc'"]),
-    (dict(m=-0.1), ["beam.m", "-0.1", ">= 0"]),
-    (dict(J=-1e-5), ["beam.J", ">= 0"]),
+    (dict(m=-0.1), ["beam.m", "-0.1", "must be in [0, 10000] kg"]),
+    (dict(J=-1e-5), ["beam.J", "must be in [0, 1000] kg m^2"]),
     (dict(m=math.inf), ["beam.m", "inf", "finite"]),
     (dict(J=math.nan), ["beam.J", "nan", "finite"]),
     (dict(m="1/0"), ["beam.m", "division by zero"]),

@@ -8,6 +8,15 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+#: The CLI's exit statuses (README, "Errors"): 2 a bad input or a failed computation (one line,
+#: nothing written), 3 a check that ran and failed (a limit VIOLATED, a regression out of
+#: tolerance), 1 an internal error (a bug), 130 interrupted (Ctrl-C).
+EXIT_OK = 0
+EXIT_INTERNAL = 1
+EXIT_INPUT = 2
+EXIT_CHECK_FAILED = 3
+EXIT_INTERRUPTED = 130
+
 
 class FlatbeamError(Exception):
     """Root of flatbeam's errors: the message is one line for the user."""

@@ -349,7 +349,8 @@ def check(plan, limits: Limits, samples: int = 4001, joint: bool = True) -> Feas
 def format_peaks(peaks: dict[str, Peaks]) -> str:
     lines = [f"  {'signal':<8}{'max':>13}{'at t [s]':>11}{'min':>13}{'at t [s]':>11}  unit"]
     for name, pk in peaks.items():
-        lines.append(f"  {name:<8}{pk.max:>13.6g}{pk.t_max:>11.5f}{pk.min:>13.6g}{pk.t_min:>11.5f}  {UNITS[name]}")
+        # a space before each number keeps the columns apart even when one needs all 13 places
+        lines.append(f"  {name:<8} {pk.max:>12.6g} {pk.t_max:>10.5f} {pk.min:>12.6g} {pk.t_min:>10.5f}  {UNITS[name]}")
     return "\n".join(lines)
 
 

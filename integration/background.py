@@ -76,7 +76,7 @@ def _child(inbox, conn, job, args) -> None:
         return inbox.recv()
 
     try:
-        with contextlib.redirect_stdout(printed):
+        with contextlib.redirect_stdout(printed), contextlib.redirect_stderr(printed):  # its progress too
             value = job(receive, *args)
         message = ("ok", value, printed.getvalue())
     except BaseException as exc:  # noqa: BLE001  (everything goes back to the parent)

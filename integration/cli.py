@@ -1,8 +1,9 @@
 """The ``flatbeam`` command line: plan a moving beam's cart trajectory and export it as FMUs.
 
 Exit status: 0 success, 2 a bad input or a failed computation (one line on stderr naming the
-parameter and the rule; nothing is written), 1 an internal error (a bug: please report it;
-FLATBEAM_DEBUG=1 shows the traceback), 130 interrupted.
+parameter and the rule; nothing is written), 3 a check that ran and failed (a limit VIOLATED, a
+regression out of tolerance), 1 an internal error (a bug: please report it; FLATBEAM_DEBUG=1
+shows the traceback), 130 interrupted (nothing written either).
 """
 
 from __future__ import annotations
@@ -18,11 +19,18 @@ import inspect  # noqa: E402
 import json  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
+import warnings  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 from flatbeam.common.checks import positive  # noqa: E402
-from flatbeam.common.errors import FlatbeamError, InputError  # noqa: E402
-from flatbeam.common.files import writable_path  # noqa: E402
+from flatbeam.common.errors import (  # noqa: E402
+    EXIT_INPUT,
+    EXIT_INTERNAL,
+    EXIT_INTERRUPTED,
+    FlatbeamError,
+    InputError,
+)
+from flatbeam.common.files import distinct_outputs, staged, writable_folder, writable_path  # noqa: E402
 from flatbeam.symbolic.beam import Beam  # noqa: E402
 from flatbeam.symbolic.generating import generating_functions  # noqa: E402
 
@@ -33,6 +41,14 @@ from .progress import Progress  # noqa: E402
 #: would need ~75 GiB); 2000 intervals (h = L/2000) take ~100 MB and minutes to build.
 MAX_MESH_INTERVALS = 2000
 MIN_MESH_INTERVALS = 4
+DEFAULT_DT = 0.001
+#: The files a command reads and writes, by argparse name (for distinct_outputs).
+INPUT_OPTIONS = {"config": "--config", "study": "STUDY"}
+OUTPUT_OPTIONS = {"out": "OUT", "csv": "--csv", "plot": "--plot", "write_transfer": "--write-transfer",
+                  "cross_check": "--cross-check"}
+#: numpy's floating-point warnings: an overflow that no range check caught is an error, not a
+#: warning beside a wrong table (messages as numpy words them)
+FLOAT_WARNINGS = r"(overflow|invalid value) encountered"
 
 
 def version() -> str:
@@ -103,21 +119,18 @@ def cmd_coefficients(args, progress) -> int:
 def cmd_plan(args, progress) -> int:
     import numpy as np
 
-    positive("--dt", args.dt, unit="seconds")
+    dt_given = args.dt is not None
+    args.dt = positive("--dt", args.dt if dt_given else DEFAULT_DT, unit="seconds")
     csv_path = writable_path(args.csv, "--csv") if args.csv else None
     png_path = writable_path(args.plot, "--plot") if args.plot else None
     beam, transfer = _plan_inputs(args)
-    n = int(round(transfer.T / args.dt))
-    if n < 2 or n > 10_000_000:
-        raise InputError(f"--dt = {args.dt}: gives {n} steps over T = {transfer.T}; allowed 2 .. 1e7")
+    _check_steps(args.dt, dt_given, transfer.T)
     from flatbeam.integration import plan_limits  # limits, --fastest (issue 13)
 
     progress("limits and --fastest")
     transfer, plan = plan_limits.prepare(args, beam, transfer)
     plan = plan or _make_plan(beam, transfer, progress)
-    n = int(round(transfer.T / args.dt))
-    if n < 2 or n > 10_000_000:
-        raise InputError(f"--dt = {args.dt}: gives {n} steps over T = {transfer.T}; allowed 2 .. 1e7")
+    n = _check_steps(args.dt, dt_given, transfer.T)
     t = np.linspace(0.0, transfer.T, n + 1)
     progress("signals on the output grid")
     sig = plan.signals(t)
@@ -142,16 +155,21 @@ def cmd_plan(args, progress) -> int:
     return plan_limits.report(args, plan)
 
 
+def _check_steps(dt: float, given: bool, T: float) -> int:
+    """The output grid's steps over T: 2 .. 1e7; names --dt only if the user gave it."""
+    n = int(round(T / dt))
+    if not 2 <= n <= 10_000_000:
+        what = f"--dt = {dt}" if given else f"transfer.T = {T} s with the default --dt = {dt}"
+        raise InputError(f"{what}: gives {n} output steps over T = {T} s; allowed 2 .. 1e7 (choose --dt)")
+    return n
+
+
 def _check_cross_check(args) -> None:
     """--cross-check DIR: refused before anything is written when it cannot be honoured."""
     if args.cross_check:
         if args.fmi != 2:
             raise InputError("--cross-check: the FMI Cross-Check layout is for FMI 2 FMUs; export with --fmi 2")
-        folder = Path(args.cross_check)
-        if folder.exists() and not folder.is_dir():
-            raise InputError(f"--cross-check = {args.cross_check!r}: is a file, expected a folder")
-        if not folder.absolute().parent.is_dir():
-            raise InputError(f"--cross-check = {args.cross_check!r}: its parent folder does not exist")
+        writable_folder(args.cross_check, "--cross-check")
 
 
 def _cross_check(args, beam, transfer, progress, **fmus) -> None:
@@ -162,7 +180,6 @@ def _cross_check(args, beam, transfer, progress, **fmus) -> None:
 
     progress("cross-check references")
     folders = for_export(args.cross_check, beam, transfer, n_intervals=getattr(args, "n", 150), **fmus)
-    progress.close()
     print(f"wrote cross-check artefacts to {len(folders)} folder(s) under {args.cross_check}")
 
 
@@ -180,10 +197,11 @@ def cmd_export_planner(args, progress) -> int:
     progress("limits and --fastest")
     transfer = _fastest_transfer(args, beam, transfer)
     progress(f"plan and build the planner FMU (FMI {args.fmi}, platforms: {_platforms_label(args)})")
-    path = export_planner_fmu(out, beam, transfer, fmi_version=args.fmi, platforms=args.platforms)
+    with staged(out, "OUT") as part:  # an existing OUT stays as it was if the cross-check fails
+        export_planner_fmu(part, beam, transfer, fmi_version=args.fmi, platforms=args.platforms)
+        _cross_check(args, beam, transfer, progress, planner_fmu=part)
     progress.close()
-    print(f"wrote {path} (planner, FMI {args.fmi}, validated with fmpy)")
-    _cross_check(args, beam, transfer, progress, planner_fmu=path)
+    print(f"wrote {out} (planner, FMI {args.fmi}, validated with fmpy)")
     return 0
 
 
@@ -208,14 +226,15 @@ def cmd_export_plant(args, progress) -> int:
     _check_modal_options(args, n)
     beam = _beam(args)
     _check_cross_check(args)
+    transfer = _plan_inputs(args)[1] if args.cross_check else None  # the cross-check's inputs, checked now
     progress(f"build the plant FMU ({n} intervals, FMI {args.fmi}, platforms: {_platforms_label(args)})")
-    path = export_plant_fmu(out, beam, n_intervals=n, fmi_version=args.fmi, platforms=args.platforms,
-                            model_exchange=args.model_exchange, me_modes=args.me_modes)
+    with staged(out, "OUT") as part:  # an existing OUT stays as it was if the cross-check fails
+        export_plant_fmu(part, beam, n_intervals=n, fmi_version=args.fmi, platforms=args.platforms,
+                         model_exchange=args.model_exchange, me_modes=args.me_modes)
+        _cross_check(args, beam, transfer, progress, plant_fmu=part)
     progress.close()
     form = "" if args.model_exchange == "physical" else f", modal plant of {args.me_modes or 'the default'} modes"
-    print(f"wrote {path} (plant, FMI {args.fmi}, {n} intervals{form}, validated with fmpy)")
-    if args.cross_check:  # the plant's reference inputs: the config's transfer (default Problem 2)
-        _cross_check(args, beam, _plan_inputs(args)[1], progress, plant_fmu=path)
+    print(f"wrote {out} (plant, FMI {args.fmi}, {n} intervals{form}, validated with fmpy)")
     return 0
 
 
@@ -248,12 +267,13 @@ def cmd_export_system(args, progress) -> int:
         fmus = build_system(plan, work, n, fmi_version=args.fmi, platforms=args.platforms,
                             model_exchange=args.model_exchange)
         progress("SSP archive")
-        path = export_ssp(plan, fmus, out, interface="me" if modal else "cs")
-        kind = ", Model Exchange: modal plant in a CVode system" if modal else ""
-        print(f"wrote {path} (SystemStructure.ssd, planner and plant FMUs (FMI {args.fmi}){kind}, "
-              "plant start state bound)")
-        _cross_check(args, beam, transfer, progress, planner_fmu=fmus.planner, plant_fmu=fmus.plant)
+        with staged(out, "OUT") as part:  # an existing OUT stays as it was if the cross-check fails
+            export_ssp(plan, fmus, part, interface="me" if modal else "cs")
+            _cross_check(args, beam, transfer, progress, planner_fmu=fmus.planner, plant_fmu=fmus.plant)
     progress.close()
+    kind = ", Model Exchange: modal plant in a CVode system" if modal else ""
+    print(f"wrote {out} (SystemStructure.ssd, planner and plant FMUs (FMI {args.fmi}){kind}, "
+          "plant start state bound)")
     return 0
 
 
@@ -273,12 +293,7 @@ def cmd_regression(args, progress) -> int:
 def cmd_reproduce(args, progress) -> int:
     from flatbeam.integration.reproduce import run
 
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise InputError(f"--out = {args.out!r}: is a file; reproduce writes into a folder")
-    if not out.parent.is_dir():
-        raise InputError(f"--out = {args.out!r}: the folder {str(out.parent)!r} does not exist "
-                         "(reproduce creates only its own output folder)")
+    out = writable_folder(args.out, "--out")  # reproduce creates only its own output folder
     if args.config:
         from flatbeam.fmu_planner.planner import load_config
 
@@ -348,7 +363,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = _sub(sub, "plan", "plan a transfer: cart trajectory f, its derivatives and the tip",
              ["flatbeam plan --problem 2 --csv plan.csv", "flatbeam plan --config transfer.toml --plot plan.png"])
     _source(p)
-    p.add_argument("--dt", type=float, default=0.001, help="output time step in s (default 0.001)")
+    p.add_argument("--dt", type=float, default=None, help=f"output time step in s (default {DEFAULT_DT})")
     p.add_argument("--csv", metavar="FILE", help="write t,f,f_dot,f_ddot,tip to this CSV file (its folder must exist)")
     p.add_argument("--plot", metavar="FILE", help="draw f, its first three derivatives and the planned tip to this PNG")
     p.set_defaults(func=cmd_plan)
@@ -441,37 +456,67 @@ def _one_line(exc: BaseException) -> str:
     return text if len(text) <= 600 else text[:580] + " ..."
 
 
+def _progress_after() -> float:
+    """FLATBEAM_PROGRESS_AFTER: seconds a stage runs before it is reported (default 2; the tests use 0)."""
+    text = os.environ.get("FLATBEAM_PROGRESS_AFTER", "2")
+    try:
+        after = float(text)
+    except ValueError:
+        after = float("nan")
+    if not 0 <= after <= 1e6:  # also nan and inf
+        raise InputError(f"FLATBEAM_PROGRESS_AFTER = {text!r}: must be a number of seconds in [0, 1e6]")
+    return after
+
+
+def _check_paths(args) -> None:
+    """Every output path of the command differs from its inputs and from its other outputs."""
+    outputs = {flag: getattr(args, attr, None) for attr, flag in OUTPUT_OPTIONS.items()}
+    inputs = {flag: getattr(args, attr, None) for attr, flag in INPUT_OPTIONS.items()}
+    distinct_outputs(outputs, inputs)
+
+
+def _run(args, name: str) -> int:
+    progress = Progress(name, after=_progress_after())
+    ok = False
+    try:
+        _check_paths(args)
+        with warnings.catch_warnings():
+            warnings.filterwarnings("error", message=FLOAT_WARNINGS, category=RuntimeWarning)
+            # commands registered by other modules (robustness, sweep) take (args) only
+            takes_progress = len(inspect.signature(args.func).parameters) >= 2
+            code = args.func(args, progress) if takes_progress else args.func(args)
+        ok = True
+        return code
+    finally:
+        progress.close(ok)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     name = args.command + (f" {args.what}" if getattr(args, "what", None) else "")
-    # FLATBEAM_PROGRESS_AFTER: seconds a stage runs before it is reported (default 2; the tests use 0)
-    progress = Progress(name, after=float(os.environ.get("FLATBEAM_PROGRESS_AFTER", "2")))
-    ok = False
     try:
-        # commands registered by other modules (robustness, sweep) take (args) only
-        takes_progress = len(inspect.signature(args.func).parameters) >= 2
-        code = args.func(args, progress) if takes_progress else args.func(args)
-        ok = True
-        return code
+        return _run(args, name)
     except FlatbeamError as exc:  # every error flatbeam raises on purpose: one line, exit 2
         print(f"flatbeam {name}: error: {_one_line(exc)}", file=sys.stderr)
-        return 2
+        return EXIT_INPUT
     except OSError as exc:  # a file that cannot be read or written
         where = f" {exc.filename!r}" if getattr(exc, "filename", None) else ""
         print(f"flatbeam {name}: error: cannot access{where}: {exc.strerror or _one_line(exc)}", file=sys.stderr)
-        return 2
+        return EXIT_INPUT
+    except RuntimeWarning as exc:  # FLOAT_WARNINGS: a value beyond float64 that no check caught
+        print(f"flatbeam {name}: error: a float64 computation overflowed ({exc}): an input is too large or "
+              "too small for this computation; nothing was written", file=sys.stderr)
+        return EXIT_INPUT
     except KeyboardInterrupt:
         print(f"flatbeam {name}: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
     except Exception as exc:  # a bug: still one line, unless asked for the traceback
         if os.environ.get("FLATBEAM_DEBUG"):
             raise
         print(f"flatbeam {name}: internal error: {type(exc).__name__}: {_one_line(exc)} "
               "(FLATBEAM_DEBUG=1 shows the traceback; please report it)", file=sys.stderr)
-        return 1
-    finally:
-        progress.close(ok)
+        return EXIT_INTERNAL
 
 
 if __name__ == "__main__":

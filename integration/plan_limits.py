@@ -10,7 +10,9 @@ from __future__ import annotations
 import argparse
 from dataclasses import replace
 
-VIOLATED = 3
+from flatbeam.common.errors import EXIT_CHECK_FAILED
+
+VIOLATED = EXIT_CHECK_FAILED  # the exit status of a violated limit
 
 
 def add_fastest_options(p: argparse.ArgumentParser) -> None:

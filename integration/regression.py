@@ -8,12 +8,13 @@ and ``flatbeam regression`` compare a fresh run against them.
 from __future__ import annotations
 
 import csv
+import sys
 import tempfile
 from pathlib import Path
 
 import numpy as np
 
-from flatbeam.common.errors import FlatbeamError
+from flatbeam.common.errors import EXIT_CHECK_FAILED, EXIT_OK, FlatbeamError
 from flatbeam.fmu_planner.planner import make_plan, problem
 
 from .plots import write_csv
@@ -86,44 +87,69 @@ def compare(fresh: dict[str, np.ndarray], stored: dict[str, np.ndarray]) -> dict
     return out
 
 
-def run(update: bool = False, data: Path | None = None) -> int:
-    """Compare (or with ``update``, rewrite) both references; prints per column.
+def check_updatable(folder: Path) -> None:
+    """--update rewrites the package's own references only in a source tree (an editable install):
+    in an installed package they live in site-packages, which no command should rewrite."""
+    root = folder.parent.parent  # the package root holds pyproject.toml in a source tree only
+    if not (root / "pyproject.toml").is_file():
+        raise RegressionError(f"--update = True: the references in {str(folder)!r} belong to an installed "
+                              "package, not a source tree; run it from a checkout (pip install -e)")
 
-    Returns 1 if a column is out of tolerance. A reference that is missing, unreadable or has no
-    columns in common with the fresh run raises RegressionError (exit 2): a run that compared
-    nothing never passes. The references are checked before the (minute-long) fresh runs."""
+
+def run(update: bool = False, data: Path | None = None) -> int:
+    """Compare (or with ``update``, rewrite) both references; prints per column, progress on stderr.
+
+    Returns EXIT_CHECK_FAILED (3) if a column is out of tolerance. A reference that is missing,
+    unreadable or has no columns in common with the fresh run raises RegressionError (exit 2): a run
+    that compared nothing never passes. The references are checked before the (minute-long) fresh
+    runs, and ``update`` writes only after both runs succeeded."""
     folder = DATA if data is None else Path(data)
+    if update and data is None:
+        check_updatable(folder)
     paths = {n: folder / reference_path(n).name for n in (1, 2)}
     stored = {} if update else {n: read_reference(p) for n, p in paths.items()}
-    failed = False
-    compared = 0
-    if update:
-        folder.mkdir(parents=True, exist_ok=True)  # the package's own data folder
+    fresh = {}
     with tempfile.TemporaryDirectory() as work:
         for number in (1, 2):
-            path = paths[number]
-            print(f"problem {number}: co-simulating fresh FMUs ...", flush=True)
-            fresh = fresh_run(number, work)
-            ref = stored.get(number)
-            if ref is None and update and path.exists():
-                try:
-                    ref = read_reference(path)
-                except RegressionError as exc:
-                    print(f"  (old reference unreadable: {exc})")
-            dev = compare(fresh, ref) if ref is not None else {}
-            print(f"problem {number}: {path}")
-            for name, d in dev.items():
-                flag = "" if d <= tolerance(name) else ("  CHANGED" if update else "  OUT OF TOLERANCE")
-                print(f"  {name:<22} max deviation {d:.2e} of max|value| (tolerance {tolerance(name):.0e}){flag}")
-                failed |= not d <= tolerance(name)
-            common = set(fresh) & set(ref or {}) - {"t"}
-            compared += len(common)
-            if not update and not common:
-                raise RegressionError(f"problem {number}: the reference {str(path)!r} has no column in common "
-                                      "with the fresh run: nothing was compared")
-            if update:
-                write_csv(path, fresh)
-                print(f"  wrote {path}" + ("" if dev else " (new)"))
-    if not update:
-        print(f"compared {compared} columns: {'FAILED' if failed else 'all within tolerance'}")
-    return 1 if failed and not update else 0
+            print(f"problem {number}: co-simulating fresh FMUs ...", file=sys.stderr, flush=True)
+            fresh[number] = fresh_run(number, work)
+    failed, compared = False, 0
+    for number in (1, 2):
+        ref = stored.get(number) if not update else _old_reference(paths[number])
+        failed |= _report(number, paths[number], fresh[number], ref, update)
+        common = set(fresh[number]) & set(ref or {}) - {"t"}
+        compared += len(common)
+        if not update and not common:
+            raise RegressionError(f"problem {number}: the reference {str(paths[number])!r} has no column in "
+                                  "common with the fresh run: nothing was compared")
+    if update:
+        folder.mkdir(parents=True, exist_ok=True)
+        for number in (1, 2):
+            write_csv(paths[number], fresh[number])
+            print(f"  wrote {paths[number]}")
+        return EXIT_OK
+    print(f"compared {compared} columns: {'FAILED' if failed else 'all within tolerance'}")
+    return EXIT_CHECK_FAILED if failed else EXIT_OK
+
+
+def _old_reference(path: Path) -> dict[str, np.ndarray] | None:
+    """The reference --update replaces, to report what changed (None if there is none)."""
+    if not path.exists():
+        return None
+    try:
+        return read_reference(path)
+    except RegressionError as exc:
+        print(f"  (old reference unreadable: {exc})")
+        return None
+
+
+def _report(number: int, path: Path, fresh: dict, ref: dict | None, update: bool) -> bool:
+    """Print the deviation per column; True if one is out of tolerance."""
+    dev = compare(fresh, ref) if ref is not None else {}
+    print(f"problem {number}: {path}" + (" (new)" if update and ref is None else ""))
+    failed = False
+    for name, d in dev.items():
+        flag = "" if d <= tolerance(name) else ("  CHANGED" if update else "  OUT OF TOLERANCE")
+        print(f"  {name:<22} max deviation {d:.2e} of max|value| (tolerance {tolerance(name):.0e}){flag}")
+        failed |= not d <= tolerance(name)
+    return failed

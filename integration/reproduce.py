@@ -14,6 +14,7 @@ from __future__ import annotations
 import copy
 import json
 import os
+import sys
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -49,11 +50,12 @@ FE_LABEL = f"Python FE plant ({FE_ELEMENTS} el.)"
 @contextmanager
 def step(label: str):
     """Print a step as it starts and how long it took (wall, and this process's CPU time, which a
-    loaded machine does not inflate), so a long run shows progress."""
-    print(f"  {label} ...", end="", flush=True)
+    loaded machine does not inflate), so a long run shows progress; on stderr, as all progress is
+    (stdout holds the results)."""
+    print(f"  {label} ...", end="", file=sys.stderr, flush=True)
     t0, c0 = time.perf_counter(), time.process_time()
     yield
-    print(f" {time.perf_counter() - t0:.2f} s (CPU {time.process_time() - c0:.2f} s)", flush=True)
+    print(f" {time.perf_counter() - t0:.2f} s (CPU {time.process_time() - c0:.2f} s)", file=sys.stderr, flush=True)
 
 
 def cases(config: str | None) -> list[tuple[str, Beam, Transfer]]:
@@ -164,9 +166,9 @@ def run(out: str | Path = "out", config: str | None = None, n_intervals: int = 1
                 figs, drawn = figure_work.result(echo=False)
                 extra = comparison_work.result(echo=False) if compare else []
             for work in (figure_work, comparison_work):
-                if work.pid is not None:
-                    print(f"  in process {work.pid}, alongside the above:")
-                    print(work.printed, end="", flush=True)
+                if work.pid is not None and work.printed:  # the other processes' steps: progress too
+                    print(f"  in process {work.pid}, alongside the above:", file=sys.stderr)
+                    print(work.printed, end="", file=sys.stderr, flush=True)
         else:
             figs, drawn = figure_work.result()
             extra = comparison_work.result() if compare else []

@@ -48,7 +48,7 @@ def test_out_of_tolerance_fails(fake, tmp_path):
         cols = _fake_fresh(n, None)
         cols["plant.tip"] = cols["plant.tip"] * (1 + 1e-6)
         _write(tmp_path, n, cols)
-    assert regression.run(data=tmp_path) == 1
+    assert regression.run(data=tmp_path) == 3  # a check that failed, not an internal error (1)
 
 
 def test_nothing_compared_is_an_error(fake, tmp_path):
@@ -135,3 +135,43 @@ def test_cli_reports_a_missing_reference_in_one_line(fake, tmp_path, monkeypatch
     assert main(["regression"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "does not exist" in err[0]
+
+
+def test_cli_out_of_tolerance_exits_3_with_progress_on_stderr(fake, tmp_path, monkeypatch, capsys):
+    for n in (1, 2):
+        cols = _fake_fresh(n, None)
+        cols["plant.tip"] = cols["plant.tip"] * (1 + 1e-6)
+        _write(tmp_path, n, cols)
+    monkeypatch.setattr(regression, "DATA", tmp_path)
+    assert main(["regression"]) == 3  # a check that ran and failed; 1 is reserved for internal errors
+    out, err = capsys.readouterr()
+    assert "OUT OF TOLERANCE" in out and "FAILED" in out
+    assert "co-simulating" in err and "co-simulating" not in out
+
+
+def test_update_refuses_an_installed_package(fake, tmp_path, monkeypatch, capsys):
+    data = tmp_path / "site-packages" / "flatbeam" / "integration" / "data"  # no pyproject.toml above
+    data.mkdir(parents=True)
+    _write(data, 1, {"t": np.zeros(3)})
+    before = (data / "regression_problem1.csv").read_bytes()
+    monkeypatch.setattr(regression, "DATA", data)
+    assert main(["regression", "--update"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--update" in err[0] and "installed" in err[0]
+    assert (data / "regression_problem1.csv").read_bytes() == before
+    assert sorted(p.name for p in data.iterdir()) == ["regression_problem1.csv"]
+
+
+def test_update_writes_nothing_when_a_run_fails(tmp_path, monkeypatch):
+    def fresh(number, workdir):
+        if number == 2:
+            raise regression.RegressionError("problem 2 failed")
+        return _fake_fresh(number, workdir)
+
+    monkeypatch.setattr(regression, "fresh_run", fresh)
+    _write(tmp_path, 1, {"t": np.zeros(3)})
+    before = (tmp_path / "regression_problem1.csv").read_bytes()
+    with pytest.raises(regression.RegressionError):
+        regression.run(update=True, data=tmp_path)
+    assert (tmp_path / "regression_problem1.csv").read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["regression_problem1.csv"]

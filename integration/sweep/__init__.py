@@ -34,12 +34,29 @@ def _workers(text: str) -> int:
     return n
 
 
+#: dask's address schemes (distributed.comm): anything else fails deep inside dask with a ValueError
+SCHEDULER_SCHEMES = ("tcp", "tls", "inproc", "ucx", "ws", "wss")
+
+
+def _scheduler(text: str) -> str:
+    """--scheduler ADDRESS: SCHEME://HOST[:PORT] with one of dask's schemes, checked before any work."""
+    import argparse
+
+    scheme, sep, rest = text.partition("://")
+    if not sep:  # dask reads a bare host:port as tcp
+        scheme, rest = "tcp", text
+    if scheme not in SCHEDULER_SCHEMES or not rest or any(c.isspace() for c in text):
+        raise argparse.ArgumentTypeError(f"--scheduler = {text!r}: must be an address SCHEME://HOST:PORT with "
+                                         f"SCHEME one of {', '.join(SCHEDULER_SCHEMES)} (e.g. tcp://host:8786)")
+    return text
+
+
 def add_parser(sub) -> None:
     """Register ``flatbeam sweep`` on the CLI's subparsers."""
     p = sub.add_parser("sweep", help="parameter study or Monte Carlo run of plan + plant cases on dask")
     p.add_argument("study", help="study TOML: [beam], [transfer], [plant], [sweep] (optional [limits])")
     p.add_argument("--out", default="sweep-out", help="results folder (default ./sweep-out); rerun to resume")
-    p.add_argument("--scheduler", metavar="ADDRESS", help="an existing dask scheduler, e.g. tcp://host:8786")
+    p.add_argument("--scheduler", metavar="ADDRESS", type=_scheduler, help="an existing dask scheduler, e.g. tcp://host:8786")
     p.add_argument("--workers", type=_workers, default=2,
                    help="worker processes of the local cluster (default 2; 0 runs in-process without dask)")
     p.add_argument("--batch", type=int, help="cases per batch (default: from the study or automatic)")

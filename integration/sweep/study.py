@@ -267,7 +267,7 @@ def parse_study(data: dict, source: str = "") -> Study:
                   robust=_table("robust", data.get("robust", {})), source=source)
     if study.n_cases > MAX_CASES:
         raise _error("sweep", f"{study.n_cases} cases", f"at most {MAX_CASES} cases per study")
-    if study.robust:
+    if "robust" in data:  # an empty [robust] table asks for robust plans too
         try:
             import flatbeam.fmu_planner.robust  # noqa: F401  (issue 13)
         except ImportError:

@@ -108,8 +108,8 @@ def atomic_write(path: str | os.PathLike, data: str | bytes | Callable[[Path], N
     """
     path = output_path(path, name)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".part")
-    os.close(fd)
     try:
+        os.close(fd)
         if callable(data):
             data(Path(tmp))
         elif isinstance(data, bytes):

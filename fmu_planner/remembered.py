@@ -12,9 +12,9 @@ from __future__ import annotations
 import functools
 import hashlib
 import json
-import os
-import tempfile
 from pathlib import Path
+
+from flatbeam.common.files import atomic_write
 
 #: the packages whose source is part of every key
 CODE = ("common", "fmu_planner", "symbolic")
@@ -61,9 +61,6 @@ def remember(kind: str, parts, data: dict, cache=None) -> None:
         return
     try:
         entry.parent.mkdir(parents=True, exist_ok=True)
-        fd, part = tempfile.mkstemp(dir=entry.parent, prefix=".part-")
-        with os.fdopen(fd, "w") as handle:
-            handle.write(json.dumps(data))
-        os.replace(part, entry)
+        atomic_write(entry, json.dumps(data))  # removes its part on Ctrl-C too
     except OSError:  # a read-only or full cache: the next run computes it again
         pass

@@ -220,9 +220,9 @@ def source_tree(files: dict[str, bytes], cache: BuildCache) -> Path | None:
                     (part / name).write_bytes(data)
                 os.chmod(part, 0o755)
                 os.rename(part, tree)
-            except OSError:
+            except BaseException as exc:  # Ctrl-C too: no hidden .part- folder stays in the cache
                 shutil.rmtree(part, ignore_errors=True)
-                if not tree.is_dir():  # not another build's tree that appeared meanwhile
+                if not isinstance(exc, OSError) or not tree.is_dir():  # not another build's tree meanwhile
                     raise
         os.utime(tree)  # used now: the last to be pruned
         _prune_source_trees(base, keep=tree)

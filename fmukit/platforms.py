@@ -49,6 +49,7 @@ from pathlib import Path
 
 from flatbeam.common.errors import FmuBuildError as BuildError
 from flatbeam.common.errors import InputError
+from flatbeam.common.files import atomic_write
 
 #: Warnings are errors and only the FMI functions (marked by the FMI headers) are visible, so two
 #: FMUs in one process cannot bind to each other's model_* and fmu_* functions.
@@ -223,16 +224,11 @@ class BuildCache:
         entry = self.path(key, target)
         if entry is None:
             return
-        part = None
         try:
             entry.parent.mkdir(parents=True, exist_ok=True)
-            fd, part = tempfile.mkstemp(dir=entry.parent, prefix=".part-")
-            os.close(fd)
-            shutil.copyfile(binary, part)
-            os.replace(part, entry)
+            atomic_write(entry, lambda part: shutil.copyfile(binary, part))  # removes its part on Ctrl-C too
         except OSError:  # a read-only or full cache only costs the next build its compile
-            if part is not None:
-                Path(part).unlink(missing_ok=True)
+            pass
 
     def marker(self, name: str) -> Path | None:
         """A file that records a fact about content (e.g. a model description that validated clean)."""

@@ -24,6 +24,7 @@ import io
 import multiprocessing
 import os
 import pickle
+import signal
 import sys
 import threading
 import traceback
@@ -70,6 +71,9 @@ def _keep_freed_memory() -> None:
 def _child(inbox, conn, job, args) -> None:
     """Body of the forked child: run the job, send ("ok", value, printed) or ("error", exc, printed)."""
     _keep_freed_memory()
+    # the parent ends a child it leaves early with SIGTERM: exit through the finally blocks, so an
+    # atomic write in progress removes its hidden .part file
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     printed = io.StringIO()
 
     def receive():

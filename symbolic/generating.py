@@ -258,16 +258,22 @@ CHECKS = {
 SYMPY_TIMEOUT = 120.0
 
 
+def _profiles(beam) -> str:
+    """The beam's profiles as a failed check names them: the profiles are what the series follow."""
+    return f"beam.rho = {str(beam.rho)!r}, beam.EI = {str(beam.EI)!r}"
+
+
 def _run_checks(gf: GeneratingFunctions) -> None:
     checks = gf.checks
     res = checks.get("ode_residual_taylor")
     if res is not None and res > 10.0 ** -(max(gf.working_dps, 20) - 15):
-        raise NumericalError(f"Taylor series fail their ODEs: relative residual {res:.2g} "
-                              f"at {gf.working_dps} digits")
+        raise NumericalError(f"{_profiles(gf.beam)}: the Taylor series of the generating functions fail their "
+                             f"ODEs (relative residual {res:.2g} at {gf.working_dps} digits)")
     res64 = ode_residual(gf.taylor, gf.beam)
     checks["ode_residual_float64"] = res64
     if res64 is not None and res64 > 1e-7:
-        raise NumericalError(f"float64 Taylor series fail their ODEs: relative residual {res64:.2g}")
+        raise NumericalError(f"{_profiles(gf.beam)}: the float64 Taylor series of the generating functions fail "
+                             f"their ODEs (relative residual {res64:.2g})")
     worst = 0.0
     for exact, approx in zip((gf.g_L, gf.dg_L, gf.h_L, gf.dh_L), gf.taylor.boundary()):
         for k in range(gf.N + 1):
@@ -276,7 +282,8 @@ def _run_checks(gf: GeneratingFunctions) -> None:
                 worst = max(worst, abs(a - b) / max(abs(a), abs(b)))
     checks["route_agreement"] = worst
     if worst > 1e-11:
-        raise NumericalError(f"the boundary values and the float64 Taylor route disagree by {worst:.2g} (relative)")
+        raise NumericalError(f"{_profiles(gf.beam)}: the boundary values and the float64 Taylor route of the "
+                             f"generating functions disagree by {worst:.2g} (relative)")
 
 
 def _evalf_adaptive(expr: sp.Expr, digits: int) -> mpmath.mpf:

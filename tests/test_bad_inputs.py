@@ -132,6 +132,80 @@ CLI_CASES = [
     ("coefficients digits big", ["coefficients", "--digits", "1001"], None, ["digits = 1001", "[1, 1000]"]),
     ("coefficients latex k", ["coefficients", "-N", "3", "--latex", "4"], None, ["k = 4", "[0, 3]"]),
     ("no command", [], None, ["COMMAND"]),
+    # issue 26: physical ranges, checked before any work (common.checks.RANGES)
+    ("L 1e400", ["plan", "--config", "CONFIG"], '[beam]\nL = "1e400"\n', ["beam.L = '1e400'", "[0.001, 100] m"]),
+    ("L 1e-300", ["plan", "--config", "CONFIG"], "[beam]\nL = 1e-300\n", ["beam.L = 1e-300", "[0.001, 100] m"]),
+    ("L 1 km", ["plan", "--config", "CONFIG"], "[beam]\nL = 1000\n", ["beam.L = 1000", "[0.001, 100] m"]),
+    ("L irrational", ["plan", "--config", "CONFIG"], '[beam]\nL = "2*pi/10"\n', ["beam.L", "rational"]),
+    ("m 1e300", ["plan", "--config", "CONFIG"], "[beam]\nm = 1e300\n", ["beam.m = 1e+300", "[0, 10000] kg"]),
+    ("m 1e400 string", ["plan", "--config", "CONFIG"], '[beam]\nm = "1e400"\n', ["beam.m = '1e400'", "[0, 10000] kg"]),
+    ("J 1e9", ["plan", "--config", "CONFIG"], "[beam]\nJ = 1e9\n", ["beam.J = 1000000000.0", "[0, 1000] kg m^2"]),
+    ("EI 1e400", ["plan", "--config", "CONFIG"], '[beam]\nEI = "1e400"\n',
+     ["beam.EI = '1e400'", "[1e-06, 1e+10] N m^2"]),
+    ("EI 1e11", ["plan", "--config", "CONFIG"], "[beam]\nEI = 1e11\n", ["beam.EI", "[1e-06, 1e+10] N m^2"]),
+    ("EI tiny", ["plan", "--config", "CONFIG"], '[beam]\nEI = "1e-9*(1+x)"\n', ["beam.EI", "[1e-06, 1e+10] N m^2"]),
+    ("rho 1e400", ["plan", "--config", "CONFIG"], '[beam]\nrho = "1e400"\n', ["beam.rho = '1e400'", "kg/m"]),
+    ("rho 1e400 slope", ["plan", "--config", "CONFIG"], '[beam]\nrho = "1 + 1e400*x"\n', ["beam.rho", "float64"]),
+    ("rho heavy", ["plan", "--config", "CONFIG"], '[beam]\nrho = "1e6"\n', ["beam.rho", "[1e-06, 100000] kg/m"]),
+    ("EI pole inside", ["plan", "--config", "CONFIG"], '[beam]\nEI = "1/(x-0.2501)**2"\n',
+     ["beam.EI = '1/(x-0.2501)**2'", "pole at x = 0.2501"]),
+    ("rho pole inside", ["plan", "--config", "CONFIG"], '[beam]\nrho = "2 + 1/(3*x-1)**2"\n',
+     ["beam.rho", "pole at x = 0.3333"]),
+    ("T 1e308", ["plan", "--config", "CONFIG"], "[transfer]\nT = 1e308\n", ["transfer.T = 1e+308", "[0.01, 1000] s"]),
+    ("T 1e-9", ["plan", "--config", "CONFIG"], "[transfer]\nT = 1e-9\n", ["transfer.T = 1e-09", "[0.01, 1000] s"]),
+    ("T inf", ["plan", "--config", "CONFIG"], "[transfer]\nT = inf\n", ["transfer.T", "finite"]),
+    ("T short default dt", ["plan", "--config", "CONFIG"], "[transfer]\nT = 0.01\ns = 1.9\n",
+     ["transfer.N = 20", "T = 0.01", "longer T"]),
+    ("start 1e300", ["plan", "--config", "CONFIG"], "[transfer]\nstart = 1e300\n",
+     ["transfer.start", "[-1000, 1000] m"]),
+    ("end 2 km", ["plan", "--config", "CONFIG"], '[transfer]\nend = "2000"\n', ["transfer.end = '2000'", "1000] m"]),
+    ("start grows", ["plan", "--config", "CONFIG"], '[transfer]\nstart = "exp(10*t)"\n',
+     ["transfer.start", "[-1000, 1000] m"]),
+    ("start 1e400", ["plan", "--config", "CONFIG"], '[transfer]\nstart = "1e400"\n', ["transfer.start", "finite"]),
+    ("start degree 300", ["plan", "--config", "CONFIG"], '[transfer]\nstart = "(1+t)**100*(1+t)**100*(1+t)**100"\n',
+     ["transfer.start", "at most 2000"]),
+    ("start many terms", ["plan", "--config", "CONFIG"], '[transfer]\nstart = "(1+t+exp(-t))**60"\n',
+     ["transfer.start", "at most 2000"]),
+    ("export T 1e308", ["export", "planner-fmu", "x.fmu", "--config", "CONFIG"], "[transfer]\nT = 1e308\n",
+     ["transfer.T", "[0.01, 1000] s"]),
+    ("plant EI 1e400", ["export", "plant-fmu", "x.fmu", "--config", "CONFIG"], '[beam]\nEI = "1e400"\n', ["beam.EI"]),
+    ("coefficients rho 1e400", ["coefficients", "--config", "CONFIG"], '[beam]\nrho = "1e400"\n', ["beam.rho"]),
+    # config files that are no configs
+    ("config BOM", ["plan", "--config", "CONFIG"], "\ufeff[transfer]\nT = 3\n", ["byte-order mark", "without BOM"]),
+    ("config /dev/zero", ["plan", "--config", "/dev/zero"], None, ["/dev/zero", "not a regular file"]),
+    ("config huge", ["plan", "--config", "CONFIG"], "# " + "x" * (1 << 20) + "\n", ["larger than 1024 KiB"]),
+    ("config not UTF-8", ["plan", "--config", "CONFIG"], "[beam]\n# \udcff\n", ["not UTF-8"]),
+    # an output that is an input (or another output): refused before anything runs, nothing overwritten
+    ("csv over config", ["plan", "--config", "CONFIG", "--csv", "CONFIG"], "[transfer]\nT = 3\n",
+     ["--csv", "--config file this command reads"]),
+    ("plot over config", ["plan", "--config", "CONFIG", "--plot", "CONFIG"], "[transfer]\nT = 3\n",
+     ["--plot", "--config"]),
+    ("csv is plot", ["plan", "--csv", "a.out", "--plot", "a.out"], None, ["--plot = 'a.out'", "--csv output"]),
+    ("csv over config spelled", ["plan", "--config", "CONFIG", "--csv", "sub/../c.toml"], "[transfer]\n",
+     ["--csv", "--config"]),
+    ("write-transfer over config", ["plan", "--config", "CONFIG", "--fastest", "--write-transfer", "CONFIG"],
+     "[transfer]\n", ["--write-transfer", "--config"]),
+    ("fmu over config", ["export", "planner-fmu", "CONFIG", "--config", "CONFIG"], "[transfer]\n", ["OUT", "--config"]),
+    ("plant fmu over config", ["export", "plant-fmu", "CONFIG", "--config", "CONFIG"], "[beam]\n", ["OUT", "--config"]),
+    ("ssp over config", ["export", "system", "CONFIG", "--config", "CONFIG"], "[transfer]\n", ["OUT", "--config"]),
+    ("modelica over config", ["export", "modelica", "CONFIG", "--config", "CONFIG"], "[beam]\n", ["OUT", "--config"]),
+    ("sweep out is study", ["sweep", "CONFIG", "--out", "CONFIG"], "[sweep.transfer]\nT = [2.0, 3.0]\n",
+     ["--out", "STUDY"]),
+    ("cross-check in /proc", ["export", "planner-fmu", "out.fmu", "--cross-check", "/proc/x"], None,
+     ["--cross-check = '/proc/x'", "cannot write"]),
+    ("cross-check is a file", ["export", "plant-fmu", "out.fmu", "--cross-check", "afile"], None,
+     ["--cross-check = 'afile'", "is a file"]),
+    ("cross-check no parent", ["export", "system", "out.ssp", "--cross-check", "no/such/dir"], None,
+     ["--cross-check", "does not exist"]),
+    ("reproduce in /proc", ["reproduce", "--out", "/proc/flatbeam-out"], None, ["--out", "cannot write"]),
+    # the sweep command
+    ("sweep scheduler scheme", ["sweep", "s.toml", "--scheduler", "nonsense://x"], None,
+     ["--scheduler = 'nonsense://x'", "tcp"]),
+    ("sweep scheduler empty host", ["sweep", "s.toml", "--scheduler", "tcp://"], None, ["--scheduler", "SCHEME://HOST"]),
+    ("sweep empty robust", ["sweep", "CONFIG"], "[sweep.transfer]\nT = [2.0, 3.0]\n[robust]\n",
+     ["robust", "remove the [robust] table"]),
+    ("sweep T 1e308", ["sweep", "CONFIG"], "[transfer]\nT = 1e308\n[sweep.transfer]\ns = [1.4, 1.5]\n",
+     ["transfer.T", "[0.01, 1000] s"]),
 ]
 
 
@@ -150,22 +224,35 @@ def _run(argv, tmp_path, monkeypatch, capsys):
     return code, out, err
 
 
+def _snapshot(folder: Path) -> dict:
+    """Every file and folder below ``folder`` (hidden ones too) with its bytes."""
+    return {p.relative_to(folder): (p.read_bytes() if p.is_file() else None) for p in folder.rglob("*")}
+
+
+def _write_config(path: Path, text: str) -> None:
+    path.write_bytes(text.encode("utf-8", errors="surrogateescape"))  # \udcff: the byte 0xff
+
+
 @pytest.mark.parametrize("case", CLI_CASES, ids=[c[0] for c in CLI_CASES])
 def test_cli_bad_input(case, tmp_path, monkeypatch, capsys):
     _, argv, config, words = case
     (tmp_path / "afile").write_text("not a folder\n")
+    (tmp_path / "out.fmu").write_bytes(b"an FMU from before\n")  # a failed export must leave it as it was
     if config is not None:
-        (tmp_path / "c.toml").write_text(config)
+        _write_config(tmp_path / "c.toml", config)
     argv = [str(tmp_path / "c.toml") if a == "CONFIG" else a for a in argv]
-    before = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*"))
+    before = _snapshot(tmp_path)
     code, out, err = _run(argv, tmp_path, monkeypatch, capsys)
     assert code == 2, (code, out, err)
     lines = [ln for ln in err.strip().splitlines() if not _progress(ln)]
     assert len(lines) == 1, err
-    assert "Traceback" not in err and "internal error" not in err
+    assert "Traceback" not in err and "internal error" not in err and "Warning" not in err
     for w in words:
-        assert w in lines[0], (w, lines[0])
-    assert sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*")) == before  # nothing written
+        if w.startswith("@"):
+            assert w[1:].lower() in lines[0].lower(), (w, lines[0])
+        else:
+            assert w in lines[0], (w, lines[0])
+    assert _snapshot(tmp_path) == before  # nothing written, nothing changed, no temporary file left
 
 
 def test_failing_c_compiler_is_one_line(tmp_path, monkeypatch, capsys):
@@ -185,6 +272,67 @@ def test_failing_c_compiler_is_one_line(tmp_path, monkeypatch, capsys):
     lines = [ln for ln in err.strip().splitlines() if not _progress(ln)]
     assert len(lines) == 1 and "compiling" in lines[0] and "the compiler is broken" in lines[0]
     assert not (tmp_path / "p.fmu").exists()
+
+
+def test_bad_progress_setting_is_one_line(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("FLATBEAM_PROGRESS_AFTER", "abc")
+    code, out, err = _run(["plan", "--csv", "p.csv"], tmp_path, monkeypatch, capsys)
+    assert code == 2 and out == ""
+    assert err.strip() == ("flatbeam plan: error: FLATBEAM_PROGRESS_AFTER = 'abc': must be a number of seconds "
+                           "in [0, 1e6]")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_an_overflow_warning_is_an_error_not_a_warning(tmp_path, monkeypatch, capsys):
+    """An overflow that no range check caught ends the command in one line (exit 2), not a numpy
+    RuntimeWarning beside a table of inf."""
+    import numpy as np
+
+    from flatbeam.integration import cli
+
+    def overflowing(args, progress):
+        print(np.float64(1e300) * np.float64(1e300))
+        return 0
+
+    monkeypatch.setattr(cli, "cmd_coefficients", overflowing)
+    code, out, err = _run(["coefficients"], tmp_path, monkeypatch, capsys)
+    assert code == 2 and out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "overflow encountered" in lines[0] and "nothing was written" in lines[0]
+
+
+@pytest.mark.parametrize("failure, status", [(InputError("--cross-check: failed late"), 2),
+                                             (KeyboardInterrupt(), 130)])
+def test_failed_cross_check_leaves_the_old_fmu(failure, status, tmp_path, monkeypatch, capsys):
+    """The FMU is built, then the cross-check fails (or Ctrl-C): OUT keeps its old bytes, and no
+    hidden temporary file or folder stays behind."""
+    from flatbeam.integration import crosscheck
+
+    def failing(*args, **kwargs):
+        raise failure
+
+    monkeypatch.setattr(crosscheck, "for_export", failing)
+    monkeypatch.setenv("FLATBEAM_PLATFORMS", "host")
+    (tmp_path / "out.fmu").write_bytes(b"the FMU from before\n")
+    before = _snapshot(tmp_path)
+    code, _, err = _run(["export", "planner-fmu", "out.fmu", "--cross-check", "cc"], tmp_path, monkeypatch, capsys)
+    assert code == status, err
+    assert _snapshot(tmp_path) == before
+
+
+def test_interrupted_write_leaves_nothing(tmp_path):
+    from flatbeam.common.files import atomic_write
+
+    target = tmp_path / "a.csv"
+    target.write_text("old\n")
+
+    def interrupted(part):
+        part.write_text("half")
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        atomic_write(target, interrupted)
+    assert [p.name for p in tmp_path.iterdir()] == ["a.csv"] and target.read_text() == "old\n"
 
 
 @pytest.mark.parametrize("argv, words", [
@@ -254,6 +402,15 @@ API_CASES = [
     ("gf method", lambda tmp: _gf(method="magic"), InputError, ["method = 'magic'"]),
     ("config beams", lambda tmp: _config(tmp, "[beams]\n"), BeamError, ["[beams]"]),
     ("config outside", lambda tmp: _config(tmp, "x = 1\n"), BeamError, ["'x'", "outside any table"]),
+    ("Beam m=1e300", lambda tmp: _beam(m=1e300), BeamError, ["beam.m = 1e+300", "[0, 10000] kg"]),
+    ("Beam L=1e-300", lambda tmp: _beam(L=1e-300), BeamError, ["beam.L = 1e-300", "[0.001, 100] m"]),
+    ("Beam L=10**400", lambda tmp: _beam(L=10**400), BeamError, ["beam.L", "[0.001, 100] m"]),
+    ("Beam EI 1e400", lambda tmp: _beam(EI="1e400"), BeamError, ["beam.EI = '1e400'", "N m^2"]),
+    ("Beam EI pole", lambda tmp: _beam(EI="1/(x-0.2501)**2"), BeamError, ["beam.EI", "pole at x = 0.2501"]),
+    ("Beam rho callable huge", lambda tmp: _beam(rho=lambda x: 1e300 + 0 * x), BeamError, ["beam.rho", "kg/m"]),
+    ("config T 1e308", lambda tmp: _config(tmp, "[transfer]\nT = 1e308\n"), PlanError,
+     ["transfer.T", "[0.01, 1000] s"]),
+    ("config BOM", lambda tmp: _config(tmp, "\ufeff[beam]\n"), BeamError, ["byte-order mark"]),
 ]
 
 

@@ -3,6 +3,10 @@
 The hostile strings go through the parser itself, the Python API (Beam, Transfer) and the
 command line (a TOML config for `flatbeam plan`), in rho, EI and start. A canary file that
 the string would create if it were ever evaluated as Python must never appear.
+
+"Fast" is asserted as work, not wall-clock time (which a loaded machine inflates): the walk
+visits at most MAX_NODES syntax nodes and no number it builds exceeds MAX_NUMBER_BITS, i.e. the
+guards refuse before any large work. benchmarks/bench_expressions.py times the refusals.
 """
 
 from __future__ import annotations
@@ -11,16 +15,18 @@ import json
 import os
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
 import sympy as sp
 
+import flatbeam.symbolic.expressions as expressions
 from flatbeam.symbolic.expressions import (
     FUNCTIONS,
     MAX_DEPTH,
     MAX_LENGTH,
+    MAX_NODES,
+    MAX_NUMBER_BITS,
     ExpressionError,
     parse_expression,
     parse_number,
@@ -74,50 +80,84 @@ def _hostile(text: str, canary: Path, symbol: str) -> str:
     return out.replace("x", symbol) if symbol != "x" else out
 
 
-def _timed(fn):
-    t0 = time.perf_counter()
+class Work:
+    """The work of the parser: syntax nodes visited and the largest number built (in bits)."""
+
+    def __init__(self):
+        self.nodes = 0
+        self.bits = 0
+
+    def bounded(self) -> bool:
+        return self.nodes <= MAX_NODES and self.bits <= MAX_NUMBER_BITS
+
+
+def _bits(value) -> int:
+    return value.p.bit_length() + value.q.bit_length() if isinstance(value, sp.Rational) else 0
+
+
+@pytest.fixture
+def work(monkeypatch) -> Work:
+    """Counts the walk's nodes and records the size of every number it builds."""
+    counted = Work()
+    build, binary = expressions._Builder.build, expressions._Builder.binary
+
+    def counting_build(self, node, depth):
+        counted.nodes += 1
+        return build(self, node, depth)
+
+    def sizing_binary(self, op, left, right):
+        out = binary(self, op, left, right)
+        counted.bits = max(counted.bits, _bits(out))
+        return out
+
+    monkeypatch.setattr(expressions._Builder, "build", counting_build)
+    monkeypatch.setattr(expressions._Builder, "binary", sizing_binary)
+    return counted
+
+
+def _raised(fn):
     try:
         fn()
     except Exception as exc:  # noqa: BLE001 - the test inspects what was raised
-        return exc, time.perf_counter() - t0
-    return None, time.perf_counter() - t0
+        return exc
+    return None
 
 
 @pytest.mark.parametrize("text", HOSTILE, ids=range(len(HOSTILE)))
 @pytest.mark.parametrize("symbol", ["x", "t"])
-def test_parser_refuses_hostile(text, symbol, tmp_path):
+def test_parser_refuses_hostile(text, symbol, tmp_path, work):
     canary = tmp_path / "canary"
     s = _hostile(text, canary, symbol)
-    exc, dt = _timed(lambda: parse_expression(s, sp.Symbol(symbol, real=True), "beam.rho"))
+    exc = _raised(lambda: parse_expression(s, sp.Symbol(symbol, real=True), "beam.rho"))
     assert isinstance(exc, ExpressionError), exc
     msg = str(exc)
     assert "\n" not in msg and msg.startswith("beam.rho = ") and len(msg) < 400
-    assert dt < 1.0
+    assert work.bounded(), (work.nodes, work.bits)
     assert not canary.exists()
 
 
 @pytest.mark.parametrize("field", ["rho", "EI"])
 @pytest.mark.parametrize("text", HOSTILE, ids=range(len(HOSTILE)))
-def test_api_beam_refuses_hostile(text, field, tmp_path):
+def test_api_beam_refuses_hostile(text, field, tmp_path, work):
     from flatbeam.symbolic.beam import Beam, BeamError
 
     canary = tmp_path / "canary"
-    exc, dt = _timed(lambda: Beam(**{field: _hostile(text, canary, "x")}))
+    exc = _raised(lambda: Beam(**{field: _hostile(text, canary, "x")}))
     assert isinstance(exc, BeamError), repr(exc)
     assert "\n" not in str(exc) and f"beam.{field}" in str(exc)
-    assert dt < 1.0
+    assert work.bounded(), (work.nodes, work.bits)
     assert not canary.exists()
 
 
 @pytest.mark.parametrize("text", HOSTILE, ids=range(len(HOSTILE)))
-def test_api_transfer_refuses_hostile(text, tmp_path):
+def test_api_transfer_refuses_hostile(text, tmp_path, work):
     from flatbeam.fmu_planner.planner import PlanError, Transfer
 
     canary = tmp_path / "canary"
-    exc, dt = _timed(lambda: Transfer(start=_hostile(text, canary, "t")))
+    exc = _raised(lambda: Transfer(start=_hostile(text, canary, "t")))
     assert isinstance(exc, PlanError), repr(exc)
     assert "\n" not in str(exc) and "transfer.start" in str(exc)
-    assert dt < 1.0
+    assert work.bounded(), (work.nodes, work.bits)
     assert not canary.exists()
 
 
@@ -129,7 +169,7 @@ def _toml_config(path: Path, table: str, key: str, value: str) -> None:
 @pytest.mark.parametrize("where", [("beam", "rho", "x"), ("beam", "EI", "x"), ("transfer", "start", "t")],
                          ids=["rho", "EI", "start"])
 @pytest.mark.parametrize("text", HOSTILE, ids=range(len(HOSTILE)))
-def test_cli_refuses_hostile(text, where, tmp_path, capsys):
+def test_cli_refuses_hostile(text, where, tmp_path, capsys, work, monkeypatch):
     from flatbeam.integration.cli import main
 
     table, key, symbol = where
@@ -137,14 +177,18 @@ def test_cli_refuses_hostile(text, where, tmp_path, capsys):
     cfg = tmp_path / "hostile.toml"
     _toml_config(cfg, table, key, _hostile(text, canary, symbol))
     out_csv = tmp_path / "plan.csv"
-    t0 = time.perf_counter()
+    from flatbeam.fmu_planner import planner
+
+    def no_plan(*args, **kwargs):  # the refusal comes before any plan is made
+        raise AssertionError("make_plan ran for a hostile string")
+
+    monkeypatch.setattr(planner, "make_plan", no_plan)
     code = main(["plan", "--config", str(cfg), "--csv", str(out_csv)])
-    dt = time.perf_counter() - t0
     err = capsys.readouterr().err
     assert code == 2
     lines = err.strip().splitlines()
     assert len(lines) == 1 and f"{table}.{key}" in lines[0] and "Traceback" not in err
-    assert dt < 1.0
+    assert work.bounded(), (work.nodes, work.bits)
     assert not canary.exists() and not out_csv.exists()
 
 

@@ -85,6 +85,24 @@ def distinct_outputs(outputs: Mapping[str, str | os.PathLike | None],
 
 
 @contextmanager
+def staged_folder(path: str | os.PathLike, name: str = "output") -> Iterator[Path]:
+    """A hidden empty folder next to the folder ``path``; when the block succeeds its files are moved
+    into ``path`` (created if missing, other files kept), else it is removed: a failed step leaves
+    ``path`` as it was."""
+    target = writable_folder(path, name)
+    parent = target if target.is_dir() else target.absolute().parent
+    part = Path(tempfile.mkdtemp(dir=parent, prefix=f".{target.name or 'folder'}.", suffix=".part"))
+    try:
+        yield part
+        for src in sorted(p for p in part.rglob("*") if not p.is_dir()):
+            dest = target / src.relative_to(part)
+            dest.parent.mkdir(parents=True, exist_ok=True)
+            os.replace(src, dest)
+    finally:
+        shutil.rmtree(part, ignore_errors=True)
+
+
+@contextmanager
 def staged(path: str | os.PathLike, name: str = "output") -> Iterator[Path]:
     """A path of the same file name in a hidden folder next to ``path``, moved onto ``path`` only
     when the block succeeds: a later step that fails (a cross-check after an FMU build) or Ctrl-C

@@ -30,7 +30,13 @@ from flatbeam.common.errors import (  # noqa: E402
     FlatbeamError,
     InputError,
 )
-from flatbeam.common.files import distinct_outputs, staged, writable_folder, writable_path  # noqa: E402
+from flatbeam.common.files import (  # noqa: E402
+    distinct_outputs,
+    staged,
+    staged_folder,
+    writable_folder,
+    writable_path,
+)
 from flatbeam.symbolic.beam import Beam  # noqa: E402
 from flatbeam.symbolic.generating import generating_functions  # noqa: E402
 
@@ -179,7 +185,8 @@ def _cross_check(args, beam, transfer, progress, **fmus) -> None:
     from flatbeam.integration.crosscheck import for_export
 
     progress("cross-check references")
-    folders = for_export(args.cross_check, beam, transfer, n_intervals=getattr(args, "n", 150), **fmus)
+    with staged_folder(args.cross_check, "--cross-check") as part:  # DIR changes only if all of it is written
+        folders = for_export(part, beam, transfer, n_intervals=getattr(args, "n", 150), **fmus)
     print(f"wrote cross-check artefacts to {len(folders)} folder(s) under {args.cross_check}")
 
 

@@ -54,7 +54,11 @@ def step(label: str):
     (stdout holds the results)."""
     print(f"  {label} ...", end="", file=sys.stderr, flush=True)
     t0, c0 = time.perf_counter(), time.process_time()
-    yield
+    try:
+        yield
+    except BaseException:
+        print(file=sys.stderr, flush=True)  # end the step's line: an error is a line of its own
+        raise
     print(f" {time.perf_counter() - t0:.2f} s (CPU {time.process_time() - c0:.2f} s)", file=sys.stderr, flush=True)
 
 

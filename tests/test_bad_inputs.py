@@ -308,12 +308,15 @@ def test_failed_cross_check_leaves_the_old_fmu(failure, status, tmp_path, monkey
     hidden temporary file or folder stays behind."""
     from flatbeam.integration import crosscheck
 
-    def failing(*args, **kwargs):
+    def failing(root, *args, **kwargs):
+        (Path(root) / "half-written.csv").write_text("t,f\n")  # a partial artefact, then the failure
         raise failure
 
     monkeypatch.setattr(crosscheck, "for_export", failing)
     monkeypatch.setenv("FLATBEAM_PLATFORMS", "host")
     (tmp_path / "out.fmu").write_bytes(b"the FMU from before\n")
+    (tmp_path / "cc").mkdir()
+    (tmp_path / "cc" / "ReadMe.txt").write_text("artefacts from before\n")
     before = _snapshot(tmp_path)
     code, _, err = _run(["export", "planner-fmu", "out.fmu", "--cross-check", "cc"], tmp_path, monkeypatch, capsys)
     assert code == status, err

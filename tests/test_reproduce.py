@@ -22,7 +22,8 @@ def test_reproduce_with_a_config(tmp_path, capsys):
     cfg.write_text("[beam]\nm = 0.2\n[transfer]\nT = 2.5\nstart = 0\nend = 0.3\n")
     out = tmp_path / "o"
     assert main(["reproduce", "--config", str(cfg), "--out", str(out), "--no-compare"]) == 0
-    printed = capsys.readouterr().out
+    captured = capsys.readouterr()
+    printed, progress = captured.out, captured.err  # results on stdout, progress on stderr
     summary = json.loads((out / "summary.json").read_text())
     assert list(summary) == ["mine"]
     mine = summary["mine"]
@@ -33,7 +34,8 @@ def test_reproduce_with_a_config(tmp_path, capsys):
     report = (out / "report.html").read_text(encoding="utf-8")
     assert "mine" in report and "m=1/5" not in report and "1/5 = 0.2" in report  # the config's tip mass
     assert printed.strip().splitlines()[-1].endswith("report.html")
-    assert "in process" in printed and "figure 4 (the co-simulations)" in printed  # drawn in the second process
+    assert "in process" in progress and "figure 4 (the co-simulations)" in progress  # drawn in the second process
+    assert " ... " not in printed
 
 
 @pytest.mark.parametrize("variable, value", [("FLATBEAM_REPRODUCE_BACKGROUND", "maybe"),
@@ -71,8 +73,10 @@ def test_a_failing_figure_process_fails_reproduce_in_one_line(tmp_path, capsys, 
     cfg.write_text("[transfer]\nT = 2.5\nstart = 0\nend = 0.3\n")
     out = tmp_path / "o"
     assert main(["reproduce", "--config", str(cfg), "--out", str(out), "--no-compare"]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "a deliberately broken figure" in err[0] and "Traceback" not in err[0]
+    err = capsys.readouterr().err.splitlines()
+    lines = [ln for ln in err if ln.strip() and not ln.startswith("  ")]  # the steps' progress is indented
+    assert len(lines) == 1 and "a deliberately broken figure" in lines[0] and "Traceback" not in err
+    assert lines[0].startswith("flatbeam reproduce: error:")
     assert not (out / "report.html").exists() and not (out / "summary.json").exists()
     pids = [b.pid for b in started if b.pid is not None]
     assert pids

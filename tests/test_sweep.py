@@ -211,7 +211,7 @@ def test_a_rejected_parameter_is_a_row(tmp_path):
     status = {(r["beam.L"], r["plant.m"]): r["status"] for r in rows}
     assert status[(0.5, 0.2)] == "ok"
     assert status[(0.5, -0.1)] == "failed: ValueError: plant m = -0.1: must be >= 0"
-    assert status[(-1.0, 0.2)].startswith("failed: BeamError: beam.L = -1.0: must be > 0")
+    assert status[(-1.0, 0.2)].startswith("failed: BeamError: beam.L = -1.0: must be in [0.001, 100] m")
 
 
 @pytest.mark.slow

@@ -26,6 +26,9 @@ RANGES = {
     "beam.J": (0.0, 1e3, "kg m^2"),
     "beam.rho": (1e-6, 1e5, "kg/m"),
     "beam.EI": (1e-6, 1e10, "N m^2"),
+    # the beam's frequency scale, at every x: its modes are multiples of it (a 1 mm steel wire at
+    # 1e14 rad/s overflows the plant's float64 matrices)
+    "beam.sqrt(EI/(rho L^4))": (1e-3, 1e6, "rad/s"),
     "transfer.T": (1e-2, 1e3, "s"),
     "transfer.start": (-1e3, 1e3, "m"),
     "transfer.end": (-1e3, 1e3, "m"),

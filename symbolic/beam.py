@@ -152,6 +152,21 @@ class Beam:
             self._check_poles(profile, raw)
             self._check_magnitude(profile, raw)
             object.__setattr__(self, name, profile)
+        self._check_frequency_scale()
+
+    def _check_frequency_scale(self) -> None:
+        """sqrt(EI/(rho L^4)) within RANGES at every x of a grid: each of rho, EI in range can still
+        make a beam whose modes overflow float64 (a 1 mm beam of EI 1e10 and rho 1e-6)."""
+        name = "beam.sqrt(EI/(rho L^4))"
+        low, high, _ = RANGES[name]
+        xs = np.linspace(0.0, float(self.L), 2001)
+        with np.errstate(all="ignore"):
+            scale = np.sqrt(self.EI(xs) / (self.rho(xs) * float(self.L) ** 4))
+        bad = ~((scale >= low) & (scale <= high))
+        if bad.any():
+            i = int(np.argmax(bad))
+            raise BeamError(f"{name} = {scale[i]:.3g} at x = {xs[i]:.4g} (rho = {self.rho}, EI = {self.EI}, "
+                            f"L = {self.L}): {range_rule(name)}, the beam's frequency scale")
 
     def _check_poles(self, profile: Profile, raw: Any) -> None:
         """A rational profile has no pole in [0, L] (exactly, Sturm): a grid can step over one."""

@@ -92,8 +92,8 @@ def check_updatable(folder: Path) -> None:
     in an installed package they live in site-packages, which no command should rewrite."""
     root = folder.parent.parent  # the package root holds pyproject.toml in a source tree only
     if not (root / "pyproject.toml").is_file():
-        raise RegressionError(f"--update = True: the references in {str(folder)!r} belong to an installed "
-                              "package, not a source tree; run it from a checkout (pip install -e)")
+        raise RegressionError(f"--update: the references in {str(folder)!r} belong to an installed package, "
+                              "not a source tree; run it from a checkout (pip install -e)")
 
 
 def run(update: bool = False, data: Path | None = None) -> int:

@@ -88,3 +88,13 @@ def test_export_modal_plant_fmu(tmp_path, capsys):
     md = read_model_description(str(tmp_path / "m.fmu"))
     states = sorted(d.variable.derivative.name for d in md.derivatives)  # the states, not der(...)
     assert len(states) == 6 and all(name.startswith("eta") for name in states), states
+
+
+def test_peak_table_columns_stay_apart_for_wide_numbers():
+    """A number that needs all 13 places (-1.97161e+299) once ran into its neighbour."""
+    from flatbeam.fmu_planner.limits import format_peaks
+    from flatbeam.fmu_planner.peaks import Peaks
+
+    table = format_peaks({"f": Peaks(1.97161e299, 1.6925, -1.97161e299, 1.3075)})
+    row = table.splitlines()[1].split()
+    assert row == ["f", "1.97161e+299", "1.69250", "-1.97161e+299", "1.30750", "m"]

@@ -306,7 +306,9 @@ def cmd_reproduce(args, progress) -> int:
 
         load_config(args.config)  # a bad config fails before anything is created
     progress.close()  # reproduce prints its own steps
-    run(out, args.config, compare=not args.no_compare)
+    # staged: a run that fails (or Ctrl-C) leaves the files of an earlier run in --out as they were
+    with staged_folder(out, "--out") as part:
+        run(part, args.config, compare=not args.no_compare, shown=out)
     return 0
 
 

@@ -92,7 +92,7 @@ def printed_sign_plan(plan: MotionPlan, gf: GeneratingFunctions) -> MotionPlan:
 
 def run(out: str | Path = "out", config: str | None = None, n_intervals: int = 150,
         extra_figures: list[tuple[str | Path, str]] | None = None, compare: bool = True,
-        background: bool | None = None) -> dict:
+        background: bool | None = None, shown: str | Path | None = None) -> dict:
     """Run every case, write figures, summary.json, figures.json and report.html into ``out``.
 
     compare: for the paper's problems, also compare with what a user would otherwise pick
@@ -104,6 +104,8 @@ def run(out: str | Path = "out", config: str | None = None, n_intervals: int = 1
     background: draw the figures and run the comparison in a second process while this one builds,
     co-simulates and simulates (integration/background.py; the same files, numbers and output as the
     serial path). None: $FLATBEAM_REPRODUCE_BACKGROUND ("0" for the serial path), default on.
+
+    shown: the folder the messages name, when ``out`` is a staging folder that becomes it (the CLI).
     """
     if background is None:
         background = background_setting()
@@ -186,8 +188,9 @@ def run(out: str | Path = "out", config: str | None = None, n_intervals: int = 1
                           plans={name: r.plan for name, r in runs.items()}, summary=summary, figures=figs,
                           n_intervals=n_intervals, fe_elements=FE_ELEMENTS, after=AFTER)
     print_summary(summary)
-    print(f"\nwrote {out}/: {', '.join(f.file for f in figs)}, summary.json, FMUs, SSP")
-    print(f"report: {report.resolve()}")
+    shown = Path(shown) if shown is not None else out
+    print(f"\nwrote {shown}/: {', '.join(f.file for f in figs)}, summary.json, FMUs, SSP")
+    print(f"report: {(shown / report.name).resolve()}")
     return summary
 
 

@@ -72,7 +72,11 @@ def test_a_failing_figure_process_fails_reproduce_in_one_line(tmp_path, capsys, 
     cfg = tmp_path / "mine.toml"
     cfg.write_text("[transfer]\nT = 2.5\nstart = 0\nend = 0.3\n")
     out = tmp_path / "o"
+    out.mkdir()
+    (out / "figure3_profile.png").write_bytes(b"an earlier run's figure")  # a failed run keeps it
     assert main(["reproduce", "--config", str(cfg), "--out", str(out), "--no-compare"]) == 2
+    assert [p.name for p in out.iterdir()] == ["figure3_profile.png"]  # no staging folder left
+    assert (out / "figure3_profile.png").read_bytes() == b"an earlier run's figure"
     err = capsys.readouterr().err.splitlines()
     lines = [ln for ln in err if ln.strip() and not ln.startswith("  ")]  # the steps' progress is indented
     assert len(lines) == 1 and "a deliberately broken figure" in lines[0] and "Traceback" not in err

@@ -355,6 +355,31 @@ def test_real_process_exit_status(argv, words, tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow
+def test_ctrl_c_leaves_no_temporary_file(tmp_path):
+    """SIGINT to the process group (a terminal's Ctrl-C) in the middle of `reproduce` (FMU builds,
+    figures in a second process): exit 130, an earlier run's file as it was, no hidden part file or
+    staging folder anywhere below the working folder."""
+    import signal
+    import time
+
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "figure2_inputs.png").write_bytes(b"an earlier run's figure")
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "FLATBEAM_PLATFORMS": "host"}
+    proc = subprocess.Popen([sys.executable, "-m", "flatbeam", "reproduce", "--out", "o", "--no-compare"], cwd=tmp_path,
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    time.sleep(1.5)  # past the imports, in the plans, builds and figures (all of it takes ~4 s, cached)
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    if proc.returncode == 0:
+        pytest.skip("reproduce finished before the interrupt")
+    assert proc.returncode == 130 and err.strip().splitlines()[-1].endswith("interrupted"), err
+    assert [p.name for p in tmp_path.rglob("*")] == ["o", "figure2_inputs.png"]
+    assert (out / "figure2_inputs.png").read_bytes() == b"an earlier run's figure"
+
+
 # -- the Python API: the documented exception types -------------------------------------------
 def _beam(**kw):
     from flatbeam.symbolic.beam import Beam

@@ -370,9 +370,11 @@ def test_ctrl_c_leaves_no_temporary_file(tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "flatbeam", "reproduce", "--out", "o", "--no-compare"], cwd=tmp_path,
                             env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    time.sleep(1.5)  # past the imports, in the plans, builds and figures (all of it takes ~4 s, cached)
+    first = proc.stderr.readline()  # the first step is done: past the imports, in the run (not a timing)
+    time.sleep(0.3)
     os.killpg(proc.pid, signal.SIGINT)
     _, err = proc.communicate(timeout=120)
+    err = first + err
     if proc.returncode == 0:
         pytest.skip("reproduce finished before the interrupt")
     assert proc.returncode == 130 and err.strip().splitlines()[-1].endswith("interrupted"), err

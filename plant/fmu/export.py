@@ -65,7 +65,7 @@ from ..fd import FiniteDifferenceBeam
 
 MODEL_IDENTIFIER = "flatbeam_plant"
 C_DIR = Path(__file__).parent
-MODEL_FILES = ("plant.c", "band_svd.c", "band_svd.h", "jacobi_svd.c", "jacobi_svd.h")
+MODEL_FILES = ("plant.c", "cart.c", "cart.h", "band_svd.c", "band_svd.h", "jacobi_svd.c", "jacobi_svd.h")
 OUTPUTS = ("tip", "tip_slope", "w_node", "clamp_shear", "clamp_moment", "energy")
 INPUTS = ("f", "f_dot", "f_ddot")
 #: Model Exchange forms (see the module docstring)
@@ -84,8 +84,16 @@ DT_RANGE = (1e-6, 1.0)
 INPUT_DERIVATIVE_ORDER = 3  # f'' is a cubic within a step, as in plant.simulate
 
 
-def check_model_exchange(model_exchange: str, me_modes, n_intervals: int, fmi_version: int) -> int | None:
+def default_model_exchange(model_exchange: str | None, fmi_version: int) -> str:
+    """None: the modal plant for FMI 2 (its ME runs in CVode at default settings), physical for FMI 3 (CS only)."""
+    if model_exchange is None:
+        return "modal" if fmi_version == 2 else "physical"
+    return model_exchange
+
+
+def check_model_exchange(model_exchange: str | None, me_modes, n_intervals: int, fmi_version: int) -> int | None:
     """The number of modal states (None for the physical form), checked."""
+    model_exchange = default_model_exchange(model_exchange, fmi_version)
     if model_exchange not in MODEL_EXCHANGE:
         raise InputError(f"model_exchange = {model_exchange!r}: must be one of {', '.join(MODEL_EXCHANGE)}")
     if model_exchange == "physical":
@@ -105,7 +113,7 @@ def check_model_exchange(model_exchange: str, me_modes, n_intervals: int, fmi_ve
 
 
 def plant_table(model: FiniteDifferenceBeam, fmi_version: int = 2, *, dt: float = 1e-3,
-                f0: float = 0.0, model_exchange: str = "physical", me_modes: int | None = None) -> ModelTable:
+                f0: float = 0.0, model_exchange: str | None = None, me_modes: int | None = None) -> ModelTable:
     """The variables of the plant FMU for ``model``: Co-Simulation, plus Model Exchange for FMI 2
     (``model_exchange``: "physical" or "modal" with ``me_modes`` modes, see the module docstring)."""
     N = model.n_intervals
@@ -182,6 +190,15 @@ def plant_table(model: FiniteDifferenceBeam, fmi_version: int = 2, *, dt: float 
     t.internal("u", shape=n + 2, description="Cart-frame coordinates q - r f, padded with the clamp's two zeros")
     t.internal("u_dot", shape=n, description="Their rates q' - r f'")
     t.internal("modal", ctype="int", description="z is the state (Co-Simulation after a step)")
+    t.internal("cart_t", shape=3, description="The last step starts (newest first, cart.c)")
+    t.internal("cart_f", shape=3, description="f at those step starts")
+    t.internal("cart_n", ctype="int", description="How many of them there are")
+    t.internal("cart_left", shape=3, description="f, f_dot, f_ddot as the FMU left them after the last step")
+    t.internal("cart_live", ctype="int", description="Bits 1, 2: the master sets f_dot, f_ddot")
+    t.internal("cart_given", shape=2, description="f_dot, f_ddot at the last step start")
+    t.internal("cart_given_live", ctype="int", description="cart_live at the last step start")
+    t.internal("cart_error", shape=2, description="Integral of |sampled - given| of f_dot and f_ddot")
+    t.internal("cart_scale", shape=2, description="Integral of the larger magnitude of the two")
     t.internal("table_dt", description="Sub-step the tables are for (0: none)")
     t.internal("rows", shape=(5, n),
                description="Coordinates 0, 1, 2, N-1, N of Phi diag(1/omega): u_j = rows[j] . Re z")
@@ -247,17 +264,17 @@ def plant_dependencies(N: int) -> dict[str, list[str]]:
 
 
 def modal_dependencies(kept: int) -> dict[str, list[str]]:
-    """ModelStructure of the modal plant (plant.c, N_eta): the outputs are rows on the modal displacements in
-    the cart frame plus a quasi-static term in f'' (the modes left out; the clamp shear also has its
-    -rho_N h/2 f''); tip and w_node add f; the energy is |modal state|^2 plus the static term; a mode's
-    acceleration depends on itself, its rate (damping) and f''."""
+    """ModelStructure of the modal plant (plant.c, N_eta): the states are absolute, the outputs rows on the
+    cart-frame modes a = eta + load f plus a quasi-static term in f'' (the modes left out; the clamp shear
+    also has its -rho_N h/2 f''); tip and w_node add f; the energy is |a, a'|^2 (a' = eta_dot + load f_dot)
+    plus the static term; a mode's acceleration depends on itself and f, and (damping) on its rate and f_dot."""
     eta = [f"eta[{k}]" for k in range(1, kept + 1)]
-    deps = {"tip": [*eta, "f", "f_ddot"], "tip_slope": [*eta, "f_ddot"], "w_node": [*eta, "f", "f_ddot"],
-            "clamp_moment": [*eta, "f_ddot"], "clamp_shear": [*eta, "f_ddot"],
-            "energy": [*eta, *(f"eta_dot[{k}]" for k in range(1, kept + 1)), "f_ddot"]}
+    rows = [*eta, "f", "f_ddot"]  # on the cart-frame a = eta + load f, plus the quasi-static term
+    deps = {name: rows for name in ("tip", "tip_slope", "w_node", "clamp_moment", "clamp_shear")}
+    deps["energy"] = [*rows, *(f"eta_dot[{k}]" for k in range(1, kept + 1)), "f_dot"]
     for k in range(1, kept + 1):
         deps[f"der(eta[{k}])"] = [f"eta_dot[{k}]"]
-        deps[f"der(eta_dot[{k}])"] = [f"eta[{k}]", f"eta_dot[{k}]", "f_ddot"]
+        deps[f"der(eta_dot[{k}])"] = [f"eta[{k}]", f"eta_dot[{k}]", "f", "f_dot"]  # f_dot: the damping's
     return deps
 
 
@@ -309,7 +326,7 @@ def plant_documentation(model: FiniteDifferenceBeam, dt: float, f0: float, me_mo
 
 
 def build_plant_fmu(model: FiniteDifferenceBeam, out_path: str | os.PathLike, fmi_version: int = 2, *,
-                    dt: float = 1e-3, f0: float = 0.0, platforms=None, model_exchange: str = "physical",
+                    dt: float = 1e-3, f0: float = 0.0, platforms=None, model_exchange: str | None = None,
                     me_modes: int | None = None) -> Path:
     """Build, package and check the plant FMU of a finite-difference model (platforms: see fmukit.build_fmu;
     model_exchange, me_modes: see the module docstring)."""
@@ -320,7 +337,7 @@ def build_plant_fmu(model: FiniteDifferenceBeam, out_path: str | os.PathLike, fm
 
 
 def export_plant_fmu(out_path: str | os.PathLike, beam: Beam, n_intervals: int = 150, fmi_version: int = 2, *,
-                     dt: float = 1e-3, f0: float = 0.0, platforms=None, model_exchange: str = "physical",
+                     dt: float = 1e-3, f0: float = 0.0, platforms=None, model_exchange: str | None = None,
                      me_modes: int | None = None) -> Path:
     """Export the finite-difference beam as a plant FMU (FMI 2: CS + ME, FMI 3: CS); returns its path.
 

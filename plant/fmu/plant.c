@@ -49,6 +49,7 @@
 #include "fmu_model.h"
 #include "band_svd.h"
 #include "jacobi_svd.h"
+#include "cart.h"
 
 /* Sub-steps one Co-Simulation doStep may take (documented with the parameter dt). */
 #define MAX_SUBSTEPS 1000000
@@ -56,7 +57,6 @@
 #define N_INTERVALS N_deflection_start  /* nodes x_i = i h, i = 0..N; w_N = f is the clamp */
 #define N_COORDS (N_INTERVALS + 1)  /* q = (slope, w_0..w_{N-1}) */
 #define MAX_SWEEPS 60               /* the Jacobi SVD takes about 11 for N = 150 */
-#define N_TAYLOR 6                  /* f, f', ..., f^(5) at the step start */
 #define SERIES_LIMIT 1.0            /* phi-functions from their series below this omega dt */
 #define SERIES_TERMS 20             /* 1/20! < 1e-18 */
 /* rows of the mode shapes, padded to an even length (see physical_state) */
@@ -66,8 +66,16 @@
 #error "plant.c expects input derivatives up to order 3 (f'' a cubic within a step)"
 #endif
 
+/* Below this share of the tip's translational inertia (m + rho_0 h/2) h^2, J is taken as 0: the slope's
+ * own frequency would be out of reach of the mode solver (J = 1e-300 defeats it), and the difference to
+ * the condensed beam is of that relative order. */
+#define J_NEGLIGIBLE 1e-12
+
 /* With J = 0 the slope is not a degree of freedom (see above). */
-static bool rotary(const ModelData *m) { return m->J > 0.0; }
+static bool rotary(const ModelData *m) {
+    const double h = m->L / N_INTERVALS;
+    return m->J > J_NEGLIGIBLE * (m->m + m->rho[0] * h / 2.0) * h * h;
+}
 
 /* ---- the finite-difference operators --------------------------------------- */
 
@@ -109,7 +117,7 @@ static bool same_beam(const ModelData *m) {
 static void assemble(ModelData *m) {
     const double h = m->L / N_INTERVALS, h2 = h * h;
     m->h = h;
-    m->mass[0] = m->J;
+    m->mass[0] = rotary(m) ? m->J : 0.0;
     m->mass[1] = m->m + m->rho[0] * h / 2.0;
     for (int j = 2; j < N_COORDS; j++) m->mass[j] = m->rho[j - 1] * h;
     for (int i = 0; i < N_COORDS; i++) {
@@ -355,29 +363,6 @@ static void step_tables(ModelData *m, double dt) {
 }
 #endif
 
-/* f^(k)(t0), k = 0..5: the inputs f, f_dot, f_ddot, then the input derivatives
- * the master set for this step (zero if none). An order carried by several
- * inputs is taken from f_ddot's derivatives, then f_dot's, then f's: a master
- * may connect and interpolate any of the three. */
-static void cart_taylor(const ModelData *m, double c[N_TAYLOR]) {
-    c[0] = m->f;
-    c[1] = m->f_dot;
-    c[2] = m->f_ddot;
-    for (int k = 3; k < N_TAYLOR; k++) {
-        const double from_ddot = m->f_ddot_ders[k - 3];
-        const double from_dot = k - 2 < FMU_MAX_INPUT_DERIVATIVE_ORDER ? m->f_dot_ders[k - 2] : 0.0;
-        const double from_f = k - 1 < FMU_MAX_INPUT_DERIVATIVE_ORDER ? m->f_ders[k - 1] : 0.0;
-        c[k] = from_ddot != 0.0 ? from_ddot : from_dot != 0.0 ? from_dot : from_f;
-    }
-}
-
-/* f^(from)(t0 + tau) of the Taylor polynomial. */
-static double cart_at(const double c[N_TAYLOR], int from, double tau) {
-    double sum = 0.0;
-    for (int k = N_TAYLOR - 1; k >= from; k--) sum = c[k] + sum * tau / (k - from + 1);
-    return sum;
-}
-
 /* ---- the model functions ---------------------------------------------------------- */
 
 static bool positive(const char *name, int index, double value, char *msg) {
@@ -452,14 +437,14 @@ bool model_initialize(ModelData *m, char *msg) {
     }
     project(m, u, u_dot);
     m->modal = 0;  /* the states are the start state; z takes over with the first step */
+    cart_reset(m);
     return true;
 }
 
 bool model_do_step(ModelData *m, double step, char *msg) {
     const double n = substeps(m, step, msg);
-    double c[N_TAYLOR];
-    if (n < 0) return false;
-    cart_taylor(m, c);
+    double c[CART_TERMS];
+    if (n < 0 || !cart_step_start(m, c, msg)) return false;
     if (n > 0) {
         const double dt = step / n;
         if (dt != m->table_dt) step_tables(m, dt);
@@ -483,11 +468,7 @@ bool model_do_step(ModelData *m, double step, char *msg) {
             }
         }
     }
-    /* the inputs as the FMU extrapolated them, so that outputs read before the
-     * master sets new inputs belong to the end of the step */
-    m->f = cart_at(c, 0, step);
-    m->f_dot = cart_at(c, 1, step);
-    m->f_ddot = cart_at(c, 2, step);
+    cart_step_end(m, c, step);
     m->modal = 1;
     return true;
 }
@@ -657,6 +638,15 @@ static void node_rows(ModelData *m) {
     m->node_row_for = m->node;
 }
 
+/* The cart-frame modal state a = eta + load f, a' = eta_dot + load f_dot: the states are absolute (so
+ * that Model Exchange is driven by f alone), Co-Simulation after a step keeps (omega a, a') in z. */
+static void cart_frame_modes(const ModelData *m, double a[N_KEPT], double a_dot[N_KEPT]) {
+    for (int k = 0; k < N_KEPT; k++) {
+        a[k] = m->modal ? m->z_re[k] / m->freq[k] : m->eta[k] + m->load[k] * m->f;
+        a_dot[k] = m->modal ? m->z_im[k] : m->eta_dot[k] + m->load[k] * m->f_dot;
+    }
+}
+
 bool model_initialize(ModelData *m, char *msg) {
     double u[N_COORDS], u_dot[N_COORDS];
     if (!same_beam(m)) {
@@ -664,27 +654,26 @@ bool model_initialize(ModelData *m, char *msg) {
         modal_setup(m);
     }
     start_coordinates(m, u, u_dot);
-    project(m, u, u_dot);  /* the start state on the kept modes */
+    project(m, u, u_dot);  /* the start state on the kept modes, cart frame */
     for (int k = 0; k < N_KEPT; k++) {
-        m->eta[k] = m->z_re[k] / (m->freq[k] * m->state_scale);
-        m->eta_dot[k] = m->z_im[k] / m->state_scale;
+        m->eta[k] = m->z_re[k] / (m->freq[k] * m->state_scale) - m->load[k] * m->f;
+        m->eta_dot[k] = m->z_im[k] / m->state_scale - m->load[k] * m->f_dot;
     }
+    m->modal = 0;
+    cart_reset(m);
     return true;
 }
 
 bool model_do_step(ModelData *m, double step, char *msg) {
     const double n = substeps(m, step, msg);
-    double c[N_TAYLOR];
+    double c[CART_TERMS], x[N_KEPT], y[N_KEPT];
     if (n < 0) return false;
-    cart_taylor(m, c);
+    cart_frame_modes(m, x, y);  /* before cart_step_start: at the f and f_dot the states belong to */
+    if (!cart_step_start(m, c, msg)) return false;
+    for (int k = 0; k < N_KEPT; k++) x[k] *= m->freq[k];
     if (n > 0) {
         const double dt = step / n;
-        double x[N_KEPT], y[N_KEPT];
         if (dt != m->table_dt || m->damping != m->table_damping) modal_tables(m, dt);
-        for (int k = 0; k < N_KEPT; k++) {
-            x[k] = m->freq[k] * m->eta[k];
-            y[k] = m->eta_dot[k];
-        }
         for (int s = 0; s < (int)n; s++) {
             double a[4];  /* f^(2+p) at the sub-step start */
             for (int p = 0; p < 4; p++) a[p] = cart_at(c, p + 2, s * dt);
@@ -695,41 +684,50 @@ bool model_do_step(ModelData *m, double step, char *msg) {
                 y[k] = t[2] * xk + t[3] * yk + a[0] * fi[0] + a[1] * fi[1] + a[2] * fi[2] + a[3] * fi[3];
             }
         }
-        for (int k = 0; k < N_KEPT; k++) {
-            m->eta[k] = x[k] / m->freq[k];
-            m->eta_dot[k] = y[k];
-        }
     }
-    m->f = cart_at(c, 0, step);  /* the inputs as extrapolated to the step end, as in the full plant */
-    m->f_dot = cart_at(c, 1, step);
-    m->f_ddot = cart_at(c, 2, step);
+    for (int k = 0; k < N_KEPT; k++) {
+        m->z_re[k] = x[k];
+        m->z_im[k] = y[k];
+    }
+    cart_step_end(m, c, step);
+    m->modal = 1;
     return true;
 }
 
-/* a_k'' = -omega_k^2 a_k - 2 zeta omega_k a_k' + load_k f'': O(N_eta). */
+/* The absolute a_k = eta_k: a_k'' = -omega_k^2 (a_k + load_k f) - 2 zeta omega_k (a_k' + load_k f'), the
+ * cart-frame oscillator a'' + 2 zeta omega a' + omega^2 a = load f'' of a = eta + load f. O(N_eta). */
 void model_derivatives(ModelData *m) {
-    const double two_zeta = 2.0 * m->damping, f_ddot = m->f_ddot;
+    const double two_zeta = 2.0 * m->damping;
+    if (m->modal) {  /* Co-Simulation: the states at the current inputs */
+        for (int k = 0; k < N_KEPT; k++) {
+            m->eta[k] = m->z_re[k] / m->freq[k] - m->load[k] * m->f;
+            m->eta_dot[k] = m->z_im[k] - m->load[k] * m->f_dot;
+        }
+    }
     for (int k = 0; k < N_KEPT; k++) {
-        const double w = m->freq[k];
+        const double w = m->freq[k], a = m->eta[k] + m->load[k] * m->f;
+        const double a_dot = m->eta_dot[k] + m->load[k] * m->f_dot;
         m->der_eta[k] = m->eta_dot[k];
-        m->der_eta_dot[k] = -w * w * m->eta[k] - two_zeta * w * m->eta_dot[k] + m->load[k] * f_ddot;
+        m->der_eta_dot[k] = -w * w * a - two_zeta * w * a_dot;
     }
 }
 
-/* The outputs as rows on a plus the quasi-static part of the modes left out, O(N_eta). */
+/* The outputs as rows on the cart-frame a plus the quasi-static part of the modes left out, O(N_eta). */
 void model_update_outputs(ModelData *m) {
     const int N = N_INTERVALS;
     const double *slope = m->modal_rows[ROW_SLOPE], *w0 = m->modal_rows[ROW_W0], *w1 = m->modal_rows[ROW_W1];
     const double *before = m->modal_rows[ROW_BEFORE_CLAMP], *at = m->modal_rows[ROW_AT_CLAMP], *node = m->node_row;
     const double a2 = m->f_ddot, *st = m->static_row;
     double tip_u[3], u_before = st[ROW_BEFORE_CLAMP] * a2, u_at = st[ROW_AT_CLAMP] * a2, u_node, twice = 0.0;
+    double a[N_KEPT], a_dot[N_KEPT];
+    cart_frame_modes(m, a, a_dot);
     tip_u[0] = st[ROW_SLOPE] * a2;
     tip_u[1] = st[ROW_W0] * a2;
     tip_u[2] = st[ROW_W1] * a2;
     node_rows(m);
     u_node = m->node_static * a2;
     for (int k = 0; k < N_KEPT; k++) {
-        const double x = m->eta[k], v = m->eta_dot[k], w = m->freq[k];
+        const double x = a[k], v = a_dot[k], w = m->freq[k];
         tip_u[0] += slope[k] * x;
         tip_u[1] += w0[k] * x;
         tip_u[2] += w1[k] * x;

@@ -190,8 +190,8 @@ def cmd_export_planner(args, progress) -> int:
 def _check_modal_options(args, n: int) -> None:
     """--model-exchange / --me-modes, named as the user typed them (plant.fmu checks them again)."""
     if args.me_modes is not None and args.model_exchange != "modal":
-        raise InputError(f"--me-modes = {args.me_modes}: only the modal plant has modes to choose "
-                         "(--model-exchange modal)")
+        raise InputError(f"--me-modes = {args.me_modes}: only the modal plant has modes to choose; name it with "
+                         "them (--model-exchange modal)")
     if args.model_exchange == "modal" and args.fmi != 2:
         raise InputError(f"--model-exchange modal with --fmi {args.fmi}: the FMI 3 plant is Co-Simulation only; "
                          "use --fmi 2")
@@ -202,6 +202,7 @@ def _check_modal_options(args, n: int) -> None:
 
 def cmd_export_plant(args, progress) -> int:
     from plant.fmu import export_plant_fmu
+    from plant.fmu.export import default_model_exchange
 
     out = writable_path(args.out, "OUT")
     n = mesh(args)
@@ -209,10 +210,11 @@ def cmd_export_plant(args, progress) -> int:
     beam = _beam(args)
     _check_cross_check(args)
     progress(f"build the plant FMU ({n} intervals, FMI {args.fmi}, platforms: {_platforms_label(args)})")
+    kind = default_model_exchange(args.model_exchange, args.fmi)
     path = export_plant_fmu(out, beam, n_intervals=n, fmi_version=args.fmi, platforms=args.platforms,
-                            model_exchange=args.model_exchange, me_modes=args.me_modes)
+                            model_exchange=kind, me_modes=args.me_modes)
     progress.close()
-    form = "" if args.model_exchange == "physical" else f", modal plant of {args.me_modes or 'the default'} modes"
+    form = "" if kind == "physical" else f", modal plant of {args.me_modes or 'the default'} modes"
     print(f"wrote {path} (plant, FMI {args.fmi}, {n} intervals{form}, validated with fmpy)")
     if args.cross_check:  # the plant's reference inputs: the config's transfer (default Problem 2)
         _cross_check(args, beam, _plan_inputs(args)[1], progress, plant_fmu=path)
@@ -378,9 +380,10 @@ def build_parser() -> argparse.ArgumentParser:
     _source(q, problem=False, transfer=False)
     _mesh_option(q)
     q.add_argument("--fmi", type=int, choices=(2, 3), default=2, help="FMI version (default 2)")
-    q.add_argument("--model-exchange", choices=("physical", "modal"), default="physical",
-                   help="physical: the paper's plant (default); modal: the plant truncated to its lowest modes, "
-                        "whose Model Exchange integrators such as CVode run at their default settings (FMI 2)")
+    q.add_argument("--model-exchange", choices=("physical", "modal"), default=None,
+                   help="modal (the default for --fmi 2): the plant truncated to its lowest modes, whose Model "
+                        "Exchange integrators such as CVode run at their default settings; physical (the default "
+                        "for --fmi 3, Co-Simulation only): the paper's plant, all N + 1 coordinates")
     q.add_argument("--me-modes", type=int, default=None, metavar="M",
                    help="modes of the modal plant (default 8: tip error 2.5e-15 m on Problem 2, see the README)")
     _platform_options(q)

@@ -82,6 +82,12 @@ ME_TOLERANCE = 1e-7
 #: sub-steps, above 1 s a sub-step is longer than any communication step worth taking.
 DT_RANGE = (1e-6, 1.0)
 INPUT_DERIVATIVE_ORDER = 3  # f'' is a cubic within a step, as in plant.simulate
+#: Declared [min, max] of the beam and start-state parameters: every value inside works (the modes of every
+#: corner are computed, tests/test_plant_fmu.py), so the declared range is what the FMU accepts. Positive
+#: minima: L, rho and EI enter as divisors; huge values would overflow the energy or the curvature rows.
+BOUNDS = {"L": (1e-3, 1e3), "m": (0.0, 1e6), "J": (0.0, 1e6), "rho": (1e-6, 1e6), "EI": (1e-6, 1e9),
+          "deflection_start": (-1e3, 1e3), "deflection_dot_start": (-1e6, 1e6),
+          "slope_start": (-1e3, 1e3), "slope_dot_start": (-1e6, 1e6)}
 
 
 def default_model_exchange(model_exchange: str | None, fmi_version: int) -> str:
@@ -112,12 +118,24 @@ def check_model_exchange(model_exchange: str | None, me_modes, n_intervals: int,
     return me_modes
 
 
+def check_bounds(model: FiniteDifferenceBeam) -> None:
+    """The beam's values (the parameters' start values) inside BOUNDS, or an InputError naming the first outside."""
+    values = {"L": [model.L], "m": [model.m], "J": [model.J], "rho": model.sample("rho", model.x),
+              "EI": model.sample("EI", model.x)}
+    for name, samples in values.items():
+        lo, hi = BOUNDS[name]
+        bad = [float(v) for v in samples if not lo <= v <= hi]
+        if bad:
+            raise InputError(f"{name} = {bad[0]!r}: the plant FMU accepts [{lo:g}, {hi:g}] (plant.fmu.export.BOUNDS)")
+
+
 def plant_table(model: FiniteDifferenceBeam, fmi_version: int = 2, *, dt: float = 1e-3,
                 f0: float = 0.0, model_exchange: str | None = None, me_modes: int | None = None) -> ModelTable:
     """The variables of the plant FMU for ``model``: Co-Simulation, plus Model Exchange for FMI 2
     (``model_exchange``: "physical" or "modal" with ``me_modes`` modes, see the module docstring)."""
     N = model.n_intervals
     kept = check_model_exchange(model_exchange, me_modes, N, fmi_version)
+    check_bounds(model)
     what = "Finite-difference" if kept is None else f"Modal ({kept} of the modes of a finite-difference"
     t = ModelTable(MODEL_IDENTIFIER,
                    description=f"{what} model ({N} intervals){')' if kept else ''} of a non-uniform beam with tip "
@@ -125,19 +143,24 @@ def plant_table(model: FiniteDifferenceBeam, fmi_version: int = 2, *, dt: float 
                    model_exchange=fmi_version == 2, max_input_derivative_order=INPUT_DERIVATIVE_ORDER,
                    default_experiment=DefaultExperiment(stop_time=3.0, step_size=dt,
                                                         tolerance=None if kept is None else ME_TOLERANCE))
-    t.parameter("L", model.L, min=0.0, unit="m", description="Beam length (> 0)")
-    t.parameter("m", model.m, min=0.0, unit="kg", description="Tip mass (>= 0)")
-    t.parameter("J", model.J, min=0.0, unit="kg.m2", description="Rotary inertia of the tip mass (>= 0)")
-    t.parameter("rho", list(model.sample("rho", model.x)), size=N + 1, min=0.0, unit="kg/m",
-                description="Mass per length at node x_(i-1) = (i-1) L/N (> 0)")
-    t.parameter("EI", list(model.sample("EI", model.x)), size=N + 1, min=0.0, unit="N.m2",
-                description="Bending stiffness at node x_(i-1) = (i-1) L/N (> 0)")
-    t.parameter("deflection_start", 0.0, size=N, unit="m",
-                description="w(x_(i-1), 0) - f(0): start displacement relative to the cart")
-    t.parameter("deflection_dot_start", 0.0, size=N, unit="m/s",
+    b = BOUNDS
+    t.parameter("L", model.L, min=b["L"][0], max=b["L"][1], unit="m", description="Beam length")
+    t.parameter("m", model.m, min=b["m"][0], max=b["m"][1], unit="kg", description="Tip mass")
+    t.parameter("J", model.J, min=b["J"][0], max=b["J"][1], unit="kg.m2",
+                description="Rotary inertia of the tip mass (below 1e-12 (m + rho[1] h/2) h^2 it is taken as 0)")
+    t.parameter("rho", list(model.sample("rho", model.x)), size=N + 1, min=b["rho"][0], max=b["rho"][1],
+                unit="kg/m", description="Mass per length at node x_(i-1) = (i-1) L/N")
+    t.parameter("EI", list(model.sample("EI", model.x)), size=N + 1, min=b["EI"][0], max=b["EI"][1],
+                unit="N.m2", description="Bending stiffness at node x_(i-1) = (i-1) L/N")
+    t.parameter("deflection_start", 0.0, size=N, min=b["deflection_start"][0], max=b["deflection_start"][1],
+                unit="m", description="w(x_(i-1), 0) - f(0): start displacement relative to the cart")
+    t.parameter("deflection_dot_start", 0.0, size=N, min=b["deflection_dot_start"][0],
+                max=b["deflection_dot_start"][1], unit="m/s",
                 description="w_t(x_(i-1), 0) - f_t(0): start velocity relative to the cart")
-    t.parameter("slope_start", 0.0, unit="rad", description="Tip slope w_x(0, 0) (ignored if J = 0)")
-    t.parameter("slope_dot_start", 0.0, unit="rad/s", description="Tip slope rate w_xt(0, 0) (ignored if J = 0)")
+    t.parameter("slope_start", 0.0, min=b["slope_start"][0], max=b["slope_start"][1], unit="rad",
+                description="Tip slope w_x(0, 0) (ignored if J = 0)")
+    t.parameter("slope_dot_start", 0.0, min=b["slope_dot_start"][0], max=b["slope_dot_start"][1], unit="rad/s",
+                description="Tip slope rate w_xt(0, 0) (ignored if J = 0)")
     t.parameter("dt", dt, tunable=True, min=DT_RANGE[0], max=DT_RANGE[1], unit="s",
                 description=f"Largest internal sub-step of a Co-Simulation step ({DT_RANGE[0]:g} to {DT_RANGE[1]:g} s; "
                             "one doStep takes at most 1e6 sub-steps)")
@@ -165,10 +188,11 @@ def plant_table(model: FiniteDifferenceBeam, fmi_version: int = 2, *, dt: float 
         t.state("slope_dot", unit="rad/s", derivative_unit="rad/s2", description="Tip slope rate")
         t.state("w_dot", size=N, unit="m/s", derivative_unit="m/s2", description="Velocity of node i - 1")
     else:
-        t.state("eta", size=kept, description="Mode k (ascending frequency) relative to the cart: its M-orthonormal "
-                                              "coordinate eta_k / sqrt(M_total) in micrometres (1e-6 m), M_total the "
-                                              "moving mass (tip mass and node masses)")
-        t.state("eta_dot", size=kept, description="Its rate, in micrometres per second")
+        t.state("eta", size=kept, unit="m",
+                description="Mode k (ascending frequency) of the absolute displacement: its M-orthonormal "
+                            "coordinate phi_k^T M q / sqrt(M_total), M_total the moving mass (tip mass and node "
+                            "masses); relative to the cart it is eta[k] + (gamma_k / sqrt(M_total)) f")
+        t.state("eta_dot", size=kept, unit="m/s", derivative_unit="m/s2", description="Its rate")
     n = N + 1
     t.internal("modes_valid", ctype="int", description="The modes belong to the beam_* parameters")
     t.internal("beam_L", description="L the modes were computed for")
@@ -208,8 +232,8 @@ def plant_table(model: FiniteDifferenceBeam, fmi_version: int = 2, *, dt: float 
     t.internal("response_re", shape=(n, 4), description="Re of the responses to s^p/p! over a sub-step")
     t.internal("response_im", shape=(n, 4), description="Im of the responses to s^p/p! over a sub-step")
     if kept is not None:
-        t.internal("state_scale", description="c = sqrt(M_total) 1e-6 m: eta_k = c eta[k]")
-        t.internal("load", shape=kept, description="gamma_k / c: the load of f'' on der(eta_dot[k])")
+        t.internal("state_scale", description="c = sqrt(M_total): eta_k = c eta[k]")
+        t.internal("load", shape=kept, description="gamma_k / c: the cart-frame mode is eta[k] + load[k] f")
         t.internal("modal_rows", shape=(5, kept), description="Coordinates 0, 1, 2, N-1, N per eta[k]")
         t.internal("static_row", shape=5, description="The same per f'' of the modes left out (quasi-static)")
         t.internal("node_static", description="The same for the coordinate of the output node")

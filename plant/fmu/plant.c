@@ -11,17 +11,21 @@
  * M^-1 (-D^T W kappa), O(N) through the band.
  *
  * The modal plant (export option model_exchange="modal", config.h then has N_eta):
- * the states are the lowest N_eta modes, a_k = eta_k / (sqrt(M_total) * MODAL_LENGTH)
- * and a_k', with modal damping zeta (parameter damping):
+ * the lowest N_eta modes with modal damping zeta (parameter damping). In the cart
+ * frame, a_k = eta_k / c (c = sqrt(M_total) MODAL_LENGTH) obeys
  *
- *   a_k'' + 2 zeta omega_k a_k' + omega_k^2 a_k = (gamma_k / c) f'',   c = sqrt(M_total) MODAL_LENGTH,
+ *   a_k'' + 2 zeta omega_k a_k' + omega_k^2 a_k = (gamma_k / c) f''.
  *
+ * The states are the absolute e_k = a_k - (gamma_k / c) f and e_k', so that Model
+ * Exchange needs f alone (f_dot with damping): e'' = -omega^2 a - 2 zeta omega a'.
  * O(N_eta) per derivative call; the modes left out enter quasi-statically (eta_k =
  * gamma_k f''/omega_k^2, the mode-acceleration method), so the outputs, rows on a
  * plus a constant times f'', keep the static response of all modes. Co-Simulation
- * propagates the same states exactly (the damped oscillator in the complex
- * coordinate Y = a' - lambda_- a, Y' = lambda_+ Y + load f''), so both interfaces
- * are the same truncated plant; with N_eta = all modes and zeta = 0 it is the full one.
+ * propagates a exactly (the damped oscillator in the complex coordinate
+ * Y = a' - lambda_- a, Y' = lambda_+ Y + load f''), so both interfaces are the same
+ * truncated plant; with N_eta = all modes and zeta = 0 it is the full one.
+ *
+ * The cart inputs of a Co-Simulation step: cart.h.
  *
  * Co-Simulation: the exact modal propagation of plant/simulate.py. In the cart
  * frame, u = q - r f, every M-orthonormal mode (omega_k, phi_k) is an
@@ -31,9 +35,8 @@
  *   z_k <- exp(-i omega_k dt) z_k + i gamma_k sum_p a_p dt^(p+1) phi_(p+1)(-i omega_k dt)
  *
  * for f'' = sum_p a_p s^p / p! on the sub-step (phi_p the phi-functions). f''
- * within a step is the Taylor polynomial of the inputs and their derivatives
- * at the step start (a cubic; a zero-order hold if no derivatives are set), so
- * there is no stability limit and no error beyond that of the input. The modes
+ * within a step is the Taylor polynomial of the cart at the step start (cart.h),
+ * so there is no stability limit and no error beyond that of the input. The modes
  * come from the SVD of the band W^1/2 D M^-1/2 in O(N^2) (see band_svd.h; the
  * one-sided Jacobi SVD of jacobi_svd.h is the fallback) and are recomputed only
  * when the beam parameters change. Outputs are rows on the modal state, so a
@@ -532,9 +535,9 @@ void model_update_outputs(ModelData *m) {
 #else /* N_eta: the modal plant */
 /* ---- the modal plant (N_eta modes kept) ------------------------------------------ */
 
-/* The length unit of the states: a_k in micrometres, so that an importer's absolute tolerance
- * (nominal 1, times its relative tolerance) resolves the vibration that a residual is made of. */
-#define MODAL_LENGTH 1e-6
+/* The states are in metres (eta_k / sqrt(M_total)): declared units, and CVode's absolute tolerance
+ * rtol * 1 m; micrometres would resolve a residual better but need a unit factor (or nominal) in fmukit. */
+#define MODAL_LENGTH 1.0
 #define N_KEPT N_eta
 
 #if N_eta > N_deflection_start

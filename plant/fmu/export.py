@@ -4,8 +4,9 @@
 The mesh (``n_intervals`` = N, so N + 1 nodes x_i = i h, h = L/N) is fixed at
 export; everything else is a parameter whose start value comes from the beam:
 
-- ``L``, ``m``, ``J``, ``rho[i]``, ``EI[i]`` (i = 1..N+1: node x_(i-1)); fixed.
-  J = 0 is allowed (the tip slope is then condensed, as in plant/fd.py).
+- ``L``, ``m``, ``J``, ``rho[i]``, ``EI[i]`` (i = 1..N+1: node x_(i-1)); fixed, in the ranges of
+  :data:`BOUNDS` (every value in them works). J = 0 is allowed (the tip slope is then condensed, as in
+  plant/fd.py), and so is a J too small to matter (below 1e-12 (m + rho[1] h/2) h^2: condensed too).
 - the start state in the cart frame, so that the default (all zero) is the beam
   at rest wherever the cart is at initialization (input ``f``, start value
   ``f0``): ``deflection_start[i]`` = w(x_(i-1), 0) - f(0) and
@@ -18,29 +19,31 @@ export; everything else is a parameter whose start value comes from the beam:
 - ``node``: the node index 0..N whose displacement is the output ``w_node``
   (tunable; start value N/2, mid-span).
 
-Inputs ``f``, ``f_dot``, ``f_ddot``: the cart position and its first two
-derivatives, which must belong together (a planner FMU's outputs). In
-Co-Simulation the beam follows f'' within a step as the Taylor polynomial of the
-inputs and of their input derivatives (up to order 3, e.g. d^k f_ddot/dt^k), and
-after a step the inputs hold their extrapolation to the step end (FMI 3 has no
-input derivatives: f'' is held within a step there). In Model
-Exchange the beam is driven by ``f`` (M q'' + K q = b0 f); ``f_dot`` and
-``f_ddot`` enter the energy and the clamp shear only.
+Inputs: the cart position ``f`` is the input, the one a master must connect; ``f_dot`` and ``f_ddot``
+(and input derivatives) are optional and, where set, must be its derivatives. In Co-Simulation the beam
+follows the cart's Taylor polynomial at the step start (cart.h): f'' from ``f_ddot`` where the master sets
+it, else from f's input derivatives, else from a cubic through the last four samples of f (f' likewise);
+higher orders from the input derivatives (up to order 3, e.g. d^k f_ddot/dt^k). After a step the inputs
+hold their extrapolation to the step end. A master whose ``f_dot`` or ``f_ddot`` disagree with the samples
+of f (the integral of the difference above half that of the values: units, a frozen f, another
+trajectory) is refused at that step with a message. In Model Exchange the beam is driven by ``f``; ``f_dot``
+enters the energy (and the modal damping), ``f_ddot`` the clamp shear and the modal plant's quasi-static
+part. So the same cart motion gives the same beam in both interfaces, whichever of the inputs are wired.
 
 Model Exchange comes in two forms (``model_exchange``, an export-time choice because the number
-of states is structural):
+of states is structural; None: ``"modal"`` for FMI 2, ``"physical"`` for FMI 3, which is Co-Simulation only):
 
-- ``"physical"`` (the default, the paper's plant): the states are the FD coordinates q, q' as
-  above (2N + 2 of them). Undamped with eigenvalues up to ~6e5 rad/s at N = 150: generic ME
-  integrators fail on it; use Co-Simulation.
-- ``"modal"``: the truncated modal plant. The states are the lowest ``me_modes`` modes (default
-  :data:`ME_MODES`), ``eta[k]`` = eta_k / sqrt(M_total) in micrometres (the mass-weighted RMS
-  deflection of mode k relative to the cart; dimensionless, so that an importer's absolute
-  tolerance, nominal 1, resolves a vibration of 1e-6 m) and ``eta_dot[k]``; the beam is driven by
-  ``f_ddot`` (cart frame), the modes left out enter the outputs quasi-statically
-  (mode-acceleration method), and a modal damping ratio ``damping`` (default 0) damps every mode.
-  Co-Simulation propagates the same states exactly, so both interfaces are the same plant; with
-  all modes and damping 0 it is the full plant. ME derivatives cost O(me_modes).
+- ``"physical"`` (the paper's plant): the states are the FD coordinates q, q' as above (2N + 2 of
+  them). Undamped with eigenvalues up to ~6e5 rad/s at N = 150: generic ME integrators fail on it;
+  use Co-Simulation.
+- ``"modal"`` (the FMI 2 default): the truncated modal plant. The states are the lowest ``me_modes``
+  modes (default :data:`ME_MODES`) of the absolute displacement, ``eta[k]`` = phi_k^T M q / sqrt(M_total)
+  in metres, and ``eta_dot[k]``; relative to the cart the mode is eta[k] + (gamma_k / sqrt(M_total)) f.
+  The modes left out enter the outputs quasi-statically (mode-acceleration method), and a modal damping
+  ratio ``damping`` (default 0) damps every mode's deformation. Co-Simulation propagates the same modes
+  exactly, so both interfaces are the same plant; with all modes and damping 0 it is the full plant. ME
+  derivatives cost O(me_modes). Sampled inputs are to be given to an ME importer as held steps (input
+  events at the sample times): f jumping between integrator steps is a jerk the modes respond to.
 
 Outputs: ``tip`` w(0, t), ``tip_slope`` w_x(0, t), ``w_node`` w(x_node, t),
 ``clamp_shear``, ``clamp_moment`` (signs as plant/model.py) and ``energy`` (the
@@ -139,7 +142,8 @@ def plant_table(model: FiniteDifferenceBeam, fmi_version: int = 2, *, dt: float 
     what = "Finite-difference" if kept is None else f"Modal ({kept} of the modes of a finite-difference"
     t = ModelTable(MODEL_IDENTIFIER,
                    description=f"{what} model ({N} intervals){')' if kept else ''} of a non-uniform beam with tip "
-                               "mass clamped to a moving cart; input: cart position f(t)",
+                               "mass clamped to a moving cart; input: cart position f(t) (f_dot, f_ddot: optional, "
+                               "its derivatives)",
                    model_exchange=fmi_version == 2, max_input_derivative_order=INPUT_DERIVATIVE_ORDER,
                    default_experiment=DefaultExperiment(stop_time=3.0, step_size=dt,
                                                         tolerance=None if kept is None else ME_TOLERANCE))
@@ -335,18 +339,20 @@ def plant_documentation(model: FiniteDifferenceBeam, dt: float, f0: float, me_mo
         carries.append(("Model Exchange", f"modal: the lowest {me_modes} modes (up to "
                                           f"{omega[me_modes - 1] / (2 * np.pi):.5g} Hz), the others quasi-static"))
     return Documentation(
-        summary=__doc__.split("\n\n")[0] + "\n\n" + "Connect f, f_dot and f_ddot to a trajectory source (the "
-                "planner FMU's outputs of the same names) and pass their time derivatives as input "
-                "derivatives where the master supports them (FMI 2).",
+        summary=__doc__.split("\n\n")[0] + "\n\n" + "Connect f (the cart position) to a trajectory source; "
+                "f_dot and f_ddot (the planner FMU's outputs of the same names) and input derivatives, where "
+                "the master supports them (FMI 2), make a Co-Simulation step exact for the source's motion. "
+                "Without them the FMU forms the acceleration from the samples of f.",
         carries=[c for c in carries if c[1]],
         plot={"f": (run.t, run.f), "tip": (run.t, run.tip), "clamp_shear": (run.t, run.clamp_shear)},
         plot_title="Response to a 0.1 m smoothstep cart move in 1 s (Python plant, not a plan: it keeps vibrating)",
-        notes=("Model Exchange drives the beam by f alone; its eigenfrequencies reach about 1e5 rad/s, so "
+        notes=("Model Exchange drives the beam by f; its eigenfrequencies reach about 1e5 rad/s, so "
                "use Co-Simulation (exact modal propagation per step) unless your solver handles stiff "
                "undamped systems, or export the modal plant (model_exchange='modal')." if me_modes is None else
                f"Model Exchange and Co-Simulation are the modal plant of the lowest {me_modes} modes, driven by "
-               "f_ddot (connect f, f_dot and f_ddot). CVode runs it at its default settings; explicit Euler "
-               f"needs damping > 0 and a step below 2 damping / omega_{me_modes} (undamped, it grows at any step)."))
+               "the cart position f. CVode runs it at its default settings; give sampled inputs as held steps "
+               "(input events at the sample times). Explicit Euler needs damping > 0 and a step below "
+               f"2 damping / omega_{me_modes} (undamped, it grows at any step)."))
 
 
 def build_plant_fmu(model: FiniteDifferenceBeam, out_path: str | os.PathLike, fmi_version: int = 2, *,

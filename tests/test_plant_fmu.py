@@ -3,6 +3,7 @@ Model Exchange, compared with the Python reference plant.simulate on the same mo
 from __future__ import annotations
 
 import functools
+import itertools
 import math
 import subprocess
 import zipfile
@@ -20,8 +21,10 @@ from scipy.interpolate import BPoly
 
 from fmu_planner.planner import make_plan, problem
 from fmukit.build import CFLAGS
+from integration.scenario import metrics
 from plant import CartSamples, FiniteDifferenceBeam, simulate
 from plant.fmu import INPUTS, OUTPUTS, export_plant_fmu, start_parameters
+from plant.fmu.export import BOUNDS
 from plant.inputs import smoothstep_cart
 from plant.simulate import initial_state
 from symbolic.beam import Beam
@@ -37,8 +40,10 @@ TOL = 1e-9  # CS against the reference, relative to max |signal|
 
 @pytest.fixture(scope="module")
 def fmus(tmp_path_factory):
+    """The paper's plant (model_exchange="physical"; FMI 3, Co-Simulation only, has no other)."""
     folder = tmp_path_factory.mktemp("plant")
-    return {v: export_plant_fmu(folder / f"plant_fmi{v}.fmu", Beam.experiment(), fmi_version=v) for v in (2, 3)}
+    return {v: export_plant_fmu(folder / f"plant_fmi{v}.fmu", Beam.experiment(), fmi_version=v,
+                                model_exchange="physical") for v in (2, 3)}
 
 
 @pytest.fixture(scope="module")
@@ -225,7 +230,7 @@ def test_beam_parameters_and_the_node_output_are_honoured(fmu, unzipped):
 
 def test_a_coarse_mesh_builds_and_matches_its_reference(tmp_path):
     """N = 5: six coordinates, so the mode shapes need no padding (N = 150 has 151)."""
-    fmu = export_plant_fmu(tmp_path / "coarse.fmu", Beam.experiment(), n_intervals=5)
+    fmu = export_plant_fmu(tmp_path / "coarse.fmu", Beam.experiment(), n_intervals=5, model_exchange="physical")
     model = FiniteDifferenceBeam(Beam.experiment(), 5)
     steps = 500
     cart = smoothstep_cart(0.0, 0.3, 0.4)(GRID[: steps + 1])
@@ -332,28 +337,131 @@ def test_me_matches_the_reference_within_the_solver_tolerance(fmu, unzipped):
 
 # ---- fmpy's simulate_fmu -----------------------------------------------------------
 
-def test_simulate_fmu_runs_both_interfaces(fmu, unzipped):
+def test_simulate_fmu_runs_the_co_simulation(fmu, unzipped):
+    """fmpy's CS master: it interpolates the inputs linearly and holds them within a step (no derivatives).
+    The physical plant's Model Exchange is not run by a generic integrator here: its modes reach 6e5 rad/s
+    undamped, and the project documents it for integrators that handle that (README); its derivatives are
+    tested against the Python model, and the modal plant is the ME that CVode runs (tests/test_plant_me.py)."""
     model = fd_model()
     cart, _ = plan_signals(2)
     signal = np.array(list(zip(GRID, *cart)), dtype=[("time", float)] + [(n, float) for n in INPUTS])
     ref = simulate(model, CartSamples(GRID, *cart), T_END, STEP)
-    # CS: fmpy interpolates the inputs linearly and holds them within a step (no derivatives)
     cs = simulate_fmu(fmu, fmi_type="CoSimulation", stop_time=T_END, output_interval=STEP, input=signal,
                       start_values={"f": cart[0][0]}, output=["tip", "energy"])
     assert relative_error(cs["tip"], ref.tip) < 1e-3
 
-    # ME with the cart held, from the first mode shape (CVode's BDF would crawl through any
-    # excitation of the highest modes): energy is conserved, and the tip follows the mode, to
-    # the solver's global error (fmpy gives CVode atol = rtol)
-    omega, phi = model.modes
-    shape = 0.01 * phi[:, 0] / abs(phi[1, 0])
-    profile = np.r_[shape[1:], 0.0]
-    start_values = {**start_parameters(model, profile, np.zeros(N + 1), shape[0], 0.0), "f": 0.7}
-    me = simulate_fmu(fmu, fmi_type="ModelExchange", stop_time=1.0, output_interval=1e-3, relative_tolerance=1e-8,
-                      start_values=start_values, output=["tip", "energy"])
-    exact = 0.7 + shape[1] * np.cos(omega[0] * me["time"])
-    assert np.ptp(me["energy"]) < 1e-4 * me["energy"][0]
-    assert np.max(np.abs(me["tip"] - exact)) < 1e-4 * abs(shape[1])
+
+def test_me_outputs_are_the_cs_outputs_for_the_same_state(fmu, unzipped):
+    """One plant behind both interfaces: the CS state after 1.5 s of Problem 2, set into Model Exchange with the
+    same inputs, gives the same outputs and the Python model's derivatives."""
+    model = fd_model()
+    cart, _ = plan_signals(2)
+    cs = start(instance(fmu, unzipped), (cart[0][0], 0.0, 0.0))
+    in_vr = [cs.vr[n] for n in INPUTS]
+    for j in range(1500):
+        cs.setReal(in_vr, [c[j] for c in cart])
+        cs.doStep(GRID[j], STEP)
+    names = ["slope", *(f"w[{i}]" for i in range(1, N + 1)), "slope_dot", *(f"w_dot[{i}]" for i in range(1, N + 1))]
+    x, inputs = cs.getReal([cs.vr[v] for v in names]), cs.getReal(in_vr)
+    outputs = cs.getReal([cs.vr[o] for o in OUTPUTS])
+    cs.freeInstance()
+    me = start(instance(fmu, unzipped, model=True), (cart[0][0], 0.0, 0.0))
+    me.enterContinuousTimeMode()
+    n = 2 * N + 2
+    me.setReal(in_vr, inputs)
+    me.setContinuousStates((c_double * n)(*x), n)
+    dx = (c_double * n)()
+    me.getDerivatives(dx, n)
+    got = me.getReal([me.vr[o] for o in OUTPUTS])
+    me.freeInstance()
+    q = np.array(x[: N + 1])
+    want = -(model.G.T @ (model.strain_weights * (model.G @ (q - model.r * inputs[0])))) / model.M.diagonal()
+    assert relative_error(np.array(dx)[N + 1:], want) < 1e-6  # q - f in absolute states: digits cancel
+    # the clamp shear is a third difference of the absolute w: 1e-7 of it is the digits of w - f
+    assert np.allclose(got, outputs, rtol=1e-6, atol=0.0) and abs(outputs[0] - inputs[0]) > 1e-4
+    assert got[0] == pytest.approx(outputs[0], rel=1e-14)
+
+
+# ---- the wirings of FMI 3 Co-Simulation ------------------------------------------------
+
+@functools.lru_cache(maxsize=None)
+def python_residual() -> float:
+    """Problem 2 on the full Python FD plant to T + 2 s (exact modal propagation, quintic Hermite input)."""
+    p = plan(2)
+    t = np.arange(0.0, p.T + 2.0 + STEP / 2, STEP)
+    s = p.signals(t)
+    r = simulate(fd_model(), CartSamples(t, s.f, s.f_dot, s.f_ddot), t[-1], STEP)
+    return metrics(p, r.t, r.tip, r.energy, r.f).residual
+
+
+@pytest.mark.parametrize("names", [("f",), ("f", "f_ddot"), INPUTS], ids=["f", "f+f_ddot", "all"])
+def test_every_wiring_gives_the_python_residual_in_fmi3_co_simulation(fmus, names):
+    """FMI 3 has no input derivatives: f alone (f'' from the samples' cubic), f and f_ddot, all three (f'' held
+    within a step), through fmpy's FMI 3 master: the Problem 2 residual of the Python plant (3.15885e-6 m) to
+    1e-3 of it."""
+    p = plan(2)
+    t = np.arange(0.0, p.T + 2.0 + STEP / 2, STEP)
+    s = p.signals(t)
+    signal = np.array(list(zip(t, *(getattr(s, n) for n in names))),
+                      dtype=[("time", float)] + [(n, float) for n in names])
+    r = simulate_fmu(fmus[3], stop_time=t[-1], step_size=STEP, output_interval=STEP, input=signal,
+                     start_values={"f": float(s.f[0])}, output=["tip", "energy", "f"])
+    got = metrics(p, r["time"], r["tip"], r["energy"], r["f"]).residual
+    assert abs(got - python_residual()) < 1e-3 * python_residual(), got
+
+
+# ---- declared ranges: every value inside works ----------------------------------------
+
+def _beam_values(L, rho, EI, m, J, deflected):
+    values = {"L": L, "m": m, "J": J, **{f"rho[{i}]": rho for i in range(1, N + 2)},
+              **{f"EI[{i}]": EI for i in range(1, N + 2)}}
+    if deflected:
+        values.update({f"deflection_start[{i}]": BOUNDS["deflection_start"][(i % 2)] for i in range(1, N + 1)})
+        values.update({f"deflection_dot_start[{i}]": BOUNDS["deflection_dot_start"][1] for i in range(1, N + 1)})
+        values.update({"slope_start": BOUNDS["slope_start"][0], "slope_dot_start": BOUNDS["slope_dot_start"][1]})
+    return values
+
+
+def test_the_declared_ranges_are_bounds(fmu):
+    md = read_model_description(fmu)
+    variables = {v.name: v for v in md.modelVariables}
+    for name, (lo, hi) in BOUNDS.items():
+        v = variables.get(name) or variables[f"{name}[1]"]
+        assert (float(v.min), float(v.max)) == (lo, hi), name
+    assert BOUNDS["L"][0] > 0 and BOUNDS["rho"][0] > 0 and BOUNDS["EI"][0] > 0
+
+
+@pytest.mark.parametrize("form", ["physical", "modal"])
+def test_every_corner_of_the_declared_ranges_initializes_and_steps(fmu, tmp_path, form):
+    """All 2^3 corners of L, rho, EI with (m, J) at (0, 0), (max, 1e-300), (0, max), deflected to the limits or
+    not: initialization (the modes) and three CS steps give finite outputs, ME finite derivatives. J = 1e-300 is
+    condensed (the mode solver failed after 4.5 s on it before)."""
+    if form == "modal":
+        fmu = export_plant_fmu(tmp_path / "modal.fmu", Beam.experiment(), platforms="host")
+    n = len(read_model_description(fmu).derivatives)
+    for L, rho, EI in itertools.product(BOUNDS["L"], BOUNDS["rho"], BOUNDS["EI"]):
+        for k, (m, J) in enumerate(((0.0, 0.0), (BOUNDS["m"][1], 1e-300), (0.0, BOUNDS["J"][1]))):
+            values = _beam_values(L, rho, EI, m, J, deflected=k != 1)
+            cs = start(instance(fmu, tmp_path / "cs"), (0.0, 0.0, 1.0), values)
+            for j in range(3):
+                cs.setReal([cs.vr[v] for v in INPUTS], [0.5 * (j * STEP) ** 2, j * STEP, 1.0])
+                cs.doStep(j * STEP, STEP)
+            assert all(map(math.isfinite, cs.getReal([cs.vr[o] for o in OUTPUTS]))), (L, rho, EI, m, J)
+            cs.freeInstance()
+            me = start(instance(fmu, tmp_path / "me", model=True), (0.0, 0.0, 1.0), values)
+            me.enterContinuousTimeMode()
+            dx = (c_double * n)()
+            me.getDerivatives(dx, n)
+            assert all(map(math.isfinite, dx)) and all(map(math.isfinite, me.getReal([me.vr[o] for o in OUTPUTS])))
+            me.freeInstance()
+
+
+def test_a_negligible_rotary_inertia_is_the_condensed_beam(fmu, unzipped):
+    """J = 1e-300 (inside [0, max]) runs as J = 0: the slope is condensed below 1e-12 (m + rho h/2) h^2."""
+    cart = smoothstep_cart(0.0, 0.3, 0.5)(GRID[:601])
+    tips = [run_cs(instance(fmu, unzipped), cart, hermite_derivatives(cart), outputs=["tip"], parameters={"J": J})
+            ["tip"] for J in (0.0, 1e-300)]
+    assert np.array_equal(tips[0], tips[1]) and np.ptp(tips[0]) > 0.1
 
 
 # ---- errors ---------------------------------------------------------------------------
@@ -362,19 +470,15 @@ def test_invalid_parameters_are_rejected_with_a_message(fmu, unzipped):
     inst = instance(fmu, unzipped)
     vr = inst.vr
     assert "must be a finite number" in rejected(inst, inst.setReal, [vr["rho[2]"]], [math.nan])
-    assert "\"m\" = -1 is outside [0, inf]" in rejected(inst, inst.setReal, [vr["m"]], [-1.0])
+    assert "\"m\" = -1 is outside [0, 1e+06]" in rejected(inst, inst.setReal, [vr["m"]], [-1.0])
     assert "\"J\" = -1e-05 is outside" in rejected(inst, inst.setReal, [vr["J"]], [-1e-5])
     assert "\"EI[7]\" = -2 is outside" in rejected(inst, inst.setReal, [vr["EI[7]"]], [-2.0])
     assert f"\"node\" = {N + 1} is outside [0, {N}]" in rejected(inst, inst.setInteger, [vr["node"]], [N + 1])
     assert "calculated parameter \"omega[1]\" cannot be set" in rejected(inst, inst.setReal, [vr["omega[1]"]], [1.0])
+    for name, value in (("rho[3]", 0.0), ("EI[151]", 0.0), ("L", 0.0), ("deflection_start[3]", 1e200), ("m", 1e7)):
+        assert f"\"{name}\" = {value:g} is outside" in rejected(inst, inst.setReal, [vr[name]], [value])  # at once
     inst.setupExperiment(startTime=0.0)
     inst.enterInitializationMode()
-    for name, value, message in (("rho[3]", 0.0, "rho[3] = 0 must be > 0"), ("EI[151]", 0.0, "EI[151] = 0 must be > 0"),
-                                 ("L", 0.0, "L = 0 must be > 0")):
-        good = inst.getReal([vr[name]])
-        inst.setReal([vr[name]], [value])  # inside [min, max], but model_check wants > 0
-        assert message in rejected(inst, inst.exitInitializationMode)
-        inst.setReal([vr[name]], good)  # still in initialization mode: fix it and go on
     inst.exitInitializationMode()
     assert "fixed parameter \"L\" cannot be set in step mode" in rejected(inst, inst.setReal, [vr["L"]], [1.0])
     assert "\"dt\" = 0 is outside [1e-06, 1]" in rejected(inst, inst.setReal, [vr["dt"]], [0.0])  # tunable, undone

@@ -123,6 +123,10 @@ bool cart_step_start(ModelData *m, double c[CART_TERMS], char *msg) {
     note_live(m);
     if (!consistent(m, t, f, n, msg)) return false;
     sampled_derivatives(t, f, n, d);
+    /* samples only once they say more than the value at hand (which may be a master's that happened to
+     * equal the FMU's extrapolation): the cubic for f', at least the quadratic for f'' */
+    if (n < N_SAMPLES) d[0] = m->f_dot;
+    if (n < 3) d[1] = m->f_ddot;
     c[0] = m->f;
     c[1] = m->cart_live & VELOCITY ? m->f_dot : m->f_ders[0] != 0.0 ? m->f_ders[0] : d[0];
     const bool sampled = !(m->cart_live & ACCELERATION) && m->f_dot_ders[0] == 0.0 && m->f_ders[1] == 0.0;

@@ -27,7 +27,8 @@ STEP = 1e-3
 @pytest.fixture(scope="module")
 def unzipped(tmp_path_factory):
     folder = tmp_path_factory.mktemp("plant_modal")
-    fmu = export_plant_fmu(folder / "plant.fmu", Beam.experiment(), n_intervals=N, platforms="host")
+    fmu = export_plant_fmu(folder / "plant.fmu", Beam.experiment(), n_intervals=N, platforms="host",
+                           model_exchange="physical")  # the full plant's modal CS (the modal plant: test_plant_me)
     return fmu, extract(fmu, folder / "unzipped")
 
 

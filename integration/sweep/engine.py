@@ -177,7 +177,8 @@ def _build_fmus(study, cases, series, beams, version, fmu_dir):
         if not path.exists():
             from .cases import base_beam_of
 
-            build_plant_fmu(FiniteDifferenceBeam(base_beam_of(study), study.plant.n), path, dt=study.plant.dt)
+            build_plant_fmu(FiniteDifferenceBeam(base_beam_of(study), study.plant.n), path, dt=study.plant.dt,
+                            model_exchange="physical")  # the full plant (CS); the export default is modal
         plant = path.read_bytes()
     except Exception as exc:  # noqa: BLE001
         plant = f"plant FMU: {type(exc).__name__}: {exc}"

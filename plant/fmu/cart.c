@@ -83,7 +83,7 @@ static void note_live(ModelData *m) {
  * once it is clearly more than rounding and discretization (cart.h). */
 static bool consistent(ModelData *m, const double t[N_SAMPLES], const double f[N_SAMPLES], int n, char *msg) {
     double d[2];
-    if (n < 3) return true;
+    if (n < N_SAMPLES) return true;  /* not with the first sample: FMPy's SSP master starts connections at 0 */
     centred_derivatives(t, f, d);
     for (int v = 0; v < 2; v++) {
         const double given = m->cart_given[v], width = t[0] - t[2];

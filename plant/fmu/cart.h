@@ -7,7 +7,8 @@
  * those, from the last four samples of f (a cubic through them). A master that
  * sets f and f_dot or f_ddot that disagree (units, another trajectory, a frozen
  * f) is refused at the step where the disagreement is clear: the integral of
- * |sampled - given| exceeds half that of their magnitudes. */
+ * |sampled - given| exceeds half that of their magnitudes (from the second step
+ * on: some masters start every connection at 0 for the first step). */
 #ifndef PLANT_CART_H
 #define PLANT_CART_H
 

@@ -12,11 +12,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import scipy.sparse
 from fmi_harness import rejected, slave2
 from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
-from scipy.integrate import solve_ivp
 from scipy.interpolate import BPoly
 
 from fmu_planner.planner import make_plan, problem
@@ -306,33 +304,31 @@ def test_me_derivatives_are_the_python_models(fmu, unzipped):
     me.freeInstance()
 
 
-def test_me_matches_the_reference_within_the_solver_tolerance(fmu, unzipped):
-    """FMU2Model driven by scipy's Radau with the input evaluated at every stage (fmpy's
-    simulate_fmu would hold it between output points)."""
-    model, cart, t_end, rtol = fd_model(), smoothstep_cart(0.4, 0.0, 1.0), 1.5, 1e-6
-    ref = simulate(model, cart, t_end, STEP)
-    me = start(instance(fmu, unzipped, model=True), cart(np.array(0.0)))
+def test_me_operator_has_the_frequencies_that_cs_propagates(fmu, unzipped):
+    """The ME derivatives are linear in (q, q', f): probed column by column, their stiffness block -M^-1 K has
+    the eigenvalues -omega_k^2 of the modes Co-Simulation propagates (the calculated parameter omega), and the
+    rigid translation q = r f is at rest. No third-party integrator (its step control) is involved."""
+    model, n = fd_model(), 2 * N + 2
+    me = start(instance(fmu, unzipped, model=True), (0.0, 0.0, 0.0))
     me.enterContinuousTimeMode()
-    n, in_vr = 2 * N + 2, [me.vr[k] for k in INPUTS]
-    x, dx = (c_double * n)(), (c_double * n)()
-    me.getContinuousStates(x, n)
-
-    def rhs(t, y):
-        me.setTime(t)
-        me.setReal(in_vr, [float(v) for v in cart(np.array(t))])
-        x[:] = y
+    omega = np.array(me.getReal([me.vr[f"omega[{k}]"] for k in range(1, N + 1)]))
+    columns = []
+    for i in range(N + 1):
+        x, dx = (c_double * n)(), (c_double * n)()
+        x[i] = 1.0
         me.setContinuousStates(x, n)
         me.getDerivatives(dx, n)
-        return np.array(dx)
-
-    jac = scipy.sparse.bmat([[None, scipy.sparse.identity(N + 1)],
-                             [-scipy.sparse.diags(1 / model.M.diagonal()) @ model.K, None]], format="csc")
-    sol = solve_ivp(rhs, (0.0, t_end), np.array(x), method="Radau", jac=jac, rtol=rtol, atol=1e-3 * rtol,
-                    t_eval=ref.t)
-    me.terminate()
+        columns.append(np.array(dx)[N + 1:])
+    me.setReal([me.vr["f"]], [0.3])
+    rigid, dx = (c_double * n)(*([0.0] + [0.3] * N + [0.0] * (N + 1))), (c_double * n)()
+    me.setContinuousStates(rigid, n)
+    me.getDerivatives(dx, n)
     me.freeInstance()
-    assert sol.success
-    assert relative_error(sol.y[1], ref.tip) < 10 * rtol
+    stiffness = np.array(columns).T  # -M^-1 K; M^1/2 (.) M^-1/2 is symmetric with the same eigenvalues
+    root = np.sqrt(model.M.diagonal())
+    eig = np.sort(-np.linalg.eigvalsh(root[:, None] * stiffness / root[None, :]))
+    assert np.allclose(np.sqrt(eig[:N]), omega, rtol=1e-6, atol=0.0)
+    assert not any(dx)
 
 
 # ---- fmpy's simulate_fmu -----------------------------------------------------------

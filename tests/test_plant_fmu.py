@@ -1,5 +1,7 @@
-"""The plant FMU (plant.fmu): validated, driven by fmpy in Co-Simulation and
-Model Exchange, compared with the Python reference plant.simulate on the same model."""
+"""The paper's plant FMU (plant.fmu, model_exchange="physical"): validated, driven in Co-Simulation (by hand,
+by fmpy, FMI 3 with each wiring of the inputs) and compared with the Python reference plant.simulate on the same
+model; its Model Exchange derivatives against the Python model and the Co-Simulation state; the declared ranges
+of its parameters are what it accepts. (The modal plant, the FMI 2 default: tests/test_plant_me.py.)"""
 from __future__ import annotations
 
 import functools

@@ -1,5 +1,6 @@
 /* The cart's motion over a Co-Simulation step (see cart.h). The members cart_* of
  * ModelData come from plant_table() in plant/fmu/export.py. */
+#include <float.h>
 #include <math.h>
 #include <stdio.h>
 
@@ -85,10 +86,13 @@ static bool consistent(ModelData *m, const double t[N_SAMPLES], const double f[N
     double d[2];
     if (n < N_SAMPLES) return true;  /* not with the first sample: FMPy's SSP master starts connections at 0 */
     centred_derivatives(t, f, d);
+    /* what the rounding of f alone makes of the differences (tiny steps): not a disagreement */
+    const double size = fmax(fmax(fabs(f[0]), fabs(f[1])), fabs(f[2])) * 16.0 * DBL_EPSILON;
+    const double noise[2] = {size / (t[0] - t[2]), size / ((t[0] - t[1]) * (t[1] - t[2]))};
     for (int v = 0; v < 2; v++) {
         const double given = m->cart_given[v], width = t[0] - t[2];
         if (!(m->cart_given_live & (1 << v))) continue;
-        m->cart_error[v] += width * fabs(d[v] - given);
+        m->cart_error[v] += width * fmax(fabs(d[v] - given) - noise[v], 0.0);
         m->cart_scale[v] += width * fmax(fabs(d[v]), fabs(given));
         if (m->cart_error[v] > DISAGREEMENT * m->cart_scale[v] && m->cart_error[v] > FLOOR[v]) {
             snprintf(msg, FMU_MSG_SIZE, "%s = %g at t = %g: disagrees with the samples of f (%g there; %.0f %% "

@@ -592,19 +592,22 @@ def test_the_fuzzer_finds_no_crash_no_non_finite_ok_and_no_state_table_departure
 
 
 @pytest.mark.slow
-def test_tiny_steps_of_a_master_are_no_contradiction(fmus, tmp_path):
+@pytest.mark.parametrize("wiring", ["f", "all"])
+def test_tiny_steps_of_a_master_are_no_contradiction(fmus, tmp_path, wiring):
     """50 steps of 1e-15 s in the middle of the move (an event iteration of a master): the second differences
     of f are then rounding, of the order eps |f| / h^2 = 1e13 m/s2, which the consistency check allows for
-    (without the allowance it refuses the step); the residual is unchanged."""
+    (without the allowance it refuses the step); f alone: a step start that close replaces the last sample
+    (its differences would be noise). The residual is unchanged."""
     p = plan(2)
     tiny = 1.0 + 1e-15 * np.arange(51)
     times = np.r_[np.arange(0.0, 1.0, STEP), tiny, np.arange(1.0 + STEP, p.T + AFTER, STEP)]
     s = p.signals(times)
-    inst = start(instance(fmus, "p2", tmp_path), (s.f[0], s.f_dot[0], s.f_ddot[0]))
+    names = WIRINGS[wiring]
+    inst = start(instance(fmus, "p2", tmp_path), (s.f[0], 0.0, 0.0))
     vr = [inst.vr[n] for n in (*INPUTS, "tip", "energy")]
     rows = []
     for j in range(times.size - 1):
-        inst.setReal(vr[:3], [s.f[j], s.f_dot[j], s.f_ddot[j]])
+        inst.setReal([inst.vr[n] for n in names], [float(getattr(s, n)[j]) for n in names])
         inst.doStep(times[j], times[j + 1] - times[j])
         rows.append(inst.getReal(vr))
     inst.freeInstance()

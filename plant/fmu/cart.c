@@ -40,15 +40,24 @@ static void divided_differences(const double *t, const double *f, int n, double 
     for (int i = n; i < N_SAMPLES; i++) a[i] = 0.0;
 }
 
+/* A step start this close to the last one, relative to the spacing before, replaces it as a sample: the
+ * differences of samples a rounding apart (a master's event iteration) would be noise. */
+#define CROWDED 1e-3
+
+static bool crowded(const ModelData *m) {
+    return m->cart_n >= 2 && m->time - m->cart_t[0] < CROWDED * (m->cart_t[0] - m->cart_t[1]);
+}
+
 /* The samples, newest first: the current f and the previous step starts. */
 static int samples(const ModelData *m, double t[N_SAMPLES], double f[N_SAMPLES]) {
+    const int skip = crowded(m) ? 1 : 0, n = m->cart_n - skip < N_SAMPLES - 1 ? m->cart_n - skip : N_SAMPLES - 1;
     t[0] = m->time;
     f[0] = m->f;
-    for (int i = 0; i < m->cart_n; i++) {
-        t[i + 1] = m->cart_t[i];
-        f[i + 1] = m->cart_f[i];
+    for (int i = 0; i < n; i++) {
+        t[i + 1] = m->cart_t[i + skip];
+        f[i + 1] = m->cart_f[i + skip];
     }
-    return m->cart_n + 1;
+    return n + 1;
 }
 
 /* f', f'', f''' at the newest sample of the cubic through the samples (lower degree while fewer). */
@@ -104,15 +113,17 @@ static bool consistent(ModelData *m, const double t[N_SAMPLES], const double f[N
     return true;
 }
 
-/* Keep the newest N_SAMPLES - 1 step starts, and what the master gave at this one. */
+/* Keep the newest N_SAMPLES step starts (one more than a cubic needs, for a crowded one), and what the
+ * master gave at this one. */
 static void remember(ModelData *m) {
-    for (int i = N_SAMPLES - 2; i > 0; i--) {
+    const bool replace = crowded(m);
+    for (int i = N_SAMPLES - 1; i > 0 && !replace; i--) {
         m->cart_t[i] = m->cart_t[i - 1];
         m->cart_f[i] = m->cart_f[i - 1];
     }
     m->cart_t[0] = m->time;
     m->cart_f[0] = m->f;
-    if (m->cart_n < N_SAMPLES - 1) m->cart_n++;
+    if (m->cart_n < N_SAMPLES && !replace) m->cart_n++;
     m->cart_given[0] = m->f_dot;
     m->cart_given[1] = m->f_ddot;
     m->cart_given_live = m->cart_live;

@@ -18,14 +18,14 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from fmu_planner.fastest import fastest  # noqa: E402
-from fmu_planner.limits import Limits, signal_peaks  # noqa: E402
-from fmu_planner.planner import AUTO_N_MAX, Transfer, make_plan, problem  # noqa: E402
-from fmu_planner.robust import Robust, robust_frequencies  # noqa: E402
-from fmu_planner.shaped import ShapedDesigner, default_width, shaped_fastest  # noqa: E402
-from integration.comparison import PlanCart, baseline_carts, compare  # noqa: E402
-from symbolic.beam import Beam  # noqa: E402
-from symbolic.generating import generating_functions  # noqa: E402
+from flatbeam.fmu_planner.fastest import fastest  # noqa: E402
+from flatbeam.fmu_planner.limits import Limits, signal_peaks  # noqa: E402
+from flatbeam.fmu_planner.planner import AUTO_N_MAX, Transfer, make_plan, problem  # noqa: E402
+from flatbeam.fmu_planner.robust import Robust, robust_frequencies  # noqa: E402
+from flatbeam.fmu_planner.shaped import ShapedDesigner, default_width, shaped_fastest  # noqa: E402
+from flatbeam.integration.comparison import PlanCart, baseline_carts, compare  # noqa: E402
+from flatbeam.symbolic.beam import Beam  # noqa: E402
+from flatbeam.symbolic.generating import generating_functions  # noqa: E402
 
 
 def moves():

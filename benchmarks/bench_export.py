@@ -23,10 +23,10 @@ from pathlib import Path
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-from fmu_planner.fmu.export import build_planner_fmu, export_planner_fmu  # noqa: E402
-from fmu_planner.planner import make_plan, problem  # noqa: E402
-from plant import FiniteDifferenceBeam  # noqa: E402
-from plant.fmu.export import build_plant_fmu  # noqa: E402
+from flatbeam.fmu_planner.fmu.export import build_planner_fmu, export_planner_fmu  # noqa: E402
+from flatbeam.fmu_planner.planner import make_plan, problem  # noqa: E402
+from flatbeam.plant import FiniteDifferenceBeam  # noqa: E402
+from flatbeam.plant.fmu.export import build_plant_fmu  # noqa: E402
 
 
 def timed(fn) -> float:

@@ -53,14 +53,14 @@ import numpy as np  # noqa: E402
 from _c_host import HOST_PREAMBLE  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
 from fmpy import extract, read_model_description  # noqa: E402
 
-from fmu_planner.fmu.export import OUTPUTS as PLANNER_OUTPUTS  # noqa: E402
-from fmu_planner.fmu.export import build_planner_fmu  # noqa: E402
-from fmu_planner.planner import make_plan, problem  # noqa: E402
-from fmukit.build import CFLAGS  # noqa: E402
-from integration.system import build_system, plant_start, run_system  # noqa: E402
-from plant import FiniteDifferenceBeam  # noqa: E402
-from plant.fmu.export import INPUTS, build_plant_fmu  # noqa: E402
-from symbolic.beam import Beam  # noqa: E402
+from flatbeam.fmu_planner.fmu.export import OUTPUTS as PLANNER_OUTPUTS  # noqa: E402
+from flatbeam.fmu_planner.fmu.export import build_planner_fmu  # noqa: E402
+from flatbeam.fmu_planner.planner import make_plan, problem  # noqa: E402
+from flatbeam.fmukit.build import CFLAGS  # noqa: E402
+from flatbeam.integration.system import build_system, plant_start, run_system  # noqa: E402
+from flatbeam.plant import FiniteDifferenceBeam  # noqa: E402
+from flatbeam.plant.fmu.export import INPUTS, build_plant_fmu  # noqa: E402
+from flatbeam.symbolic.beam import Beam  # noqa: E402
 
 
 def cpu_and_wall(fn, repeat: int) -> tuple[float, float]:
@@ -439,8 +439,8 @@ def cosim_rows(repeats, folder: Path):
 
 
 def coefficient_rows(repeats):
-    import symbolic.closed_form as cf
-    from symbolic.generating import generating_functions
+    import flatbeam.symbolic.closed_form as cf
+    from flatbeam.symbolic.generating import generating_functions
 
     beam = Beam.experiment()
     rows = {}
@@ -483,7 +483,7 @@ def reproduce_rows(folder: Path):
         if cache is not None:
             env["FLATBEAM_BUILD_CACHE"] = str(cache)
         c0, t0 = os.times(), time.perf_counter()
-        subprocess.run([sys.executable, "-m", "integration.cli", "reproduce", "--out", str(folder / label)],
+        subprocess.run([sys.executable, "-m", "flatbeam", "reproduce", "--out", str(folder / label)],
                        check=True, capture_output=True, env=env, cwd=REPO)
         c1 = os.times()
         rows[label] = (c1.children_user + c1.children_system - c0.children_user - c0.children_system,

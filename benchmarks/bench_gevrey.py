@@ -16,7 +16,7 @@ import time
 import numpy as np
 import sympy
 
-from fmu_planner.gevrey import GevreyStep
+from flatbeam.fmu_planner.gevrey import GevreyStep
 
 
 def best_time(fn, repeat):

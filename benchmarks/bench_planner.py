@@ -25,7 +25,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from _timing import best_of  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
 from reference_plan import plan_reference  # noqa: E402
 
-from fmu_planner.planner import make_plan, problem  # noqa: E402
+from flatbeam.fmu_planner.planner import make_plan, problem  # noqa: E402
 
 
 def _naive_worker(order, conn):

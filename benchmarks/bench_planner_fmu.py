@@ -40,10 +40,10 @@ from _c_host import HOST_PREAMBLE  # noqa: E402  (benchmarks/ is on sys.path whe
 from fmpy import extract, read_model_description  # noqa: E402
 from fmpy.fmi2 import FMU2Slave  # noqa: E402
 
-from fmu_planner.fmu import OUTPUTS, build_planner_fmu  # noqa: E402
-from fmu_planner.planner import make_plan, problem  # noqa: E402
-from fmukit import ModelTable, build_fmu  # noqa: E402
-from fmukit.build import CFLAGS  # noqa: E402
+from flatbeam.fmu_planner.fmu import OUTPUTS, build_planner_fmu  # noqa: E402
+from flatbeam.fmu_planner.planner import make_plan, problem  # noqa: E402
+from flatbeam.fmukit import ModelTable, build_fmu  # noqa: E402
+from flatbeam.fmukit.build import CFLAGS  # noqa: E402
 
 REPO = Path(__file__).resolve().parent.parent
 PROBE = REPO / "fmu_planner" / "fmu" / "probe.c"
@@ -235,7 +235,7 @@ def timed_process(cmd) -> tuple[float, float]:
 
 def cosim_rows(folder: Path, repeats: int, count: bool = False) -> dict[str, tuple[float, float]]:
     """Problem 2 through tools/cosim_host.c (5000 steps of 1 ms): best (wall, CPU) per planner variant."""
-    from integration.system import build_system
+    from flatbeam.integration.system import build_system
 
     plan = make_plan(*problem(2))
     (folder / "system").mkdir()

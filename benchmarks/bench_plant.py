@@ -25,9 +25,9 @@ import numpy as np  # noqa: E402
 from _baselines import radau_cart_frame  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
 from _timing import timed  # noqa: E402
 
-from plant import FiniteDifferenceBeam, simulate  # noqa: E402
-from plant.inputs import smoothstep_cart  # noqa: E402
-from symbolic.beam import Beam  # noqa: E402
+from flatbeam.plant import FiniteDifferenceBeam, simulate  # noqa: E402
+from flatbeam.plant.inputs import smoothstep_cart  # noqa: E402
+from flatbeam.symbolic.beam import Beam  # noqa: E402
 
 T_END, DT = 3.0, 1e-3
 

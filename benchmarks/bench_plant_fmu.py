@@ -48,10 +48,10 @@ from _c_host import HOST_PREAMBLE  # noqa: E402
 from fmpy import extract, read_model_description  # noqa: E402
 from fmpy.fmi2 import FMU2Slave  # noqa: E402
 
-from fmu_planner.planner import make_plan, problem  # noqa: E402
-from plant import CartSamples, FiniteDifferenceBeam, simulate  # noqa: E402
-from plant.fmu import INPUTS, OUTPUTS, export_plant_fmu  # noqa: E402
-from plant.fmu.export import ME_MODES, ME_TOLERANCE  # noqa: E402
+from flatbeam.fmu_planner.planner import make_plan, problem  # noqa: E402
+from flatbeam.plant import CartSamples, FiniteDifferenceBeam, simulate  # noqa: E402
+from flatbeam.plant.fmu import INPUTS, OUTPUTS, export_plant_fmu  # noqa: E402
+from flatbeam.plant.fmu.export import ME_MODES, ME_TOLERANCE  # noqa: E402
 
 T_END, STEP = 3.0, 1e-3
 N_STEPS = round(T_END / STEP)
@@ -171,7 +171,7 @@ def fmpy_me_problem2(fmu: Path, plan) -> tuple[float, float]:
     """(wall time, residual) of fmpy's simulate_fmu, ME, CVode at the FMU's default tolerance, Problem 2 + 2 s."""
     from fmpy import simulate_fmu
 
-    from integration.scenario import metrics
+    from flatbeam.integration.scenario import metrics
 
     t = np.arange(0.0, plan.T + 2.0 + STEP / 2, STEP)
     s = plan.signals(t)

@@ -43,7 +43,7 @@ STEP = re.compile(r"^\s+(?P<label>.+?) \.\.\. (?P<wall>[0-9.]+) s \(CPU (?P<cpu>
 def reproduce_once(out: Path, env: dict, compare: bool) -> dict:
     """One `flatbeam reproduce` in a fresh interpreter: wall, CPU (with children), its printed stages."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
-    cmd = [sys.executable, "-m", "integration.cli", "reproduce", "--out", str(out)]
+    cmd = [sys.executable, "-m", "flatbeam", "reproduce", "--out", str(out)]
     if not compare:
         cmd.append("--no-compare")
     t0 = time.perf_counter()
@@ -119,12 +119,12 @@ def check_same(all_runs: list[dict]) -> None:
 def figure_layouts(repeat: int) -> None:
     """reproduce's five figures drawn in this process, explicit margins against constrained layout,
     alternating (the plants' runs from the Python FD and FE plants; the FD run stands in for the FMU's)."""
-    from fmu_planner.planner import make_plan, problem
-    from integration import reproduce as R
-    from integration.cosim import CosimResult
-    from integration.scenario import run_python_plant
-    from plant import FiniteDifferenceBeam, HermiteBeam
-    from symbolic.generating import generating_functions
+    from flatbeam.fmu_planner.planner import make_plan, problem
+    from flatbeam.integration import reproduce as R
+    from flatbeam.integration.cosim import CosimResult
+    from flatbeam.integration.scenario import run_python_plant
+    from flatbeam.plant import FiniteDifferenceBeam, HermiteBeam
+    from flatbeam.symbolic.generating import generating_functions
 
     gf = generating_functions(problem(1)[0], N=30, digits=30)
     runs = {}

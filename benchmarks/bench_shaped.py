@@ -39,12 +39,12 @@ def main():
     parser.add_argument("--skip-baseline", action="store_true", help="only the new methods (no ratios)")
     args = parser.parse_args()
 
-    from fmu_planner.fastest import fastest
-    from fmu_planner.limits import Limits, check, signal_peaks
-    from fmu_planner.planner import AUTO_N_MAX, Transfer, make_plan, problem
-    from fmu_planner.robust import Robust, robust_frequencies
-    from fmu_planner.shaped import ShapedDesigner, ShapedPlan, default_width
-    from symbolic.generating import generating_functions
+    from flatbeam.fmu_planner.fastest import fastest
+    from flatbeam.fmu_planner.limits import Limits, check, signal_peaks
+    from flatbeam.fmu_planner.planner import AUTO_N_MAX, Transfer, make_plan, problem
+    from flatbeam.fmu_planner.robust import Robust, robust_frequencies
+    from flatbeam.fmu_planner.shaped import ShapedDesigner, ShapedPlan, default_width
+    from flatbeam.symbolic.generating import generating_functions
 
     beam, transfer = problem(2)
     pk = signal_peaks(make_plan(beam, transfer))

@@ -55,7 +55,7 @@ def load() -> float:
 
 
 def make_study(cases: int, kind: str):
-    from integration.sweep import parse_study
+    from flatbeam.integration.sweep import parse_study
 
     per = max(1, round(cases ** 0.5))
     other = max(1, cases // per)
@@ -70,8 +70,8 @@ def make_study(cases: int, kind: str):
 def bare(study, tune: bool = True):
     """The cases alone: run_case in a loop, context built beforehand, after a warm-up of 4 cases.
     Returns (wall s, CPU s, cases, system s, page faults) for the timed loop."""
-    from integration.sweep.cases import run_case, tune_allocator
-    from integration.sweep.engine import build_context, code_version, row_key
+    from flatbeam.integration.sweep.cases import run_case, tune_allocator
+    from flatbeam.integration.sweep.engine import build_context, code_version, row_key
 
     if tune:
         tune_allocator()  # as run_batch does in the engine and on every worker
@@ -101,13 +101,13 @@ def _warm_imports():
     """What any fresh Python process pays once: importing the project and its dependencies."""
     import importlib
 
-    for module in ("integration.sweep.cases", "integration.cosim", "plant.fmu"):
+    for module in ("flatbeam.integration.sweep.cases", "flatbeam.integration.cosim", "flatbeam.plant.fmu"):
         importlib.import_module(module)
 
 
 def engine(study, workers, client=None):
     """One timed run_study; a dict of its figures (see the module docstring)."""
-    from integration.sweep import run_study
+    from flatbeam.integration.sweep import run_study
 
     before = client.run(_usage) if client is not None else None
     c0, l0 = time.process_time(), load()
@@ -145,7 +145,7 @@ def cluster(workers):
     import dask
     from distributed import Client
 
-    from integration.sweep.engine import QUIET_CLUSTER, local_cluster
+    from flatbeam.integration.sweep.engine import QUIET_CLUSTER, local_cluster
 
     c = local_cluster(workers)
     with dask.config.set(QUIET_CLUSTER):
@@ -252,7 +252,7 @@ def allocator(n: int, repeat: int) -> None:
 
 # -- side by side ------------------------------------------------------------------------------------
 def _tuned_probe(n: int) -> dict:
-    from integration.sweep.cases import tune_allocator
+    from flatbeam.integration.sweep.cases import tune_allocator
 
     tune_allocator()
     return _probe(True, n)

@@ -14,10 +14,10 @@ import time
 
 from _timing import best_of  # benchmarks/ is on sys.path when run as a script
 
-from symbolic.beam import Beam
-from symbolic.generating import generating_functions
-from symbolic.sympy_route import sympy_closed_forms
-from symbolic.taylor import taylor_generating_functions
+from flatbeam.symbolic.beam import Beam
+from flatbeam.symbolic.generating import generating_functions
+from flatbeam.symbolic.sympy_route import sympy_closed_forms
+from flatbeam.symbolic.taylor import taylor_generating_functions
 
 
 def sympy_baseline(K: int, limit: float):

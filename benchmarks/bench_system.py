@@ -19,10 +19,10 @@ import numpy as np  # noqa: E402
 from _baselines import radau_cart_frame  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
 from _timing import timed  # noqa: E402
 
-from fmu_planner.planner import make_plan, problem  # noqa: E402
-from integration.scenario import run_python_plant  # noqa: E402
-from integration.ssp import simulate_with_libcosim  # noqa: E402
-from integration.system import build_system, export_ssp, run_system  # noqa: E402
+from flatbeam.fmu_planner.planner import make_plan, problem  # noqa: E402
+from flatbeam.integration.scenario import run_python_plant  # noqa: E402
+from flatbeam.integration.ssp import simulate_with_libcosim  # noqa: E402
+from flatbeam.integration.system import build_system, export_ssp, run_system  # noqa: E402
 
 
 def solve_ivp_run(plan, model, t_end):

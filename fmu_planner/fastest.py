@@ -19,8 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from common.errors import PlanError
-from symbolic.generating import generating_functions
+from flatbeam.common.errors import PlanError
+from flatbeam.symbolic.generating import generating_functions
 
 from .limits import Feasibility, Limits, check
 from .planner import AUTO_N_MAX, Transfer, make_plan

@@ -18,8 +18,8 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 import sympy as sp
 
-from common.errors import PlanError
-from symbolic.expressions import check_analytic, parse_expression
+from flatbeam.common.errors import PlanError
+from flatbeam.symbolic.expressions import check_analytic, parse_expression
 
 t_sym = sp.Symbol("t", real=True)
 

@@ -33,9 +33,9 @@ import math
 import mpmath
 import numpy as np
 
-from common.checks import in_range, positive, whole_number
-from common.errors import InputError
-from symbolic import tps
+from flatbeam.common.checks import in_range, positive, whole_number
+from flatbeam.common.errors import InputError
+from flatbeam.symbolic import tps
 
 __all__ = ["GevreyStep", "gevrey_step"]
 

@@ -26,9 +26,9 @@ from pathlib import Path
 import mpmath
 import numpy as np
 
-from common.errors import PlanError
-from symbolic.beam import load_toml, reject_unknown_keys
-from symbolic.generating import GeneratingFunctions
+from flatbeam.common.errors import PlanError
+from flatbeam.symbolic.beam import load_toml, reject_unknown_keys
+from flatbeam.symbolic.generating import GeneratingFunctions
 
 from .peaks import Peaks, continuous_peaks, joint_peaks
 
@@ -135,7 +135,7 @@ def _clamp_boundary(gf: GeneratingFunctions):
             out.append([d_dx(m).evaluate_adaptive(xiL, gf.working_dps) for m in mo])
         values = (out[0], out[1], out[2], out[3])
     else:  # piecewise Taylor stepping at the working precision (float64 for a float-only callable)
-        from symbolic.taylor import PrecisionUnavailable, taylor_generating_functions
+        from flatbeam.symbolic.taylor import PrecisionUnavailable, taylor_generating_functions
 
         try:
             end = taylor_generating_functions(gf.beam, gf.N, dps=max(gf.working_dps, 20)).end

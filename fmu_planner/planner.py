@@ -22,10 +22,10 @@ from typing import Any
 import mpmath
 import numpy as np
 
-from common.checks import MAX_TERMS, in_range, positive, terms
-from common.errors import InputError
-from symbolic.beam import Beam, load_toml, reject_unknown_keys
-from symbolic.generating import GeneratingFunctions, SeriesCoefficients, generating_functions
+from flatbeam.common.checks import MAX_TERMS, in_range, positive, terms
+from flatbeam.common.errors import InputError
+from flatbeam.symbolic.beam import Beam, load_toml, reject_unknown_keys
+from flatbeam.symbolic.generating import GeneratingFunctions, SeriesCoefficients, generating_functions
 
 from .flat_output import Constant, FlatOutputSource, PlanError, as_source
 from .gevrey import GevreyStep, gevrey_step

@@ -34,7 +34,7 @@ def _entry(kind: str, parts, cache) -> Path | None:
     import numpy as np
     import scipy
 
-    from fmukit.platforms import BuildCache
+    from flatbeam.fmukit.platforms import BuildCache
 
     key = hashlib.sha256("\0".join([kind, *map(str, parts), np.__version__, scipy.__version__,
                                     code_digest()]).encode()).hexdigest()

@@ -38,9 +38,9 @@ import mpmath
 import numpy as np
 import sympy as sp
 
-from common.errors import PlanError
-from symbolic.beam import Beam, load_toml, reject_unknown_keys
-from symbolic.generating import generating_functions
+from flatbeam.common.errors import PlanError
+from flatbeam.symbolic.beam import Beam, load_toml, reject_unknown_keys
+from flatbeam.symbolic.generating import generating_functions
 
 PARAMETERS = ("m", "J", "EI", "rho", "L")
 ROBUST_KEYS = PARAMETERS + ("points", "modes")

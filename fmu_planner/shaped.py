@@ -42,7 +42,7 @@ import numpy as np
 import scipy.interpolate
 import scipy.optimize
 
-from common.errors import PlanError
+from flatbeam.common.errors import PlanError
 
 from .flat_output import Constant
 from .gevrey import GevreyStep, gevrey_step
@@ -426,7 +426,7 @@ def shaped_fastest(beam, start: float, end: float, limits: Limits, s_values=(1.6
                    ) -> ShapedResult:
     """The best shaped plan over a few Gevrey orders s and step widths w (each a full T search)."""
     if gf is None:
-        from symbolic.generating import generating_functions
+        from flatbeam.symbolic.generating import generating_functions
 
         gf = generating_functions(beam, N=AUTO_N_MAX, digits=30)
     best = None

@@ -22,8 +22,8 @@ from pathlib import Path
 import fmpy
 from fmpy.validation import validate_fmu
 
-from common.errors import FmuBuildError
-from common.files import atomic_write, output_path
+from flatbeam.common.errors import FmuBuildError
+from flatbeam.common.files import atomic_write, output_path
 
 from .codegen import config_header
 from .describe import build_description, model_description

@@ -36,8 +36,8 @@ from functools import lru_cache
 from importlib import metadata
 from pathlib import Path
 
-from common.errors import FmuBuildError as BuildError
-from common.errors import InputError
+from flatbeam.common.errors import FmuBuildError as BuildError
+from flatbeam.common.errors import InputError
 
 #: Warnings are errors and only the FMI functions (marked by the FMI headers) are visible, so two
 #: FMUs in one process cannot bind to each other's model_* and fmu_* functions.

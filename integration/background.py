@@ -29,7 +29,7 @@ import threading
 import traceback
 from collections import deque
 
-from common.errors import FlatbeamError
+from flatbeam.common.errors import FlatbeamError
 
 _STOP = object()  # ends the sender thread
 

@@ -20,11 +20,11 @@ import sys  # noqa: E402
 import tempfile  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-from common.checks import positive  # noqa: E402
-from common.errors import FlatbeamError, InputError  # noqa: E402
-from common.files import writable_path  # noqa: E402
-from symbolic.beam import Beam  # noqa: E402
-from symbolic.generating import generating_functions  # noqa: E402
+from flatbeam.common.checks import positive  # noqa: E402
+from flatbeam.common.errors import FlatbeamError, InputError  # noqa: E402
+from flatbeam.common.files import writable_path  # noqa: E402
+from flatbeam.symbolic.beam import Beam  # noqa: E402
+from flatbeam.symbolic.generating import generating_functions  # noqa: E402
 
 from .coefficients_output import coefficients_json, print_coefficients  # noqa: E402
 from .progress import Progress  # noqa: E402
@@ -58,7 +58,7 @@ def _beam(args) -> Beam:
 
 
 def _plan_inputs(args):
-    from fmu_planner.planner import load_config, problem
+    from flatbeam.fmu_planner.planner import load_config, problem
 
     if getattr(args, "problem", None) is not None and args.config:
         raise InputError("give --problem or --config, not both")
@@ -68,7 +68,7 @@ def _plan_inputs(args):
 
 
 def _make_plan(beam, transfer, progress):
-    from fmu_planner.planner import make_plan
+    from flatbeam.fmu_planner.planner import make_plan
 
     progress(f"plan (generating functions and series, N = {transfer.N})")
     return make_plan(beam, transfer)
@@ -110,7 +110,7 @@ def cmd_plan(args, progress) -> int:
     n = int(round(transfer.T / args.dt))
     if n < 2 or n > 10_000_000:
         raise InputError(f"--dt = {args.dt}: gives {n} steps over T = {transfer.T}; allowed 2 .. 1e7")
-    from integration import plan_limits  # limits, --fastest (issue 13)
+    from flatbeam.integration import plan_limits  # limits, --fastest (issue 13)
 
     progress("limits and --fastest")
     transfer, plan = plan_limits.prepare(args, beam, transfer)
@@ -128,13 +128,13 @@ def cmd_plan(args, progress) -> int:
     print(f"  max|f| = {summary['max_abs_f']:.4g} m, max|f'| = {summary['max_abs_f_dot']:.4g} m/s, "
           f"max|f''| = {summary['max_abs_f_ddot']:.4g} m/s^2")
     if csv_path:
-        from integration.plots import write_csv
+        from flatbeam.integration.plots import write_csv
 
         write_csv(csv_path, {"t": sig.t, "f": sig.f, "f_dot": sig.f_dot, "f_ddot": sig.f_ddot, "tip": sig.tip})
         print(f"  wrote {csv_path}")
     if png_path:
-        from fmu_planner.limits import load_limits
-        from integration.plots import plot_plan_detail
+        from flatbeam.fmu_planner.limits import load_limits
+        from flatbeam.integration.plots import plot_plan_detail
 
         label = Path(args.config).name if args.config else f"problem {args.problem or 2}"
         plot_plan_detail(png_path, [(label, plan)], limits=load_limits(args.config) if args.config else None)
@@ -158,7 +158,7 @@ def _cross_check(args, beam, transfer, progress, **fmus) -> None:
     """FMI Cross-Check artefacts of the exported FMU(s) (integration.crosscheck), if asked for."""
     if not args.cross_check:
         return
-    from integration.crosscheck import for_export
+    from flatbeam.integration.crosscheck import for_export
 
     progress("cross-check references")
     folders = for_export(args.cross_check, beam, transfer, n_intervals=getattr(args, "n", 150), **fmus)
@@ -172,7 +172,7 @@ def _platforms_label(args) -> str:
 
 
 def cmd_export_planner(args, progress) -> int:
-    from fmu_planner.fmu import export_planner_fmu
+    from flatbeam.fmu_planner.fmu import export_planner_fmu
 
     out = writable_path(args.out, "OUT")
     _check_cross_check(args)
@@ -201,8 +201,8 @@ def _check_modal_options(args, n: int) -> None:
 
 
 def cmd_export_plant(args, progress) -> int:
-    from plant.fmu import export_plant_fmu
-    from plant.fmu.export import default_model_exchange
+    from flatbeam.plant.fmu import export_plant_fmu
+    from flatbeam.plant.fmu.export import default_model_exchange
 
     out = writable_path(args.out, "OUT")
     n = mesh(args)
@@ -222,7 +222,7 @@ def cmd_export_plant(args, progress) -> int:
 
 
 def cmd_export_modelica(args, progress) -> int:
-    from plant.modelica import export_modelica
+    from flatbeam.plant.modelica import export_modelica
 
     out = writable_path(args.out, "OUT")
     n = mesh(args)
@@ -235,7 +235,7 @@ def cmd_export_modelica(args, progress) -> int:
 
 
 def cmd_export_system(args, progress) -> int:
-    from integration.system import build_system, export_ssp
+    from flatbeam.integration.system import build_system, export_ssp
 
     out = writable_path(args.out, "OUT")
     n = mesh(args)
@@ -260,20 +260,20 @@ def cmd_export_system(args, progress) -> int:
 
 
 def _fastest_transfer(args, beam, transfer):
-    from integration.plan_limits import fastest_transfer
+    from flatbeam.integration.plan_limits import fastest_transfer
 
     return fastest_transfer(args, beam, transfer)
 
 
 def cmd_regression(args, progress) -> int:
-    from integration.regression import run
+    from flatbeam.integration.regression import run
 
     progress.close()  # regression prints its own progress per problem
     return run(update=args.update)
 
 
 def cmd_reproduce(args, progress) -> int:
-    from integration.reproduce import run
+    from flatbeam.integration.reproduce import run
 
     out = Path(args.out)
     if out.exists() and not out.is_dir():
@@ -282,7 +282,7 @@ def cmd_reproduce(args, progress) -> int:
         raise InputError(f"--out = {args.out!r}: the folder {str(out.parent)!r} does not exist "
                          "(reproduce creates only its own output folder)")
     if args.config:
-        from fmu_planner.planner import load_config
+        from flatbeam.fmu_planner.planner import load_config
 
         load_config(args.config)  # a bad config fails before anything is created
     progress.close()  # reproduce prints its own steps
@@ -354,7 +354,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--csv", metavar="FILE", help="write t,f,f_dot,f_ddot,tip to this CSV file (its folder must exist)")
     p.add_argument("--plot", metavar="FILE", help="draw f, its first three derivatives and the planned tip to this PNG")
     p.set_defaults(func=cmd_plan)
-    from integration import plan_limits  # issue 13: limits, --fastest, robustness
+    from flatbeam.integration import plan_limits  # issue 13: limits, --fastest, robustness
 
     plan_limits.add_plan_options(p)
 
@@ -426,7 +426,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="skip the comparison with Ruckig and input shapers (about 20 s; needs flatbeam[compare])")
     p.set_defaults(func=cmd_reproduce)
 
-    from integration.sweep import add_parser as add_sweep_parser  # flatbeam sweep (issue 14)
+    from flatbeam.integration.sweep import add_parser as add_sweep_parser  # flatbeam sweep (issue 14)
 
     add_sweep_parser(sub)
     return parser

@@ -21,10 +21,10 @@ from pathlib import Path
 
 import numpy as np
 
-from common.checks import positive
-from fmu_planner.robust import perturbed
-from plant import HermiteBeam, simulate
-from plant.simulate import _evaluate_cart, _quintic_coefficients, initial_state
+from flatbeam.common.checks import positive
+from flatbeam.fmu_planner.robust import perturbed
+from flatbeam.plant import HermiteBeam, simulate
+from flatbeam.plant.simulate import _evaluate_cart, _quintic_coefficients, initial_state
 
 SHAPERS = {
     "ZV": (np.array([0.5, 0.5]), np.array([0.0, 1.0])),
@@ -71,7 +71,7 @@ class ShapedCart:
 
     def __init__(self, cart, kind: str, omega: float):
         if kind not in SHAPERS:
-            from common.errors import InputError
+            from flatbeam.common.errors import InputError
 
             raise InputError(f"shaper = {kind!r}: must be one of {', '.join(SHAPERS)}")
         amps, periods = SHAPERS[kind]
@@ -296,9 +296,9 @@ def fastest_shaped(beam, start: float, end: float, limits, s: float, w: float, c
     a hit rebuilds the same plan from its exact shifts and weights (tests/test_comparison.py).
     gf: the beam's generating functions for N = AUTO_N_MAX at 30 digits, if the caller has them
     (what ShapedDesigner computes itself otherwise)."""
-    from fmu_planner.planner import Transfer, make_plan
-    from fmu_planner.remembered import recall, remember
-    from fmu_planner.shaped import ShapedDesigner, ShapedPlan
+    from flatbeam.fmu_planner.planner import Transfer, make_plan
+    from flatbeam.fmu_planner.remembered import recall, remember
+    from flatbeam.fmu_planner.shaped import ShapedDesigner, ShapedPlan
 
     symbolic = beam.rho.expr is not None and beam.EI.expr is not None  # a callable profile has no content key
     parts = [beam.describe(), float(start).hex(), float(end).hex(),
@@ -349,8 +349,8 @@ def comparison_figures(out_dir, n: int = 50, gf=None) -> list[Path]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from fmu_planner.limits import Limits, signal_peaks
-    from fmu_planner.planner import AUTO_N_MAX, make_plan, problem
+    from flatbeam.fmu_planner.limits import Limits, signal_peaks
+    from flatbeam.fmu_planner.planner import AUTO_N_MAX, make_plan, problem
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     beam, transfer = problem(2)
@@ -420,7 +420,7 @@ def robustness_table(plan, parameters, factors, n: int = 50, dt: float = 1e-3) -
 def robustness_map(plan, P: str, Q: str, p_factors, q_factors, n: int = 50, dt: float = 1e-3) -> np.ndarray:
     """Residual with two parameters scaled: shape (len(p_factors), len(q_factors))."""
     if P == Q:
-        from common.errors import InputError
+        from flatbeam.common.errors import InputError
 
         raise InputError(f"--map {P} {Q}: needs two different parameters")
     models = [HermiteBeam(perturbed(plan.beam, **{P: float(a), Q: float(b)}), n) for a in p_factors for b in q_factors]

@@ -23,7 +23,7 @@ from fmpy import extract
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2Integer, fmi2Real, fmi2ValueReference, fmi2Warning
 
-from common.errors import CosimError
+from flatbeam.common.errors import CosimError
 
 
 @dataclass(frozen=True)

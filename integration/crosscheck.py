@@ -28,8 +28,8 @@ from pathlib import Path
 import numpy as np
 from fmpy import read_model_description
 
-from fmu_planner.planner import MotionPlan
-from plant import FiniteDifferenceBeam
+from flatbeam.fmu_planner.planner import MotionPlan
+from flatbeam.plant import FiniteDifferenceBeam
 
 from .scenario import cart_signal, run_python_plant
 
@@ -172,8 +172,8 @@ def for_export(root: str | Path, beam, transfer, *, planner_fmu: Path | None = N
                n_intervals: int = 150) -> list[Path]:
     """What ``flatbeam export ... --cross-check DIR`` writes: artefacts of the exported FMI 2 FMU(s), the
     references computed for (beam, transfer) (the plant is driven by that transfer's plan)."""
-    from common.errors import InputError
-    from fmu_planner.planner import make_plan
+    from flatbeam.common.errors import InputError
+    from flatbeam.fmu_planner.planner import make_plan
 
     for fmu in (planner_fmu, plant_fmu):
         if fmu is not None and read_model_description(str(fmu)).fmiVersion != "2.0":

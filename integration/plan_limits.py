@@ -29,8 +29,8 @@ def add_plan_options(p: argparse.ArgumentParser) -> None:
 
 
 def _config_tables(args):
-    from fmu_planner.limits import load_limits
-    from fmu_planner.robust import load_robust
+    from flatbeam.fmu_planner.limits import load_limits
+    from flatbeam.fmu_planner.robust import load_robust
 
     if not getattr(args, "config", None):
         return None, None
@@ -48,7 +48,7 @@ def fastest_transfer(args, beam, transfer):
         return transfer
     limits, robust = _config_tables(args)
     if robust is not None:
-        from common.errors import PlanError
+        from flatbeam.common.errors import PlanError
 
         raise PlanError("[robust] plans use the shaped flat output, which the planner FMU does not evaluate "
                         "(it runs Gevrey-step plans): export without the [robust] table")
@@ -57,14 +57,14 @@ def fastest_transfer(args, beam, transfer):
 
 
 def _fastest(args, beam, transfer, family, limits, robust):
-    from common.errors import PlanError
-    from fmu_planner.fastest import fastest, write_transfer
+    from flatbeam.common.errors import PlanError
+    from flatbeam.fmu_planner.fastest import fastest, write_transfer
 
     if not limits:
         raise PlanError("--fastest needs a [limits] table in the --config file")
     if family == "shaped" or robust is not None:
-        from fmu_planner.robust import robust_frequencies
-        from fmu_planner.shaped import default_width, is_rest_to_rest, shaped_fastest
+        from flatbeam.fmu_planner.robust import robust_frequencies
+        from flatbeam.fmu_planner.shaped import default_width, is_rest_to_rest, shaped_fastest
 
         if not is_rest_to_rest(transfer):
             raise PlanError("the shaped flat output plans rest-to-rest moves: transfer.start and transfer.end "
@@ -96,7 +96,7 @@ def prepare(args, beam, transfer):
     limits, robust = _config_tables(args)
     if not getattr(args, "fastest", False):
         if getattr(args, "write_transfer", None):
-            from common.errors import PlanError
+            from flatbeam.common.errors import PlanError
 
             raise PlanError("--write-transfer needs --fastest")
         return transfer, None
@@ -106,7 +106,7 @@ def prepare(args, beam, transfer):
 
 def report(args, plan) -> int:
     """Peaks of f..f''' always; the feasibility table when the config has [limits]. 3 if violated."""
-    from fmu_planner.limits import check, format_peaks, format_table, signal_peaks
+    from flatbeam.fmu_planner.limits import check, format_peaks, format_table, signal_peaks
 
     limits, _ = _config_tables(args)
     print("continuous peaks over [0, T]:")
@@ -141,9 +141,9 @@ def add_robustness_command(sub) -> None:
 def cmd_robustness(args) -> int:
     import numpy as np
 
-    from common.errors import InputError
-    from fmu_planner.planner import load_config, make_plan, problem
-    from integration.comparison import robustness_figure, robustness_map, robustness_table
+    from flatbeam.common.errors import InputError
+    from flatbeam.fmu_planner.planner import load_config, make_plan, problem
+    from flatbeam.integration.comparison import robustness_figure, robustness_map, robustness_table
 
     if not (0 < args.range < 0.9):
         raise InputError(f"--range = {args.range}: must lie in (0, 0.9)")

@@ -22,8 +22,8 @@ from pathlib import Path
 import numpy as np
 from cycler import cycler  # a dependency of matplotlib
 
-from common.errors import InputError
-from common.files import atomic_write
+from flatbeam.common.errors import InputError
+from flatbeam.common.files import atomic_write
 
 STYLE = {
     "font.size": 10, "axes.titlesize": 11, "axes.labelsize": 10, "legend.fontsize": 9,

@@ -13,8 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from common.errors import FlatbeamError
-from fmu_planner.planner import make_plan, problem
+from flatbeam.common.errors import FlatbeamError
+from flatbeam.fmu_planner.planner import make_plan, problem
 
 from .plots import write_csv
 from .system import build_system, run_system

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from common.files import atomic_write
+from flatbeam.common.files import atomic_write
 
 
 @dataclass

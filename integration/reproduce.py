@@ -22,13 +22,13 @@ from pathlib import Path
 import mpmath
 import numpy as np
 
-from common.errors import InputError
-from common.files import atomic_write
-from fmu_planner.planner import MotionPlan, Transfer, load_config, make_plan, problem
-from plant import FiniteDifferenceBeam, HermiteBeam, simulate
-from plant.model import natural_frequencies
-from symbolic.beam import Beam
-from symbolic.generating import GeneratingFunctions, generating_functions
+from flatbeam.common.errors import InputError
+from flatbeam.common.files import atomic_write
+from flatbeam.fmu_planner.planner import MotionPlan, Transfer, load_config, make_plan, problem
+from flatbeam.plant import FiniteDifferenceBeam, HermiteBeam, simulate
+from flatbeam.plant.model import natural_frequencies
+from flatbeam.symbolic.beam import Beam
+from flatbeam.symbolic.generating import GeneratingFunctions, generating_functions
 
 from .background import Background
 from .plots import TipCase, layout, plot_plan, plot_plan_detail, plot_profile, plot_sign_error, plot_tip

@@ -12,8 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fmu_planner.planner import MotionPlan
-from plant import BeamModel, simulate
+from flatbeam.fmu_planner.planner import MotionPlan
+from flatbeam.plant import BeamModel, simulate
 
 
 def cart_signal(plan: MotionPlan):

@@ -18,8 +18,8 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 from fmpy import read_model_description
 
-from common.errors import CosimError, InputError
-from common.files import atomic_write
+from flatbeam.common.errors import CosimError, InputError
+from flatbeam.common.files import atomic_write
 
 NS = ('xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" '
       'xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" '

@@ -7,11 +7,11 @@ from pathlib import Path
 
 import numpy as np
 
-from fmu_planner.fmu import build_planner_fmu
-from fmu_planner.planner import MotionPlan
-from plant import FiniteDifferenceBeam
-from plant.fmu import build_plant_fmu, start_parameters
-from plant.fmu.export import check_model_exchange
+from flatbeam.fmu_planner.fmu import build_planner_fmu
+from flatbeam.fmu_planner.planner import MotionPlan
+from flatbeam.plant import FiniteDifferenceBeam
+from flatbeam.plant.fmu import build_plant_fmu, start_parameters
+from flatbeam.plant.fmu.export import check_model_exchange
 
 from .cosim import CosimResult, cosimulate
 from .scenario import TransferMetrics, metrics

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from common.errors import InputError
+from flatbeam.common.errors import InputError
 
 
 def smoothstep_cart(start: float, end: float, duration: float):

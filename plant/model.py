@@ -47,7 +47,7 @@ import numpy as np
 import scipy.linalg
 import scipy.sparse
 
-from common.errors import InputError
+from flatbeam.common.errors import InputError
 
 OUTPUT_NAMES = ("tip", "tip_slope", "clamp_shear", "clamp_moment")
 MIN_INTERVALS = 4

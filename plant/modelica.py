@@ -24,9 +24,9 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-from common.checks import finite, positive
-from common.errors import InputError
-from common.files import atomic_write
+from flatbeam.common.checks import finite, positive
+from flatbeam.common.errors import InputError
+from flatbeam.common.files import atomic_write
 
 from .fd import FiniteDifferenceBeam
 

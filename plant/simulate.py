@@ -31,8 +31,8 @@ from typing import Callable
 import numpy as np
 import scipy.linalg
 
-from common.checks import positive
-from common.errors import InputError
+from flatbeam.common.checks import positive
+from flatbeam.common.errors import InputError
 
 from .model import OUTPUT_NAMES, BeamModel
 

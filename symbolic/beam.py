@@ -22,7 +22,7 @@ from typing import Any, Callable
 import numpy as np
 import sympy as sp
 
-from common.errors import BeamError
+from flatbeam.common.errors import BeamError
 
 from .expressions import check_analytic, parse_expression, parse_number
 

@@ -26,7 +26,7 @@ from fractions import Fraction
 import mpmath
 import sympy as sp
 
-from common.errors import NumericalError
+from flatbeam.common.errors import NumericalError
 
 from .beam import Beam, x
 

@@ -38,7 +38,7 @@ from fractions import Fraction
 
 import sympy as sp
 
-from common.errors import InputError
+from flatbeam.common.errors import InputError
 
 MAX_LENGTH = 1000
 MAX_NODES = 300

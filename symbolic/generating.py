@@ -37,8 +37,8 @@ import mpmath
 import numpy as np
 import sympy as sp
 
-from common.checks import terms, whole_number
-from common.errors import InputError, NumericalError
+from flatbeam.common.checks import terms, whole_number
+from flatbeam.common.errors import InputError, NumericalError
 
 from .beam import Beam, x
 from .closed_form import ClosedForms, closed_forms

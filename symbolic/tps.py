@@ -23,8 +23,8 @@ import math
 import mpmath
 import numpy as np
 
-from common.checks import whole_number
-from common.errors import InputError
+from flatbeam.common.checks import whole_number
+from flatbeam.common.errors import InputError
 
 __all__ = [
     "variable", "constant", "mul", "reciprocal", "div", "power", "exp", "log",

@@ -26,8 +26,8 @@ from reference_analytic import (
     poly_series,
 )
 
-from symbolic.beam import Beam
-from symbolic.generating import generating_functions
+from flatbeam.symbolic.beam import Beam
+from flatbeam.symbolic.generating import generating_functions
 
 pytestmark = pytest.mark.slow  # 60-digit references: about two minutes in all
 
@@ -120,7 +120,7 @@ def test_float64_route_relative_accuracy(name):
 
 def test_checks_can_fail():
     """The ODE residual uses the true profiles: a Taylor series built for another beam fails it."""
-    from symbolic.taylor import ode_residual, taylor_generating_functions
+    from flatbeam.symbolic.taylor import ode_residual, taylor_generating_functions
 
     beam = Beam(L=L, m=M_TIP, J=J_TIP, **PROFILES["exp"][0])
     other = Beam(L=L, m=M_TIP, J=J_TIP, rho="0.1", EI="0.3*exp(1.001*x)")
@@ -133,7 +133,7 @@ def test_coefficients_output_is_deterministic(tmp_path):
     """Byte-identical output across two runs, one of them under CPU load."""
     cfg = tmp_path / "beam.toml"
     cfg.write_text('[beam]\nrho = "0.1"\nEI = "0.3*exp(x)"\n')
-    cmd = [sys.executable, "-m", "integration.cli", "coefficients", "--config", str(cfg), "--json",
+    cmd = [sys.executable, "-m", "flatbeam", "coefficients", "--config", str(cfg), "--json",
            "-N", "12", "--digits", "25"]
     first = subprocess.run(cmd, cwd=ROOT, capture_output=True, check=True).stdout
     burn = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(2)]

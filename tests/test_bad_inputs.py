@@ -14,8 +14,8 @@ from pathlib import Path
 
 import pytest
 
-from common.errors import BeamError, FlatbeamError, InputError, PlanError
-from integration.cli import MAX_MESH_INTERVALS, main
+from flatbeam.common.errors import BeamError, FlatbeamError, InputError, PlanError
+from flatbeam.integration.cli import MAX_MESH_INTERVALS, main
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -177,9 +177,9 @@ def test_failing_c_compiler_is_one_line(tmp_path, monkeypatch, capsys):
     monkeypatch.setenv("PATH", f"{fake}{os.pathsep}{os.environ['PATH']}")
     monkeypatch.setenv("FLATBEAM_PLATFORMS", "host")  # the host's cc, found on PATH, not zig
     monkeypatch.setenv("FLATBEAM_BUILD_CACHE", str(tmp_path / "cache"))  # nothing cached: it must compile
-    import fmukit.platforms
+    from flatbeam.fmukit import platforms
 
-    monkeypatch.setattr(fmukit.platforms, "zig_available", lambda: False)
+    monkeypatch.setattr(platforms, "zig_available", lambda: False)
     code, _, err = _run(["export", "planner-fmu", "p.fmu"], tmp_path, monkeypatch, capsys)
     assert code == 2
     lines = [ln for ln in err.strip().splitlines() if not _progress(ln)]
@@ -193,7 +193,7 @@ def test_failing_c_compiler_is_one_line(tmp_path, monkeypatch, capsys):
     (["export", "planner-fmu", "/proc/x.fmu"], "cannot write"),
 ])
 def test_real_process_exit_status(argv, words, tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "integration.cli", *argv], capture_output=True, text=True,
+    proc = subprocess.run([sys.executable, "-m", "flatbeam", *argv], capture_output=True, text=True,
                           cwd=tmp_path, env={**os.environ, "PYTHONPATH": str(ROOT)}, timeout=120, check=False)
     assert proc.returncode == 2
     assert len(proc.stderr.strip().splitlines()) == 1 and words in proc.stderr
@@ -202,33 +202,33 @@ def test_real_process_exit_status(argv, words, tmp_path):
 
 # -- the Python API: the documented exception types -------------------------------------------
 def _beam(**kw):
-    from symbolic.beam import Beam
+    from flatbeam.symbolic.beam import Beam
 
     return Beam(**kw)
 
 
 def _transfer(**kw):
-    from fmu_planner.planner import Transfer
+    from flatbeam.fmu_planner.planner import Transfer
 
     return Transfer(**kw)
 
 
 def _gf(**kw):
-    from symbolic.beam import Beam
-    from symbolic.generating import generating_functions
+    from flatbeam.symbolic.beam import Beam
+    from flatbeam.symbolic.generating import generating_functions
 
     return generating_functions(Beam(), **kw)
 
 
 def _plan(**kw):
-    from fmu_planner.planner import Transfer, make_plan
-    from symbolic.beam import Beam
+    from flatbeam.fmu_planner.planner import Transfer, make_plan
+    from flatbeam.symbolic.beam import Beam
 
     return make_plan(Beam(), Transfer(**kw))
 
 
 def _config(tmp_path, text):
-    from fmu_planner.planner import load_config
+    from flatbeam.fmu_planner.planner import load_config
 
     path = tmp_path / "c.toml"
     path.write_text(text)

@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from plant import FiniteDifferenceBeam
-from symbolic.beam import Beam
+from flatbeam.plant import FiniteDifferenceBeam
+from flatbeam.symbolic.beam import Beam
 
 SOURCE = Path(__file__).resolve().parent.parent / "plant" / "fmu" / "band_svd.c"
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from symbolic.beam import Beam, BeamError, x
+from flatbeam.symbolic.beam import Beam, BeamError, x
 
 
 def test_experiment_is_exact():

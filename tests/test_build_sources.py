@@ -8,9 +8,9 @@ from pathlib import Path
 
 import pytest
 
-import fmukit.build as build
-from fmukit import ModelTable
-from fmukit.platforms import BuildCache
+import flatbeam.fmukit.build as build
+from flatbeam.fmukit import ModelTable
+from flatbeam.fmukit.platforms import BuildCache
 
 RAMP_C = r"""
 #include "fmu_model.h"

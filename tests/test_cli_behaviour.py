@@ -13,9 +13,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fmu_planner.planner import PROBLEMS, Transfer, load_config, make_plan, problem
-from integration.cli import build_parser, main
-from integration.progress import Progress
+from flatbeam.fmu_planner.planner import PROBLEMS, Transfer, load_config, make_plan, problem
+from flatbeam.integration.cli import build_parser, main
+from flatbeam.integration.progress import Progress
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -191,7 +191,7 @@ def test_long_run_reports_progress_on_stderr(tmp_path):
     cfg = tmp_path / "b.toml"
     cfg.write_text('[beam]\nrho = "0.1"\nEI = "0.3*exp(x)"\n')
     env = {**os.environ, "FLATBEAM_PROGRESS_AFTER": "0"}  # a fast machine must not make the stage too short to show
-    proc = subprocess.run([sys.executable, "-m", "integration.cli", "coefficients", "--config", str(cfg), "-N", "30",
+    proc = subprocess.run([sys.executable, "-m", "flatbeam", "coefficients", "--config", str(cfg), "-N", "30",
                            "--digits", "40"], capture_output=True, text=True, cwd=ROOT, timeout=600, check=True,
                           env=env)
     assert "Taylor stepping" in proc.stderr and "done in" in proc.stderr

@@ -5,8 +5,8 @@ import json
 import mpmath
 from reference import c_from, rel_digits, taylor_reference
 
-from integration.cli import main
-from symbolic.beam import Beam
+from flatbeam.integration.cli import main
+from flatbeam.symbolic.beam import Beam
 
 
 def run(capsys, *argv):

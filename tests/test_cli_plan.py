@@ -5,8 +5,8 @@ import csv
 import numpy as np
 import pytest
 
-from fmu_planner.planner import make_plan, problem
-from integration.cli import main
+from flatbeam.fmu_planner.planner import make_plan, problem
+from flatbeam.integration.cli import main
 
 
 def test_csv_and_plot(tmp_path, capsys):

@@ -7,8 +7,8 @@ import pytest
 
 pytest.importorskip("ruckig", reason="Ruckig (optional extra 'compare': pip install ruckig) is not installed")
 
-from fmu_planner.planner import make_plan, problem  # noqa: E402
-from integration.comparison import (  # noqa: E402
+from flatbeam.fmu_planner.planner import make_plan, problem  # noqa: E402
+from flatbeam.integration.comparison import (  # noqa: E402
     PlanCart,
     RuckigCart,
     ShapedCart,
@@ -17,7 +17,7 @@ from integration.comparison import (  # noqa: E402
     first_mode,
     residual,
 )
-from plant import HermiteBeam  # noqa: E402
+from flatbeam.plant import HermiteBeam  # noqa: E402
 
 V, A, J = 0.578141, 2.51921, 29.0674
 
@@ -99,8 +99,8 @@ def test_carts_on_the_grid_evaluated_up_to_their_duration_are_the_same_numbers()
     """cart_on_grid evaluates a cart only up to (just past) its duration, in chunks, and repeats the last
     value: the same numbers as evaluating every grid time at once (plant.simulate's way), bit for bit
     but for a few samples of a plan's f that differ by one rounding (<= 2.2e-16 of max |f|)."""
-    from integration.comparison import cart_on_grid
-    from plant.simulate import _evaluate_cart
+    from flatbeam.integration.comparison import cart_on_grid
+    from flatbeam.plant.simulate import _evaluate_cart
 
     beam, transfer = problem(2)
     for label, cart in _carts(beam, transfer).items():
@@ -120,8 +120,8 @@ def test_step_responses_without_the_matrix_exponential_match_mpmath():
     modes is ~1e-11: the 50-digit values decide)."""
     import mpmath
 
-    from integration.comparison import step_responses
-    from plant.simulate import _step_responses
+    from flatbeam.integration.comparison import step_responses
+    from flatbeam.plant.simulate import _step_responses
 
     dt = 2e-4
     omega = np.array([1e-2, 30.0, 3e3, 1.99e4, 2.01e4, 1e5, 3e7])  # x = omega dt across the switch at 4
@@ -145,8 +145,8 @@ def test_step_responses_without_the_matrix_exponential_match_mpmath():
 def test_fast_residuals_agree_with_the_dense_simulation():
     """residuals (one cart evaluation, vectorised modal propagation) against plant.simulate's loop on
     the nominal and two perturbed plants: equal to rounding (1e-10 relative, 1e-13 m absolute)."""
-    from fmu_planner.robust import perturbed
-    from integration.comparison import residual_dense, residuals
+    from flatbeam.fmu_planner.robust import perturbed
+    from flatbeam.integration.comparison import residual_dense, residuals
 
     beam, transfer = problem(2)
     models = [HermiteBeam(perturbed(beam, m=f), 50) for f in (0.9, 1.1)] + [HermiteBeam(beam, 50)]
@@ -160,11 +160,11 @@ def test_fast_residuals_agree_with_the_dense_simulation():
 def test_fastest_shaped_plan_is_remembered_bit_for_bit(tmp_path, monkeypatch):
     """fastest_shaped stores the optimiser's T, shifts and weights in the build cache; a second call
     rebuilds the same plan (same signals, bit for bit) without optimising, and another limit misses."""
-    from fmu_planner.limits import Limits
-    from fmu_planner.planner import Transfer
-    from fmu_planner.shaped import ShapedPlan, ShapedResult
-    from fmukit.platforms import BuildCache
-    from integration import comparison
+    from flatbeam.fmu_planner.limits import Limits
+    from flatbeam.fmu_planner.planner import Transfer
+    from flatbeam.fmu_planner.shaped import ShapedPlan, ShapedResult
+    from flatbeam.fmukit.platforms import BuildCache
+    from flatbeam.integration import comparison
 
     calls = []
 
@@ -179,7 +179,7 @@ def test_fastest_shaped_plan_is_remembered_bit_for_bit(tmp_path, monkeypatch):
             plan = ShapedPlan(beam, s, w, [0.0, 0.1, 0.2], [0.3, 0.5, 0.2], start, end, step)
             return ShapedResult(plan=plan, T=plan.T, report=None, lp_value=1.0, evaluations=1)
 
-    monkeypatch.setattr("fmu_planner.shaped.ShapedDesigner", Designer)
+    monkeypatch.setattr("flatbeam.fmu_planner.shaped.ShapedDesigner", Designer)
     beam, _ = problem(2)
     limits = Limits(velocity=V, acceleration=A, jerk=J)
     cache = BuildCache(tmp_path)

@@ -29,14 +29,14 @@ from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
-from fmu_planner.fmu import export_planner_fmu
-from fmu_planner.planner import make_plan, problem
-from fmukit import ModelTable
-from fmukit.describe import model_description
-from integration.system import build_system, export_ssp
-from plant.fmu import export_plant_fmu
-from plant.fmu.export import INPUTS, OUTPUTS
-from symbolic.beam import Beam
+from flatbeam.fmu_planner.fmu import export_planner_fmu
+from flatbeam.fmu_planner.planner import make_plan, problem
+from flatbeam.fmukit import ModelTable
+from flatbeam.fmukit.describe import model_description
+from flatbeam.integration.system import build_system, export_ssp
+from flatbeam.plant.fmu import export_plant_fmu
+from flatbeam.plant.fmu.export import INPUTS, OUTPUTS
+from flatbeam.symbolic.beam import Beam
 
 ROOT = Path(__file__).resolve().parents[1]
 N = 8  # plant mesh intervals: small, so that every known can be perturbed in a fresh instance

@@ -8,12 +8,12 @@ import zipfile
 import pytest
 from fmpy import read_model_description
 
-from common.errors import CosimError
-from fmu_planner.fmu import export_planner_fmu
-from fmu_planner.planner import problem
-from integration.cosim import read_description
-from plant.fmu import export_plant_fmu
-from symbolic.beam import Beam
+from flatbeam.common.errors import CosimError
+from flatbeam.fmu_planner.fmu import export_planner_fmu
+from flatbeam.fmu_planner.planner import problem
+from flatbeam.integration.cosim import read_description
+from flatbeam.plant.fmu import export_plant_fmu
+from flatbeam.symbolic.beam import Beam
 
 pytestmark = [pytest.mark.fmu]
 

@@ -6,9 +6,9 @@ import mpmath
 import numpy as np
 import pytest
 
-from plant import FiniteDifferenceBeam, HermiteBeam, natural_frequencies
-from symbolic.beam import Beam
-from symbolic.generating import generating_functions
+from flatbeam.plant import FiniteDifferenceBeam, HermiteBeam, natural_frequencies
+from flatbeam.symbolic.beam import Beam
+from flatbeam.symbolic.generating import generating_functions
 
 
 @pytest.fixture(scope="module")

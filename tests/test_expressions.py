@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 import sympy as sp
 
-from symbolic.expressions import FUNCTIONS, MAX_DEPTH, MAX_LENGTH, ExpressionError, parse_expression, parse_number
+from flatbeam.symbolic.expressions import FUNCTIONS, MAX_DEPTH, MAX_LENGTH, ExpressionError, parse_expression, parse_number
 
 X = sp.Symbol("x", real=True)
 T = sp.Symbol("t", real=True)
@@ -92,7 +92,7 @@ def test_parser_refuses_hostile(text, symbol, tmp_path):
 @pytest.mark.parametrize("field", ["rho", "EI"])
 @pytest.mark.parametrize("text", HOSTILE, ids=range(len(HOSTILE)))
 def test_api_beam_refuses_hostile(text, field, tmp_path):
-    from symbolic.beam import Beam, BeamError
+    from flatbeam.symbolic.beam import Beam, BeamError
 
     canary = tmp_path / "canary"
     exc, dt = _timed(lambda: Beam(**{field: _hostile(text, canary, "x")}))
@@ -104,7 +104,7 @@ def test_api_beam_refuses_hostile(text, field, tmp_path):
 
 @pytest.mark.parametrize("text", HOSTILE, ids=range(len(HOSTILE)))
 def test_api_transfer_refuses_hostile(text, tmp_path):
-    from fmu_planner.planner import PlanError, Transfer
+    from flatbeam.fmu_planner.planner import PlanError, Transfer
 
     canary = tmp_path / "canary"
     exc, dt = _timed(lambda: Transfer(start=_hostile(text, canary, "t")))
@@ -123,7 +123,7 @@ def _toml_config(path: Path, table: str, key: str, value: str) -> None:
                          ids=["rho", "EI", "start"])
 @pytest.mark.parametrize("text", HOSTILE, ids=range(len(HOSTILE)))
 def test_cli_refuses_hostile(text, where, tmp_path, capsys):
-    from integration.cli import main
+    from flatbeam.integration.cli import main
 
     table, key, symbol = where
     canary = tmp_path / "canary"
@@ -147,7 +147,7 @@ def test_cli_process_exit_status_is_two_not_the_strings(tmp_path):
     cfg = tmp_path / "bad.toml"
     cfg.write_text('[beam]\nEI = "__import__(\\"sys\\").exit(7)"\n'
                    f'rho = "__import__(\'os\').system(\'touch {canary}\')"\n')
-    proc = subprocess.run([sys.executable, "-m", "integration.cli", "plan", "--config", str(cfg)],
+    proc = subprocess.run([sys.executable, "-m", "flatbeam", "plan", "--config", str(cfg)],
                           check=False, capture_output=True, text=True, cwd=ROOT, timeout=120,
                           env={**os.environ, "PYTHONPATH": str(ROOT)})
     assert proc.returncode == 2, proc.stderr

@@ -6,11 +6,11 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from fmu_planner.fastest import fastest, write_transfer
-from fmu_planner.limits import Limits, check, quantities, signal_peaks, values_of
-from fmu_planner.planner import AUTO_N_MAX, load_config, make_plan, problem
-from fmu_planner.shaped import ShapedDesigner
-from symbolic.generating import generating_functions
+from flatbeam.fmu_planner.fastest import fastest, write_transfer
+from flatbeam.fmu_planner.limits import Limits, check, quantities, signal_peaks, values_of
+from flatbeam.fmu_planner.planner import AUTO_N_MAX, load_config, make_plan, problem
+from flatbeam.fmu_planner.shaped import ShapedDesigner
+from flatbeam.symbolic.generating import generating_functions
 
 
 @pytest.fixture(scope="module")
@@ -49,7 +49,7 @@ def test_fastest_gevrey_plan_keeps_the_limits_and_one_percent_less_breaks_one(se
 
 @pytest.mark.slow
 def test_fastest_cli_prints_T_s_N_and_the_active_constraint(tmp_path, capsys):
-    from integration.cli import main
+    from flatbeam.integration.cli import main
 
     cfg = tmp_path / "c.toml"
     cfg.write_text("[transfer]\nT = 2.0\nstart = 0.4\nend = 0\n[limits]\nvelocity = 0.578141\nacceleration = 2.51921\n"
@@ -85,8 +85,8 @@ def test_shaped_plan_is_faster_keeps_the_limits_and_its_series_converges(setup, 
     # by less than the tolerance
     sizes = des.step.term_sizes
     assert np.all(sizes[2:14] < 0.2 * sizes[1:13]) and sizes[des.step.N + 1] < 1e-12 * sizes[0]
-    from fmu_planner.planner import Transfer
-    from fmu_planner.shaped import ShapedPlan
+    from flatbeam.fmu_planner.planner import Transfer
+    from flatbeam.fmu_planner.shaped import ShapedPlan
 
     more = make_plan(beam, Transfer(T=0.45, s=1.9, N=des.step.N + 6, start=0.0, end=1.0), gf=gf)
 
@@ -117,7 +117,7 @@ def test_constraint_exchange_gives_the_full_grid_optimum(shaped, monkeypatch):
         assert des.relaxations.get("kept", 0) > 0 and des.relaxations.get("linprog", 0) == 0, des.relaxations
     assert des.fallbacks == 0
     # without them every relaxation is a fresh linprog: the same optimum
-    import fmu_planner.shaped as shaped_module
+    import flatbeam.fmu_planner.shaped as shaped_module
 
     monkeypatch.setattr(shaped_module, "_BINDINGS", False)
     assert abs(des._lp(res.T)[0] - z_full) <= 1e-5 * z_full
@@ -133,9 +133,9 @@ def test_shaped_plan_table_agrees_with_the_direct_series(setup, shaped):
     ShapedPlan.signals. The claim: each step signal Q within RTOL of its largest value, so the sum
     within RTOL |p_T - p_0| sum |a_i| max|Q|; the direct sum carries rounding of that order too,
     hence 2 RTOL."""
-    from fmu_planner.limits import LIMIT_KEYS
-    from fmu_planner.shaped import ShapedPlan
-    from fmu_planner.superposition import RTOL
+    from flatbeam.fmu_planner.limits import LIMIT_KEYS
+    from flatbeam.fmu_planner.shaped import ShapedPlan
+    from flatbeam.fmu_planner.superposition import RTOL
 
     beam, _, _, _ = setup
     des, res = shaped
@@ -173,8 +173,8 @@ def test_shaped_plan_table_agrees_with_the_direct_series(setup, shaped):
 def test_shaped_plan_rests_on_the_fe_plant_and_beats_ruckig_within_1_3(setup, shaped):
     """The goal: residual <= 1e-8 m on the Hermite FE plant (n = 50) in <= 1.3x Ruckig's duration."""
     ruckig = pytest.importorskip("ruckig", reason="Ruckig (optional extra 'compare') is not installed")
-    from integration.comparison import PlanCart, RuckigCart, residual
-    from plant import HermiteBeam
+    from flatbeam.integration.comparison import PlanCart, RuckigCart, residual
+    from flatbeam.plant import HermiteBeam
 
     beam, transfer, limits, gf = setup
     _, res = shaped

@@ -10,9 +10,9 @@ from pathlib import Path
 
 import pytest
 
-import symbolic.closed_form as cf
-from symbolic.beam import Beam
-from symbolic.generating import generating_functions
+import flatbeam.symbolic.closed_form as cf
+from flatbeam.symbolic.beam import Beam
+from flatbeam.symbolic.generating import generating_functions
 
 REPO = Path(__file__).resolve().parent.parent
 

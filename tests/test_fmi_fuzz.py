@@ -16,10 +16,10 @@ from pathlib import Path
 
 import pytest
 
-from fmu_planner.fmu import export_planner_fmu
-from fmu_planner.planner import problem
-from plant.fmu import export_plant_fmu
-from symbolic.beam import Beam
+from flatbeam.fmu_planner.fmu import export_planner_fmu
+from flatbeam.fmu_planner.planner import problem
+from flatbeam.plant.fmu import export_plant_fmu
+from flatbeam.symbolic.beam import Beam
 
 pytestmark = [pytest.mark.fmu, pytest.mark.slow]
 

@@ -16,9 +16,9 @@ from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi3 import FMU3Slave
 from fmpy.validation import validate_fmu
 
-from fmukit import FmuBuildError, ModelTable, build_fmu, config_header
-from fmukit.build import CFLAGS
-from fmukit.examples.oscillator import build, free_response, oscillator_table
+from flatbeam.fmukit import FmuBuildError, ModelTable, build_fmu, config_header
+from flatbeam.fmukit.build import CFLAGS
+from flatbeam.fmukit.examples.oscillator import build, free_response, oscillator_table
 
 pytestmark = [pytest.mark.fmu, pytest.mark.slow]
 
@@ -420,7 +420,7 @@ def test_build_errors_leave_nothing_behind(tmp_path, monkeypatch):
     good = tmp_path / "ramp.c"
     good.write_text(RAMP_C)
     out.write_bytes(b"old")
-    import fmukit.build as build_module
+    import flatbeam.fmukit.build as build_module
     monkeypatch.setattr(build_module, "model_description",
                         lambda table, version, **kw: "<fmiModelDescription fmiVersion='2.0'/>")
     with pytest.raises(FmuBuildError, match="validate_fmu found") as e:

@@ -8,11 +8,11 @@ import pytest
 import sympy as sp
 from reference import c_from, rel_digits, taylor_reference
 
-from symbolic.beam import Beam, x
-from symbolic.closed_form import closed_forms, monomial_form
-from symbolic.generating import generating_functions
-from symbolic.sympy_route import nested_integrals, ode_residual
-from symbolic.taylor import taylor_generating_functions
+from flatbeam.symbolic.beam import Beam, x
+from flatbeam.symbolic.closed_form import closed_forms, monomial_form
+from flatbeam.symbolic.generating import generating_functions
+from flatbeam.symbolic.sympy_route import nested_integrals, ode_residual
+from flatbeam.symbolic.taylor import taylor_generating_functions
 
 EXPERIMENT = Beam.experiment()
 SECOND = Beam(rho="1 + x", EI="1 + x + x**2/2")  # EI not of the form c (1 + beta x)^p

@@ -14,7 +14,7 @@ import mpmath
 import numpy as np
 import pytest
 
-from fmu_planner.gevrey import GevreyStep, gevrey_step
+from flatbeam.fmu_planner.gevrey import GevreyStep, gevrey_step
 
 DPS = 50
 ORDER = 44                # 2N + 4 for N = 20

@@ -3,12 +3,12 @@
 import numpy as np
 import pytest
 
-from fmu_planner.flat_output import PlanError
-from fmu_planner.limits import LIMIT_KEYS, Limits, check, load_limits, quantities, signal_peaks, values_of
-from fmu_planner.peaks import continuous_peaks, joint_peaks
-from fmu_planner.planner import Transfer, make_plan, problem
-from integration.cli import main
-from plant import HermiteBeam, simulate
+from flatbeam.fmu_planner.flat_output import PlanError
+from flatbeam.fmu_planner.limits import LIMIT_KEYS, Limits, check, load_limits, quantities, signal_peaks, values_of
+from flatbeam.fmu_planner.peaks import continuous_peaks, joint_peaks
+from flatbeam.fmu_planner.planner import Transfer, make_plan, problem
+from flatbeam.integration.cli import main
+from flatbeam.plant import HermiteBeam, simulate
 
 CART_MASS = 2.0
 
@@ -193,9 +193,9 @@ def test_plan_prints_the_feasibility_table_and_exits_3_on_violation(tmp_path, ca
 def test_clamp_coefficients_exact_and_taylor_routes_agree():
     """The clamp moment and shear coefficients from the exact closed forms against the Taylor route
     (the same beam with EI given as a Python callable, so no closed form exists)."""
-    from fmu_planner.limits import clamp_coefficients
-    from symbolic.beam import Beam
-    from symbolic.generating import generating_functions
+    from flatbeam.fmu_planner.limits import clamp_coefficients
+    from flatbeam.symbolic.beam import Beam
+    from flatbeam.symbolic.generating import generating_functions
 
     exact = clamp_coefficients(generating_functions(Beam.experiment(), N=12))
     taylor = clamp_coefficients(generating_functions(Beam(EI=lambda x: 0.297 * (1 + 3 * x)), N=12))

@@ -18,10 +18,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from plant import FiniteDifferenceBeam, simulate
-from plant.inputs import smoothstep_cart
-from plant.modelica import export_modelica
-from symbolic.beam import Beam
+from flatbeam.plant import FiniteDifferenceBeam, simulate
+from flatbeam.plant.inputs import smoothstep_cart
+from flatbeam.plant.modelica import export_modelica
+from flatbeam.symbolic.beam import Beam
 
 pytestmark = [pytest.mark.slow]
 

@@ -17,11 +17,11 @@ import pytest
 from fmpy import read_model_description
 from lxml import etree
 
-from common.errors import CosimError, InputError
-from fmu_planner.fmu import build_planner_fmu
-from fmu_planner.planner import make_plan, problem
-from integration.scenario import metrics
-from integration.ssp import (
+from flatbeam.common.errors import CosimError, InputError
+from flatbeam.fmu_planner.fmu import build_planner_fmu
+from flatbeam.fmu_planner.planner import make_plan, problem
+from flatbeam.integration.scenario import metrics
+from flatbeam.integration.ssp import (
     ME_SYSTEM,
     OMS_TOLERANCE,
     export_system,
@@ -29,9 +29,9 @@ from integration.ssp import (
     simulate_with_fmpy,
     simulate_with_omsimulator,
 )
-from integration.system import CONNECTIONS, RECORD, plant_start
-from plant import FiniteDifferenceBeam
-from plant.fmu import export_plant_fmu
+from flatbeam.integration.system import CONNECTIONS, RECORD, plant_start
+from flatbeam.plant import FiniteDifferenceBeam
+from flatbeam.plant.fmu import export_plant_fmu
 
 pytestmark = [pytest.mark.fmu, pytest.mark.slow]
 
@@ -238,7 +238,7 @@ def test_the_wrapper_refuses_a_result_that_skips_to_the_stop_time(archives, tmp_
 def test_the_cli_exports_the_model_exchange_system_that_omsimulator_runs(plan, cs_run, tmp_path):
     """`flatbeam export system --model-exchange modal`: the same archive through build_system/export_ssp; its
     residual in OMSimulator is within 2x of the CS residual, as the API's (test above)."""
-    from integration.cli import main
+    from flatbeam.integration.cli import main
 
     ssp = tmp_path / "me_cli.ssp"
     assert main(["export", "system", str(ssp), "--problem", "2", "--model-exchange", "modal",

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from fmu_planner.flat_output import Constant, ExponentialPolynomial, PlanError, as_source, t_sym
-from fmu_planner.planner import Transfer, load_config, make_plan, problem
-from symbolic.beam import x as x_sym
+from flatbeam.fmu_planner.flat_output import Constant, ExponentialPolynomial, PlanError, as_source, t_sym
+from flatbeam.fmu_planner.planner import Transfer, load_config, make_plan, problem
+from flatbeam.symbolic.beam import x as x_sym
 
 
 @pytest.fixture(scope="module")

@@ -17,12 +17,12 @@ from fmi_harness import initialized, rejected, slave2, slave3, value_references
 from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 
-from fmu_planner.flat_output import PlanError
-from fmu_planner.fmu import OUTPUTS, export_planner_fmu
-from fmu_planner.fmu.export import T_MARGIN, parameter_box, remainder
-from fmu_planner.planner import PROBLEMS, Transfer, make_plan, problem
-from fmukit.build import CFLAGS
-from symbolic.generating import generating_functions
+from flatbeam.fmu_planner.flat_output import PlanError
+from flatbeam.fmu_planner.fmu import OUTPUTS, export_planner_fmu
+from flatbeam.fmu_planner.fmu.export import T_MARGIN, parameter_box, remainder
+from flatbeam.fmu_planner.planner import PROBLEMS, Transfer, make_plan, problem
+from flatbeam.fmukit.build import CFLAGS
+from flatbeam.symbolic.generating import generating_functions
 
 pytestmark = [pytest.mark.fmu, pytest.mark.slow]
 
@@ -416,7 +416,7 @@ def test_a_reset_instance_runs_bit_for_bit_as_a_fresh_one(fmus, tmp_path, versio
 def test_the_box_is_remembered_across_runs_and_recomputed_from_a_damaged_entry(tmp_path, monkeypatch):
     import json
 
-    import fmu_planner.fmu.export as export
+    import flatbeam.fmu_planner.fmu.export as export
 
     monkeypatch.setenv("FLATBEAM_BUILD_CACHE", str(tmp_path))
     plan = reference(2, T=2.9)  # a transfer no other test asks for

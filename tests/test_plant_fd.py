@@ -2,9 +2,9 @@
 
 import numpy as np
 
-from plant import FiniteDifferenceBeam, HermiteBeam, natural_frequencies, simulate
-from plant.inputs import smoothstep_cart
-from symbolic.beam import Beam
+from flatbeam.plant import FiniteDifferenceBeam, HermiteBeam, natural_frequencies, simulate
+from flatbeam.plant.inputs import smoothstep_cart
+from flatbeam.symbolic.beam import Beam
 
 EXPERIMENT = Beam.experiment()
 

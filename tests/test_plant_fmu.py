@@ -19,15 +19,15 @@ from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 from scipy.interpolate import BPoly
 
-from fmu_planner.planner import make_plan, problem
-from fmukit.build import CFLAGS
-from integration.scenario import metrics
-from plant import CartSamples, FiniteDifferenceBeam, simulate
-from plant.fmu import INPUTS, OUTPUTS, export_plant_fmu, start_parameters
-from plant.fmu.export import BOUNDS
-from plant.inputs import smoothstep_cart
-from plant.simulate import initial_state
-from symbolic.beam import Beam
+from flatbeam.fmu_planner.planner import make_plan, problem
+from flatbeam.fmukit.build import CFLAGS
+from flatbeam.integration.scenario import metrics
+from flatbeam.plant import CartSamples, FiniteDifferenceBeam, simulate
+from flatbeam.plant.fmu import INPUTS, OUTPUTS, export_plant_fmu, start_parameters
+from flatbeam.plant.fmu.export import BOUNDS
+from flatbeam.plant.inputs import smoothstep_cart
+from flatbeam.plant.simulate import initial_state
+from flatbeam.symbolic.beam import Beam
 
 pytestmark = [pytest.mark.fmu, pytest.mark.slow]
 

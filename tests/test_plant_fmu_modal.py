@@ -12,11 +12,11 @@ from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 
-from fmu_planner.planner import make_plan, problem
-from plant import FiniteDifferenceBeam
-from plant.fmu.export import INPUTS, OUTPUTS, export_plant_fmu
-from plant.model import OUTPUT_NAMES
-from symbolic.beam import Beam
+from flatbeam.fmu_planner.planner import make_plan, problem
+from flatbeam.plant import FiniteDifferenceBeam
+from flatbeam.plant.fmu.export import INPUTS, OUTPUTS, export_plant_fmu
+from flatbeam.plant.model import OUTPUT_NAMES
+from flatbeam.symbolic.beam import Beam
 
 pytestmark = pytest.mark.fmu
 

@@ -31,13 +31,13 @@ from fmpy.validation import validate_fmu
 from scipy.integrate import solve_ivp
 from scipy.interpolate import BPoly
 
-from common.errors import InputError
-from fmu_planner.planner import make_plan, problem
-from integration.scenario import cart_signal, metrics
-from plant import CartSamples, FiniteDifferenceBeam, simulate
-from plant.fmu import INPUTS, OUTPUTS, export_plant_fmu, start_parameters
-from plant.fmu.export import DAMPING_RANGE, ME_MODES, ME_TOLERANCE, modal_dependencies
-from plant.inputs import smoothstep_cart
+from flatbeam.common.errors import InputError
+from flatbeam.fmu_planner.planner import make_plan, problem
+from flatbeam.integration.scenario import cart_signal, metrics
+from flatbeam.plant import CartSamples, FiniteDifferenceBeam, simulate
+from flatbeam.plant.fmu import INPUTS, OUTPUTS, export_plant_fmu, start_parameters
+from flatbeam.plant.fmu.export import DAMPING_RANGE, ME_MODES, ME_TOLERANCE, modal_dependencies
+from flatbeam.plant.inputs import smoothstep_cart
 
 pytestmark = pytest.mark.fmu
 

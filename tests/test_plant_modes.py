@@ -18,8 +18,8 @@ import mpmath as mp
 import numpy as np
 import pytest
 
-from plant import FiniteDifferenceBeam, HermiteBeam, natural_frequencies
-from symbolic.beam import Beam
+from flatbeam.plant import FiniteDifferenceBeam, HermiteBeam, natural_frequencies
+from flatbeam.symbolic.beam import Beam
 
 
 def characteristic(beta, L, m, J, rho, EI):

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from plant import CartSamples, FiniteDifferenceBeam, HermiteBeam, simulate
-from plant.inputs import smoothstep_cart
-from symbolic.beam import Beam
+from flatbeam.plant import CartSamples, FiniteDifferenceBeam, HermiteBeam, simulate
+from flatbeam.plant.inputs import smoothstep_cart
+from flatbeam.symbolic.beam import Beam
 
 EXPERIMENT = Beam.experiment()
 

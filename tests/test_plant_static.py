@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-from plant import FiniteDifferenceBeam, HermiteBeam
-from symbolic.beam import Beam
+from flatbeam.plant import FiniteDifferenceBeam, HermiteBeam
+from flatbeam.symbolic.beam import Beam
 
 A = 2.5  # m/s^2
 

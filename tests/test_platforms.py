@@ -28,13 +28,13 @@ from fmi_harness import checker, initialized, rejected, slave2
 from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 
-from fmu_planner.fmu import export as planner_export
-from fmu_planner.planner import make_plan, problem
-from fmukit import ModelTable, build_fmu
-from fmukit.examples.oscillator import MODEL_C, oscillator_table
-from fmukit.platforms import TARGETS, BuildCache, fat_macho, resolve_platforms, zig_available
-from plant import FiniteDifferenceBeam
-from plant.fmu import export as plant_export
+from flatbeam.fmu_planner.fmu import export as planner_export
+from flatbeam.fmu_planner.planner import make_plan, problem
+from flatbeam.fmukit import ModelTable, build_fmu
+from flatbeam.fmukit.examples.oscillator import MODEL_C, oscillator_table
+from flatbeam.fmukit.platforms import TARGETS, BuildCache, fat_macho, resolve_platforms, zig_available
+from flatbeam.plant import FiniteDifferenceBeam
+from flatbeam.plant.fmu import export as plant_export
 
 pytestmark = pytest.mark.fmu
 ROOT = Path(__file__).resolve().parents[1]
@@ -114,7 +114,7 @@ def test_archive_carries_every_platform_and_its_documents(exported, kind, fmi):
 @pytest.mark.parametrize("fmi", [2, 3])
 def test_every_binary_links_only_its_c_runtime_and_exports_only_fmi(exported, kind, fmi, tmp_path):
     pytest.importorskip("lief", reason="LIEF (pip install lief) reads the import and export tables")
-    from fmukit.binaries import check_binary, read_binary
+    from flatbeam.fmukit.binaries import check_binary, read_binary
 
     for name, data in _binaries(exported[kind, fmi]).items():
         path = tmp_path / name.replace("/", "_")
@@ -131,7 +131,7 @@ def test_every_binary_links_only_its_c_runtime_and_exports_only_fmi(exported, ki
 def test_check_binary_finds_a_foreign_import(tmp_path):
     """The table check can fail: a binary built with the local gcc against this machine's glibc."""
     pytest.importorskip("lief", reason="LIEF (pip install lief) reads the import and export tables")
-    from fmukit.binaries import check_binary
+    from flatbeam.fmukit.binaries import check_binary
 
     src = tmp_path / "x.c"
     src.write_text('#include <math.h>\n__attribute__((visibility("default"))) double fmi2Extra(double x)'
@@ -161,7 +161,7 @@ def test_fat_macho_layout_matches_lipo():
 def test_host_build_is_the_zig_glibc_2_17_binary(tmp_path):
     """The FMUs the other tests load (platforms="host") carry zig's x86_64-linux-gnu.2.17 build."""
     pytest.importorskip("lief", reason="LIEF (pip install lief) reads the import and export tables")
-    from fmukit.binaries import read_binary
+    from flatbeam.fmukit.binaries import read_binary
 
     fmu = build_fmu(oscillator_table(), [MODEL_C], tmp_path / "osc.fmu", 2, platforms="host")
     lib = tmp_path / "osc.so"
@@ -189,7 +189,7 @@ def test_build_cache_makes_a_rebuild_free_and_keys_on_content(tmp_path):
 
 
 def test_validation_runs_once_per_variable_table(tmp_path, monkeypatch):
-    import fmukit.build as build_module
+    import flatbeam.fmukit.build as build_module
 
     calls = []
     real = build_module.validate_fmu
@@ -323,7 +323,7 @@ def test_metadata_units_and_bounds(exported, fmi):
 
 def test_base_units_are_dimensionally_right():
     """N = kg m s^-2, J = N m, N.m2 = kg m^3 s^-2: the exponents from their definitions."""
-    from fmukit.units import UNITS
+    from flatbeam.fmukit.units import UNITS
 
     e = {n: UNITS[n].exponents for n in UNITS}
     add = lambda a, b: {k: a[k] + b[k] for k in a}  # noqa: E731
@@ -437,8 +437,8 @@ def cosim(exported, tmp_path_factory):
 @pytest.mark.slow
 def test_c_host_reproduces_the_fmpy_master(cosim, exported):
     """The native C host and integration.cosim (fmpy) run the same FMI 2 protocol: the same tip."""
-    from integration.cosim import cosimulate
-    from integration.system import CONNECTIONS
+    from flatbeam.integration.cosim import cosimulate
+    from flatbeam.integration.system import CONNECTIONS
 
     result = cosimulate(exported["planner", 2], exported["plant", 2], N_STEPS * STEP, STEP,
                         connections=CONNECTIONS, record={"plant": ["tip"]})
@@ -528,7 +528,7 @@ def test_cross_check_tree_validates_and_the_fmus_pass_their_references(exported,
     from fmpy.cross_check.validate_vendor_repo import read_csv
     from fmpy.util import read_ref_opt_file
 
-    from integration.crosscheck import validate, write_cross_check
+    from flatbeam.integration.crosscheck import validate, write_cross_check
 
     model = FiniteDifferenceBeam(plan2.beam, 150)
     folders = write_cross_check(tmp_path / "xc", plan2, planner_fmu=exported["planner", 2],
@@ -556,8 +556,8 @@ def test_cross_check_tree_validates_and_the_fmus_pass_their_references(exported,
 
 @pytest.mark.slow
 def test_cli_export_with_platforms_and_cross_check(tmp_path, capsys):
-    from integration.cli import main
-    from integration.crosscheck import validate
+    from flatbeam.integration.cli import main
+    from flatbeam.integration.crosscheck import validate
 
     out = tmp_path / "planner.fmu"
     assert main(["export", "planner-fmu", str(out), "--platforms", "host", "--cross-check", str(tmp_path / "xc")]) == 0

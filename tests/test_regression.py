@@ -4,7 +4,7 @@ references (integration/data, regenerated only by `flatbeam regression --update`
 import numpy as np
 import pytest
 
-from integration.regression import RTOL, compare, fresh_run, read_reference, reference_path, tolerance
+from flatbeam.integration.regression import RTOL, compare, fresh_run, read_reference, reference_path, tolerance
 
 pytestmark = [pytest.mark.fmu, pytest.mark.slow]
 

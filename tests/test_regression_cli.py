@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import integration.regression as regression
-from integration.cli import main
+import flatbeam.integration.regression as regression
+from flatbeam.integration.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -16,12 +16,12 @@ from html.parser import HTMLParser
 import numpy as np
 import pytest
 
-from fmu_planner.planner import make_plan, problem
-from integration.cli import main
-from integration.plots import PlanCurves, limit_band, plan_curves, plot_plan_detail
-from integration.report import SUMMARY_COLUMNS
-from integration.reproduce import FD_LABEL, FE_LABEL, FMU_LABEL, printed_sign_plan
-from symbolic.generating import generating_functions
+from flatbeam.fmu_planner.planner import make_plan, problem
+from flatbeam.integration.cli import main
+from flatbeam.integration.plots import PlanCurves, limit_band, plan_curves, plot_plan_detail
+from flatbeam.integration.report import SUMMARY_COLUMNS
+from flatbeam.integration.reproduce import FD_LABEL, FE_LABEL, FMU_LABEL, printed_sign_plan
+from flatbeam.symbolic.generating import generating_functions
 
 REPRODUCE = [pytest.mark.fmu, pytest.mark.slow]  # the tests that read one reproduce run (builds four FMUs)
 
@@ -227,7 +227,7 @@ def test_plan_plot_with_a_limits_table(tmp_path, capsys):
     """`plan --config --plot` draws the config's [limits]; a violated one still gives the plot (exit 3)."""
     import matplotlib.image
 
-    from fmu_planner.limits import load_limits
+    from flatbeam.fmu_planner.limits import load_limits
 
     cfg = tmp_path / "lim.toml"
     cfg.write_text("[transfer]\nT = 3.0\ns = 1.5\nstart = 0.4\nend = 0.0\n"
@@ -254,8 +254,8 @@ def test_limit_bands_from_a_table_or_an_object():
 
 def test_extra_figures_are_embedded_png_or_inline_svg(tmp_path):
     """The place other modules' figures go (reproduce.run(extra_figures=...), reproduce.more_figures)."""
-    from integration.report import FigureEntry, write_report
-    from symbolic.beam import Beam
+    from flatbeam.integration.report import FigureEntry, write_report
+    from flatbeam.symbolic.beam import Beam
 
     svg = tmp_path / "extra.svg"
     svg.write_text('<?xml version="1.0"?>\n<svg xmlns="http://www.w3.org/2000/svg" width="10" height="10">'
@@ -286,7 +286,7 @@ def test_extra_figures_are_embedded_png_or_inline_svg(tmp_path):
 def test_figure_layout_keeps_legends_labels_and_titles_inside_and_apart(tmp_path, monkeypatch, engine):
     """The explicit margins (measured legends and tick labels, no layout engine) leave every decoration
     inside the figure and off the axes and each other, as constrained layout (the baseline) does."""
-    from integration import plots
+    from flatbeam.integration import plots
 
     monkeypatch.setenv("FLATBEAM_FIGURE_LAYOUT", engine)
     t = np.linspace(0.0, 3.0, 301)

@@ -8,9 +8,9 @@ import os
 
 import pytest
 
-from common.errors import InputError
-from integration.background import Background, BackgroundError, fork_available
-from integration.cli import main
+from flatbeam.common.errors import InputError
+from flatbeam.integration.background import Background, BackgroundError, fork_available
+from flatbeam.integration.cli import main
 
 needs_fork = pytest.mark.skipif(not fork_available(), reason="the background path needs the 'fork' start method")
 
@@ -53,7 +53,7 @@ def test_a_bad_setting_is_one_line_and_nothing_is_written(tmp_path, capsys, monk
 def test_a_failing_figure_process_fails_reproduce_in_one_line(tmp_path, capsys, monkeypatch):
     """A figure that fails in the second process stops reproduce with the CLI's one-line error and
     leaves no report and no process behind."""
-    import integration.reproduce as reproduce
+    import flatbeam.integration.reproduce as reproduce
 
     def broken(*args, **kwargs):
         raise InputError("figure 2: a deliberately broken figure")

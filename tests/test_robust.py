@@ -3,15 +3,15 @@
 import numpy as np
 import pytest
 
-from fmu_planner.flat_output import PlanError
-from fmu_planner.limits import Limits
-from fmu_planner.planner import AUTO_N_MAX, problem
-from fmu_planner.robust import Robust, flat_output_spectrum, natural_frequencies, perturbed, robust_frequencies
-from fmu_planner.shaped import ShapedDesigner
-from integration.comparison import plan_residual
-from plant import HermiteBeam
-from symbolic.beam import Beam
-from symbolic.generating import generating_functions
+from flatbeam.fmu_planner.flat_output import PlanError
+from flatbeam.fmu_planner.limits import Limits
+from flatbeam.fmu_planner.planner import AUTO_N_MAX, problem
+from flatbeam.fmu_planner.robust import Robust, flat_output_spectrum, natural_frequencies, perturbed, robust_frequencies
+from flatbeam.fmu_planner.shaped import ShapedDesigner
+from flatbeam.integration.comparison import plan_residual
+from flatbeam.plant import HermiteBeam
+from flatbeam.symbolic.beam import Beam
+from flatbeam.symbolic.generating import generating_functions
 
 
 @pytest.mark.slow
@@ -85,7 +85,7 @@ def test_robust_plan_residual_at_the_range_ends_vanishes_and_inside_matches_the_
 
 
 def test_robustness_command_table_map_and_figure(tmp_path, capsys):
-    from integration.cli import main
+    from flatbeam.integration.cli import main
 
     png = tmp_path / "r.png"
     assert main(["robustness", "--problem", "2", "--parameters", "m", "EI", "--range", "0.05", "--points", "3",
@@ -102,7 +102,7 @@ def test_robustness_command_table_map_and_figure(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_plan_fastest_with_a_robust_table(tmp_path, capsys):
-    from integration.cli import main
+    from flatbeam.integration.cli import main
 
     cfg = tmp_path / "r.toml"
     cfg.write_text("[transfer]\nstart = 0.4\nend = 0.0\n[limits]\nvelocity = 0.578141\nacceleration = 2.51921\n"

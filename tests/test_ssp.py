@@ -12,12 +12,12 @@ import zipfile
 import numpy as np
 import pytest
 
-from common.errors import CosimError
-from fmu_planner.planner import make_plan, problem
-from integration.cosim import cosimulate
-from integration.scenario import metrics
-from integration.ssp import omsimulator_executable, simulate_with_fmpy, simulate_with_omsimulator
-from integration.system import CONNECTIONS, RECORD, build_system, export_ssp, plant_start
+from flatbeam.common.errors import CosimError
+from flatbeam.fmu_planner.planner import make_plan, problem
+from flatbeam.integration.cosim import cosimulate
+from flatbeam.integration.scenario import metrics
+from flatbeam.integration.ssp import omsimulator_executable, simulate_with_fmpy, simulate_with_omsimulator
+from flatbeam.integration.system import CONNECTIONS, RECORD, build_system, export_ssp, plant_start
 
 pytestmark = [pytest.mark.fmu, pytest.mark.slow]
 

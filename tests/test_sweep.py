@@ -12,12 +12,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fmu_planner.planner import Transfer, make_plan
-from integration.scenario import run_python_plant
-from integration.sweep import StudyError, parse_study, run_study  # imports neither dask nor pyarrow
-from integration.sweep.cases import grid_peaks
-from plant import FiniteDifferenceBeam, HermiteBeam
-from symbolic.beam import Beam
+from flatbeam.fmu_planner.planner import Transfer, make_plan
+from flatbeam.integration.scenario import run_python_plant
+from flatbeam.integration.sweep import StudyError, parse_study, run_study  # imports neither dask nor pyarrow
+from flatbeam.integration.sweep.cases import grid_peaks
+from flatbeam.plant import FiniteDifferenceBeam, HermiteBeam
+from flatbeam.symbolic.beam import Beam
 
 pytest.importorskip("distributed", reason="flatbeam[sweep] (dask[distributed]) is not installed")
 pytest.importorskip("pyarrow", reason="flatbeam[sweep] (pyarrow) is not installed")
@@ -52,7 +52,7 @@ def client():
     """The cluster `flatbeam sweep` starts itself (quiet monitors, no profiler)."""
     from distributed import Client
 
-    from integration.sweep.engine import local_cluster
+    from flatbeam.integration.sweep.engine import local_cluster
 
     with local_cluster(2) as cluster, Client(cluster) as c:
         yield c
@@ -145,7 +145,7 @@ def test_killed_sweep_process_resumes(tmp_path):
     path.write_text('[plant]\nkind = "fd"\nn = 8\nafter = 0.5\ndt = 2e-3\n'
                     '[sweep.transfer]\nT = { linspace = [2.0, 3.0, 40] }\n')
     out = tmp_path / "o"
-    cmd = [sys.executable, "-m", "integration.cli", "sweep", str(path), "--out", str(out), "--workers", "0",
+    cmd = [sys.executable, "-m", "flatbeam", "sweep", str(path), "--out", str(out), "--workers", "0",
            "--batch", "2"]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.monotonic() + 240
@@ -229,7 +229,7 @@ def test_a_beam_without_closed_forms_runs(tmp_path):
 
 # -- speed settings -----------------------------------------------------------------------------------------
 def test_guided_batch_sizes():
-    from integration.sweep.engine import batch_sizes, default_batch
+    from flatbeam.integration.sweep.engine import batch_sizes, default_batch
 
     for n, w in ((992, 2), (400, 2), (200, 2), (10_000, 2), (5, 2), (1, 1), (200, 0), (100_000, 16)):
         sizes = batch_sizes(n, w)
@@ -243,7 +243,7 @@ def test_guided_batch_sizes():
 PROBE = """
 import os, resource, sys
 import numpy as np
-from integration.sweep.cases import tune_allocator
+from flatbeam.integration.sweep.cases import tune_allocator
 
 def faults():
     before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
@@ -317,9 +317,9 @@ def test_limits_mark_the_violated_quantities(tmp_path):
 @pytest.mark.fmu
 def test_fmu_plant_agrees_with_the_python_plant_and_the_cosim_master(tmp_path):
     """Reused, reset FMU instances give the numbers of integration.system on fresh ones."""
-    from integration.cosim import cosimulate
-    from integration.scenario import metrics
-    from integration.system import CONNECTIONS, RECORD, build_system, plant_start
+    from flatbeam.integration.cosim import cosimulate
+    from flatbeam.integration.scenario import metrics
+    from flatbeam.integration.system import CONNECTIONS, RECORD, build_system, plant_start
 
     sweep = {"plant": {"m": [0.05, 0.0], "J": {"linspace": [0.0, 0.1, 2], "relative": True}}}
     spec = {"kind": ["fd", "fmu"], "n": 12, "after": 0.5, "dt": 1e-3}
@@ -346,7 +346,7 @@ def test_fmu_instance_in_error_state_is_reset_before_the_next_case(tmp_path):
     """A case whose plant FMU fails (a denormal node mass: fmi2ExitInitializationMode returns fmi2Error)
     is a row; the kept instances are fmi2Reset, not abandoned, and the next case on them gives the
     numbers of fresh instances."""
-    from integration.sweep import cases
+    from flatbeam.integration.sweep import cases
 
     spec = {"kind": "fmu", "n": 8, "after": 0.5, "dt": 2e-3}
     fresh = run_study(study({"plant": {"rho_scale": [1.1]}}, spec), None, workers=0, progress=False,
@@ -387,7 +387,7 @@ def test_cli_bad_input_exits_2_and_writes_nothing(tmp_path):
     path = tmp_path / "study.toml"
     path.write_text('[plant]\nkind = "abaqus"\n[sweep.transfer]\nT = [2.0, 3.0]\n')
     out = tmp_path / "out"
-    proc = subprocess.run([sys.executable, "-m", "integration.cli", "sweep", str(path), "--out", str(out)],
+    proc = subprocess.run([sys.executable, "-m", "flatbeam", "sweep", str(path), "--out", str(out)],
                           check=False, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2
     assert proc.stderr.strip() == ("flatbeam sweep: error: plant.kind = 'abaqus': must be one of fd, fe, fmu "
@@ -400,7 +400,7 @@ def test_cli_runs_a_study_and_resumes(tmp_path):
     path = tmp_path / "study.toml"
     path.write_text('[plant]\nkind = "fd"\nn = 8\nafter = 0.5\ndt = 2e-3\n'
                     '[sweep.plant]\nm = { linspace = [-0.1, 0.1, 5], relative = true }\n')
-    cmd = [sys.executable, "-m", "integration.cli", "sweep", str(path), "--out", str(tmp_path / "o"), "--workers", "0"]
+    cmd = [sys.executable, "-m", "flatbeam", "sweep", str(path), "--out", str(tmp_path / "o"), "--workers", "0"]
     first = subprocess.run(cmd, check=False, capture_output=True, text=True, timeout=300)
     assert first.returncode == 0, first.stderr
     assert "5 rows (5 ok, 0 failed) from 5 cases computed and 0 already done" in first.stdout
@@ -414,7 +414,7 @@ def test_cli_runs_a_study_and_resumes(tmp_path):
 def test_missing_extra_names_the_extra(monkeypatch):
     import importlib.util
 
-    from integration.sweep.engine import MissingExtra, require_extra
+    from flatbeam.integration.sweep.engine import MissingExtra, require_extra
 
     real = importlib.util.find_spec
     monkeypatch.setattr(importlib.util, "find_spec",

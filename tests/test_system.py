@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from fmu_planner.planner import make_plan, problem
-from integration.cosim import CosimError, cosimulate
-from integration.scenario import run_python_plant
-from integration.ssp import simulate_with_fmpy, simulate_with_libcosim
-from integration.system import CONNECTIONS, RECORD, build_system, export_ssp, plant_start, run_system
+from flatbeam.fmu_planner.planner import make_plan, problem
+from flatbeam.integration.cosim import CosimError, cosimulate
+from flatbeam.integration.scenario import run_python_plant
+from flatbeam.integration.ssp import simulate_with_fmpy, simulate_with_libcosim
+from flatbeam.integration.system import CONNECTIONS, RECORD, build_system, export_ssp, plant_start, run_system
 
 pytestmark = [pytest.mark.fmu, pytest.mark.slow]
 

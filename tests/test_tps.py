@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import sympy
 
-from symbolic import tps
+from flatbeam.symbolic import tps
 
 DPS = 40
 K = 14

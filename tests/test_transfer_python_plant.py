@@ -2,9 +2,9 @@
 
 import pytest
 
-from fmu_planner.planner import MotionPlan, make_plan, problem
-from integration.scenario import run_python_plant
-from plant import FiniteDifferenceBeam, HermiteBeam
+from flatbeam.fmu_planner.planner import MotionPlan, make_plan, problem
+from flatbeam.integration.scenario import run_python_plant
+from flatbeam.plant import FiniteDifferenceBeam, HermiteBeam
 
 
 @pytest.fixture(scope="module")
@@ -26,7 +26,7 @@ def test_problem2_residual_on_the_finite_difference_plant_is_second_order_in_the
 def test_a_wrong_plan_leaves_vibration(plan2):
     """The check can fail: the same transfer with the paper's printed '+' sign in c_l moves the
     plant's tip by millimetres after T."""
-    from symbolic.generating import generating_functions
+    from flatbeam.symbolic.generating import generating_functions
 
     gf = generating_functions(plan2.beam, N=20, digits=30)
     co = gf.coefficients()

@@ -41,10 +41,10 @@ from pathlib import Path
 import mpmath
 import numpy as np
 
-from common.errors import InputError
-from fmukit import DefaultExperiment, ModelTable, build_fmu
-from fmukit.docs import Documentation
-from symbolic.beam import Beam
+from flatbeam.common.errors import InputError
+from flatbeam.fmukit import DefaultExperiment, ModelTable, build_fmu
+from flatbeam.fmukit.docs import Documentation
+from flatbeam.symbolic.beam import Beam
 
 from ..flat_output import Constant, ExponentialPolynomial, PlanError
 from ..gevrey import GevreyStep

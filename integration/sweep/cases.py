@@ -23,12 +23,12 @@ from pathlib import Path
 import numpy as np
 import sympy as sp
 
-from fmu_planner.flat_output import Constant
-from fmu_planner.gevrey import GevreyStep
-from fmu_planner.planner import AUTO_N_MAX, MotionPlan, Transfer, make_plan
-from integration.scenario import metrics, run_python_plant
-from symbolic.beam import Beam
-from symbolic.generating import SeriesCoefficients
+from flatbeam.fmu_planner.flat_output import Constant
+from flatbeam.fmu_planner.gevrey import GevreyStep
+from flatbeam.fmu_planner.planner import AUTO_N_MAX, MotionPlan, Transfer, make_plan
+from flatbeam.integration.scenario import metrics, run_python_plant
+from flatbeam.symbolic.beam import Beam
+from flatbeam.symbolic.generating import SeriesCoefficients
 
 from .study import Study
 
@@ -51,7 +51,7 @@ class SharedSeries:
     client from the real GeneratingFunctions, whose closed forms do not pickle)."""
 
     def __init__(self, gf):
-        from fmu_planner.limits import _clamp_boundary
+        from flatbeam.fmu_planner.limits import _clamp_boundary
 
         self.N = gf.N
         self.digits = gf.digits
@@ -193,7 +193,7 @@ def grid_peaks(plan: MotionPlan, points: int = PEAK_GRID) -> dict[str, float]:
     deflection |w(0, t) - f(t)| of the plan: the series of fmu_planner.limits evaluated on ``points``
     times in [0, T] plus the Gevrey step's transition points, from one evaluation of the flat output
     (sampled, not refined: fmu_planner.limits.check refines the limited ones)."""
-    from fmu_planner.limits import quantities
+    from flatbeam.fmu_planner.limits import quantities
 
     T = plan.T
     clamp = getattr(plan.coefficients.gf, "clamp_error", None) is None
@@ -215,7 +215,7 @@ def feasibility(limits, plan: MotionPlan) -> tuple[bool | None, str, dict]:
     refines the peak of every limited quantity on the continuous interval; (None, "", {}) without limits."""
     if not limits:
         return None, "", {}
-    from fmu_planner.limits import check
+    from flatbeam.fmu_planner.limits import check
 
     report = check(plan, limits)
     return report.ok, " ".join(report.violated), {f"margin.{k}": v for k, v in report.relative_margin().items()}
@@ -245,7 +245,7 @@ _MODELS = _LRU(8)
 
 
 def _model(kind: str, n: int, plant_beam: PlantBeam, key: str):
-    from plant import FiniteDifferenceBeam, HermiteBeam
+    from flatbeam.plant import FiniteDifferenceBeam, HermiteBeam
 
     cls = FiniteDifferenceBeam if kind in ("fd", "fmu") else HermiteBeam
     return _MODELS.get_or((kind, n, key), lambda: cls(plant_beam, n))
@@ -256,7 +256,7 @@ class _FmuPair:
     """One planner and one plant FMU instance, kept by a worker and reset between cases."""
 
     def __init__(self, planner_path: Path, plant_path: Path):
-        from integration.cosim import Slave
+        from flatbeam.integration.cosim import Slave
 
         self.src = Slave(planner_path, "planner")
         try:
@@ -314,7 +314,7 @@ def run_fmus(pair: _FmuPair, plan: MotionPlan, plant_beam: PlantBeam, model, aft
     """
     from ctypes import c_double, c_int, c_uint
 
-    from plant.fmu import start_parameters
+    from flatbeam.plant.fmu import start_parameters
 
     src, dst = pair.src, pair.dst
     if pair.used:

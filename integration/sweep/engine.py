@@ -21,7 +21,7 @@ import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from common.errors import InputError
+from flatbeam.common.errors import InputError
 
 from .cases import (
     ROW_COLUMNS,
@@ -109,7 +109,7 @@ class SweepResult:
 def build_context(study: Study, cases: list[dict], version: str, fmu_dir: Path | None) -> Context:
     import numpy as np  # noqa: F401
 
-    from symbolic.generating import generating_functions
+    from flatbeam.symbolic.generating import generating_functions
 
     series: dict = {}
     beams: dict = {}
@@ -137,10 +137,10 @@ def _build_fmus(study, cases, series, beams, version, fmu_dir):
     """Planner FMUs per distinct (plan beam, N) and the plant FMU of the mesh, built on the client."""
     import tempfile
 
-    from fmu_planner.fmu import build_planner_fmu
-    from fmu_planner.planner import make_plan
-    from plant import FiniteDifferenceBeam
-    from plant.fmu import build_plant_fmu
+    from flatbeam.fmu_planner.fmu import build_planner_fmu
+    from flatbeam.fmu_planner.planner import make_plan
+    from flatbeam.plant import FiniteDifferenceBeam
+    from flatbeam.plant.fmu import build_plant_fmu
 
     folder = Path(fmu_dir) if fmu_dir else Path(tempfile.mkdtemp(prefix="flatbeam-sweep-fmus-"))
     folder.mkdir(parents=True, exist_ok=True)

@@ -42,9 +42,9 @@ from typing import Any
 
 import numpy as np
 
-from common.errors import InputError
-from fmu_planner.planner import TRANSFER_KEYS, Transfer
-from symbolic.beam import BEAM_KEYS, Beam, load_toml
+from flatbeam.common.errors import InputError
+from flatbeam.fmu_planner.planner import TRANSFER_KEYS, Transfer
+from flatbeam.symbolic.beam import BEAM_KEYS, Beam, load_toml
 
 PLANT_KINDS = ("fd", "fe", "fmu")
 PLANT_KEYS = ("kind", "n", "after", "dt")
@@ -221,7 +221,7 @@ def _plant(table: dict) -> PlantSpec:
 
 def _limits(table: dict, cart: dict):
     """[limits] and [cart] as fmu_planner.limits.Limits (its own checks and messages), or None."""
-    from fmu_planner.limits import Limits
+    from flatbeam.fmu_planner.limits import Limits
 
     if not table:
         if cart:
@@ -269,7 +269,7 @@ def parse_study(data: dict, source: str = "") -> Study:
         raise _error("sweep", f"{study.n_cases} cases", f"at most {MAX_CASES} cases per study")
     if study.robust:
         try:
-            import fmu_planner.robust  # noqa: F401  (issue 13)
+            import flatbeam.fmu_planner.robust  # noqa: F401  (issue 13)
         except ImportError:
             raise _error("robust", study.robust, "robust plans are not available in this version of flatbeam; "
                          "remove the [robust] table") from None

@@ -58,11 +58,11 @@ from pathlib import Path
 
 import numpy as np
 
-from common.checks import finite, positive
-from common.errors import InputError
-from fmukit import DefaultExperiment, ModelTable, build_fmu
-from fmukit.docs import Documentation
-from symbolic.beam import Beam
+from flatbeam.common.checks import finite, positive
+from flatbeam.common.errors import InputError
+from flatbeam.fmukit import DefaultExperiment, ModelTable, build_fmu
+from flatbeam.fmukit.docs import Documentation
+from flatbeam.symbolic.beam import Beam
 
 from ..fd import FiniteDifferenceBeam
 

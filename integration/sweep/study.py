@@ -281,6 +281,7 @@ def parse_study(data: dict, source: str = "") -> Study:
 
 
 def load_study(path: str | Path) -> Study:
+    """The study of a TOML file: [beam], [transfer], [plant], [sweep] and the optional planning tables."""
     return parse_study(load_toml(path, tables=STUDY_KEYS), str(path))  # a study also has a [plant] table
 
 

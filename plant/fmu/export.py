@@ -4,8 +4,9 @@
 The mesh (``n_intervals`` = N, so N + 1 nodes x_i = i h, h = L/N) is fixed at
 export; everything else is a parameter whose start value comes from the beam:
 
-- ``L``, ``m``, ``J``, ``rho[i]``, ``EI[i]`` (i = 1..N+1: node x_(i-1)); fixed.
-  J = 0 is allowed (the tip slope is then condensed, as in plant/fd.py).
+- ``L``, ``m``, ``J``, ``rho[i]``, ``EI[i]`` (i = 1..N+1: node x_(i-1)); fixed, in the ranges of
+  :data:`BOUNDS` (every value in them works). J = 0 is allowed (the tip slope is then condensed, as in
+  plant/fd.py), and so is a J too small to matter (below 1e-12 (m + rho[1] h/2) h^2: condensed too).
 - the start state in the cart frame, so that the default (all zero) is the beam
   at rest wherever the cart is at initialization (input ``f``, start value
   ``f0``): ``deflection_start[i]`` = w(x_(i-1), 0) - f(0) and
@@ -18,29 +19,31 @@ export; everything else is a parameter whose start value comes from the beam:
 - ``node``: the node index 0..N whose displacement is the output ``w_node``
   (tunable; start value N/2, mid-span).
 
-Inputs ``f``, ``f_dot``, ``f_ddot``: the cart position and its first two
-derivatives, which must belong together (a planner FMU's outputs). In
-Co-Simulation the beam follows f'' within a step as the Taylor polynomial of the
-inputs and of their input derivatives (up to order 3, e.g. d^k f_ddot/dt^k), and
-after a step the inputs hold their extrapolation to the step end (FMI 3 has no
-input derivatives: f'' is held within a step there). In Model
-Exchange the beam is driven by ``f`` (M q'' + K q = b0 f); ``f_dot`` and
-``f_ddot`` enter the energy and the clamp shear only.
+Inputs: the cart position ``f`` is the input, the one a master must connect; ``f_dot`` and ``f_ddot``
+(and input derivatives) are optional and, where set, must be its derivatives. In Co-Simulation the beam
+follows the cart's Taylor polynomial at the step start (cart.h): f'' from ``f_ddot`` where the master sets
+it, else from f's input derivatives, else from a cubic through the last four samples of f (f' likewise);
+higher orders from the input derivatives (up to order 3, e.g. d^k f_ddot/dt^k). After a step the inputs
+hold their extrapolation to the step end. A master whose ``f_dot`` or ``f_ddot`` disagree with the samples
+of f (the integral of the difference above half that of the values: units, a frozen f, another
+trajectory) is refused at that step with a message. In Model Exchange the beam is driven by ``f``; ``f_dot``
+enters the energy (and the modal damping), ``f_ddot`` the clamp shear and the modal plant's quasi-static
+part. So the same cart motion gives the same beam in both interfaces, whichever of the inputs are wired.
 
 Model Exchange comes in two forms (``model_exchange``, an export-time choice because the number
-of states is structural):
+of states is structural; None: ``"modal"`` for FMI 2, ``"physical"`` for FMI 3, which is Co-Simulation only):
 
-- ``"physical"`` (the default, the paper's plant): the states are the FD coordinates q, q' as
-  above (2N + 2 of them). Undamped with eigenvalues up to ~6e5 rad/s at N = 150: generic ME
-  integrators fail on it; use Co-Simulation.
-- ``"modal"``: the truncated modal plant. The states are the lowest ``me_modes`` modes (default
-  :data:`ME_MODES`), ``eta[k]`` = eta_k / sqrt(M_total) in micrometres (the mass-weighted RMS
-  deflection of mode k relative to the cart; dimensionless, so that an importer's absolute
-  tolerance, nominal 1, resolves a vibration of 1e-6 m) and ``eta_dot[k]``; the beam is driven by
-  ``f_ddot`` (cart frame), the modes left out enter the outputs quasi-statically
-  (mode-acceleration method), and a modal damping ratio ``damping`` (default 0) damps every mode.
-  Co-Simulation propagates the same states exactly, so both interfaces are the same plant; with
-  all modes and damping 0 it is the full plant. ME derivatives cost O(me_modes).
+- ``"physical"`` (the paper's plant): the states are the FD coordinates q, q' as above (2N + 2 of
+  them). Undamped with eigenvalues up to ~6e5 rad/s at N = 150: generic ME integrators fail on it;
+  use Co-Simulation.
+- ``"modal"`` (the FMI 2 default): the truncated modal plant. The states are the lowest ``me_modes``
+  modes (default :data:`ME_MODES`) of the absolute displacement, ``eta[k]`` = phi_k^T M q / sqrt(M_total)
+  in metres, and ``eta_dot[k]``; relative to the cart the mode is eta[k] + (gamma_k / sqrt(M_total)) f.
+  The modes left out enter the outputs quasi-statically (mode-acceleration method), and a modal damping
+  ratio ``damping`` (default 0) damps every mode's deformation. Co-Simulation propagates the same modes
+  exactly, so both interfaces are the same plant; with all modes and damping 0 it is the full plant. ME
+  derivatives cost O(me_modes). Sampled inputs are to be given to an ME importer as held steps (input
+  events at the sample times): f jumping between integrator steps is a jerk the modes respond to.
 
 Outputs: ``tip`` w(0, t), ``tip_slope`` w_x(0, t), ``w_node`` w(x_node, t),
 ``clamp_shear``, ``clamp_moment`` (signs as plant/model.py) and ``energy`` (the
@@ -65,7 +68,7 @@ from ..fd import FiniteDifferenceBeam
 
 MODEL_IDENTIFIER = "flatbeam_plant"
 C_DIR = Path(__file__).parent
-MODEL_FILES = ("plant.c", "band_svd.c", "band_svd.h", "jacobi_svd.c", "jacobi_svd.h")
+MODEL_FILES = ("plant.c", "cart.c", "cart.h", "band_svd.c", "band_svd.h", "jacobi_svd.c", "jacobi_svd.h")
 OUTPUTS = ("tip", "tip_slope", "w_node", "clamp_shear", "clamp_moment", "energy")
 INPUTS = ("f", "f_dot", "f_ddot")
 #: Model Exchange forms (see the module docstring)
@@ -82,10 +85,24 @@ ME_TOLERANCE = 1e-7
 #: sub-steps, above 1 s a sub-step is longer than any communication step worth taking.
 DT_RANGE = (1e-6, 1.0)
 INPUT_DERIVATIVE_ORDER = 3  # f'' is a cubic within a step, as in plant.simulate
+#: Declared [min, max] of the beam and start-state parameters: every value inside works (the modes of every
+#: corner are computed, tests/test_plant_fmu.py), so the declared range is what the FMU accepts. Positive
+#: minima: L, rho and EI enter as divisors; huge values would overflow the energy or the curvature rows.
+BOUNDS = {"L": (1e-3, 1e3), "m": (0.0, 1e6), "J": (0.0, 1e6), "rho": (1e-6, 1e6), "EI": (1e-6, 1e9),
+          "deflection_start": (-1e3, 1e3), "deflection_dot_start": (-1e6, 1e6),
+          "slope_start": (-1e3, 1e3), "slope_dot_start": (-1e6, 1e6)}
 
 
-def check_model_exchange(model_exchange: str, me_modes, n_intervals: int, fmi_version: int) -> int | None:
+def default_model_exchange(model_exchange: str | None, fmi_version: int) -> str:
+    """None: the modal plant for FMI 2 (its ME runs in CVode at default settings), physical for FMI 3 (CS only)."""
+    if model_exchange is None:
+        return "modal" if fmi_version == 2 else "physical"
+    return model_exchange
+
+
+def check_model_exchange(model_exchange: str | None, me_modes, n_intervals: int, fmi_version: int) -> int | None:
     """The number of modal states (None for the physical form), checked."""
+    model_exchange = default_model_exchange(model_exchange, fmi_version)
     if model_exchange not in MODEL_EXCHANGE:
         raise InputError(f"model_exchange = {model_exchange!r}: must be one of {', '.join(MODEL_EXCHANGE)}")
     if model_exchange == "physical":
@@ -104,32 +121,50 @@ def check_model_exchange(model_exchange: str, me_modes, n_intervals: int, fmi_ve
     return me_modes
 
 
+def check_bounds(model: FiniteDifferenceBeam) -> None:
+    """The beam's values (the parameters' start values) inside BOUNDS, or an InputError naming the first outside."""
+    values = {"L": [model.L], "m": [model.m], "J": [model.J], "rho": model.sample("rho", model.x),
+              "EI": model.sample("EI", model.x)}
+    for name, samples in values.items():
+        lo, hi = BOUNDS[name]
+        bad = [float(v) for v in samples if not lo <= v <= hi]
+        if bad:
+            raise InputError(f"{name} = {bad[0]!r}: the plant FMU accepts [{lo:g}, {hi:g}] (plant.fmu.export.BOUNDS)")
+
+
 def plant_table(model: FiniteDifferenceBeam, fmi_version: int = 2, *, dt: float = 1e-3,
-                f0: float = 0.0, model_exchange: str = "physical", me_modes: int | None = None) -> ModelTable:
+                f0: float = 0.0, model_exchange: str | None = None, me_modes: int | None = None) -> ModelTable:
     """The variables of the plant FMU for ``model``: Co-Simulation, plus Model Exchange for FMI 2
     (``model_exchange``: "physical" or "modal" with ``me_modes`` modes, see the module docstring)."""
     N = model.n_intervals
     kept = check_model_exchange(model_exchange, me_modes, N, fmi_version)
+    check_bounds(model)
     what = "Finite-difference" if kept is None else f"Modal ({kept} of the modes of a finite-difference"
     t = ModelTable(MODEL_IDENTIFIER,
                    description=f"{what} model ({N} intervals){')' if kept else ''} of a non-uniform beam with tip "
-                               "mass clamped to a moving cart; input: cart position f(t)",
+                               "mass clamped to a moving cart; input: cart position f(t) (f_dot, f_ddot: optional, "
+                               "its derivatives)",
                    model_exchange=fmi_version == 2, max_input_derivative_order=INPUT_DERIVATIVE_ORDER,
                    default_experiment=DefaultExperiment(stop_time=3.0, step_size=dt,
                                                         tolerance=None if kept is None else ME_TOLERANCE))
-    t.parameter("L", model.L, min=0.0, unit="m", description="Beam length (> 0)")
-    t.parameter("m", model.m, min=0.0, unit="kg", description="Tip mass (>= 0)")
-    t.parameter("J", model.J, min=0.0, unit="kg.m2", description="Rotary inertia of the tip mass (>= 0)")
-    t.parameter("rho", list(model.sample("rho", model.x)), size=N + 1, min=0.0, unit="kg/m",
-                description="Mass per length at node x_(i-1) = (i-1) L/N (> 0)")
-    t.parameter("EI", list(model.sample("EI", model.x)), size=N + 1, min=0.0, unit="N.m2",
-                description="Bending stiffness at node x_(i-1) = (i-1) L/N (> 0)")
-    t.parameter("deflection_start", 0.0, size=N, unit="m",
-                description="w(x_(i-1), 0) - f(0): start displacement relative to the cart")
-    t.parameter("deflection_dot_start", 0.0, size=N, unit="m/s",
+    b = BOUNDS
+    t.parameter("L", model.L, min=b["L"][0], max=b["L"][1], unit="m", description="Beam length")
+    t.parameter("m", model.m, min=b["m"][0], max=b["m"][1], unit="kg", description="Tip mass")
+    t.parameter("J", model.J, min=b["J"][0], max=b["J"][1], unit="kg.m2",
+                description="Rotary inertia of the tip mass (below 1e-12 (m + rho[1] h/2) h^2 it is taken as 0)")
+    t.parameter("rho", list(model.sample("rho", model.x)), size=N + 1, min=b["rho"][0], max=b["rho"][1],
+                unit="kg/m", description="Mass per length at node x_(i-1) = (i-1) L/N")
+    t.parameter("EI", list(model.sample("EI", model.x)), size=N + 1, min=b["EI"][0], max=b["EI"][1],
+                unit="N.m2", description="Bending stiffness at node x_(i-1) = (i-1) L/N")
+    t.parameter("deflection_start", 0.0, size=N, min=b["deflection_start"][0], max=b["deflection_start"][1],
+                unit="m", description="w(x_(i-1), 0) - f(0): start displacement relative to the cart")
+    t.parameter("deflection_dot_start", 0.0, size=N, min=b["deflection_dot_start"][0],
+                max=b["deflection_dot_start"][1], unit="m/s",
                 description="w_t(x_(i-1), 0) - f_t(0): start velocity relative to the cart")
-    t.parameter("slope_start", 0.0, unit="rad", description="Tip slope w_x(0, 0) (ignored if J = 0)")
-    t.parameter("slope_dot_start", 0.0, unit="rad/s", description="Tip slope rate w_xt(0, 0) (ignored if J = 0)")
+    t.parameter("slope_start", 0.0, min=b["slope_start"][0], max=b["slope_start"][1], unit="rad",
+                description="Tip slope w_x(0, 0) (ignored if J = 0)")
+    t.parameter("slope_dot_start", 0.0, min=b["slope_dot_start"][0], max=b["slope_dot_start"][1], unit="rad/s",
+                description="Tip slope rate w_xt(0, 0) (ignored if J = 0)")
     t.parameter("dt", dt, tunable=True, min=DT_RANGE[0], max=DT_RANGE[1], unit="s",
                 description=f"Largest internal sub-step of a Co-Simulation step ({DT_RANGE[0]:g} to {DT_RANGE[1]:g} s; "
                             "one doStep takes at most 1e6 sub-steps)")
@@ -157,10 +192,11 @@ def plant_table(model: FiniteDifferenceBeam, fmi_version: int = 2, *, dt: float 
         t.state("slope_dot", unit="rad/s", derivative_unit="rad/s2", description="Tip slope rate")
         t.state("w_dot", size=N, unit="m/s", derivative_unit="m/s2", description="Velocity of node i - 1")
     else:
-        t.state("eta", size=kept, description="Mode k (ascending frequency) relative to the cart: its M-orthonormal "
-                                              "coordinate eta_k / sqrt(M_total) in micrometres (1e-6 m), M_total the "
-                                              "moving mass (tip mass and node masses)")
-        t.state("eta_dot", size=kept, description="Its rate, in micrometres per second")
+        t.state("eta", size=kept, unit="m",
+                description="Mode k (ascending frequency) of the absolute displacement: its M-orthonormal "
+                            "coordinate phi_k^T M q / sqrt(M_total), M_total the moving mass (tip mass and node "
+                            "masses); relative to the cart it is eta[k] + (gamma_k / sqrt(M_total)) f")
+        t.state("eta_dot", size=kept, unit="m/s", derivative_unit="m/s2", description="Its rate")
     n = N + 1
     t.internal("modes_valid", ctype="int", description="The modes belong to the beam_* parameters")
     t.internal("beam_L", description="L the modes were computed for")
@@ -182,6 +218,15 @@ def plant_table(model: FiniteDifferenceBeam, fmi_version: int = 2, *, dt: float 
     t.internal("u", shape=n + 2, description="Cart-frame coordinates q - r f, padded with the clamp's two zeros")
     t.internal("u_dot", shape=n, description="Their rates q' - r f'")
     t.internal("modal", ctype="int", description="z is the state (Co-Simulation after a step)")
+    t.internal("cart_t", shape=4, description="The last step starts (newest first, cart.c)")
+    t.internal("cart_f", shape=4, description="f at those step starts")
+    t.internal("cart_n", ctype="int", description="How many of them there are")
+    t.internal("cart_left", shape=3, description="f, f_dot, f_ddot as the FMU left them after the last step")
+    t.internal("cart_live", ctype="int", description="Bits 1, 2: the master sets f_dot, f_ddot")
+    t.internal("cart_given", shape=2, description="f_dot, f_ddot at the last step start")
+    t.internal("cart_given_live", ctype="int", description="cart_live at the last step start")
+    t.internal("cart_error", shape=2, description="Integral of |sampled - given| of f_dot and f_ddot")
+    t.internal("cart_scale", shape=2, description="Integral of the larger magnitude of the two")
     t.internal("table_dt", description="Sub-step the tables are for (0: none)")
     t.internal("rows", shape=(5, n),
                description="Coordinates 0, 1, 2, N-1, N of Phi diag(1/omega): u_j = rows[j] . Re z")
@@ -191,8 +236,8 @@ def plant_table(model: FiniteDifferenceBeam, fmi_version: int = 2, *, dt: float 
     t.internal("response_re", shape=(n, 4), description="Re of the responses to s^p/p! over a sub-step")
     t.internal("response_im", shape=(n, 4), description="Im of the responses to s^p/p! over a sub-step")
     if kept is not None:
-        t.internal("state_scale", description="c = sqrt(M_total) 1e-6 m: eta_k = c eta[k]")
-        t.internal("load", shape=kept, description="gamma_k / c: the load of f'' on der(eta_dot[k])")
+        t.internal("state_scale", description="c = sqrt(M_total): eta_k = c eta[k]")
+        t.internal("load", shape=kept, description="gamma_k / c: the cart-frame mode is eta[k] + load[k] f")
         t.internal("modal_rows", shape=(5, kept), description="Coordinates 0, 1, 2, N-1, N per eta[k]")
         t.internal("static_row", shape=5, description="The same per f'' of the modes left out (quasi-static)")
         t.internal("node_static", description="The same for the coordinate of the output node")
@@ -247,17 +292,17 @@ def plant_dependencies(N: int) -> dict[str, list[str]]:
 
 
 def modal_dependencies(kept: int) -> dict[str, list[str]]:
-    """ModelStructure of the modal plant (plant.c, N_eta): the outputs are rows on the modal displacements in
-    the cart frame plus a quasi-static term in f'' (the modes left out; the clamp shear also has its
-    -rho_N h/2 f''); tip and w_node add f; the energy is |modal state|^2 plus the static term; a mode's
-    acceleration depends on itself, its rate (damping) and f''."""
+    """ModelStructure of the modal plant (plant.c, N_eta): the states are absolute, the outputs rows on the
+    cart-frame modes a = eta + load f plus a quasi-static term in f'' (the modes left out; the clamp shear
+    also has its -rho_N h/2 f''); tip and w_node add f; the energy is |a, a'|^2 (a' = eta_dot + load f_dot)
+    plus the static term; a mode's acceleration depends on itself and f, and (damping) on its rate and f_dot."""
     eta = [f"eta[{k}]" for k in range(1, kept + 1)]
-    deps = {"tip": [*eta, "f", "f_ddot"], "tip_slope": [*eta, "f_ddot"], "w_node": [*eta, "f", "f_ddot"],
-            "clamp_moment": [*eta, "f_ddot"], "clamp_shear": [*eta, "f_ddot"],
-            "energy": [*eta, *(f"eta_dot[{k}]" for k in range(1, kept + 1)), "f_ddot"]}
+    rows = [*eta, "f", "f_ddot"]  # on the cart-frame a = eta + load f, plus the quasi-static term
+    deps = {name: rows for name in ("tip", "tip_slope", "w_node", "clamp_moment", "clamp_shear")}
+    deps["energy"] = [*rows, *(f"eta_dot[{k}]" for k in range(1, kept + 1)), "f_dot"]
     for k in range(1, kept + 1):
         deps[f"der(eta[{k}])"] = [f"eta_dot[{k}]"]
-        deps[f"der(eta_dot[{k}])"] = [f"eta[{k}]", f"eta_dot[{k}]", "f_ddot"]
+        deps[f"der(eta_dot[{k}])"] = [f"eta[{k}]", f"eta_dot[{k}]", "f", "f_dot"]  # f_dot: the damping's
     return deps
 
 
@@ -294,22 +339,24 @@ def plant_documentation(model: FiniteDifferenceBeam, dt: float, f0: float, me_mo
         carries.append(("Model Exchange", f"modal: the lowest {me_modes} modes (up to "
                                           f"{omega[me_modes - 1] / (2 * np.pi):.5g} Hz), the others quasi-static"))
     return Documentation(
-        summary=__doc__.split("\n\n")[0] + "\n\n" + "Connect f, f_dot and f_ddot to a trajectory source (the "
-                "planner FMU's outputs of the same names) and pass their time derivatives as input "
-                "derivatives where the master supports them (FMI 2).",
+        summary=__doc__.split("\n\n")[0] + "\n\n" + "Connect f (the cart position) to a trajectory source; "
+                "f_dot and f_ddot (the planner FMU's outputs of the same names) and input derivatives, where "
+                "the master supports them (FMI 2), make a Co-Simulation step exact for the source's motion. "
+                "Without them the FMU forms the acceleration from the samples of f.",
         carries=[c for c in carries if c[1]],
         plot={"f": (run.t, run.f), "tip": (run.t, run.tip), "clamp_shear": (run.t, run.clamp_shear)},
         plot_title="Response to a 0.1 m smoothstep cart move in 1 s (Python plant, not a plan: it keeps vibrating)",
-        notes=("Model Exchange drives the beam by f alone; its eigenfrequencies reach about 1e5 rad/s, so "
+        notes=("Model Exchange drives the beam by f; its eigenfrequencies reach about 1e5 rad/s, so "
                "use Co-Simulation (exact modal propagation per step) unless your solver handles stiff "
                "undamped systems, or export the modal plant (model_exchange='modal')." if me_modes is None else
                f"Model Exchange and Co-Simulation are the modal plant of the lowest {me_modes} modes, driven by "
-               "f_ddot (connect f, f_dot and f_ddot). CVode runs it at its default settings; explicit Euler "
-               f"needs damping > 0 and a step below 2 damping / omega_{me_modes} (undamped, it grows at any step)."))
+               "the cart position f. CVode runs it at its default settings; give sampled inputs as held steps "
+               "(input events at the sample times). Explicit Euler needs damping > 0 and a step below "
+               f"2 damping / omega_{me_modes} (undamped, it grows at any step)."))
 
 
 def build_plant_fmu(model: FiniteDifferenceBeam, out_path: str | os.PathLike, fmi_version: int = 2, *,
-                    dt: float = 1e-3, f0: float = 0.0, platforms=None, model_exchange: str = "physical",
+                    dt: float = 1e-3, f0: float = 0.0, platforms=None, model_exchange: str | None = None,
                     me_modes: int | None = None) -> Path:
     """Build, package and check the plant FMU of a finite-difference model (platforms: see fmukit.build_fmu;
     model_exchange, me_modes: see the module docstring)."""
@@ -320,7 +367,7 @@ def build_plant_fmu(model: FiniteDifferenceBeam, out_path: str | os.PathLike, fm
 
 
 def export_plant_fmu(out_path: str | os.PathLike, beam: Beam, n_intervals: int = 150, fmi_version: int = 2, *,
-                     dt: float = 1e-3, f0: float = 0.0, platforms=None, model_exchange: str = "physical",
+                     dt: float = 1e-3, f0: float = 0.0, platforms=None, model_exchange: str | None = None,
                      me_modes: int | None = None) -> Path:
     """Export the finite-difference beam as a plant FMU (FMI 2: CS + ME, FMI 3: CS); returns its path.
 

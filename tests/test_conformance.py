@@ -50,8 +50,10 @@ def fmus(tmp_path_factory):
     for v in (2, 3):
         built["planner", v] = export_planner_fmu(folder / f"planner{v}.fmu", *problem(1), fmi_version=v,
                                                  platforms="host")
+        # the paper's physical plant (the FMI 3 form; the FMI 2 default is the modal plant, which
+        # tests/test_plant_me.py and the fuzzer cover): its ME dependencies are checked numerically below
         built["plant", v] = export_plant_fmu(folder / f"plant{v}.fmu", Beam.experiment(), n_intervals=N,
-                                             fmi_version=v, platforms="host")
+                                             fmi_version=v, platforms="host", model_exchange="physical")
     return built
 
 
@@ -654,12 +656,12 @@ def test_fmi3_error_in_initialization_mode_enters_terminated_too(fmus, tmp_path)
 @pytest.mark.parametrize("phase", ["instantiated", "initialization", "step"])
 def test_fmi3_a_refused_value_is_discard_and_the_instance_goes_on(fmus, tmp_path, phase):
     """FMI 3.0, 2.2.4: fmi3Discard "the FMU is in the same state as before the call [...] the computation may
-    continue", with "handling of min/max violation" as its example. A value outside the declared range, not
-    finite, or refused by the model's own check (rho[4] = 5e-324: its node mass underflows) is refused at the
-    set call with fmi3Discard, the old value kept, and the instance runs on as without the call."""
+    continue", with "handling of min/max violation" as its example. A value outside the declared range
+    (rho[4] = 5e-324, below the declared 1e-6 that keeps every node mass normal; dt = 0) or not finite is
+    refused at the set call with fmi3Discard, the old value kept, and the instance runs on as without the call."""
     def run(refuse: bool):
         s = slave3(fmus["plant", 3], tmp_path / f"{phase}{refuse}")
-        bad = [("rho[4]", 5e-324, "normal numbers"), ("dt", 0.0, "is outside [1e-06, 1]"),
+        bad = [("rho[4]", 5e-324, "is outside [1e-06, 1000000]"), ("dt", 0.0, "is outside [1e-06, 1]"),
                ("f_ddot", math.inf, "must be a finite number")]
         if phase != "instantiated":
             s.enterInitializationMode(startTime=0.0)

@@ -31,6 +31,7 @@ def config_header(table: ModelTable) -> str:
         f'#define FMU_MODEL_IDENTIFIER "{table.model_identifier}"',
         f'#define FMU_INSTANTIATION_TOKEN "{table.instantiation_token}"',
         f"#define FMU_HAS_MODEL_EXCHANGE {int(table.model_exchange)}",
+        f"#define FMU_INPUT_EVENTS {int(table.input_events)}",
         f"#define FMU_N_VARIABLES {len(table.variables)}",
         f"#define FMU_N_STATES {len(table.states)}",
         f"#define FMU_MAX_OUTPUT_DERIVATIVE_ORDER {table.max_output_derivative_order}",
@@ -74,6 +75,8 @@ def config_header(table: ModelTable) -> str:
     if table.states:
         lines.append("#define FMU_STATE_VRS { " + ", ".join(str(s.vr) for s, _ in table.states) + " }")
         lines.append("#define FMU_DERIVATIVE_VRS { " + ", ".join(str(d.vr) for _, d in table.states)
+                     + " }")
+        lines.append("#define FMU_STATE_NOMINALS { " + ", ".join(repr(s.nominal or 1.0) for s, _ in table.states)
                      + " }")
         lines.append("")
 

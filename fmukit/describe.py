@@ -135,8 +135,9 @@ def _interfaces_fmi2(root, table, source_files):
                   canSerializeFMUstate="true")
     interfaces = []
     if table.model_exchange:
-        interfaces.append(ET.SubElement(root, "ModelExchange", modelIdentifier=table.model_identifier,
-                                        completedIntegratorStepNotNeeded="true", **common))
+        interfaces.append(ET.SubElement(root, "ModelExchange", _attrs(
+            modelIdentifier=table.model_identifier, completedIntegratorStepNotNeeded=not table.input_events,
+            **common)))
     interfaces.append(ET.SubElement(root, "CoSimulation", _attrs(
         modelIdentifier=table.model_identifier,
         canHandleVariableCommunicationStepSize="true",
@@ -153,7 +154,9 @@ def _interfaces_fmi2(root, table, source_files):
 def _interfaces_fmi3(root, table):
     common = dict(canGetAndSetFMUState="true", canSerializeFMUState="true")
     if table.model_exchange:
-        ET.SubElement(root, "ModelExchange", modelIdentifier=table.model_identifier, **common)
+        ET.SubElement(root, "ModelExchange", _attrs(modelIdentifier=table.model_identifier,
+                                                    needsCompletedIntegratorStep=table.input_events or None,
+                                                    **common))
     ET.SubElement(root, "CoSimulation", _attrs(
         modelIdentifier=table.model_identifier,
         canHandleVariableCommunicationStepSize="true",
@@ -170,8 +173,8 @@ def _common_attrs(v: Variable) -> dict:
 
 
 def _type_attrs(v: Variable, derivative: int | None) -> dict:
-    return _attrs(unit=v.unit, displayUnit=v.display_unit, min=v.min, max=v.max, start=v.start,
-                  derivative=derivative)
+    return _attrs(unit=v.unit, displayUnit=v.display_unit, min=v.min, max=v.max, nominal=v.nominal,
+                  start=v.start, derivative=derivative)
 
 
 def _variable_fmi2(parent, v: Variable, index: dict[int, int]):

@@ -94,6 +94,9 @@ class Variable:
     index: int | None = None  # 0-based position in the family's C array
     derivative_of: int | None = None  # value reference of the state
     display_unit: str | None = None  # one of the unit's display units (fmukit.units), e.g. mm for m
+    #: FMI ``nominal``: the size of the value; a state's is its fmi2GetNominalsOfContinuousStates, whence
+    #: an importer's absolute tolerance (relative tolerance times nominal)
+    nominal: float | None = None
     #: value references of the knowns this output or derivative depends on (None: all knowns)
     dependencies: tuple[int, ...] | None = None
     #: the same in Initialization Mode, for an initial unknown
@@ -139,7 +142,10 @@ class ModelTable:
     ``max_output_derivative_order`` > 0 requires ``model_output_derivative`` in
     the model and enables fmi2GetRealOutputDerivatives/fmi3GetOutputDerivatives;
     ``max_input_derivative_order`` > 0 sets canInterpolateInputs (FMI 2) and
-    gives each continuous Real input ``u`` a C member ``u_ders``.
+    gives each continuous Real input ``u`` a C member ``u_ders``. ``input_events``: in Model
+    Exchange a changed Real input asks for an event at the next completed integrator step, which
+    reports the continuous states as changed, so the importer restarts its integrator there (for
+    a stiff model whose inputs a master samples between steps).
     """
 
     model_identifier: str
@@ -152,6 +158,7 @@ class ModelTable:
     model_exchange: bool = True
     max_output_derivative_order: int = 0
     max_input_derivative_order: int = 0
+    input_events: bool = False
     default_experiment: DefaultExperiment | None = None
     variables: list[Variable] = field(default_factory=list, init=False)
     internals: list[InternalField] = field(default_factory=list, init=False)
@@ -171,7 +178,8 @@ class ModelTable:
 
     def add(self, name: str, causality: str, *, type: str = "Real", variability: str | None = None,
             start=None, min=None, max=None, unit: str | None = None, description: str = "",
-            size: int | None = None, display_unit: str | None = None) -> Variable | list[Variable]:
+            size: int | None = None, display_unit: str | None = None,
+            nominal: float | None = None) -> Variable | list[Variable]:
         """Add a scalar, or with ``size=n`` the family ``name[1]..name[n]``.
 
         ``start`` may be a sequence of length ``n`` for a family. Returns the
@@ -194,7 +202,8 @@ class ModelTable:
             elements = [(f"{name}[{i + 1}]", i, s) for i, s in enumerate(starts)]
         added = self._add_elements(name.replace(".", "_"), elements, causality=causality,
                                    variability=variability, type=type, min=min, max=max,
-                                   unit=unit, description=description, display_unit=display_unit)
+                                   unit=unit, description=description, display_unit=display_unit,
+                                   nominal=nominal)
         return added if size is not None else added[0]
 
     def parameter(self, name: str, start, *, tunable: bool = False, **kw):
@@ -367,7 +376,7 @@ class ModelTable:
         description is rejected at instantiation or deserialization.
         """
         key = repr((self.model_identifier, self.variables, self.internals, self.model_exchange,
-                    self.max_output_derivative_order, self.max_input_derivative_order))
+                    self.max_output_derivative_order, self.max_input_derivative_order, self.input_events))
         return "{" + str(uuid.UUID(hashlib.sha256(key.encode()).hexdigest()[:32])) + "}"
 
     # ---- internals -----------------------------------------------------------
@@ -379,7 +388,8 @@ class ModelTable:
             raise ValueError(f"the C member {name!r} is already taken")
 
     def _add_elements(self, field_name, elements, *, causality, variability, type="Real",
-                      min=None, max=None, unit=None, description="", derivative_of=None, display_unit=None):
+                      min=None, max=None, unit=None, description="", derivative_of=None, display_unit=None,
+                      nominal=None):
         self._claim_field(field_name)
         if unit is not None:
             units.unit(unit)  # every unit has base units (and so a <BaseUnit>) by construction
@@ -397,6 +407,8 @@ class ModelTable:
             raise ValueError(f"{field_name}: only Real variables have units")
         if min is not None and max is not None and not min <= max:
             raise ValueError(f"{field_name}: min {min} > max {max}")
+        if nominal is not None and (type != "Real" or not (math.isfinite(nominal) and nominal > 0)):
+            raise ValueError(f"{field_name}: nominal {nominal!r} must be a finite number > 0 of a Real variable")
         names = [name for name, _, _ in elements]
         taken = {v.name for v in self.variables}.intersection(names)
         if taken:
@@ -408,7 +420,7 @@ class ModelTable:
                          variability=variability, type=type, start=start, min=min, max=max,
                          unit=unit, description=description, field=field_name, index=index,
                          derivative_of=None if derivative_of is None else derivative_of[i],
-                         display_unit=display_unit)
+                         display_unit=display_unit, nominal=None if nominal is None else float(nominal))
             if causality != "independent" and (causality, variability, v.initial) not in _LEGAL:
                 hint = " (parameters and inputs need a start value)" if start is None else ""
                 raise ValueError(f"{name}: causality={causality!r}, variability={variability!r}, "

@@ -31,12 +31,6 @@ SEQUENCES, SEED = 2000, 2026
 VARIANTS = [("planner", "cs"), ("planner", "me"), ("plant", "cs"), ("plant", "me")]
 VARIANTS3 = [("planner", "cs"), ("plant", "cs")]
 MUST_NOT_HAPPEN = ("non-finite", "silent error", "reset refused")
-#: findings of the bound rounds that are the plant's declarations, not the FMI runtime's: strict xfails until
-#: plant/fmu/export.py declares what plant.c accepts (the declared min 0 of J admits J = 5e-324, which passes
-#: the set call and makes the first Co-Simulation step's tip non-finite)
-PLANT_LATER = pytest.mark.xfail(strict=True, reason="plant: J = 5e-324 (inside its declared [0, inf]) is accepted, "
-                                "then the first doStep fails with a non-finite tip (issue 21: the plant's declared "
-                                "ranges must be what plant.c accepts)")
 
 
 @pytest.fixture(scope="module")
@@ -93,8 +87,7 @@ def test_no_departure_from_the_fmi_state_tables_and_no_corrupted_state_accepted(
     assert not found, (found, [v for v in result["violations"] if not v.startswith("refused later")])
 
 
-@pytest.mark.parametrize("version, model, interface", [
-    pytest.param(v, m, i, marks=PLANT_LATER) if (m, i) == ("plant", "cs") else (v, m, i) for v, m, i in ALL_VARIANTS])
+@pytest.mark.parametrize("version, model, interface", ALL_VARIANTS)
 def test_every_value_inside_the_declared_ranges_works_or_is_refused_at_once(fmus, fmus3, version, model, interface):
     """Issue 21: a value inside the declared range is either accepted and works through initialization, two
     steps (an evaluation in Model Exchange) and termination, or refused at its set call; never refused later."""

@@ -471,3 +471,35 @@ def test_build_errors_leave_nothing_behind(tmp_path, monkeypatch):
     assert e.value.problems
     assert out.read_bytes() == b"old" and sorted(p.name for p in tmp_path.iterdir()) == [
         "broken.c", "missing.c", "out.fmu", "ramp.c"]
+
+
+@pytest.mark.parametrize("fmi_version", [2, 3])
+def test_input_events_and_state_nominals_reach_the_description_and_the_header(fmi_version):
+    import xml.etree.ElementTree as ET
+
+    from flatbeam.fmukit import model_description
+
+    def table(events: bool) -> ModelTable:
+        t = ModelTable("probe", input_events=events)
+        t.input("u", 0.0)
+        t.state("x", 0.0, nominal=1e-6, unit="m")
+        return t
+
+    root = ET.fromstring(model_description(table(True), fmi_version))
+    me = root.find("ModelExchange")
+    if fmi_version == 2:
+        assert me.get("completedIntegratorStepNotNeeded") == "false"
+        assert ET.fromstring(model_description(table(False), 2)).find("ModelExchange").get(
+            "completedIntegratorStepNotNeeded") == "true"
+        nominal = root.find(".//ScalarVariable[@name='x']/Real").get("nominal")
+    else:
+        assert me.get("needsCompletedIntegratorStep") == "true"
+        assert ET.fromstring(model_description(table(False), 3)).find("ModelExchange").get(
+            "needsCompletedIntegratorStep") is None
+        nominal = root.find(".//Float64[@name='x']").get("nominal")
+    assert float(nominal) == 1e-6
+    header = config_header(table(True))
+    assert "#define FMU_INPUT_EVENTS 1" in header and "#define FMU_STATE_NOMINALS { 1e-06 }" in header
+    assert table(True).instantiation_token != table(False).instantiation_token
+    with pytest.raises(ValueError, match="nominal 0.0 must be a finite number > 0"):
+        ModelTable("bad").state("y", 0.0, nominal=0.0)

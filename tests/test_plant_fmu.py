@@ -468,13 +468,13 @@ def test_invalid_parameters_are_rejected_with_a_message(fmu, unzipped):
     inst = instance(fmu, unzipped)
     vr = inst.vr
     assert "must be a finite number" in rejected(inst, inst.setReal, [vr["rho[2]"]], [math.nan])
-    assert "\"m\" = -1 is outside [0, 1e+06]" in rejected(inst, inst.setReal, [vr["m"]], [-1.0])
+    assert "\"m\" = -1 is outside [0, 1000000]" in rejected(inst, inst.setReal, [vr["m"]], [-1.0])
     assert "\"J\" = -1e-05 is outside" in rejected(inst, inst.setReal, [vr["J"]], [-1e-5])
     assert "\"EI[7]\" = -2 is outside" in rejected(inst, inst.setReal, [vr["EI[7]"]], [-2.0])
     assert f"\"node\" = {N + 1} is outside [0, {N}]" in rejected(inst, inst.setInteger, [vr["node"]], [N + 1])
     assert "calculated parameter \"omega[1]\" cannot be set" in rejected(inst, inst.setReal, [vr["omega[1]"]], [1.0])
     for name, value in (("rho[3]", 0.0), ("EI[151]", 0.0), ("L", 0.0), ("deflection_start[3]", 1e200), ("m", 1e7)):
-        assert f"\"{name}\" = {value:g} is outside" in rejected(inst, inst.setReal, [vr[name]], [value])  # at once
+        assert f"\"{name}\" = {value:.15g} is outside" in rejected(inst, inst.setReal, [vr[name]], [value])  # at once
     inst.setupExperiment(startTime=0.0)
     inst.enterInitializationMode()
     inst.exitInitializationMode()

@@ -291,11 +291,12 @@ def test_me_derivatives_are_the_slope_of_the_exact_cs_step(fmus, tmp_path):
     me.freeInstance()
     assert np.array_equal(np.array(x), x0)  # the same start state, projected on the modes
     assert relative_error(np.array(dx), extrapolated) < 1e-7
-    # the states are the absolute modes phi_k^T M q / sqrt(M_total) in m (plant/fd.py's modes; signs are free)
+    # the states are the modes phi_k^T M (q - f_ref) / sqrt(M_total) in m in the frame of the last input event,
+    # here the start's: the cart-frame modes (plant/fd.py's modes; signs are free)
     model = fd(20)
     omega, phi = model.modes
-    w = np.array([values[f"deflection_start[{i}]"] for i in range(1, 21)]) + cart0[0]
-    w_t = np.array([values[f"deflection_dot_start[{i}]"] for i in range(1, 21)]) + cart0[1]
+    w = np.array([values[f"deflection_start[{i}]"] for i in range(1, 21)])
+    w_t = np.array([values[f"deflection_dot_start[{i}]"] for i in range(1, 21)])
     mass = model.M.diagonal()
     q, q_t = np.r_[values["slope_start"], w], np.r_[values["slope_dot_start"], w_t]
     scale = math.sqrt(mass[1:].sum())
@@ -387,6 +388,38 @@ def test_a_damping_outside_its_declared_range_is_refused(fmus, tmp_path):
     s.freeInstance()
 
 
+def test_an_input_change_asks_for_an_event_that_moves_the_frame_and_not_the_beam(fmus, tmp_path):
+    """ME: a changed f makes fmi2CompletedIntegratorStep ask for an event; there fmi2NewDiscreteStates reports
+    the states changed (so the importer restarts CVode) and the states move into the frame of the cart now,
+    by load_k (f - f_ref) = gamma_k / sqrt(M_total) times the cart's travel, while every output stays as it was:
+    the same beam in a new frame. An unchanged input asks for nothing."""
+    n = 2 * 5
+    s = start(instance(fmus, "small", tmp_path, model=True), (0.1, 0.0, 0.0), _start_values(fd(20)))
+    s.enterContinuousTimeMode()
+    x0, x1 = (c_double * n)(), (c_double * n)()
+    s.getContinuousStates(x0, n)
+    assert s.completedIntegratorStep()[0] is False  # nothing moved yet
+    s.setTime(0.01)
+    s.setReal([s.vr["f"]], [0.35])
+    assert s.completedIntegratorStep()[0] is True
+    before = s.getReal([s.vr[o] for o in OUTPUTS])
+    s.enterEventMode()
+    needed, _, _, values_changed, _, _ = s.newDiscreteStates()
+    assert values_changed and not needed
+    s.enterContinuousTimeMode()
+    s.getContinuousStates(x1, n)
+    after = s.getReal([s.vr[o] for o in OUTPUTS])
+    assert np.allclose(after, before, rtol=1e-12, atol=1e-15)
+    model = fd(20)
+    omega, phi = model.modes
+    mass = model.M.diagonal()
+    gamma = -phi[:, :5].T @ (mass * np.r_[0.0, np.ones(20)])  # -phi_k^T M r, r the rigid translation
+    moved = np.array(x1)[:5] - np.array(x0)[:5]
+    assert np.allclose(np.abs(moved), np.abs(gamma / math.sqrt(mass[1:].sum()) * 0.25), rtol=1e-9)
+    assert s.completedIntegratorStep()[0] is False  # the event took it
+    s.freeInstance()
+
+
 @pytest.mark.parametrize("kw, message", [
     (dict(model_exchange="bogus"), "model_exchange = 'bogus'"),
     (dict(model_exchange="physical", me_modes=3), "only the modal Model Exchange"),
@@ -424,18 +457,20 @@ def test_the_modal_cs_residual_is_the_full_plants(cs_residual):
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("held", [False, True], ids=["sampled", "held"])
 @pytest.mark.parametrize("wiring", WIRINGS)
-def test_fmpy_cvode_at_the_default_tolerance_runs_problem_2(fmus, cs_residual, wiring):
+def test_fmpy_cvode_at_the_default_tolerance_runs_problem_2(fmus, cs_residual, wiring, held):
     """fmpy's simulate_fmu, ME, CVode, no tolerance given (it reads the DefaultExperiment's), the plan's samples
-    given as held steps (the documented form, README): each sample is an input event and fmpy restarts CVode
-    there. Each wiring: the ME is driven by f, so it is the same run (f 0.95 of the CS residual, in m states:
-    CVode's absolute tolerance is 1e-7 m)."""
+    as fmpy takes them (sampled: set between integrator steps, where the FMU asks for an event and so a CVode
+    restart; held: as steps, input events) and each wiring: the ME is driven by f, so every run finds the CS
+    residual (measured: 3.15884e-6 m sampled, CS 3.15885e-6 m)."""
     p = plan(2)
     r = simulate_fmu(fmus["p2"], fmi_type="ModelExchange", solver="CVode", stop_time=p.T + AFTER,
-                     output_interval=STEP, input=plan_input(2, held=True, names=WIRINGS[wiring]),
+                     output_interval=STEP, input=plan_input(2, held=held, names=WIRINGS[wiring]),
                      start_values={"f": float(p.signals([0.0]).f[0])}, output=["tip", "energy", "f"])
     ratio = residual(2, r) / cs_residual
     assert 0.5 < ratio < 2.0, ratio
+    assert abs(residual(2, r) - python_residual()) < 0.1 * python_residual()
 
 
 def _fmusim(fmus, tmp_path, interface, names) -> float:
@@ -444,7 +479,8 @@ def _fmusim(fmus, tmp_path, interface, names) -> float:
     table = plan_input(2, names=names)
     np.savetxt(tmp_path / "in.csv", np.array(table.tolist()), delimiter=",", header=",".join(table.dtype.names),
                comments="", fmt="%.17g")
-    run = subprocess.run([exe, "--interface-type", interface, "--stop-time", str(p.T + AFTER), "--log-level",
+    solver = ["--solver", "cvode"] if interface == "me" else []  # fmusim's default solver is explicit Euler
+    run = subprocess.run([exe, "--interface-type", interface, *solver, "--stop-time", str(p.T + AFTER), "--log-level",
                           "warning", "--start-value", "f", repr(float(table["f"][0])), "--input-file",
                           str(tmp_path / "in.csv"), "--output-interval", str(STEP),
                           *(a for name in ("tip", "energy", "f") for a in ("--output-variable", name)),
@@ -460,11 +496,21 @@ def _fmusim(fmus, tmp_path, interface, names) -> float:
 @pytest.mark.parametrize("wiring", ["f", "all"])
 def test_fmusim_co_simulation_finds_the_python_residual(fmus, tmp_path, wiring):
     """fmusim (Reference-FMUs v0.0.39) in CS: its master sets the sampled inputs at each 1 ms step; f alone
-    (the FMU forms f'' from the samples) or all three. fmusim's ME is not tested: it applies inputs only at
-    output points, sets no maximum step and restarts CVode only when the FMU reports changed states, so its
-    CVode steps past the plan's rest phase and then fails (README)."""
+    (the FMU forms f'' from the samples) or all three."""
     got = _fmusim(fmus, tmp_path, "cs", WIRINGS[wiring])
     assert abs(got - python_residual()) < 1e-3 * python_residual(), got
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("wiring", ["f", "all"])
+def test_fmusim_model_exchange_with_cvode_at_its_defaults_finds_the_cs_residual(fmus, tmp_path, cs_residual, wiring):
+    """fmusim's ME with CVode at its own defaults (relative tolerance 1e-4, absolute 1e-4 times each state's
+    nominal): it restarts CVode only where the FMU reports changed states, which it does at the event it asks
+    for after each input change, and the declared nominals (1e-6 m) resolve the vibration (measured 0.975 of
+    the CS residual; with nominals of 1 it was 2.0x)."""
+    got = _fmusim(fmus, tmp_path, "me", WIRINGS[wiring])
+    assert 0.5 < got / cs_residual < 2.0, got
+    assert abs(got - python_residual()) < 0.1 * python_residual(), got
 
 
 # ---- the wirings a tool user tries: one plant whatever the master connects ------------------------------------

@@ -175,12 +175,13 @@ fmi2Status fmi2EnterEventMode(fmi2Component c) {
 }
 
 fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *eventInfo) {
-    FmuStatus s = fmu_update_discrete_states(INST, "fmi2NewDiscreteStates");
+    bool changed = false;
+    FmuStatus s = fmu_update_discrete_states(INST, "fmi2NewDiscreteStates", &changed);
     if (s == FMU_OK && eventInfo) {
         eventInfo->newDiscreteStatesNeeded = fmi2False;
         eventInfo->terminateSimulation = fmi2False;
         eventInfo->nominalsOfContinuousStatesChanged = fmi2False;
-        eventInfo->valuesOfContinuousStatesChanged = fmi2False;
+        eventInfo->valuesOfContinuousStatesChanged = changed ? fmi2True : fmi2False;
         eventInfo->nextEventTimeDefined = fmi2False;
         eventInfo->nextEventTime = 0.0;
     }
@@ -193,9 +194,10 @@ fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) {
 
 fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSetFMUStatePriorToCurrentPoint,
                                        fmi2Boolean *enterEventMode, fmi2Boolean *terminateSimulation) {
-    FmuStatus s = fmu_completed_integrator_step(INST, "fmi2CompletedIntegratorStep");
+    bool event = false;
+    FmuStatus s = fmu_completed_integrator_step(INST, "fmi2CompletedIntegratorStep", &event);
     (void)noSetFMUStatePriorToCurrentPoint;
-    if (s == FMU_OK && enterEventMode) *enterEventMode = fmi2False;
+    if (s == FMU_OK && enterEventMode) *enterEventMode = event ? fmi2True : fmi2False;
     if (s == FMU_OK && terminateSimulation) *terminateSimulation = fmi2False;
     return status2(s);
 }

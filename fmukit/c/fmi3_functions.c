@@ -425,12 +425,13 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discrete
                                     fmi3Boolean *terminateSimulation, fmi3Boolean *nominalsOfContinuousStatesChanged,
                                     fmi3Boolean *valuesOfContinuousStatesChanged, fmi3Boolean *nextEventTimeDefined,
                                     fmi3Float64 *nextEventTime) {
-    FmuStatus s = fmu_update_discrete_states(INST, "fmi3UpdateDiscreteStates");
+    bool changed = false;
+    FmuStatus s = fmu_update_discrete_states(INST, "fmi3UpdateDiscreteStates", &changed);
     if (s != FMU_OK) return done(instance, "fmi3UpdateDiscreteStates", s);
     if (discreteStatesNeedUpdate) *discreteStatesNeedUpdate = false;
     if (terminateSimulation) *terminateSimulation = false;
     if (nominalsOfContinuousStatesChanged) *nominalsOfContinuousStatesChanged = false;
-    if (valuesOfContinuousStatesChanged) *valuesOfContinuousStatesChanged = false;
+    if (valuesOfContinuousStatesChanged) *valuesOfContinuousStatesChanged = changed;
     if (nextEventTimeDefined) *nextEventTimeDefined = false;
     if (nextEventTime) *nextEventTime = 0.0;
     return fmi3OK;
@@ -444,9 +445,10 @@ fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance instance) {
 
 fmi3Status fmi3CompletedIntegratorStep(fmi3Instance instance, fmi3Boolean noSetFMUStatePriorToCurrentPoint,
                                        fmi3Boolean *enterEventMode, fmi3Boolean *terminateSimulation) {
-    FmuStatus s = fmu_completed_integrator_step(INST, "fmi3CompletedIntegratorStep");
+    bool event = false;
+    FmuStatus s = fmu_completed_integrator_step(INST, "fmi3CompletedIntegratorStep", &event);
     (void)noSetFMUStatePriorToCurrentPoint;
-    if (s == FMU_OK && enterEventMode) *enterEventMode = false;
+    if (s == FMU_OK && enterEventMode) *enterEventMode = event;
     if (s == FMU_OK && terminateSimulation) *terminateSimulation = false;
     return done(instance, "fmi3CompletedIntegratorStep", s);
 }

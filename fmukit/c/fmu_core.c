@@ -535,8 +535,12 @@ static bool in_range(FmuInstance *inst, const char *f, const FmuVariable *v, dou
 
 bool fmu_set_real(FmuInstance *inst, const char *f, unsigned int vr, double value) {
     const FmuVariable *v = settable_variable(inst, f, vr, FMU_REAL);
+    double *p;
     if (!v || !in_range(inst, f, v, value)) return false;
-    *(double *)slot(&inst->data, v->offset) = value;
+    p = (double *)slot(&inst->data, v->offset);
+    if (v->causality == FMU_INPUT && *p != value && (inst->mode & (MODE_EVENT | MODE_CONTINUOUS_TIME)))
+        inst->inputs_moved = true;
+    *p = value;
     return true;
 }
 
@@ -660,8 +664,20 @@ FmuStatus fmu_enter_event_mode(FmuInstance *inst, const char *f) {
     return FMU_OK;
 }
 
-FmuStatus fmu_update_discrete_states(FmuInstance *inst, const char *f) {
-    return fmu_allowed_me(inst, f, MODE_EVENT) ? FMU_OK : FMU_ERROR;  /* there are none */
+/* There are no discrete states. With FMU_INPUT_EVENTS an input that moved since the last event is
+ * reported as changed continuous states: the importer then restarts its integrator, whose history
+ * belongs to the old input (see fmu_completed_integrator_step). */
+FmuStatus fmu_update_discrete_states(FmuInstance *inst, const char *f, bool *states_changed) {
+    if (!fmu_allowed_me(inst, f, MODE_EVENT)) return FMU_ERROR;
+    *states_changed = FMU_INPUT_EVENTS && inst->inputs_moved;
+#if FMU_INPUT_EVENTS
+    if (inst->inputs_moved) {
+        model_input_event(&inst->data);
+        inst->dirty = inst->states_dirty = true;
+    }
+#endif
+    inst->inputs_moved = false;
+    return FMU_OK;
 }
 
 FmuStatus fmu_enter_continuous_time_mode(FmuInstance *inst, const char *f) {
@@ -670,8 +686,13 @@ FmuStatus fmu_enter_continuous_time_mode(FmuInstance *inst, const char *f) {
     return FMU_OK;
 }
 
-FmuStatus fmu_completed_integrator_step(FmuInstance *inst, const char *f) {
-    return fmu_allowed_me(inst, f, MODE_CONTINUOUS_TIME) ? FMU_OK : FMU_ERROR;
+/* FMU_INPUT_EVENTS: an input set between integrator steps asks for an event. Importers such as FMPy
+ * and fmusim set sampled inputs between steps without restarting CVode, whose next step then extends
+ * a history computed with the old input: it fails, or steps far past the change. */
+FmuStatus fmu_completed_integrator_step(FmuInstance *inst, const char *f, bool *enter_event_mode) {
+    if (!fmu_allowed_me(inst, f, MODE_CONTINUOUS_TIME)) return FMU_ERROR;
+    *enter_event_mode = FMU_INPUT_EVENTS && inst->inputs_moved;
+    return FMU_OK;
 }
 
 FmuStatus fmu_set_time(FmuInstance *inst, const char *f, double time) {
@@ -744,7 +765,12 @@ FmuStatus fmu_get_derivatives(FmuInstance *inst, const char *f, double dx[], siz
 
 FmuStatus fmu_get_nominals(FmuInstance *inst, const char *f, double nominals[], size_t n) {
     if (!fmu_allowed_me(inst, f, MODES_ANY) || !check_n_states(inst, f, n)) return FMU_ERROR;
-    for (size_t i = 0; i < n; i++) nominals[i] = 1.0;
+#if FMU_N_STATES > 0
+    static const double declared[FMU_N_STATES] = FMU_STATE_NOMINALS;  /* 1 where none is declared */
+    for (size_t i = 0; i < n; i++) nominals[i] = declared[i];
+#else
+    (void)nominals;
+#endif
     return FMU_OK;
 }
 

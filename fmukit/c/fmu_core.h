@@ -98,6 +98,7 @@ struct FmuInstance {
     FmuStatus recoverable;
     bool time_undeclared;
     bool value_refused;       /* the current set call was refused for a value (recoverable applies) */
+    bool inputs_moved;        /* ME: an input changed since the last event (FMU_INPUT_EVENTS) */
     /* undo log of the current set call: the old values of the slots it wrote, each slot once */
     int n_undo;
     struct { unsigned int vr; double real; int integer; bool boolean; } undo[FMU_N_VARIABLES];
@@ -171,9 +172,9 @@ FmuStatus fmu_get_output_derivative(FmuInstance *inst, const char *f, unsigned i
 
 /* Model Exchange */
 FmuStatus fmu_enter_event_mode(FmuInstance *inst, const char *f);
-FmuStatus fmu_update_discrete_states(FmuInstance *inst, const char *f);
+FmuStatus fmu_update_discrete_states(FmuInstance *inst, const char *f, bool *states_changed);
 FmuStatus fmu_enter_continuous_time_mode(FmuInstance *inst, const char *f);
-FmuStatus fmu_completed_integrator_step(FmuInstance *inst, const char *f);
+FmuStatus fmu_completed_integrator_step(FmuInstance *inst, const char *f, bool *enter_event_mode);
 FmuStatus fmu_set_time(FmuInstance *inst, const char *f, double time);
 FmuStatus fmu_set_continuous_states(FmuInstance *inst, const char *f, const double x[], size_t n);
 FmuStatus fmu_get_continuous_states(FmuInstance *inst, const char *f, double x[], size_t n);

@@ -50,6 +50,11 @@
  *                              states current if model_derivatives restores them.
  *                              Outputs are checked to be finite after every
  *                              evaluation (the states when they are evaluated).
+ *  7. model_input_event(m)     Only if FMU_INPUT_EVENTS (ModelTable.input_events):
+ *                              Model Exchange, at an event after an input moved.
+ *                              The model may re-express its continuous states (the
+ *                              same physical state in a new frame); the change is
+ *                              reported, and the importer restarts its integrator.
  *  6. model_output_derivative(m, vr, order, value)
  *                              Only if FMU_MAX_OUTPUT_DERIVATIVE_ORDER > 0: the
  *                              order-th time derivative of output vr (order >= 1);
@@ -90,6 +95,10 @@ void model_derivatives(ModelData *m);
 /* Helper for model_do_step: n >= 1 classical Runge-Kutta steps over [m->time,
  * m->time + h], calling model_derivatives at the stage times. */
 void fmu_rk4(ModelData *m, double h, int n);
+#endif
+
+#if FMU_INPUT_EVENTS
+void model_input_event(ModelData *m);
 #endif
 
 #if FMU_MAX_OUTPUT_DERIVATIVE_ORDER > 0

@@ -37,13 +37,19 @@ of states is structural; None: ``"modal"`` for FMI 2, ``"physical"`` for FMI 3, 
   them). Undamped with eigenvalues up to ~6e5 rad/s at N = 150: generic ME integrators fail on it;
   use Co-Simulation.
 - ``"modal"`` (the FMI 2 default): the truncated modal plant. The states are the lowest ``me_modes``
-  modes (default :data:`ME_MODES`) of the absolute displacement, ``eta[k]`` = phi_k^T M q / sqrt(M_total)
-  in metres, and ``eta_dot[k]``; relative to the cart the mode is eta[k] + (gamma_k / sqrt(M_total)) f.
+  modes (default :data:`ME_MODES`) of the displacement relative to a frame that follows the cart from
+  input event to input event, ``eta[k]`` = phi_k^T M (q - f_ref) / sqrt(M_total) in metres, and
+  ``eta_dot[k]`` (relative to the frame's velocity v_ref); relative to the cart the mode is
+  eta[k] + (gamma_k / sqrt(M_total)) (f - f_ref). A changed input asks for an event at the next
+  completed integrator step (``ModelTable.input_events``), where the frame moves to the cart (f_ref = f,
+  v_ref its mean velocity since the last event) and the states are reported changed, so the importer
+  restarts CVode: the states stay of the size of the vibration (CVode's relative tolerance on the cart
+  travel, 0.4 m, would be larger than the vibration), and no integrator history outlives an input change.
   The modes left out enter the outputs quasi-statically (mode-acceleration method), and a modal damping
   ratio ``damping`` (default 0) damps every mode's deformation. Co-Simulation propagates the same modes
   exactly, so both interfaces are the same plant; with all modes and damping 0 it is the full plant. ME
-  derivatives cost O(me_modes). Sampled inputs are to be given to an ME importer as held steps (input
-  events at the sample times): f jumping between integrator steps is a jerk the modes respond to.
+  derivatives cost O(me_modes). The states' nominals (:data:`MODAL_NOMINAL`) set an importer's absolute
+  tolerance to resolve a micrometre of vibration.
 
 Outputs: ``tip`` w(0, t), ``tip_slope`` w_x(0, t), ``w_node`` w(x_node, t),
 ``clamp_shear``, ``clamp_moment`` (signs as plant/model.py) and ``energy`` (the
@@ -77,6 +83,9 @@ MODEL_EXCHANGE = ("physical", "modal")
 #: its range of the full plant's and the residual within 2e-12 of it (Problem 1: 1e-4); the 8th mode
 #: of the experiment's beam is at 435 Hz (README, "Model Exchange that integrators can run").
 ME_MODES = 8
+#: Declared nominals of the modal states (m, m/s): the size of a vibration worth resolving, so that CVode's
+#: absolute tolerance (relative tolerance times nominal: 1e-10 m at fmusim's default 1e-4) resolves it
+MODAL_NOMINAL = (1e-6, 1e-4)
 #: [min, max] of the modal damping ratio zeta (the damped oscillator's exact step needs zeta < 1)
 DAMPING_RANGE = (0.0, 0.9)
 #: DefaultExperiment tolerance of the modal plant: fmpy takes it as CVode's relative tolerance (README table)
@@ -145,6 +154,7 @@ def plant_table(model: FiniteDifferenceBeam, fmi_version: int = 2, *, dt: float 
                                "mass clamped to a moving cart; input: cart position f(t) (f_dot, f_ddot: optional, "
                                "its derivatives)",
                    model_exchange=fmi_version == 2, max_input_derivative_order=INPUT_DERIVATIVE_ORDER,
+                   input_events=True,  # ME: masters that sample f between steps restart CVode at each change
                    default_experiment=DefaultExperiment(stop_time=3.0, step_size=dt,
                                                         tolerance=None if kept is None else ME_TOLERANCE))
     b = BOUNDS
@@ -192,11 +202,14 @@ def plant_table(model: FiniteDifferenceBeam, fmi_version: int = 2, *, dt: float 
         t.state("slope_dot", unit="rad/s", derivative_unit="rad/s2", description="Tip slope rate")
         t.state("w_dot", size=N, unit="m/s", derivative_unit="m/s2", description="Velocity of node i - 1")
     else:
-        t.state("eta", size=kept, unit="m",
-                description="Mode k (ascending frequency) of the absolute displacement: its M-orthonormal "
-                            "coordinate phi_k^T M q / sqrt(M_total), M_total the moving mass (tip mass and node "
-                            "masses); relative to the cart it is eta[k] + (gamma_k / sqrt(M_total)) f")
-        t.state("eta_dot", size=kept, unit="m/s", derivative_unit="m/s2", description="Its rate")
+        # nominals of a vibration's size: an importer's absolute tolerance is its relative one times these
+        t.state("eta", size=kept, unit="m", nominal=MODAL_NOMINAL[0],
+                description="Mode k (ascending frequency) of the displacement relative to where the cart was at "
+                            "the last input event (the start, in Co-Simulation): its M-orthonormal coordinate "
+                            "phi_k^T M (q - f_ref) / sqrt(M_total), M_total the moving mass (tip mass and node "
+                            "masses); relative to the cart now it is eta[k] + (gamma_k / sqrt(M_total)) (f - f_ref)")
+        t.state("eta_dot", size=kept, unit="m/s", derivative_unit="m/s2", nominal=MODAL_NOMINAL[1],
+                description="Its rate, relative to the cart's mean velocity before that event")
     n = N + 1
     t.internal("modes_valid", ctype="int", description="The modes belong to the beam_* parameters")
     t.internal("beam_L", description="L the modes were computed for")
@@ -237,6 +250,9 @@ def plant_table(model: FiniteDifferenceBeam, fmi_version: int = 2, *, dt: float 
     t.internal("response_im", shape=(n, 4), description="Im of the responses to s^p/p! over a sub-step")
     if kept is not None:
         t.internal("state_scale", description="c = sqrt(M_total): eta_k = c eta[k]")
+        t.internal("f_ref", description="The states' frame: the cart position at the last input event (ME)")
+        t.internal("v_ref", description="The frame's velocity: the cart's mean velocity before that event")
+        t.internal("t_ref", description="The time of that event")
         t.internal("load", shape=kept, description="gamma_k / c: the cart-frame mode is eta[k] + load[k] f")
         t.internal("modal_rows", shape=(5, kept), description="Coordinates 0, 1, 2, N-1, N per eta[k]")
         t.internal("static_row", shape=5, description="The same per f'' of the modes left out (quasi-static)")

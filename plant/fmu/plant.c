@@ -16,8 +16,12 @@
  *
  *   a_k'' + 2 zeta omega_k a_k' + omega_k^2 a_k = (gamma_k / c) f''.
  *
- * The states are the absolute e_k = a_k - (gamma_k / c) f and e_k', so that Model
- * Exchange needs f alone (f_dot with damping): e'' = -omega^2 a - 2 zeta omega a'.
+ * The states are e_k = a_k - (gamma_k / c) (f - f_ref) and e_k' = a_k' - (gamma_k / c)
+ * (f' - v_ref), so that Model Exchange needs f alone (f_dot with damping):
+ * e'' = -omega^2 a - 2 zeta omega a', e' = e_dot - (gamma_k / c) v_ref. The frame (f_ref, v_ref)
+ * is the cart's position and velocity at the last input event (model_input_event), so the states
+ * stay of the size of the vibration and of the cart's motion since then: CVode's relative
+ * tolerance on an absolute state (the cart travel) would exceed the vibration itself.
  * O(N_eta) per derivative call; the modes left out enter quasi-statically (eta_k =
  * gamma_k f''/omega_k^2, the mode-acceleration method), so the outputs, rows on a
  * plus a constant times f'', keep the static response of all modes. Co-Simulation
@@ -428,6 +432,9 @@ static void start_coordinates(const ModelData *m, double u[N_COORDS], double u_d
 }
 
 #ifndef N_eta  /* the physical states */
+/* The coordinates are absolute and need no frame: an input event changes nothing. */
+void model_input_event(ModelData *m) { (void)m; }
+
 bool model_initialize(ModelData *m, char *msg) {
     double u[N_COORDS], u_dot[N_COORDS];
     if (!same_beam(m) && !compute_modes(m, msg)) return false;
@@ -641,12 +648,30 @@ static void node_rows(ModelData *m) {
     m->node_row_for = m->node;
 }
 
-/* The cart-frame modal state a = eta + load f, a' = eta_dot + load f_dot: the states are absolute (so
- * that Model Exchange is driven by f alone), Co-Simulation after a step keeps (omega a, a') in z. */
+/* The cart-frame modal state a = eta + load (f - f_ref), a' = eta_dot + load (f_dot - v_ref): the
+ * states are in the frame of the last input event (so that Model Exchange is driven by f alone),
+ * Co-Simulation after a step keeps (omega a, a') in z. */
 static void cart_frame_modes(const ModelData *m, double a[N_KEPT], double a_dot[N_KEPT]) {
     for (int k = 0; k < N_KEPT; k++) {
-        a[k] = m->modal ? m->z_re[k] / m->freq[k] : m->eta[k] + m->load[k] * m->f;
-        a_dot[k] = m->modal ? m->z_im[k] : m->eta_dot[k] + m->load[k] * m->f_dot;
+        a[k] = m->modal ? m->z_re[k] / m->freq[k] : m->eta[k] + m->load[k] * (m->f - m->f_ref);
+        a_dot[k] = m->modal ? m->z_im[k] : m->eta_dot[k] + m->load[k] * (m->f_dot - m->v_ref);
+    }
+}
+
+/* A new frame at an input event: the cart's position now and its mean velocity since the last
+ * frame (any constant v_ref is exact; this one keeps eta_dot small whether or not f_dot is set).
+ * The states move with it so that a, a' stay as they are. */
+void model_input_event(ModelData *m) {
+    const double v = m->time > m->t_ref ? (m->f - m->f_ref) / (m->time - m->t_ref) : m->v_ref;
+    double a[N_KEPT], a_dot[N_KEPT];
+    if (m->modal || !isfinite(v)) return;  /* Co-Simulation has no events */
+    cart_frame_modes(m, a, a_dot);
+    m->f_ref = m->f;
+    m->v_ref = v;
+    m->t_ref = m->time;
+    for (int k = 0; k < N_KEPT; k++) {
+        m->eta[k] = a[k];
+        m->eta_dot[k] = a_dot[k] - m->load[k] * (m->f_dot - v);
     }
 }
 
@@ -658,9 +683,12 @@ bool model_initialize(ModelData *m, char *msg) {
     }
     start_coordinates(m, u, u_dot);
     project(m, u, u_dot);  /* the start state on the kept modes, cart frame */
+    m->f_ref = m->f;  /* the frame of the start: the states are the cart-frame modes */
+    m->v_ref = m->f_dot;
+    m->t_ref = m->time;
     for (int k = 0; k < N_KEPT; k++) {
-        m->eta[k] = m->z_re[k] / (m->freq[k] * m->state_scale) - m->load[k] * m->f;
-        m->eta_dot[k] = m->z_im[k] / m->state_scale - m->load[k] * m->f_dot;
+        m->eta[k] = m->z_re[k] / (m->freq[k] * m->state_scale);
+        m->eta_dot[k] = m->z_im[k] / m->state_scale;
     }
     m->modal = 0;
     cart_reset(m);
@@ -697,20 +725,20 @@ bool model_do_step(ModelData *m, double step, char *msg) {
     return true;
 }
 
-/* The absolute a_k = eta_k: a_k'' = -omega_k^2 (a_k + load_k f) - 2 zeta omega_k (a_k' + load_k f'), the
- * cart-frame oscillator a'' + 2 zeta omega a' + omega^2 a = load f'' of a = eta + load f. O(N_eta). */
+/* The cart-frame oscillator a'' + 2 zeta omega a' + omega^2 a = load f'' of a = eta + load (f - f_ref):
+ * eta' = eta_dot - load v_ref, eta_dot' = -omega^2 a - 2 zeta omega a'. O(N_eta). */
 void model_derivatives(ModelData *m) {
     const double two_zeta = 2.0 * m->damping;
     if (m->modal) {  /* Co-Simulation: the states at the current inputs */
         for (int k = 0; k < N_KEPT; k++) {
-            m->eta[k] = m->z_re[k] / m->freq[k] - m->load[k] * m->f;
-            m->eta_dot[k] = m->z_im[k] - m->load[k] * m->f_dot;
+            m->eta[k] = m->z_re[k] / m->freq[k] - m->load[k] * (m->f - m->f_ref);
+            m->eta_dot[k] = m->z_im[k] - m->load[k] * (m->f_dot - m->v_ref);
         }
     }
     for (int k = 0; k < N_KEPT; k++) {
-        const double w = m->freq[k], a = m->eta[k] + m->load[k] * m->f;
-        const double a_dot = m->eta_dot[k] + m->load[k] * m->f_dot;
-        m->der_eta[k] = m->eta_dot[k];
+        const double w = m->freq[k], a = m->eta[k] + m->load[k] * (m->f - m->f_ref);
+        const double a_dot = m->eta_dot[k] + m->load[k] * (m->f_dot - m->v_ref);
+        m->der_eta[k] = m->eta_dot[k] - m->load[k] * m->v_ref;
         m->der_eta_dot[k] = -w * w * a - two_zeta * w * a_dot;
     }
 }

@@ -215,8 +215,8 @@ def cmd_export_planner(args, progress) -> int:
 def _check_modal_options(args, n: int) -> None:
     """--model-exchange / --me-modes, named as the user typed them (plant.fmu checks them again)."""
     if args.me_modes is not None and args.model_exchange != "modal":
-        raise InputError(f"--me-modes = {args.me_modes}: only the modal plant has modes to choose "
-                         "(--model-exchange modal)")
+        raise InputError(f"--me-modes = {args.me_modes}: only the modal plant has modes to choose; name it with "
+                         "them (--model-exchange modal)")
     if args.model_exchange == "modal" and args.fmi != 2:
         raise InputError(f"--model-exchange modal with --fmi {args.fmi}: the FMI 3 plant is Co-Simulation only; "
                          "use --fmi 2")
@@ -227,6 +227,7 @@ def _check_modal_options(args, n: int) -> None:
 
 def cmd_export_plant(args, progress) -> int:
     from flatbeam.plant.fmu import export_plant_fmu
+    from flatbeam.plant.fmu.export import default_model_exchange
 
     out = writable_path(args.out, "OUT")
     n = mesh(args)
@@ -235,14 +236,36 @@ def cmd_export_plant(args, progress) -> int:
     _check_cross_check(args)
     transfer = _plan_inputs(args)[1] if args.cross_check else None  # the cross-check's inputs, checked now
     progress(f"build the plant FMU ({n} intervals, FMI {args.fmi}, platforms: {_platforms_label(args)})")
+    kind = default_model_exchange(args.model_exchange, args.fmi)
     with staged(out, "OUT") as part:  # an existing OUT stays as it was if the cross-check fails
         export_plant_fmu(part, beam, n_intervals=n, fmi_version=args.fmi, platforms=args.platforms,
-                         model_exchange=args.model_exchange, me_modes=args.me_modes)
+                         model_exchange=kind, me_modes=args.me_modes)
         _cross_check(args, beam, transfer, progress, plant_fmu=part)
     progress.close()
-    form = "" if args.model_exchange == "physical" else f", modal plant of {args.me_modes or 'the default'} modes"
+    form = "" if kind == "physical" else f", modal plant of {args.me_modes or 'the default'} modes"
     print(f"wrote {out} (plant, FMI {args.fmi}, {n} intervals{form}, validated with fmpy)")
     return 0
+
+
+#: Step of the plan table in the Modelica export's PlannedMove (10 ms: 1.1e-12 m in f, 1.1e-7 relative in
+#: f'' from the quintic Hermite curve between samples, tests/test_modelica.py)
+MODELICA_PLAN_STEP = 0.01
+
+
+def _modelica_plan(args, progress):
+    """The plan's f, f', f'' at MODELICA_PLAN_STEP for the PlannedMove example, or None for a plan that
+    does not start at rest (the flange example starts the beam at rest)."""
+    import numpy as np
+
+    from flatbeam.plant.simulate import CartSamples
+
+    beam, transfer = _plan_inputs(args)
+    if not transfer.rest_to_rest:
+        return None
+    plan = _make_plan(beam, transfer, progress)
+    t = np.linspace(0.0, transfer.T, int(round(transfer.T / MODELICA_PLAN_STEP)) + 1)
+    s = plan.signals(t)
+    return CartSamples(t, s.f, s.f_dot, s.f_ddot)
 
 
 def cmd_export_modelica(args, progress) -> int:
@@ -251,10 +274,13 @@ def cmd_export_modelica(args, progress) -> int:
     out = writable_path(args.out, "OUT")
     n = mesh(args)
     beam = _beam(args)
+    plan = _modelica_plan(args, progress)
     progress(f"Modelica package ({n} intervals)")
-    path = export_modelica(out, beam, n_intervals=n)
+    path = export_modelica(out, beam, n_intervals=n, plan=plan)
     progress.close()
-    print(f"wrote {path} (package FlatBeam: Plant, Examples.RestToRest)")
+    planned = "PlannedMove, " if plan is not None else ""
+    print(f"wrote {path} (package FlatBeam: Plant, Examples.RestToRest; package FlatBeamMSL: Plant, "
+          f"Examples.{planned}RestToRest, ForceDrivenCart)")
     return 0
 
 
@@ -402,9 +428,10 @@ def build_parser() -> argparse.ArgumentParser:
     _source(q, problem=False, transfer=False)
     _mesh_option(q)
     q.add_argument("--fmi", type=int, choices=(2, 3), default=2, help="FMI version (default 2)")
-    q.add_argument("--model-exchange", choices=("physical", "modal"), default="physical",
-                   help="physical: the paper's plant (default); modal: the plant truncated to its lowest modes, "
-                        "whose Model Exchange integrators such as CVode run at their default settings (FMI 2)")
+    q.add_argument("--model-exchange", choices=("physical", "modal"), default=None,
+                   help="modal (the default for --fmi 2): the plant truncated to its lowest modes, whose Model "
+                        "Exchange integrators such as CVode run at their default settings; physical (the default "
+                        "for --fmi 3, Co-Simulation only): the paper's plant, all N + 1 coordinates")
     q.add_argument("--me-modes", type=int, default=None, metavar="M",
                    help="modes of the modal plant (default 8: tip error 2.5e-15 m on Problem 2, see the README)")
     _platform_options(q)
@@ -413,7 +440,7 @@ def build_parser() -> argparse.ArgumentParser:
     q = _sub(kinds, "modelica", "the finite-difference plant as a Modelica package (.mo)",
              ["flatbeam export modelica beam.mo", "flatbeam export modelica beam.mo --config beam.toml -n 60"])
     q.add_argument("out", metavar="OUT.mo", help="the Modelica file to write (its folder must exist)")
-    _source(q, problem=False, transfer=False)
+    _source(q, problem=False)  # the beam, and the transfer of FlatBeamMSL.Examples.PlannedMove
     _mesh_option(q)
     q.set_defaults(func=cmd_export_modelica)
 

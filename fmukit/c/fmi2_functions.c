@@ -9,7 +9,9 @@
  * FMI. The behavior of an FMU is undefined for such a calling sequence." So FMI 2 asks nothing of
  * the FMU after an error beyond accepting fmi2Reset, fmi2SetFMUstate and fmi2FreeInstance (and the
  * getters, for debugging), which it does; a refused argument leaves the instance as it was, and a
- * failing model function moves it to MODE_ERROR (fmu_core.h). */
+ * failing model function moves it to MODE_ERROR (fmu_core.h). A refused value is fmi2Error too (FMI 2.0
+ * keeps fmi2Discard for a model evaluation a smaller step may avoid and for missing status information).
+ * Value reference 0 (time) is not declared here, so it is unknown like any other undeclared one. */
 #include "fmi2Functions.h"
 #include "fmu_core.h"
 
@@ -38,11 +40,14 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
                               fmi2Boolean visible, fmi2Boolean loggingOn) {
     (void)fmuResourceLocation;
     (void)visible;
+    FmuInstance *inst;
     if (!functions) return NULL;
-    return fmu_instantiate("fmi2Instantiate", instanceName, fmuGUID,
+    inst = fmu_instantiate("fmi2Instantiate", instanceName, fmuGUID,
                            fmuType == fmi2ModelExchange ? FMU_MODEL_EXCHANGE : FMU_CO_SIMULATION,
                            loggingOn, log_fmi2, (void (*)(void))functions->logger,
                            functions->componentEnvironment);
+    if (inst) inst->time_undeclared = true;  /* FMI 2 descriptions leave time implicit (describe.py) */
+    return inst;
 }
 
 void fmi2FreeInstance(fmi2Component c) { fmu_free(INST); }
@@ -170,12 +175,13 @@ fmi2Status fmi2EnterEventMode(fmi2Component c) {
 }
 
 fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *eventInfo) {
-    FmuStatus s = fmu_update_discrete_states(INST, "fmi2NewDiscreteStates");
+    bool changed = false;
+    FmuStatus s = fmu_update_discrete_states(INST, "fmi2NewDiscreteStates", &changed);
     if (s == FMU_OK && eventInfo) {
         eventInfo->newDiscreteStatesNeeded = fmi2False;
         eventInfo->terminateSimulation = fmi2False;
         eventInfo->nominalsOfContinuousStatesChanged = fmi2False;
-        eventInfo->valuesOfContinuousStatesChanged = fmi2False;
+        eventInfo->valuesOfContinuousStatesChanged = changed ? fmi2True : fmi2False;
         eventInfo->nextEventTimeDefined = fmi2False;
         eventInfo->nextEventTime = 0.0;
     }
@@ -188,9 +194,10 @@ fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) {
 
 fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSetFMUStatePriorToCurrentPoint,
                                        fmi2Boolean *enterEventMode, fmi2Boolean *terminateSimulation) {
-    FmuStatus s = fmu_completed_integrator_step(INST, "fmi2CompletedIntegratorStep");
+    bool event = false;
+    FmuStatus s = fmu_completed_integrator_step(INST, "fmi2CompletedIntegratorStep", &event);
     (void)noSetFMUStatePriorToCurrentPoint;
-    if (s == FMU_OK && enterEventMode) *enterEventMode = fmi2False;
+    if (s == FMU_OK && enterEventMode) *enterEventMode = event ? fmi2True : fmi2False;
     if (s == FMU_OK && terminateSimulation) *terminateSimulation = fmi2False;
     return status2(s);
 }

@@ -24,6 +24,7 @@ import io
 import multiprocessing
 import os
 import pickle
+import signal
 import sys
 import threading
 import traceback
@@ -70,13 +71,16 @@ def _keep_freed_memory() -> None:
 def _child(inbox, conn, job, args) -> None:
     """Body of the forked child: run the job, send ("ok", value, printed) or ("error", exc, printed)."""
     _keep_freed_memory()
+    # the parent ends a child it leaves early with SIGTERM: exit through the finally blocks, so an
+    # atomic write in progress removes its hidden .part file
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     printed = io.StringIO()
 
     def receive():
         return inbox.recv()
 
     try:
-        with contextlib.redirect_stdout(printed):
+        with contextlib.redirect_stdout(printed), contextlib.redirect_stderr(printed):  # its progress too
             value = job(receive, *args)
         message = ("ok", value, printed.getvalue())
     except BaseException as exc:  # noqa: BLE001  (everything goes back to the parent)

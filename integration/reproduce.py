@@ -14,6 +14,7 @@ from __future__ import annotations
 import copy
 import json
 import os
+import sys
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -49,11 +50,16 @@ FE_LABEL = f"Python FE plant ({FE_ELEMENTS} el.)"
 @contextmanager
 def step(label: str):
     """Print a step as it starts and how long it took (wall, and this process's CPU time, which a
-    loaded machine does not inflate), so a long run shows progress."""
-    print(f"  {label} ...", end="", flush=True)
+    loaded machine does not inflate), so a long run shows progress; on stderr, as all progress is
+    (stdout holds the results)."""
+    print(f"  {label} ...", end="", file=sys.stderr, flush=True)
     t0, c0 = time.perf_counter(), time.process_time()
-    yield
-    print(f" {time.perf_counter() - t0:.2f} s (CPU {time.process_time() - c0:.2f} s)", flush=True)
+    try:
+        yield
+    except BaseException:
+        print(file=sys.stderr, flush=True)  # end the step's line: an error is a line of its own
+        raise
+    print(f" {time.perf_counter() - t0:.2f} s (CPU {time.process_time() - c0:.2f} s)", file=sys.stderr, flush=True)
 
 
 def cases(config: str | None) -> list[tuple[str, Beam, Transfer]]:
@@ -86,7 +92,7 @@ def printed_sign_plan(plan: MotionPlan, gf: GeneratingFunctions) -> MotionPlan:
 
 def run(out: str | Path = "out", config: str | None = None, n_intervals: int = 150,
         extra_figures: list[tuple[str | Path, str]] | None = None, compare: bool = True,
-        background: bool | None = None) -> dict:
+        background: bool | None = None, shown: str | Path | None = None) -> dict:
     """Run every case, write figures, summary.json, figures.json and report.html into ``out``.
 
     compare: for the paper's problems, also compare with what a user would otherwise pick
@@ -98,6 +104,8 @@ def run(out: str | Path = "out", config: str | None = None, n_intervals: int = 1
     background: draw the figures and run the comparison in a second process while this one builds,
     co-simulates and simulates (integration/background.py; the same files, numbers and output as the
     serial path). None: $FLATBEAM_REPRODUCE_BACKGROUND ("0" for the serial path), default on.
+
+    shown: the folder the messages name, when ``out`` is a staging folder that becomes it (the CLI).
     """
     if background is None:
         background = background_setting()
@@ -164,9 +172,9 @@ def run(out: str | Path = "out", config: str | None = None, n_intervals: int = 1
                 figs, drawn = figure_work.result(echo=False)
                 extra = comparison_work.result(echo=False) if compare else []
             for work in (figure_work, comparison_work):
-                if work.pid is not None:
-                    print(f"  in process {work.pid}, alongside the above:")
-                    print(work.printed, end="", flush=True)
+                if work.pid is not None and work.printed:  # the other processes' steps: progress too
+                    print(f"  in process {work.pid}, alongside the above:", file=sys.stderr)
+                    print(work.printed, end="", file=sys.stderr, flush=True)
         else:
             figs, drawn = figure_work.result()
             extra = comparison_work.result() if compare else []
@@ -180,8 +188,9 @@ def run(out: str | Path = "out", config: str | None = None, n_intervals: int = 1
                           plans={name: r.plan for name, r in runs.items()}, summary=summary, figures=figs,
                           n_intervals=n_intervals, fe_elements=FE_ELEMENTS, after=AFTER)
     print_summary(summary)
-    print(f"\nwrote {out}/: {', '.join(f.file for f in figs)}, summary.json, FMUs, SSP")
-    print(f"report: {report.resolve()}")
+    shown = Path(shown) if shown is not None else out
+    print(f"\nwrote {shown}/: {', '.join(f.file for f in figs)}, summary.json, FMUs, SSP")
+    print(f"report: {(shown / report.name).resolve()}")
     return summary
 
 

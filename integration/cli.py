@@ -334,7 +334,7 @@ def cmd_reproduce(args, progress) -> int:
     progress.close()  # reproduce prints its own steps
     # staged: a run that fails (or Ctrl-C) leaves the files of an earlier run in --out as they were
     with staged_folder(out, "--out") as part:
-        run(part, args.config, compare=not args.no_compare, shown=out)
+        run(part, args.config, compare=not args.no_compare, shown=out, platforms=args.platforms)
     return 0
 
 
@@ -472,6 +472,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="output folder, created if missing; its parent must exist (default ./out)")
     p.add_argument("--no-compare", action="store_true",
                    help="skip the comparison with Ruckig and input shapers (about 20 s; needs flatbeam[compare])")
+    p.add_argument("--platforms", default="host", metavar="LIST",
+                   help="binaries of the FMUs it builds and runs: host (default: this machine), all, or a comma list "
+                        "as for export (every platform costs a first run minutes of compiling)")
     p.set_defaults(func=cmd_reproduce)
 
     from flatbeam.integration.sweep import add_parser as add_sweep_parser  # flatbeam sweep (issue 14)

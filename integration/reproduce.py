@@ -49,17 +49,29 @@ FE_LABEL = f"Python FE plant ({FE_ELEMENTS} el.)"
 
 @contextmanager
 def step(label: str):
-    """Print a step as it starts and how long it took (wall, and this process's CPU time, which a
-    loaded machine does not inflate), so a long run shows progress; on stderr, as all progress is
-    (stdout holds the results)."""
+    """Print a step as it starts and how long it took (wall, and the CPU time of this process and of the
+    child processes it waited for, the compilers among them, which a loaded machine does not inflate), so a
+    long run shows progress; on stderr, as all progress is (stdout holds the results)."""
     print(f"  {label} ...", end="", file=sys.stderr, flush=True)
-    t0, c0 = time.perf_counter(), time.process_time()
+    t0, c0, k0 = time.perf_counter(), time.process_time(), _children_cpu()
     try:
         yield
     except BaseException:
         print(file=sys.stderr, flush=True)  # end the step's line: an error is a line of its own
         raise
-    print(f" {time.perf_counter() - t0:.2f} s (CPU {time.process_time() - c0:.2f} s)", file=sys.stderr, flush=True)
+    children = _children_cpu() - k0
+    cpu = f"CPU {time.process_time() - c0:.2f} s"
+    if children >= 0.005:
+        cpu += f" + {children:.2f} s in child processes"
+    print(f" {time.perf_counter() - t0:.2f} s ({cpu})", file=sys.stderr, flush=True)
+
+
+def _children_cpu() -> float:
+    """User and system CPU of the terminated child processes waited for (compilers, tools)."""
+    import resource
+
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
 
 
 def cases(config: str | None) -> list[tuple[str, Beam, Transfer]]:
@@ -92,8 +104,11 @@ def printed_sign_plan(plan: MotionPlan, gf: GeneratingFunctions) -> MotionPlan:
 
 def run(out: str | Path = "out", config: str | None = None, n_intervals: int = 150,
         extra_figures: list[tuple[str | Path, str]] | None = None, compare: bool = True,
-        background: bool | None = None, shown: str | Path | None = None) -> dict:
+        background: bool | None = None, shown: str | Path | None = None, platforms: str = "host") -> dict:
     """Run every case, write figures, summary.json, figures.json and report.html into ``out``.
+
+    platforms: the binaries of the FMUs it builds (see fmukit.build_fmu); "host" by default, the one
+    platform they are run on here (every desktop platform costs a first run minutes of compiling).
 
     compare: for the paper's problems, also compare with what a user would otherwise pick
     (Ruckig, Ruckig + ZVD) within the same drive limits (integration/comparison.py).
@@ -151,7 +166,7 @@ def run(out: str | Path = "out", config: str | None = None, n_intervals: int = 1
             slug = name.replace(" ", "")
             plan = plans[name]
             with step(f"{name}: build planner and plant FMUs ({n_intervals} intervals)"):
-                fmus = build_system(plan, out, n_intervals, name=slug)
+                fmus = build_system(plan, out, n_intervals, name=slug, platforms=platforms)
             with step(f"{name}: co-simulate with fmpy to T + {AFTER:g} s, 1 ms steps"):
                 cosim, m = run_system(plan, fmus, AFTER)
             export_ssp(plan, fmus, out / f"{slug}_system.ssp", AFTER)

@@ -17,7 +17,10 @@ needs_fork = pytest.mark.skipif(not fork_available(), reason="the background pat
 
 @pytest.mark.fmu
 @pytest.mark.slow
-def test_reproduce_with_a_config(tmp_path, capsys):
+def test_reproduce_with_a_config(tmp_path, capsys, monkeypatch):
+    import zipfile
+
+    monkeypatch.setenv("FLATBEAM_PLATFORMS", "all")  # the exports' default; reproduce builds for this machine
     cfg = tmp_path / "mine.toml"
     cfg.write_text("[beam]\nm = 0.2\n[transfer]\nT = 2.5\nstart = 0\nend = 0.3\n")
     out = tmp_path / "o"
@@ -36,6 +39,22 @@ def test_reproduce_with_a_config(tmp_path, capsys):
     assert printed.strip().splitlines()[-1].endswith("report.html")
     assert "in process" in progress and "figure 4 (the co-simulations)" in progress  # drawn in the second process
     assert " ... " not in printed
+    names = zipfile.ZipFile(out / "mine_planner.fmu").namelist()
+    binaries = {n.split("/")[1] for n in names if n.startswith("binaries/")}
+    assert binaries == {"linux64"}
+
+
+def test_a_stage_line_counts_the_cpu_of_its_child_processes(capsys):
+    import subprocess
+    import sys
+
+    from flatbeam.integration.reproduce import step
+
+    with step("a compiler's work"):
+        subprocess.run([sys.executable, "-c", "sum(i * i for i in range(3_000_000))"], check=True)
+    line = capsys.readouterr().err
+    children = float(line.split(" + ")[1].split(" s in child processes")[0])
+    assert children > 0.05, line  # the child's CPU; this process only waited for it
 
 
 @pytest.mark.parametrize("variable, value", [("FLATBEAM_REPRODUCE_BACKGROUND", "maybe"),

@@ -19,11 +19,30 @@ EXIT_INTERRUPTED = 130
 
 
 class FlatbeamError(Exception):
-    """Root of flatbeam's errors: the message is one line for the user."""
+    """Root of flatbeam's errors: the message is one line for the user.
+
+    A caller catches this one class to tell flatbeam's refusals from bugs: the command line shows the
+    message and exits 2 (anything else escaping is an internal error, exit 1).
+
+    Parameters
+    ----------
+    message : str
+        One line, ``name = value: rule`` where an input is at fault.
+    """
 
 
 class InputError(FlatbeamError, ValueError):
-    """An argument is out of its allowed range (names the parameter, the value and the rule)."""
+    """An argument is out of its allowed range (names the parameter, the value and the rule).
+
+    Also a ``ValueError``, so ``except ValueError`` in user code keeps working. Raised before any
+    work starts and before anything is written.
+
+    Parameters
+    ----------
+    message : str
+        One line naming the parameter, its value and the rule it breaks, e.g.
+        ``beam.L = '1e400': must be in [0.001, 100] m``.
+    """
 
 
 class BeamError(InputError):

@@ -9,6 +9,7 @@ so the README's reference text moved here unchanged and its links between pages 
 """
 from __future__ import annotations
 
+import inspect
 import os
 import sys
 from pathlib import Path
@@ -47,6 +48,27 @@ autodoc_typehints = "none"  # the signature shows names and defaults; the types 
 autodoc_member_order = "bysource"
 
 nitpicky = True
+
+
+def _plain_signature(app, what, name, obj, options, signature, return_annotation):
+    """Signatures with names and defaults only: the types are in the docstrings' Parameters sections
+    (a dataclass's string annotations would otherwise show, and fail -n, as unresolved classes)."""
+    try:
+        sig = inspect.signature(obj)
+    except (TypeError, ValueError):
+        return None
+    params = [p.replace(annotation=inspect.Parameter.empty) for p in sig.parameters.values()]
+    text = str(sig.replace(parameters=params, return_annotation=inspect.Signature.empty))
+    return text.replace("=<factory>", "=..."), ""  # a dataclass field's default_factory
+
+
+# flatbeam.Robust (fmu_planner/robust.py, being changed elsewhere: see docs/api_notes.md) is a dataclass
+# whose string annotations autodoc still shows; until it has its docstring, its one annotation is let be
+nitpick_ignore = [("py:class", "'dict[str"), ("py:class", "float]'")]
+
+
+def setup(app):
+    app.connect("autodoc-process-signature", _plain_signature)
 
 html_theme = "alabaster"
 html_static_path: list[str] = []

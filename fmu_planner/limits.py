@@ -48,7 +48,35 @@ def _positive(name: str, value) -> float:
 
 @dataclass
 class Limits:
-    """Absolute limits (None: not limited). position is [min, max] of the cart position f."""
+    """Absolute limits of a plan's drive and beam quantities (None: not limited).
+
+    The fields are the keys of a config's ``[limits]`` table (and ``cart_mass`` its ``[cart] mass``);
+    ``Limits.from_mapping(table, cart)`` reads them. :func:`flatbeam.check` compares a plan's
+    continuous peaks with them, :func:`flatbeam.fastest` searches the shortest plan within them.
+
+    Parameters
+    ----------
+    position : (float, float), optional
+        [min, max] of the cart position f in m.
+    velocity, acceleration, jerk : float, optional
+        Bounds on ``|f'|`` (m/s), ``|f''|`` (m/s²) and ``|f^(3)|`` (m/s³).
+    clamp_moment : float, optional
+        Bound on ``|EI(L) w_xx(L, t)|`` in N m, the bending moment at the clamp.
+    clamp_shear : float, optional
+        Bound on ``|(EI w_xx)_x(L, t)|`` in N, the shear force at the clamp.
+    tip_deflection : float, optional
+        Bound on ``|w(0, t) - f(t)|`` in m, the tip relative to the cart.
+    force : float, optional
+        Bound on the drive force ``|M_cart f'' - clamp_shear|`` in N; needs ``cart_mass``.
+    cart_mass : float, optional
+        The cart's mass M_cart in kg (only for a ``force`` limit).
+
+    Raises
+    ------
+    flatbeam.InputError
+        A bound that is not a finite number > 0, a position range that is not [min, max] with
+        min < max, or a force limit without a cart mass.
+    """
 
     position: tuple[float, float] | None = None
     velocity: float | None = None
@@ -325,7 +353,30 @@ class Feasibility:
 
 
 def check(plan, limits: Limits, samples: int = 4001, joint: bool = True) -> Feasibility:
-    """Peaks of every limited quantity of the plan against the limits (``joint``: see :func:`peaks_of`)."""
+    """The continuous peak of every limited quantity of the plan against its limit.
+
+    Each quantity is a series in the flat output's derivatives, sampled on ``samples`` points and
+    every local extremum refined with the root of its time derivative: the peak over the continuous
+    interval [0, T], not of a grid.
+
+    Parameters
+    ----------
+    plan : flatbeam.MotionPlan
+        The plan (or a shaped or robust plan of ``flatbeam.fmu_planner``).
+    limits : flatbeam.Limits
+        The limits; quantities without a limit are not evaluated.
+    samples : int
+        Grid points on [0, T] before the refinement.
+    joint : bool
+        Sample and refine all quantities together from one flat-output evaluation per step (True),
+        or each on its own (the reference, ``peaks_of(..., joint=False)``).
+
+    Returns
+    -------
+    flatbeam.fmu_planner.limits.Feasibility
+        One row per limit (peak, its time, the limit, the margin, ok); ``.ok`` is True when every
+        limit holds, ``.violated`` names the others.
+    """
     names = [name for name, _ in limits.items()]
     qs = quantities(plan, names, limits.cart_mass)
     found = peaks_of(plan, qs, samples, joint)

@@ -42,7 +42,30 @@ class Transfer:
     The defaults are the paper's Problem 2 (T = 3, s = 1.5, N = 20, rest at 0.4 m -> rest at 0):
     one rule for every missing value, in Python, in a config file and on the command line. Immutable
     (``dataclasses.replace(transfer, T=2)`` makes a checked copy): a field changed after the checks
-    would be planned with neither the check nor the flat outputs derived from it."""
+    would be planned with neither the check nor the flat outputs derived from it.
+
+    Parameters
+    ----------
+    T : float
+        Duration of the move in s (> 0).
+    s : float
+        Gevrey order of the step, 1 < s < 2: nearer 1 is a sharper step with faster growing
+        derivatives (more terms, larger cart excursions), nearer 2 a smoother one.
+    N : int or "auto"
+        Number of series terms beyond the first (0..200), or ``"auto"``: the smallest N whose omitted
+        terms are below ``tol`` for every delivered signal (:func:`flatbeam.make_plan`).
+    start, end : float, str or flat-output source
+        The flat output before and after the move: a number is rest at that cart position (m); a
+        string is an exponential polynomial in ``t`` such as ``"1 + 10*t**2*exp(-2*t)"`` (a start in
+        motion, the paper's Problem 1).
+    tol : float
+        Relative tolerance of ``N = "auto"``, in (0, 1).
+
+    Raises
+    ------
+    flatbeam.InputError
+        A value out of its range (a ``PlanError``, naming the field).
+    """
 
     T: float = 3.0
     s: float = 1.5
@@ -104,19 +127,54 @@ PROBLEMS = {
 
 
 def problem(number: int) -> tuple[Beam, Transfer]:
-    """The paper's Problem 1 or 2 (Section 5): the experiment's beam, T = 3, s = 1.5, N = 20."""
+    """The paper's Problem 1 or 2 (Section 5): the experiment's beam, T = 3, s = 1.5, N = 20.
+
+    Problem 1 starts in motion (the flat output ``1 + 10 t² exp(-2t)``) and ends at rest at 0;
+    Problem 2 is the rest-to-rest move 0.4 m -> 0 (the defaults of :class:`flatbeam.Transfer`).
+
+    Parameters
+    ----------
+    number : int
+        1 or 2.
+
+    Returns
+    -------
+    beam : flatbeam.Beam
+        The experiment's beam (``Beam.experiment()``).
+    transfer : flatbeam.Transfer
+        The problem's transfer.
+    """
     if number not in PROBLEMS:
         raise PlanError(f"problem = {number!r}: must be 1 or 2")
     return Beam.experiment(), Transfer(**PROBLEMS[number])
 
 
 def load_config(path: str | Path) -> tuple[Beam, Transfer]:
-    """[beam] and [transfer] tables of a TOML file.
+    """The beam and the transfer of a config file's ``[beam]`` and ``[transfer]`` tables.
 
     The defaults rule: every missing table or key takes the value of the paper's Problem 2 (the
     experiment's beam; T = 3, s = 1.5, N = 20, start = 0.4, end = 0, tol = 1e-12), so ``--problem 2``
     and a config holding the same values (or nothing) give the same plan. N = "auto" is used only
-    when asked for. The file's shape is checked (symbolic.beam.load_toml)."""
+    when asked for. The file's shape is checked first (``flatbeam.symbolic.beam.load_toml``: a
+    regular UTF-8 file of at most 1 MiB, known tables and keys only), then every value's range.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The TOML file. Tables read elsewhere (``[limits]``, ``[cart]``, ``[robust]``) may be present.
+
+    Returns
+    -------
+    beam : flatbeam.Beam
+        From ``[beam]``.
+    transfer : flatbeam.Transfer
+        From ``[transfer]``.
+
+    Raises
+    ------
+    flatbeam.InputError
+        The file is unreadable or malformed, or a value is out of range (one line naming it).
+    """
     data = load_toml(path)
     beam = Beam.from_mapping(data.get("beam", {}))
     return beam, Transfer.from_mapping(data.get("transfer", {}))
@@ -135,7 +193,28 @@ class Signals:
 
 
 class MotionPlan:
-    """A planned transfer: f and its derivatives, the tip, and the beam state at any (x, t)."""
+    """A planned transfer: f and its derivatives, the tip, and the beam state at any (x, t).
+
+    Made by :func:`flatbeam.make_plan`, which checks the truncation; construct it directly only with
+    coefficients and a truncation checked the same way. ``signals(t)`` gives f, f', f'', the tip and
+    the tip slope on a time grid; ``profile(x, t)`` the deflection w(x, t) and its derivatives;
+    ``start_state(x)`` and ``end_state(x)`` the beam's state at t = 0 and t = T.
+
+    Parameters
+    ----------
+    beam : flatbeam.Beam
+        The beam the plan is made for.
+    transfer : flatbeam.Transfer
+        The move.
+    coefficients : flatbeam.symbolic.generating.SeriesCoefficients
+        The series coefficients of f, the tip and the tip slope (:func:`flatbeam.series_coefficients`).
+    N : int
+        The number of series terms used beyond the first.
+    truncation : float
+        The omitted terms' estimated size relative to the largest value, worst delivered signal.
+    term_sizes : numpy.ndarray
+        max_t ``|c_l p^(2l)(t)|`` for l = 0, 1, ...: how fast the series of f converges.
+    """
 
     def __init__(self, beam: Beam, transfer: Transfer, coefficients: SeriesCoefficients, N: int,
                  truncation: float, term_sizes: np.ndarray):
@@ -254,13 +333,37 @@ def _remainders(c_scaled: np.ndarray, P: np.ndarray, order: int, T: float) -> tu
 
 def make_plan(beam: Beam, transfer: Transfer, gf: GeneratingFunctions | None = None,
               n_max: int = AUTO_N_MAX) -> MotionPlan:
-    """Plan the transfer.
+    """Plan the transfer: f(t) = sum_l c_l p^(2l)(t) for the beam's series coefficients c_l.
 
-    N = "auto" picks the smallest N whose omitted terms are below transfer.tol of the signal's
-    largest value for EVERY delivered signal (:data:`DELIVERED`: f to f^(5), tip and tip slope to
-    their 3rd derivatives), and raises PlanError if that takes more than ``n_max`` terms. A fixed N
-    is checked with the terms of ``gf`` beyond N (up to two) or a geometric tail (the series must
-    have converged to 1e-3)."""
+    N = "auto" picks the smallest N whose omitted terms are below ``transfer.tol`` of the signal's
+    largest value for every delivered signal (``DELIVERED``: f to f^(5), tip and tip slope to their
+    3rd derivatives: what the planner FMU outputs), and refuses if that takes more than ``n_max``
+    terms. A fixed N is checked with the terms of ``gf`` beyond N (up to two) or a geometric tail: a
+    series that has not converged to 1e-3 is an error, never a silently wrong plan.
+
+    Parameters
+    ----------
+    beam : flatbeam.Beam
+        The beam to move.
+    transfer : flatbeam.Transfer
+        The move: T, s, N, start and end.
+    gf : flatbeam.symbolic.generating.GeneratingFunctions, optional
+        Generating functions of ``beam`` computed before (:func:`flatbeam.generating_functions`); by
+        default they are computed here (and remembered per process for a beam given by expressions).
+    n_max : int
+        The largest N that ``N = "auto"`` may choose.
+
+    Returns
+    -------
+    flatbeam.MotionPlan
+        The plan, with its N and the estimated truncation.
+
+    Raises
+    ------
+    flatbeam.InputError
+        The series does not converge or overflows for this T and s (a ``PlanError``: choose a longer
+        T or a larger s).
+    """
     N_req = transfer.N
     if N_req == "auto":
         N_top = n_max

@@ -160,11 +160,42 @@ def cosimulate(planner: str | Path, plant: str | Path, t_end: float, step: float
                connections: dict[str, str], record: dict[str, list[str]],
                planner_parameters: dict | None = None, plant_parameters: dict | None = None,
                derivative_orders: int = 3) -> CosimResult:
-    """Run planner -> plant from 0 to t_end with a fixed communication step.
+    """Co-simulate a planner FMU driving a plant FMU (FMI 2 Co-Simulation, in FMPy) from 0 to t_end.
 
-    connections: planner output name -> plant input name.
-    record: {"planner": [...], "plant": [...]} output names to record (prefixed "planner."/"plant.").
-    derivative_orders: pass up to this many time derivatives of each connected signal.
+    A fixed communication step; at each step the planner's outputs (and, where the plant can
+    interpolate its inputs, their time derivatives) are set on the plant's inputs before both step.
+
+    Parameters
+    ----------
+    planner, plant : str or pathlib.Path
+        The two FMU files (from :func:`flatbeam.export_planner_fmu` and
+        :func:`flatbeam.export_plant_fmu`, or any FMI 2 Co-Simulation FMUs with such variables).
+    t_end : float
+        End time in s; a whole number of steps.
+    step : float
+        The communication step in s.
+    connections : dict of str to str
+        Planner output name -> plant input name, e.g. ``{"f": "f", "f_dot": "f_dot", "f_ddot": "f_ddot"}``.
+    record : dict of str to list of str
+        ``{"planner": [...], "plant": [...]}``: the output names to record; the result names them
+        ``"planner.<name>"`` and ``"plant.<name>"``.
+    planner_parameters, plant_parameters : dict, optional
+        Values set in initialization mode (e.g. the plant's start state, or the planner's T).
+    derivative_orders : int
+        Pass up to this many time derivatives of each connected signal (at most what the planner
+        declares).
+
+    Returns
+    -------
+    flatbeam.integration.cosim.CosimResult
+        ``.t`` the communication grid and ``result["plant.tip"]`` etc. the recorded signals, with
+        ``.units``.
+
+    Raises
+    ------
+    flatbeam.FlatbeamError
+        A bad time or step (``CosimError``), or an FMU that refused a call or returned a non-finite
+        value.
     """
     if not (np.isfinite(t_end) and t_end > 0):
         raise CosimError(f"t_end = {t_end!r}: must be a finite number > 0 (s)")

@@ -185,12 +185,38 @@ def export_system(out_path: str | os.PathLike, planner: str | os.PathLike, plant
                   plant_parameters: dict | None = None, t_end: float = 5.0,
                   outputs: dict[str, list[str]] | None = None, interface: str = "cs",
                   tolerance: float | None = None) -> Path:
-    """Write the .ssp archive (written to a temporary file first: nothing half-written).
+    """Write the coupled system planner -> plant as an SSP archive (System Structure and Parameterization).
 
-    ``interface``: "cs" (the default) or "me", see system_structure; "me" needs FMUs that offer FMI 2 Model
-    Exchange. ``tolerance`` (interface "me" only): the relative tolerance of OMSimulator's CVode; None takes the
-    smallest DefaultExperiment tolerance the FMUs declare (OMSimulator reads an FMU's own only when it runs that
-    FMU alone), else OMSimulator's default 1e-4."""
+    FMPy's SSP master, libcosim and OMSimulator run it. Written to a temporary file first: nothing is
+    ever half-written.
+
+    Parameters
+    ----------
+    out_path : str or os.PathLike
+        The ``.ssp`` to write.
+    planner, plant : str or os.PathLike
+        The two FMI 2 FMUs (different file names); they are copied into the archive.
+    connections : dict of str to str
+        Planner output name -> plant input name.
+    planner_parameters, plant_parameters : dict, optional
+        Parameter values bound in the archive (e.g. the plant's start state).
+    t_end : float
+        The default experiment's stop time in s.
+    outputs : dict of str to list of str, optional
+        ``{"planner": [...], "plant": [...]}``: signals exposed as the system's outputs.
+    interface : str
+        ``"cs"`` (Co-Simulation, the default) or ``"me"``: both FMUs as Model Exchange in a strongly
+        coupled subsystem with OMSimulator's CVode settings; needs FMUs that offer FMI 2 Model Exchange.
+    tolerance : float, optional
+        Interface ``"me"`` only: the relative tolerance of OMSimulator's CVode; None takes the smallest
+        DefaultExperiment tolerance the FMUs declare (OMSimulator reads an FMU's own only when it runs
+        that FMU alone), else OMSimulator's default 1e-4.
+
+    Returns
+    -------
+    pathlib.Path
+        The archive's path.
+    """
     planner, plant, out = Path(planner), Path(plant), Path(out_path)
     if planner.name == plant.name:
         raise InputError(f"planner and plant FMUs must have different file names, both are {planner.name!r}")

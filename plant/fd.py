@@ -54,7 +54,22 @@ from .model import BeamModel, LinearOutput
 
 
 class FiniteDifferenceBeam(BeamModel):
-    """The finite-difference model on ``n_intervals`` equal intervals (default: the paper's h = 1/300 for L = 0.5)."""
+    """The finite-difference model of the beam: the paper's validation model, and the plant FMU's.
+
+    Node displacements and the tip slope on equal intervals, second-order accurate, with a diagonal
+    mass matrix and the stiffness in factored form (curvatures), which keeps the low frequencies and
+    the strain energy accurate (the module docstring gives the scheme). It satisfies the
+    ``flatbeam.plant.model.BeamModel`` contract: ``M``, ``K``, the input vectors, the outputs
+    (tip, tip slope, clamp moment and shear, energy) and ``modes``.
+
+    Parameters
+    ----------
+    beam : flatbeam.Beam
+        The beam; ρ and EI are sampled at the nodes.
+    n_intervals : int
+        Number of equal intervals, at least 4 (the command line allows up to 2000); the default 150 is
+        the paper's h = 1/300 for L = 0.5.
+    """
 
     def __init__(self, beam, n_intervals: int = 150):
         super().__init__(beam, n_intervals)

@@ -52,7 +52,20 @@ def _shape(xi: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 class HermiteBeam(BeamModel):
-    """The Hermite finite-element model with one element per interval."""
+    """The Hermite finite-element model of the beam, one cubic element per interval.
+
+    ρ and EI enter through Gauss quadrature on each element, so the model converges much faster than
+    the finite differences (a flat plan's residual is ~1e-10 m at 50-80 elements against ~1e-6 m for
+    the FD model at 150 intervals): the reference plant of the comparisons and sweeps. It satisfies
+    the same ``flatbeam.plant.model.BeamModel`` contract as :class:`flatbeam.FiniteDifferenceBeam`.
+
+    Parameters
+    ----------
+    beam : flatbeam.Beam
+        The beam.
+    n_intervals : int
+        Number of equal elements, at least 4 (the command line allows up to 2000).
+    """
 
     def __init__(self, beam, n_intervals: int = 150):
         super().__init__(beam, n_intervals)

@@ -365,20 +365,30 @@ def export_modelica(out_path, beam, n_intervals: int = 150, **options) -> Path:
 
     Parameters
     ----------
-    out_path:    the ``.mo`` file; it holds two packages, ``<package>`` (self-contained, signal inputs)
-                 and ``<package>MSL`` (a translational flange, for the MSL 4.1.0).
-    beam:        a :class:`symbolic.beam.Beam` (L, m, J, rho_at, EI_at).
-    n_intervals: the mesh, as in :class:`plant.fd.FiniteDifferenceBeam` (>= 4).
-    options:     ``package`` (the package name, default "FlatBeam"), ``f0`` (default of the signal
-                 plant's initial cart position), the smoothstep examples' move: ``move_from``,
-                 ``move_to``, ``move_time`` (s) and ``stop_time`` (s), and ``plan``: a
-                 :class:`plant.simulate.CartSamples` of the planned move starting at t = 0 (the
-                 planner's f, f', f'' on a uniform grid, starting from rest), written as
-                 ``<package>MSL.Examples.PlannedMove``.
+    out_path : str or os.PathLike
+        The ``.mo`` file; it holds two packages, ``<package>`` (self-contained, signal inputs) and
+        ``<package>MSL`` (a translational flange, for the MSL 4.1.0).
+    beam : flatbeam.Beam
+        The beam (L, m, J, and ρ, EI at the nodes).
+    n_intervals : int
+        The mesh, as in :class:`flatbeam.FiniteDifferenceBeam` (>= 4).
+    **options
+        ``package`` (the package name, default "FlatBeam"), ``f0`` (default of the signal plant's
+        initial cart position), the smoothstep examples' move: ``move_from``, ``move_to``,
+        ``move_time`` (s) and ``stop_time`` (s), and ``plan``: a
+        ``flatbeam.plant.simulate.CartSamples`` of the planned move starting at t = 0 (the planner's
+        f, f', f'' on a uniform grid, starting from rest), written as
+        ``<package>MSL.Examples.PlannedMove``.
+
+    Returns
+    -------
+    pathlib.Path
+        The file's path.
 
     Raises
     ------
-    InputError (a ValueError) naming the offending argument; nothing is written then.
+    flatbeam.InputError
+        Naming the offending argument; nothing is written then.
     """
     text = modelica_text(beam, n_intervals, **options)
     return atomic_write(out_path, text.encode("utf-8"))

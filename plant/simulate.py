@@ -236,21 +236,41 @@ def modal_damping(damping) -> float:
 def simulate(model: BeamModel, cart: CartSamples | Callable, t_end: float, dt: float, *,
              w0=None, w0_t=None, nodes: bool = False, modes: int | None = None,
              damping: float = 0.0) -> SimulationResult:
-    """Simulate the beam model from t = 0 to t_end.
+    """Simulate the beam model driven by the cart from t = 0 to t_end: the Python reference plant.
 
-    cart:  a CartSamples, or a callable t -> (f, f_t, f_tt) on arrays of times.
-    dt:    the largest step; the grid has ceil(t_end/dt) equal steps.
-    w0, w0_t: the initial displacement and velocity, each a callable of x or an
-           array of the n_intervals + 1 node values; None means the beam at
-           rest at the cart's initial position.
-    nodes: also return the node displacements w (len(t), n_intervals + 1).
-    modes: None for every mode of the model (the paper's plant); an integer m for the truncated
-           modal plant of the plant FMU's modal Model Exchange: the lowest m modes are integrated
-           and the others enter quasi-statically (mode-acceleration method: eta_k = gamma_k f''/omega_k^2
-           in the outputs and their strain energy in the energy), so the outputs keep the static
-           response of the whole model. The start state is projected onto the kept modes.
-    damping: modal damping ratio zeta in [0, 1], the same for every mode
-           (eta_k'' + 2 zeta omega_k eta_k' + omega_k^2 eta_k = gamma_k f''); 0: undamped.
+    The modes are propagated exactly for the cart's motion between grid points (the same modal steps
+    as the plant FMU's Co-Simulation), so the only error is the model's own discretisation.
+
+    Parameters
+    ----------
+    model : flatbeam.FiniteDifferenceBeam or flatbeam.HermiteBeam
+        The semi-discrete beam.
+    cart : flatbeam.plant.simulate.CartSamples or callable
+        The cart's motion: samples of f, f', f'' (quintic Hermite in between), or a callable
+        t -> (f, f_t, f_tt) on arrays of times.
+    t_end : float
+        End time in s (> 0).
+    dt : float
+        The largest step in s; the grid has ceil(t_end/dt) equal steps.
+    w0, w0_t : callable or numpy.ndarray, optional
+        The initial displacement and velocity, each a callable of x or an array of the
+        n_intervals + 1 node values; None is the beam at rest at the cart's initial position.
+    nodes : bool
+        Also return the node displacements w, shape (len(t), n_intervals + 1).
+    modes : int, optional
+        None for every mode of the model (the paper's plant); an integer m for the truncated modal
+        plant of the plant FMU's modal Model Exchange: the lowest m modes are integrated and the
+        others enter quasi-statically (mode-acceleration method), so the outputs keep the static
+        response of the whole model. The start state is projected onto the kept modes.
+    damping : float
+        Modal damping ratio zeta in [0, 1], the same for every mode
+        (eta_k'' + 2 zeta omega_k eta_k' + omega_k^2 eta_k = gamma_k f''); 0: undamped.
+
+    Returns
+    -------
+    flatbeam.plant.simulate.SimulationResult
+        Time series on the grid ``t`` in SI units: ``f``, ``f_t``, ``f_tt``, ``tip``, ``tip_slope``,
+        ``clamp_moment``, ``clamp_shear``, ``energy`` (and ``w`` with ``nodes=True``).
     """
     if not isinstance(model, BeamModel):
         raise InputError(f"model = {model!r}: must be a BeamModel (FiniteDifferenceBeam or HermiteBeam)")

@@ -130,7 +130,34 @@ class Profile:
 
 @dataclass(frozen=True, eq=False)
 class Beam:
-    """A validated non-uniform beam with a tip mass (m, J) at x = 0, clamped to the cart at x = L."""
+    """A validated non-uniform beam with a tip mass (m, J) at x = 0, clamped to the cart at x = L.
+
+    Every number is read exactly (``"0.11"`` is 11/100) and checked against its physical range before
+    any work (README, Config files); ρ and EI must be analytic, strictly positive and finite on
+    [0, L], which the generating functions assume. The defaults are the paper's experiment
+    (``Beam.experiment()``). Immutable: a beam is a value.
+
+    Parameters
+    ----------
+    L : str, int, float or sympy.Rational
+        Length in m, a rational number (a decimal or a fraction such as ``"1/3"``).
+    m : str, int, float or sympy number
+        Tip mass at x = 0 in kg.
+    J : str, int, float or sympy number
+        Tip rotary inertia at x = 0 in kg m².
+    rho : str, number, sympy expression or callable
+        Mass per length ρ(x) in kg/m: an expression in ``x`` (a string is parsed by the safe
+        expression language of ``flatbeam.symbolic.expressions``, never evaluated as Python), a
+        constant, or a callable of an array of x (then only the numeric routes apply).
+    EI : str, number, sympy expression or callable
+        Bending stiffness EI(x) in N m², given as ``rho`` is.
+
+    Raises
+    ------
+    flatbeam.InputError
+        A value out of range, a profile that is not positive or has a pole on [0, L], or an
+        expression the parser refuses.
+    """
 
     L: sp.Rational
     m: sp.Rational

@@ -148,18 +148,41 @@ def _memo_key(beam: Beam, N: int, digits: int, method: str, verify: bool):
 
 def generating_functions(beam: Beam, N: int = 20, digits: int = 30, method: str = "auto",
                          verify: bool = True, progress=None, cache: bool = True) -> GeneratingFunctions:
-    """g_k, h_k for k <= N with boundary values to ``digits`` significant digits.
+    """The generating functions g_k, h_k for k <= N, with boundary values to ``digits`` digits.
 
-    method: "auto" (the exact closed form if the beam admits it, else Taylor stepping),
-    "exact" (fails if no closed form exists), "taylor" (Taylor stepping only), "sympy"
-    (plain sympy.integrate for every k, an error if sympy does not finish).
-    The choice depends on the input only, never on time or load: the same input gives the
-    same method, digits and output on every machine.
-    verify: run the checks (see :data:`CHECKS`) and raise NumericalError if one fails.
-    progress: optional callable(str) told what is being computed (for long runs).
-    cache: the result is a pure function of the inputs, so a beam given by expressions is computed once
-    per process (the last MEMO_SIZE inputs) and later calls return the same object: treat it as read-only.
-    ``cache=False`` computes afresh (benchmarks, and tests that compare two computations).
+    The choice of route depends on the input only, never on time or load: the same input gives the
+    same method, digits and output on every machine (the docs' method page says how each route
+    works and how accurate it is).
+
+    Parameters
+    ----------
+    beam : flatbeam.Beam
+        The beam.
+    N : int
+        The highest k (0..200).
+    digits : int
+        Significant digits of the boundary values g_k(L), g_k'(L), h_k(L), h_k'(L); the work is done
+        with guard digits for the ~4^l cancellation in c_l.
+    method : str
+        ``"auto"`` (the exact closed form if the beam admits it, else Taylor stepping), ``"exact"``
+        (an error if no closed form exists), ``"taylor"`` (Taylor stepping only), ``"sympy"``
+        (plain ``sympy.integrate`` for every k, an error if sympy does not finish).
+    verify : bool
+        Run the checks (``CHECKS``: ODE residuals, agreement with the independent float64 route) and
+        raise ``NumericalError`` if one fails.
+    progress : callable, optional
+        Told what is being computed, one ``str`` at a time (for long runs).
+    cache : bool
+        The result is a pure function of the inputs, so a beam given by expressions is computed
+        once per process (the last ``MEMO_SIZE`` inputs) and later calls return the same object:
+        treat it as read-only. ``False`` computes afresh.
+
+    Returns
+    -------
+    flatbeam.symbolic.generating.GeneratingFunctions
+        Boundary values (mpmath), the method per k, float64 values anywhere on [0, L]
+        (``.taylor``), sympy expressions and LaTeX (``.expressions(k)``, ``.latex(k)``) where a
+        closed form exists, and the checks' measured values.
     """
     N = terms("N", N)
     digits = whole_number("digits", digits, 1, MAX_DIGITS)
@@ -328,8 +351,23 @@ class SeriesCoefficients:
 
 
 def series_coefficients(gf: GeneratingFunctions) -> SeriesCoefficients:
-    """c_l = sum_(j+k=l) g_k(L) h_j'(L) - h_k(L) g_j'(L) (the sign the paper prints as +), with the tip's
-    and the tip slope's series, summed at the working precision and rounded once."""
+    """The series coefficients c_l of the cart position, and those of the tip and the tip slope.
+
+    c_l = sum_(j+k=l) g_k(L) h_j'(L) - h_k(L) g_j'(L): the minus sign follows from the definitions
+    (the paper's Section 5 prints +, with which the plant does not come to rest). The sums cancel by
+    about 4^l, so they are formed at the working precision of ``gf`` and rounded once.
+
+    Parameters
+    ----------
+    gf : flatbeam.symbolic.generating.GeneratingFunctions
+        From :func:`flatbeam.generating_functions`.
+
+    Returns
+    -------
+    flatbeam.symbolic.generating.SeriesCoefficients
+        ``.input`` the c_l (f = sum_l c_l p^(2l)), ``.tip`` the h_l'(L) (w(0, t)), ``.tip_slope`` the
+        -g_l'(L) (w_x(0, t)), as mpmath numbers for l = 0..N.
+    """
     N = gf.N
     with mpmath.workdps(gf.working_dps):
         c = [mpmath.fsum(gf.g_L[k] * gf.dh_L[l - k] - gf.h_L[k] * gf.dg_L[l - k] for k in range(l + 1))

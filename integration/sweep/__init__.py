@@ -13,12 +13,48 @@ from .study import StudyError, load_study, parse_study
 __all__ = ["StudyError", "add_parser", "cmd_sweep", "load_study", "parse_study", "run_study"]
 
 
-def run_study(*args, **kwargs):
-    """Run a study's cases on dask (see :func:`flatbeam.integration.sweep.engine.run_study`); imports dask
-    only when called."""
+def run_study(study, out=None, *, scheduler=None, workers=2, client=None, batch=None, progress=True,
+              on_batch=None, figures=True):
+    """Run every case of a parameter study not yet done in ``out``, and return all its rows.
+
+    Each case plans the transfer for its beam and simulates it on the study's plant(s); a failing case
+    is a row with its reason, never the end of the study. Finished batches are written at once, so
+    rerunning the same call skips what is done (an interrupted study loses at most the batches in
+    flight). Imports dask only when it is used (``workers > 0``, a scheduler or a client).
+
+    Parameters
+    ----------
+    study : flatbeam.integration.sweep.study.Study
+        From :func:`flatbeam.load_study`.
+    out : str or pathlib.Path, optional
+        The results folder (``parts/``, ``results.parquet``, ``results.csv``, figures); None keeps the
+        rows in memory only.
+    scheduler : str, optional
+        The address of an existing dask scheduler, e.g. ``"tcp://host:8786"``.
+    workers : int
+        Worker processes of a new ``LocalCluster``; 0 runs the cases in this process without dask
+        (the serial reference).
+    client : distributed.Client, optional
+        A dask client to use instead of a scheduler address or a new cluster.
+    batch : int, optional
+        Cases per batch (default: the study's, else guided sizes from the remaining cases).
+    progress : bool
+        Report cases done, failed, cases/s and ETA on stderr.
+    on_batch : callable, optional
+        Called as ``on_batch(done_batches, rows)`` after each batch is written (for tests).
+    figures : bool
+        Draw the study's figures into ``out``.
+
+    Returns
+    -------
+    flatbeam.integration.sweep.engine.SweepResult
+        ``.rows`` one dict per case and plant (swept values, peaks, ``residual``, ``status``, ...), in
+        case order; ``.computed``, ``.skipped``, ``.failed``, ``.files`` and timings.
+    """
     from .engine import run_study as run
 
-    return run(*args, **kwargs)
+    return run(study, out, scheduler=scheduler, workers=workers, client=client, batch=batch, progress=progress,
+               on_batch=on_batch, figures=figures)
 
 
 def _workers(text: str) -> int:

@@ -281,7 +281,27 @@ def parse_study(data: dict, source: str = "") -> Study:
 
 
 def load_study(path: str | Path) -> Study:
-    """The study of a TOML file: [beam], [transfer], [plant], [sweep] and the optional planning tables."""
+    """Read and check a parameter study: a TOML file of [beam], [transfer], [plant], [sweep] and the
+    optional [limits] and [cart] tables (docs: Parameter studies).
+
+    A study file is data, nothing in it is evaluated; every key, range and distribution is checked
+    here, before anything runs.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The study file.
+
+    Returns
+    -------
+    flatbeam.integration.sweep.study.Study
+        The checked study, for :func:`flatbeam.run_study`.
+
+    Raises
+    ------
+    flatbeam.InputError
+        A bad file, one line naming the key, the value and the rule (a ``StudyError``).
+    """
     return parse_study(load_toml(path, tables=STUDY_KEYS), str(path))  # a study also has a [plant] table
 
 

@@ -385,12 +385,41 @@ def build_plant_fmu(model: FiniteDifferenceBeam, out_path: str | os.PathLike, fm
 def export_plant_fmu(out_path: str | os.PathLike, beam: Beam, n_intervals: int = 150, fmi_version: int = 2, *,
                      dt: float = 1e-3, f0: float = 0.0, platforms=None, model_exchange: str | None = None,
                      me_modes: int | None = None) -> Path:
-    """Export the finite-difference beam as a plant FMU (FMI 2: CS + ME, FMI 3: CS); returns its path.
+    """Export the finite-difference beam as a self-contained C plant FMU (FMI 2: CS + ME, FMI 3: CS).
 
-    dt: start value of the internal sub-step (s); f0: start value of the cart position input (m);
-    platforms: None for every platform of the standard, "host" for this machine only (fmukit.platforms);
-    model_exchange: "physical" (the paper's plant) or "modal" (the truncated modal plant of me_modes modes,
-    default ME_MODES, with a damping parameter; FMI 2 only), see the module docstring.
+    The FMU carries L, m, J and ρ, EI at the nodes as parameters (one FMU serves every model error of
+    its mesh); its Co-Simulation step is exact for the cart's Taylor polynomial over the step. It is
+    compiled, validated with ``fmpy.validate_fmu`` and moved into place only when every step
+    succeeded.
+
+    Parameters
+    ----------
+    out_path : str or os.PathLike
+        The ``.fmu`` to write (its folder must exist).
+    beam : flatbeam.Beam
+        The beam.
+    n_intervals : int
+        The mesh of :class:`flatbeam.FiniteDifferenceBeam` (4..2000).
+    fmi_version : int
+        2 or 3.
+    dt : float
+        Start value of the internal sub-step in s.
+    f0 : float
+        Start value of the cart position input in m.
+    platforms : None, str or list of str
+        None for every desktop platform of the standard, ``"host"`` for this machine only, or a list
+        of platform names (``flatbeam.fmukit.platforms``).
+    model_exchange : str, optional
+        ``"physical"`` (the paper's plant: the FD coordinates, stiff) or ``"modal"`` (the truncated
+        modal plant of ``me_modes`` modes with a damping parameter, which ordinary ME integrators
+        run; FMI 2 only). None: ``"modal"`` for FMI 2, ``"physical"`` for FMI 3.
+    me_modes : int, optional
+        The modal plant's number of modes (default 8).
+
+    Returns
+    -------
+    pathlib.Path
+        The FMU's path.
     """
     if fmi_version not in (2, 3):
         raise InputError(f"fmi_version = {fmi_version!r}: must be 2 or 3")

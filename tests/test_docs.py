@@ -1,0 +1,104 @@
+"""Every public name has a numpydoc docstring that names its parameters; the docs' own files are in step.
+
+The docstrings are parsed here with a few lines of our own (no numpydoc needed to run the suite): a
+"Parameters" section is a line "Parameters" over a line of dashes, and its entries are the lines at
+the section's indentation of the form "name : type" (or "a, b : type", "**options").
+"""
+from __future__ import annotations
+
+import inspect
+import re
+from pathlib import Path
+
+import pytest
+
+import flatbeam
+
+ROOT = Path(__file__).resolve().parents[1]
+
+#: Names defined in modules other developers are changing while this was written
+#: (fmu_planner/fastest.py, shaped.py, robust.py, fmu/export.py). TODO for the lead, after merging:
+#: apply the docstrings of docs/api_notes.md to these and empty this set.
+PENDING = {"Robust", "fastest", "shaped_fastest", "export_planner_fmu"}
+
+SECTION = re.compile(r"^(?P<indent>[ ]*)(?P<title>[A-Z][A-Za-z ]+)\n(?P=indent)-{3,}[ ]*$", re.M)
+
+
+def sections(doc: str) -> dict[str, list[str]]:
+    """Section title -> its lines, from a docstring as ``inspect.getdoc`` gives it (dedented)."""
+    found = list(SECTION.finditer(doc))
+    out = {}
+    for i, match in enumerate(found):
+        end = found[i + 1].start() if i + 1 < len(found) else len(doc)
+        out[match["title"].strip()] = doc[match.end():end].strip("\n").splitlines()
+    return out
+
+
+def documented_parameters(lines: list[str]) -> set[str]:
+    names = set()
+    for line in lines:
+        if line and not line[0].isspace():
+            head = line.split(" : ")[0].strip()
+            names.update(n.strip() for n in head.split(","))
+    return names
+
+
+def required_parameters(obj) -> set[str]:
+    if isinstance(obj, type) and issubclass(obj, BaseException):
+        return {"message"}  # Exception(*args): the one argument flatbeam passes
+    names = set()
+    for p in inspect.signature(obj).parameters.values():
+        if p.kind is p.VAR_POSITIONAL:
+            names.add(f"*{p.name}")
+        elif p.kind is p.VAR_KEYWORD:
+            names.add(f"**{p.name}")
+        else:
+            names.add(p.name)
+    return names
+
+
+@pytest.mark.parametrize("name", sorted(set(flatbeam.__all__) - PENDING))
+def test_public_names_have_numpydoc_parameters_naming_every_parameter(name):
+    obj = getattr(flatbeam, name)
+    doc = inspect.getdoc(obj) or ""
+    found = sections(doc)
+    assert doc.split("\n")[0].strip(), f"{name}: no summary line"
+    assert "Parameters" in found, f"{name}: no Parameters section"
+    missing = required_parameters(obj) - documented_parameters(found["Parameters"])
+    assert not missing, f"{name}: Parameters does not name {sorted(missing)}"
+    if not inspect.isclass(obj):
+        assert "Returns" in found, f"{name}: no Returns section"
+
+
+def test_pending_names_are_public_and_have_intended_docstrings_written_down():
+    notes = (ROOT / "docs" / "api_notes.md").read_text()
+    for name in PENDING:
+        assert name in flatbeam.__all__, f"{name} is no longer public: drop it from PENDING"
+        assert f"## `{name}`" in notes, f"docs/api_notes.md has no intended docstring for {name}"
+
+
+def test_the_checker_reads_numpydoc_sections():
+    doc = "Summary.\n\nParameters\n----------\na, b : float\n    Text.\n**options\n    More.\n\nReturns\n-------\nx\n"
+    found = sections(doc)
+    assert set(found) == {"Parameters", "Returns"}
+    assert documented_parameters(found["Parameters"]) == {"a", "b", "**options"}
+
+
+def test_the_api_page_lists_every_public_name():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("api_page", ROOT / "docs" / "api_page.py")
+    api_page = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(api_page)
+    listed = [name for names in api_page.entries().values() for name, _ in names]
+    assert sorted(listed) == sorted(flatbeam.__all__)
+    text = api_page.text()
+    assert all(re.search(rf"^\.\. auto\w+:: {name}$", text, re.M) for name in flatbeam.__all__)
+
+
+def test_the_short_readme_keeps_the_quickstart_and_fits_in_200_lines():
+    short = (ROOT / "docs" / "README_short.md").read_text()
+    readme = (ROOT / "README.md").read_text()
+    quickstart = re.search(r"## Quickstart\n.*?```sh\n(.*?)```", readme, re.S)[1]
+    assert quickstart in short
+    assert len(short.splitlines()) <= 200

@@ -61,7 +61,10 @@ def text() -> str:
             obj = getattr(flatbeam, name)
             kind = "autoexception" if isinstance(obj, type) and issubclass(obj, BaseException) else (
                 "autoclass" if inspect.isclass(obj) else "autofunction")
-            out += [f".. {kind}:: {name}", ""]
+            out += [f".. {kind}:: {name}"]
+            if kind == "autoclass":
+                out += ["   :members:"]  # the public methods and properties that have a docstring
+            out += [""]
             out += [f"   Defined in ``{module}``.", ""]
     return "\n".join(out)
 

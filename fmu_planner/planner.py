@@ -245,6 +245,19 @@ class MotionPlan:
         return out
 
     def signals(self, t) -> Signals:
+        """The plan's outputs at the times ``t`` (s; clamped to [0, T], so the ends hold outside).
+
+        Parameters
+        ----------
+        t : float or array_like
+            Times in s.
+
+        Returns
+        -------
+        flatbeam.fmu_planner.planner.Signals
+            ``t``, the cart position ``f`` (m), ``f_dot``, ``f_ddot``, the tip ``tip`` = w(0, t) (m)
+            and ``tip_slope`` = w_x(0, t), as arrays.
+        """
         t = np.atleast_1d(np.asarray(t, dtype=float))
         P = self.flat_output(t, 2 * self.N + 2)
         T = self.T
@@ -274,9 +287,11 @@ class MotionPlan:
         return {"w": w, "w_t": w_t, "tip_velocity": tip_v, "tip_slope_velocity": tip_slope_v}
 
     def start_state(self, x):
+        """The planned state at t = 0 on the grid x (see :meth:`state`): a plant started there follows the plan."""
         return self.state(x, 0.0)
 
     def end_state(self, x):
+        """The planned state at t = T on the grid x (see :meth:`state`): at rest for a rest-to-rest move."""
         return self.state(x, self.T)
 
     def summary(self) -> dict[str, float]:

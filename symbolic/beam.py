@@ -133,8 +133,8 @@ class Beam:
     """A validated non-uniform beam with a tip mass (m, J) at x = 0, clamped to the cart at x = L.
 
     Every number is read exactly (``"0.11"`` is 11/100) and checked against its physical range before
-    any work (README, Config files); ρ and EI must be analytic, strictly positive and finite on
-    [0, L], which the generating functions assume. The defaults are the paper's experiment
+    any work (docs: Commands, config files and errors); ρ and EI must be analytic, strictly positive
+    and finite on [0, L], which the generating functions assume. The defaults are the paper's experiment
     (``Beam.experiment()``). Immutable: a beam is a value.
 
     Parameters

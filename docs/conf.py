@@ -73,7 +73,6 @@ def setup(app):
 html_theme = "alabaster"
 html_static_path: list[str] = []
 html_title = "flatbeam"
-mathjax_path = "https://cdn.jsdelivr.net/npm/mathjax@3/es5/tex-mml-chtml.js"  # loaded by the reader's browser
 
 # The API page is written from flatbeam.__all__ at every build (never typed by hand)
 api_page.write(HERE / "api.rst")

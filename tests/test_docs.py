@@ -102,3 +102,20 @@ def test_the_short_readme_keeps_the_quickstart_and_fits_in_200_lines():
     quickstart = re.search(r"## Quickstart\n.*?```sh\n(.*?)```", readme, re.S)[1]
     assert quickstart in short
     assert len(short.splitlines()) <= 200
+
+
+def test_the_link_check_finds_missing_files_and_anchors_and_follows_no_external_link(tmp_path):
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("check_doc_links", ROOT / "tools" / "check_doc_links.py")
+    links = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(links)
+    (tmp_path / "index.html").write_text(
+        '<a href="page.html#here">ok</a><a href="page.html#gone">bad anchor</a><a href="nope.html">bad file</a>'
+        '<img src="img/a.png"><a href="https://example.invalid/x">external</a><a href="#top">self</a><p id="top">')
+    (tmp_path / "page.html").write_text('<h2 id="here">Here</h2>')
+    broken, external = links.broken_links(tmp_path)
+    assert external == 1
+    assert len(broken) == 3 and all(line.startswith("index.html: ") for line in broken)
+    assert any("'gone'" in line for line in broken)
+    assert any("nope.html" in line for line in broken) and any("a.png" in line for line in broken)

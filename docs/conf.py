@@ -18,6 +18,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))  # api_page.py beside this file
 
 import api_page  # noqa: E402
+import bench_tables  # noqa: E402
 
 project = "flatbeam"
 author = "flatbeam contributors"
@@ -32,7 +33,7 @@ extensions = [
 
 source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
 root_doc = "index"
-exclude_patterns = ["_build", "README.md", "README_short.md", "api_notes.md"]
+exclude_patterns = ["_build", "_generated", "README.md", "README_short.md", "api_notes.md"]
 
 # MyST: $...$ maths, {{ substitutions }} for the figures that `flatbeam reproduce` makes, anchors for
 # every heading down to ### so that pages link to sections (checked: a missing one is a warning)
@@ -76,6 +77,8 @@ html_title = "flatbeam"
 
 # The API page is written from flatbeam.__all__ at every build (never typed by hand)
 api_page.write(HERE / "api.rst")
+# ... and the performance page's sweep tables from the benchmark's own output files (docs/sweep/)
+bench_tables.write(HERE / "sweep", HERE / "_generated" / "bench_sweep.md")
 
 # Figures of `flatbeam reproduce`: tools/build_docs.sh copies them into docs/_figures when a reproduce
 # output folder is at hand; without them the pages say how to get them (and still build).

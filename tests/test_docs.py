@@ -119,3 +119,16 @@ def test_the_link_check_finds_missing_files_and_anchors_and_follows_no_external_
     assert len(broken) == 3 and all(line.startswith("index.html: ") for line in broken)
     assert any("'gone'" in line for line in broken)
     assert any("nope.html" in line for line in broken) and any("a.png" in line for line in broken)
+
+
+def test_the_benchmark_tables_come_from_the_benchmark_files():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("bench_tables", ROOT / "docs" / "bench_tables.py")
+    tables = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tables)
+    blocks = tables.parse((ROOT / "docs" / "sweep" / "bench-run-0805.txt").read_text())
+    assert [title.split(":")[0] for title, _ in blocks] == ["plant fd", "plant fmu"]
+    runs = [cells for cells in blocks[0][1] if len(cells) > 1]
+    assert [cells[0] for cells in runs] == ["bare", "engine 0", "dask 1", "dask 2", "study 2"]
+    assert runs[3][1:5] == ["49.40", "20.1", "97.8", "56.9"]  # dask 2: wall s, cases/s, ms/case, CPU ms

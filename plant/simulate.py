@@ -238,8 +238,9 @@ def simulate(model: BeamModel, cart: CartSamples | Callable, t_end: float, dt: f
              damping: float = 0.0) -> SimulationResult:
     """Simulate the beam model driven by the cart from t = 0 to t_end: the Python reference plant.
 
-    The modes are propagated exactly for the cart's motion between grid points (the same modal steps
-    as the plant FMU's Co-Simulation), so the only error is the model's own discretisation.
+    Each mode is propagated exactly for the quintic Hermite interpolant of the cart's f, f', f''
+    between grid points (the module docstring gives the scheme): no stability limit, and no time
+    error beyond that interpolation (about O(dt^6) in the resolved modes' response).
 
     Parameters
     ----------

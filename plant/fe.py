@@ -54,9 +54,9 @@ def _shape(xi: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
 class HermiteBeam(BeamModel):
     """The Hermite finite-element model of the beam, one cubic element per interval.
 
-    ρ and EI enter through Gauss quadrature on each element, so the model converges much faster than
-    the finite differences (a flat plan's residual is ~1e-10 m at 50-80 elements against ~1e-6 m for
-    the FD model at 150 intervals): the reference plant of the comparisons and sweeps. It satisfies
+    ρ and EI enter through Gauss quadrature on each element. Its frequencies converge like h^4 against
+    the finite differences' h^2, so a flat plan's residual on it is orders of magnitude below the FD
+    model's at the same size: the reference plant of the comparisons and sweeps. It satisfies
     the same ``flatbeam.plant.model.BeamModel`` contract as :class:`flatbeam.FiniteDifferenceBeam`.
 
     Parameters

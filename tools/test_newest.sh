@@ -22,7 +22,7 @@ fi
 rm -rf .venv-newest .venv-newest-modelica
 python3 -m venv .venv-newest
 .venv-newest/bin/pip install "${PIP[@]}" --upgrade pip
-.venv-newest/bin/pip install "${PIP[@]}" --upgrade -e '.[test]'
+.venv-newest/bin/pip install "${PIP[@]}" --upgrade -e '.[test,docs]'
 PYENV_VERSION=3.12 python3.12 -m venv .venv-newest-modelica
 .venv-newest-modelica/bin/pip install "${PIP[@]}" --upgrade 'modelica[sim]==0.0.205'
 export FLATBEAM_MODELICA_VENV="$PWD/.venv-newest-modelica"

@@ -33,7 +33,7 @@ extensions = [
 
 source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
 root_doc = "index"
-exclude_patterns = ["_build", "_generated", "README.md", "README_short.md", "api_notes.md"]
+exclude_patterns = ["_build", "_generated", "README.md", "api_notes.md"]
 
 # MyST: $...$ maths, {{ substitutions }} for the figures that `flatbeam reproduce` makes, anchors for
 # every heading down to ### so that pages link to sections (checked: a missing one is a warning)

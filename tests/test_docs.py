@@ -96,12 +96,17 @@ def test_the_api_page_lists_every_public_name():
     assert all(re.search(rf"^\.\. auto\w+:: {name}$", text, re.M) for name in flatbeam.__all__)
 
 
-def test_the_short_readme_keeps_the_quickstart_and_fits_in_200_lines():
-    short = (ROOT / "docs" / "README_short.md").read_text()
+#: The README's two quickstart commands: set up and run the main job; run the tests (what .ci/run runs)
+QUICKSTART = ("python3 -m venv .venv && .venv/bin/pip install -e '.[test]' && .venv/bin/flatbeam reproduce\n"
+              ".venv/bin/python -m pytest -q\n")
+
+
+def test_the_readme_keeps_the_quickstart_fits_in_200_lines_and_links_what_exists():
     readme = (ROOT / "README.md").read_text()
-    quickstart = re.search(r"## Quickstart\n.*?```sh\n(.*?)```", readme, re.S)[1]
-    assert quickstart in short
-    assert len(short.splitlines()) <= 200
+    assert re.search(r"## Quickstart\n.*?```sh\n(.*?)```", readme, re.S)[1] == QUICKSTART
+    assert len(readme.splitlines()) <= 200
+    targets = re.findall(r"\]\(((?:docs|tests|tools)/[^)#]+)(?:#[^)]*)?\)", readme)
+    assert targets and [t for t in targets if not (ROOT / t).exists()] == []
 
 
 def test_the_link_check_finds_missing_files_and_anchors_and_follows_no_external_link(tmp_path):

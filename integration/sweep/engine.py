@@ -15,13 +15,13 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import os
 import sys
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from flatbeam.common.errors import InputError
+from flatbeam.common.files import atomic_write
 
 from .cases import (
     ROW_COLUMNS,
@@ -212,17 +212,11 @@ def _table(rows: list[dict]):
     return pa.table(data)
 
 
-def _atomic(path: Path, write) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    write(tmp)
-    os.replace(tmp, path)
-
-
 def write_part(parts: Path, batch_id: str, rows: list[dict]) -> Path:
     import pyarrow.parquet as pq
 
     path = parts / f"part-{batch_id}.parquet"
-    _atomic(path, lambda p: pq.write_table(_table(rows), p))
+    atomic_write(path, lambda p: pq.write_table(_table(rows), p))
     return path
 
 
@@ -249,8 +243,8 @@ def write_results(out: Path, rows: list[dict]) -> dict:
 
     table = _table(rows)
     files = {"parquet": out / "results.parquet", "csv": out / "results.csv"}
-    _atomic(files["parquet"], lambda p: pq.write_table(table, p))
-    _atomic(files["csv"], lambda p: pcsv.write_csv(table, p))
+    atomic_write(files["parquet"], lambda p: pq.write_table(table, p))
+    atomic_write(files["csv"], lambda p: pcsv.write_csv(table, p))
     return files
 
 

@@ -81,14 +81,6 @@ def positive(name: str, value, error: type[InputError] = InputError, unit: str =
     return number
 
 
-def non_negative(name: str, value, error: type[InputError] = InputError) -> float:
-    """``value`` as a float; it must be a finite number >= 0."""
-    number = _real(name, value, "must be a finite number >= 0", error)
-    if number < 0:
-        _fail(name, value, "must be a finite number >= 0", error)
-    return number
-
-
 def in_range(name: str, value, low: float, high: float, error: type[InputError] = InputError,
              *, open_low: bool = False, open_high: bool = False) -> float:
     """``value`` as a float in [low, high] (``open_low``/``open_high`` exclude the ends)."""

@@ -39,11 +39,6 @@ def _config_tables(args):
     return load_limits(args.config), load_robust(args.config)
 
 
-def config_limits(args):
-    """The --config file's [limits] table (a Limits object), or None."""
-    return _config_tables(args)[0]
-
-
 def fastest_transfer(args, beam, transfer):
     """For export: the Gevrey transfer of --fastest (the planner FMU evaluates Gevrey-step plans)."""
     if not getattr(args, "fastest", False):

@@ -25,7 +25,7 @@ The machine is shared: the 1-minute load average is printed on every line; media
 
 --allocator: the per-case cost of FD cases in a plain process and in a dask worker, with glibc's
 default allocator thresholds and dask's MALLOC_TRIM_THRESHOLD_=65536, and with the thresholds the
-sweep sets (integration.sweep.cases.tune_allocator): wall, CPU, system time and page faults per case.
+sweep sets (integration.allocator.tune_allocator): wall, CPU, system time and page faults per case.
 
 --side-by-side: the same FD cases on the one worker of a 1-worker cluster and on both workers of a
 2-worker cluster at once (alternating, --repeat rounds): the case CPU of two workers side by side
@@ -70,7 +70,8 @@ def make_study(cases: int, kind: str):
 def bare(study, tune: bool = True):
     """The cases alone: run_case in a loop, context built beforehand, after a warm-up of 4 cases.
     Returns (wall s, CPU s, cases, system s, page faults) for the timed loop."""
-    from flatbeam.integration.sweep.cases import run_case, tune_allocator
+    from flatbeam.integration.allocator import tune_allocator
+    from flatbeam.integration.sweep.cases import run_case
     from flatbeam.integration.sweep.engine import build_context, code_version, row_key
 
     if tune:

@@ -32,6 +32,8 @@ from collections import deque
 
 from flatbeam.common.errors import FlatbeamError
 
+from .allocator import tune_allocator
+
 _STOP = object()  # ends the sender thread
 
 
@@ -52,25 +54,9 @@ def fork_available() -> bool:
     return sys.platform.startswith("linux") and "fork" in multiprocessing.get_all_start_methods()
 
 
-def _keep_freed_memory() -> None:
-    """glibc only: serve large arrays from the heap and keep freed memory in the process (mallopt).
-
-    A child forked from a young parent inherits malloc's low dynamic mmap threshold, so every large numpy
-    temporary is a fresh mmap whose pages all fault in (measured: 184k page faults and 0.5 s of system time
-    in the comparison process, 41k and 0.2 s with this). A short-lived child loses nothing by keeping them."""
-    try:
-        import ctypes
-
-        libc = ctypes.CDLL(None)
-        libc.mallopt(-3, 64 << 20)  # M_MMAP_THRESHOLD: 64 MiB
-        libc.mallopt(-1, 128 << 20)  # M_TRIM_THRESHOLD: 128 MiB
-    except (OSError, AttributeError):  # not glibc: the allocator's defaults
-        pass
-
-
 def _child(inbox, conn, job, args) -> None:
     """Body of the forked child: run the job, send ("ok", value, printed) or ("error", exc, printed)."""
-    _keep_freed_memory()
+    tune_allocator()  # a child forked from a young parent would mmap (and fault in) every large array
     # the parent ends a child it leaves early with SIGTERM: exit through the finally blocks, so an
     # atomic write in progress removes its hidden .part file
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))

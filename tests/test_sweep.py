@@ -243,7 +243,7 @@ def test_guided_batch_sizes():
 PROBE = """
 import os, resource, sys
 import numpy as np
-from flatbeam.integration.sweep.cases import tune_allocator
+from flatbeam.integration.allocator import tune_allocator
 
 def faults():
     before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt

@@ -26,6 +26,7 @@ import sympy as sp
 from flatbeam.fmu_planner.flat_output import Constant
 from flatbeam.fmu_planner.gevrey import GevreyStep
 from flatbeam.fmu_planner.planner import AUTO_N_MAX, MotionPlan, Transfer, make_plan
+from flatbeam.integration.allocator import tune_allocator
 from flatbeam.integration.scenario import metrics, run_python_plant
 from flatbeam.symbolic.beam import Beam
 from flatbeam.symbolic.generating import SeriesCoefficients
@@ -472,38 +473,6 @@ def run_fmu_case(context: Context, bkey: str, plan: MotionPlan, plant_beam: Plan
             _FMU_PAIRS.pop(key, None)
             pair.close()
         raise
-
-
-# -- the worker process's allocator ---------------------------------------------------------------
-# A case allocates and frees some 40 MB of numpy arrays (the plant's time histories, the peak grid).
-# glibc returns freed memory to the kernel when the free top of the heap exceeds M_TRIM_THRESHOLD and
-# serves blocks above M_MMAP_THRESHOLD by mmap/munmap, so every such array is a fresh run of page
-# faults. dask.distributed's nanny starts its workers with MALLOC_TRIM_THRESHOLD_=65536
-# (``distributed.nanny.pre-spawn-environ``), which also freezes the mmap threshold at 128 kB: there a
-# case took 2.6x the page faults (25,000 vs 9,500) and 2-2.6x the system time of the same case in a
-# plain process, 1.3-1.7x its CPU time (benchmarks/bench_sweep.py --allocator shows it). With the two
-# thresholds raised the case's memory is reused: no page faults at all after the first case.
-MMAP_THRESHOLD = 32 << 20  # glibc's largest allowed value on 64-bit (DEFAULT_MMAP_THRESHOLD_MAX)
-TRIM_THRESHOLD = 256 << 20  # at most this much free memory kept at the heap's top
-_ALLOCATOR: list = []
-
-
-def tune_allocator() -> bool:
-    """Raise glibc's mmap and trim thresholds in this process (once); False where there is no glibc
-    (macOS, Windows, musl) or FLATBEAM_SWEEP_MALLOC=default asks to leave the allocator alone."""
-    if _ALLOCATOR:
-        return _ALLOCATOR[0]
-    ok = False
-    if os.environ.get("FLATBEAM_SWEEP_MALLOC", "") != "default":
-        try:
-            import ctypes
-
-            libc = ctypes.CDLL("libc.so.6")
-            ok = bool(libc.mallopt(-3, MMAP_THRESHOLD)) and bool(libc.mallopt(-1, TRIM_THRESHOLD))  # M_MMAP_, M_TRIM_
-        except (OSError, AttributeError):
-            ok = False
-    _ALLOCATOR.append(ok)
-    return ok
 
 
 def run_batch(context: Context, batch: list[tuple[int, dict, dict]]) -> list[dict]:

@@ -8,13 +8,41 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+#: The CLI's exit statuses (README, "Errors"): 2 a bad input or a failed computation (one line,
+#: nothing written), 3 a check that ran and failed (a limit VIOLATED, a regression out of
+#: tolerance), 1 an internal error (a bug), 130 interrupted (Ctrl-C).
+EXIT_OK = 0
+EXIT_INTERNAL = 1
+EXIT_INPUT = 2
+EXIT_CHECK_FAILED = 3
+EXIT_INTERRUPTED = 130
+
 
 class FlatbeamError(Exception):
-    """Root of flatbeam's errors: the message is one line for the user."""
+    """Root of flatbeam's errors: the message is one line for the user.
+
+    A caller catches this one class to tell flatbeam's refusals from bugs: the command line shows the
+    message and exits 2 (anything else escaping is an internal error, exit 1).
+
+    Parameters
+    ----------
+    message : str
+        One line, ``name = value: rule`` where an input is at fault.
+    """
 
 
 class InputError(FlatbeamError, ValueError):
-    """An argument is out of its allowed range (names the parameter, the value and the rule)."""
+    """An argument is out of its allowed range (names the parameter, the value and the rule).
+
+    Also a ``ValueError``, so ``except ValueError`` in user code keeps working. Raised before any
+    work starts and before anything is written.
+
+    Parameters
+    ----------
+    message : str
+        One line naming the parameter, its value and the rule it breaks, e.g.
+        ``beam.L = '1e400': must be in [0.001, 100] m``.
+    """
 
 
 class BeamError(InputError):

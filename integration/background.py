@@ -24,12 +24,15 @@ import io
 import multiprocessing
 import os
 import pickle
+import signal
 import sys
 import threading
 import traceback
 from collections import deque
 
 from flatbeam.common.errors import FlatbeamError
+
+from .allocator import tune_allocator
 
 _STOP = object()  # ends the sender thread
 
@@ -51,32 +54,19 @@ def fork_available() -> bool:
     return sys.platform.startswith("linux") and "fork" in multiprocessing.get_all_start_methods()
 
 
-def _keep_freed_memory() -> None:
-    """glibc only: serve large arrays from the heap and keep freed memory in the process (mallopt).
-
-    A child forked from a young parent inherits malloc's low dynamic mmap threshold, so every large numpy
-    temporary is a fresh mmap whose pages all fault in (measured: 184k page faults and 0.5 s of system time
-    in the comparison process, 41k and 0.2 s with this). A short-lived child loses nothing by keeping them."""
-    try:
-        import ctypes
-
-        libc = ctypes.CDLL(None)
-        libc.mallopt(-3, 64 << 20)  # M_MMAP_THRESHOLD: 64 MiB
-        libc.mallopt(-1, 128 << 20)  # M_TRIM_THRESHOLD: 128 MiB
-    except (OSError, AttributeError):  # not glibc: the allocator's defaults
-        pass
-
-
 def _child(inbox, conn, job, args) -> None:
     """Body of the forked child: run the job, send ("ok", value, printed) or ("error", exc, printed)."""
-    _keep_freed_memory()
+    tune_allocator()  # a child forked from a young parent would mmap (and fault in) every large array
+    # the parent ends a child it leaves early with SIGTERM: exit through the finally blocks, so an
+    # atomic write in progress removes its hidden .part file
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     printed = io.StringIO()
 
     def receive():
         return inbox.recv()
 
     try:
-        with contextlib.redirect_stdout(printed):
+        with contextlib.redirect_stdout(printed), contextlib.redirect_stderr(printed):  # its progress too
             value = job(receive, *args)
         message = ("ok", value, printed.getvalue())
     except BaseException as exc:  # noqa: BLE001  (everything goes back to the parent)

@@ -78,8 +78,11 @@ def system_plan(args, beam, transfer):
     return plan, (plan_limits.VIOLATED if _violated(plan, limits) else 0)
 
 
-def export(args, beam, transfer, out, progress) -> int:
-    """The planner FMU of the plan (the motion block with [limits]); 3 if the plan violates a limit."""
+def export(args, beam, transfer, out, progress, after=None) -> int:
+    """The planner FMU of the plan (the motion block with [limits]) at ``out``; 3 if the plan violates a limit.
+    ``after(staged_path)`` runs on the built FMU before it replaces ``out`` (the cross-check): if it fails,
+    an existing ``out`` stays as it was."""
+    from flatbeam.common.files import staged
     from flatbeam.fmu_planner.fmu.export import build_planner_fmu, motion_ladder
 
     progress("plan (limits, --fastest)")
@@ -90,8 +93,11 @@ def export(args, beam, transfer, out, progress) -> int:
     progress("the motion block's designs")
     ladder = motion_ladder(beam, plan.transfer, limits, robust)
     progress(f"build the planner FMU (FMI {args.fmi})")
-    path = build_planner_fmu(plan, out, args.fmi, platforms=args.platforms, ladder=ladder)
+    with staged(out, "OUT") as part:
+        build_planner_fmu(plan, part, args.fmi, platforms=args.platforms, ladder=ladder)
+        if after is not None:
+            after(part)
     progress.close()
-    print(f"wrote {path} (planner, FMI {args.fmi}, validated with fmpy"
+    print(f"wrote {out} (planner, FMI {args.fmi}, validated with fmpy"
           f"{f', motion block: {len(ladder.designs)} designs' if ladder else ''})")
     return 0

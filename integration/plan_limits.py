@@ -10,7 +10,9 @@ from __future__ import annotations
 import argparse
 from dataclasses import replace
 
-VIOLATED = 3
+from flatbeam.common.errors import EXIT_CHECK_FAILED
+
+VIOLATED = EXIT_CHECK_FAILED  # the exit status of a violated limit
 
 
 def add_fastest_options(p: argparse.ArgumentParser) -> None:
@@ -35,25 +37,6 @@ def _config_tables(args):
     if not getattr(args, "config", None):
         return None, None
     return load_limits(args.config), load_robust(args.config)
-
-
-def config_limits(args):
-    """The --config file's [limits] table (a Limits object), or None."""
-    return _config_tables(args)[0]
-
-
-def fastest_transfer(args, beam, transfer):
-    """For export: the Gevrey transfer of --fastest (the planner FMU evaluates Gevrey-step plans)."""
-    if not getattr(args, "fastest", False):
-        return transfer
-    limits, robust = _config_tables(args)
-    if robust is not None:
-        from flatbeam.common.errors import PlanError
-
-        raise PlanError("[robust] plans use the shaped flat output, which the planner FMU does not evaluate "
-                        "(it runs Gevrey-step plans): export without the [robust] table")
-    plan = _fastest(args, beam, transfer, "gevrey", limits, None)
-    return plan.transfer
 
 
 def _fastest(args, beam, transfer, family, limits, robust):

@@ -14,6 +14,7 @@ from __future__ import annotations
 import copy
 import json
 import os
+import sys
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -48,12 +49,29 @@ FE_LABEL = f"Python FE plant ({FE_ELEMENTS} el.)"
 
 @contextmanager
 def step(label: str):
-    """Print a step as it starts and how long it took (wall, and this process's CPU time, which a
-    loaded machine does not inflate), so a long run shows progress."""
-    print(f"  {label} ...", end="", flush=True)
-    t0, c0 = time.perf_counter(), time.process_time()
-    yield
-    print(f" {time.perf_counter() - t0:.2f} s (CPU {time.process_time() - c0:.2f} s)", flush=True)
+    """Print a step as it starts and how long it took (wall, and the CPU time of this process and of the
+    child processes it waited for, the compilers among them, which a loaded machine does not inflate), so a
+    long run shows progress; on stderr, as all progress is (stdout holds the results)."""
+    print(f"  {label} ...", end="", file=sys.stderr, flush=True)
+    t0, c0, k0 = time.perf_counter(), time.process_time(), _children_cpu()
+    try:
+        yield
+    except BaseException:
+        print(file=sys.stderr, flush=True)  # end the step's line: an error is a line of its own
+        raise
+    children = _children_cpu() - k0
+    cpu = f"CPU {time.process_time() - c0:.2f} s"
+    if children >= 0.005:
+        cpu += f" + {children:.2f} s in child processes"
+    print(f" {time.perf_counter() - t0:.2f} s ({cpu})", file=sys.stderr, flush=True)
+
+
+def _children_cpu() -> float:
+    """User and system CPU of the terminated child processes waited for (compilers, tools)."""
+    import resource
+
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
 
 
 def cases(config: str | None) -> list[tuple[str, Beam, Transfer]]:
@@ -86,8 +104,11 @@ def printed_sign_plan(plan: MotionPlan, gf: GeneratingFunctions) -> MotionPlan:
 
 def run(out: str | Path = "out", config: str | None = None, n_intervals: int = 150,
         extra_figures: list[tuple[str | Path, str]] | None = None, compare: bool = True,
-        background: bool | None = None) -> dict:
+        background: bool | None = None, shown: str | Path | None = None, platforms: str = "host") -> dict:
     """Run every case, write figures, summary.json, figures.json and report.html into ``out``.
+
+    platforms: the binaries of the FMUs it builds (see fmukit.build_fmu); "host" by default, the one
+    platform they are run on here (every desktop platform costs a first run minutes of compiling).
 
     compare: for the paper's problems, also compare with what a user would otherwise pick
     (Ruckig, Ruckig + ZVD) within the same drive limits (integration/comparison.py).
@@ -98,6 +119,8 @@ def run(out: str | Path = "out", config: str | None = None, n_intervals: int = 1
     background: draw the figures and run the comparison in a second process while this one builds,
     co-simulates and simulates (integration/background.py; the same files, numbers and output as the
     serial path). None: $FLATBEAM_REPRODUCE_BACKGROUND ("0" for the serial path), default on.
+
+    shown: the folder the messages name, when ``out`` is a staging folder that becomes it (the CLI).
     """
     if background is None:
         background = background_setting()
@@ -143,7 +166,7 @@ def run(out: str | Path = "out", config: str | None = None, n_intervals: int = 1
             slug = name.replace(" ", "")
             plan = plans[name]
             with step(f"{name}: build planner and plant FMUs ({n_intervals} intervals)"):
-                fmus = build_system(plan, out, n_intervals, name=slug)
+                fmus = build_system(plan, out, n_intervals, name=slug, platforms=platforms)
             with step(f"{name}: co-simulate with fmpy to T + {AFTER:g} s, 1 ms steps"):
                 cosim, m = run_system(plan, fmus, AFTER)
             export_ssp(plan, fmus, out / f"{slug}_system.ssp", AFTER)
@@ -164,9 +187,9 @@ def run(out: str | Path = "out", config: str | None = None, n_intervals: int = 1
                 figs, drawn = figure_work.result(echo=False)
                 extra = comparison_work.result(echo=False) if compare else []
             for work in (figure_work, comparison_work):
-                if work.pid is not None:
-                    print(f"  in process {work.pid}, alongside the above:")
-                    print(work.printed, end="", flush=True)
+                if work.pid is not None and work.printed:  # the other processes' steps: progress too
+                    print(f"  in process {work.pid}, alongside the above:", file=sys.stderr)
+                    print(work.printed, end="", file=sys.stderr, flush=True)
         else:
             figs, drawn = figure_work.result()
             extra = comparison_work.result() if compare else []
@@ -180,8 +203,9 @@ def run(out: str | Path = "out", config: str | None = None, n_intervals: int = 1
                           plans={name: r.plan for name, r in runs.items()}, summary=summary, figures=figs,
                           n_intervals=n_intervals, fe_elements=FE_ELEMENTS, after=AFTER)
     print_summary(summary)
-    print(f"\nwrote {out}/: {', '.join(f.file for f in figs)}, summary.json, FMUs, SSP")
-    print(f"report: {report.resolve()}")
+    shown = Path(shown) if shown is not None else out
+    print(f"\nwrote {shown}/: {', '.join(f.file for f in figs)}, summary.json, FMUs, SSP")
+    print(f"report: {(shown / report.name).resolve()}")
     return summary
 
 

@@ -17,12 +17,16 @@ needs_fork = pytest.mark.skipif(not fork_available(), reason="the background pat
 
 @pytest.mark.fmu
 @pytest.mark.slow
-def test_reproduce_with_a_config(tmp_path, capsys):
+def test_reproduce_with_a_config(tmp_path, capsys, monkeypatch):
+    import zipfile
+
+    monkeypatch.setenv("FLATBEAM_PLATFORMS", "all")  # the exports' default; reproduce builds for this machine
     cfg = tmp_path / "mine.toml"
     cfg.write_text("[beam]\nm = 0.2\n[transfer]\nT = 2.5\nstart = 0\nend = 0.3\n")
     out = tmp_path / "o"
     assert main(["reproduce", "--config", str(cfg), "--out", str(out), "--no-compare"]) == 0
-    printed = capsys.readouterr().out
+    captured = capsys.readouterr()
+    printed, progress = captured.out, captured.err  # results on stdout, progress on stderr
     summary = json.loads((out / "summary.json").read_text())
     assert list(summary) == ["mine"]
     mine = summary["mine"]
@@ -33,7 +37,24 @@ def test_reproduce_with_a_config(tmp_path, capsys):
     report = (out / "report.html").read_text(encoding="utf-8")
     assert "mine" in report and "m=1/5" not in report and "1/5 = 0.2" in report  # the config's tip mass
     assert printed.strip().splitlines()[-1].endswith("report.html")
-    assert "in process" in printed and "figure 4 (the co-simulations)" in printed  # drawn in the second process
+    assert "in process" in progress and "figure 4 (the co-simulations)" in progress  # drawn in the second process
+    assert " ... " not in printed
+    names = zipfile.ZipFile(out / "mine_planner.fmu").namelist()
+    binaries = {n.split("/")[1] for n in names if n.startswith("binaries/")}
+    assert binaries == {"linux64"}
+
+
+def test_a_stage_line_counts_the_cpu_of_its_child_processes(capsys):
+    import subprocess
+    import sys
+
+    from flatbeam.integration.reproduce import step
+
+    with step("a compiler's work"):
+        subprocess.run([sys.executable, "-c", "sum(i * i for i in range(3_000_000))"], check=True)
+    line = capsys.readouterr().err
+    children = float(line.split(" + ")[1].split(" s in child processes")[0])
+    assert children > 0.05, line  # the child's CPU; this process only waited for it
 
 
 @pytest.mark.parametrize("variable, value", [("FLATBEAM_REPRODUCE_BACKGROUND", "maybe"),
@@ -70,9 +91,15 @@ def test_a_failing_figure_process_fails_reproduce_in_one_line(tmp_path, capsys, 
     cfg = tmp_path / "mine.toml"
     cfg.write_text("[transfer]\nT = 2.5\nstart = 0\nend = 0.3\n")
     out = tmp_path / "o"
+    out.mkdir()
+    (out / "figure3_profile.png").write_bytes(b"an earlier run's figure")  # a failed run keeps it
     assert main(["reproduce", "--config", str(cfg), "--out", str(out), "--no-compare"]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "a deliberately broken figure" in err[0] and "Traceback" not in err[0]
+    assert [p.name for p in out.iterdir()] == ["figure3_profile.png"]  # no staging folder left
+    assert (out / "figure3_profile.png").read_bytes() == b"an earlier run's figure"
+    err = capsys.readouterr().err.splitlines()
+    lines = [ln for ln in err if ln.strip() and not ln.startswith("  ")]  # the steps' progress is indented
+    assert len(lines) == 1 and "a deliberately broken figure" in lines[0] and "Traceback" not in err
+    assert lines[0].startswith("flatbeam reproduce: error:")
     assert not (out / "report.html").exists() and not (out / "summary.json").exists()
     pids = [b.pid for b in started if b.pid is not None]
     assert pids

@@ -196,20 +196,15 @@ def _platforms_label(args) -> str:
 
 
 def cmd_export_planner(args, progress) -> int:
-    from flatbeam.fmu_planner.fmu import export_planner_fmu
-
     out = writable_path(args.out, "OUT")
     _check_cross_check(args)
     beam, transfer = _plan_inputs(args)
-    progress("limits and --fastest")
-    transfer = _fastest_transfer(args, beam, transfer)
-    progress(f"plan and build the planner FMU (FMI {args.fmi}, platforms: {_platforms_label(args)})")
-    with staged(out, "OUT") as part:  # an existing OUT stays as it was if the cross-check fails
-        export_planner_fmu(part, beam, transfer, fmi_version=args.fmi, platforms=args.platforms)
+    from flatbeam.integration import export_planner  # every plan, limits checked, the motion block
+
+    def cross_check(part):  # on the staged FMU: an existing OUT stays as it was if the cross-check fails
         _cross_check(args, beam, transfer, progress, planner_fmu=part)
-    progress.close()
-    print(f"wrote {out} (planner, FMI {args.fmi}, validated with fmpy)")
-    return 0
+
+    return export_planner.export(args, beam, transfer, out, progress, after=cross_check)
 
 
 def _check_modal_options(args, n: int) -> None:
@@ -291,9 +286,13 @@ def cmd_export_system(args, progress) -> int:
     n = mesh(args)
     _check_cross_check(args)
     beam, transfer = _plan_inputs(args)
+    from flatbeam.integration import export_planner  # issue 23: the plan's limits checked, exit 3 if violated
+
     progress("limits and --fastest")
-    transfer = _fastest_transfer(args, beam, transfer)
-    plan = _make_plan(beam, transfer, progress)
+    plan, status = export_planner.system_plan(args, beam, transfer)
+    if status:
+        return status
+    transfer = plan.transfer
     modal = args.model_exchange == "modal"
     with tempfile.TemporaryDirectory() as work:
         progress(f"build planner and plant FMUs (FMI {args.fmi}, {n} intervals, platforms: {_platforms_label(args)})")
@@ -308,12 +307,6 @@ def cmd_export_system(args, progress) -> int:
     print(f"wrote {out} (SystemStructure.ssd, planner and plant FMUs (FMI {args.fmi}){kind}, "
           "plant start state bound)")
     return 0
-
-
-def _fastest_transfer(args, beam, transfer):
-    from flatbeam.integration.plan_limits import fastest_transfer
-
-    return fastest_transfer(args, beam, transfer)
 
 
 def cmd_regression(args, progress) -> int:
@@ -419,7 +412,9 @@ def build_parser() -> argparse.ArgumentParser:
     _source(q)
     q.add_argument("--fmi", type=int, choices=(2, 3), default=2, help="FMI version (default 2: CS + ME)")
     _platform_options(q)
-    plan_limits.add_fastest_options(q)
+    from flatbeam.integration import export_planner
+
+    export_planner.add_options(q)
     q.set_defaults(func=cmd_export_planner)
 
     q = _sub(kinds, "plant-fmu", "the finite-difference plant as a self-contained C FMU (input f, FMI CS)",
@@ -456,7 +451,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="modal: the modal plant and the planner in Model Exchange, in a nested system run by "
                         "OMSimulator's CVode at the plant's tolerance (default physical: Co-Simulation)")
     _platform_options(q)
-    plan_limits.add_fastest_options(q)
+    export_planner.add_options(q, families=("gevrey",))
     q.set_defaults(func=cmd_export_system)
     plan_limits.add_robustness_command(sub)
 

@@ -39,20 +39,6 @@ def _config_tables(args):
     return load_limits(args.config), load_robust(args.config)
 
 
-def fastest_transfer(args, beam, transfer):
-    """For export: the Gevrey transfer of --fastest (the planner FMU evaluates Gevrey-step plans)."""
-    if not getattr(args, "fastest", False):
-        return transfer
-    limits, robust = _config_tables(args)
-    if robust is not None:
-        from flatbeam.common.errors import PlanError
-
-        raise PlanError("[robust] plans use the shaped flat output, which the planner FMU does not evaluate "
-                        "(it runs Gevrey-step plans): export without the [robust] table")
-    plan = _fastest(args, beam, transfer, "gevrey", limits, None)
-    return plan.transfer
-
-
 def _fastest(args, beam, transfer, family, limits, robust):
     from flatbeam.common.errors import PlanError
     from flatbeam.fmu_planner.fastest import fastest, write_transfer

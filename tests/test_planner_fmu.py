@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import itertools
 import math
 import re
 import subprocess
@@ -15,6 +16,7 @@ import pytest
 from c_host import HOST_PREAMBLE  # tests/ is on sys.path (conftest)
 from fmi_harness import initialized, rejected, slave2, slave3, value_references
 from fmpy import extract, read_model_description, simulate_fmu
+from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
 from flatbeam.fmu_planner.flat_output import PlanError
@@ -104,7 +106,7 @@ def test_sources_compile_with_warnings_as_errors(fmus, tmp_path, version):
     folder = Path(extract(fmus[1, version], tmp_path / "fmu"))
     md = read_model_description(fmus[1, version])
     files = md.buildConfigurations[0].sourceFileSets[0].sourceFiles
-    assert files == ["planner.c", "gevrey.c", "fmu_core.c", f"fmi{version}_functions.c"]
+    assert files == ["planner.c", "gevrey.c", "motion.c", "fmu_core.c", f"fmi{version}_functions.c"]
     subprocess.run(["cc", *CFLAGS, *files, "-o", str(tmp_path / "rebuilt.so"), "-lm"], cwd=folder / "sources",
                    check=True, capture_output=True)
 
@@ -247,7 +249,8 @@ def probes(cases, tmp_path_factory):
         sources = Path(extract(fmu, folder / name.replace(" ", "-"))) / "sources"
         exe = sources.parent / "probe"
         subprocess.run(["cc", "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-DPLANNER_PROBE", "-I", str(sources),
-                        str(PROBE), str(sources / "planner.c"), str(sources / "gevrey.c"), "-o", str(exe), "-lm"],
+                        str(PROBE), str(sources / "planner.c"), str(sources / "gevrey.c"), str(sources / "motion.c"),
+                        "-o", str(exe), "-lm"],
                        check=True, capture_output=True)
         v = {x.name: x for x in read_model_description(fmu).modelVariables}
         out[name] = exe, (float(v["T"].min), float(v["T"].max), float(v["s"].min), float(v["s"].max))
@@ -330,7 +333,9 @@ def test_the_declared_box_is_what_the_c_check_accepts(probes, cases, case):
     assert s_max == 1.99  # the upper limit of the box's search: the series converges up to there
 
 
-def test_fmu_state_round_trip_and_tunable_parameters_between_steps(fmus, tmp_path):
+def test_fmu_state_round_trip_and_no_jump_of_tunable_parameters(fmus, tmp_path):
+    """A change of the scripted move's parameters after it started is refused (the outputs would jump) and
+    changes nothing; an FMU state restores the outputs and continues bit for bit."""
     fmu = fmus[2, 2]
     s = slave2(fmu, tmp_path)
     vr = s.vr
@@ -347,10 +352,12 @@ def test_fmu_state_round_trip_and_tunable_parameters_between_steps(fmus, tmp_pat
 
     at_1 = advance(0.0, 1.0)
     state = s.getFMUstate()
-    s.setReal([vr["p_end"], vr["T"]], [-0.3, 2.5])  # tunable: the new plan holds from the next point on
-    assert advance(1.0, 2.0) == pytest.approx(planned(reference(2, **CHANGED), 2.0), rel=1e-13)
-    s.setFMUstate(state)  # restores the parameters too
-    assert s.getReal(out) == at_1 and s.getReal([vr["p_end"], vr["T"]]) == [0.0, 3.0]
+    for name, value in CHANGED.items():  # mid-move: refused, "T 3 -> 2 at 1.5 s moves f by 0.2 m" no more
+        assert "cannot change any more" in rejected(s, s.setReal, [vr[name]], [value])
+    assert s.getReal([vr["p_end"], vr["T"]]) == [0.0, 3.0]
+    assert advance(1.0, 2.0) == pytest.approx(planned(reference(2), 2.0), rel=1e-13)
+    s.setFMUstate(state)
+    assert s.getReal(out) == at_1
     restored = s.deSerializeFMUstate(s.serializeFMUstate(state))
     at_2 = advance(1.0, 2.0)
     assert at_2 == pytest.approx(planned(reference(2), 2.0), rel=1e-13)
@@ -359,6 +366,24 @@ def test_fmu_state_round_trip_and_tunable_parameters_between_steps(fmus, tmp_pat
     assert advance(1.0, 2.0) == at_2  # and the continuation is bit for bit the same
     s.freeFMUstate(restored)
     s.freeFMUstate(state)
+    s.terminate()
+    s.freeInstance()
+
+
+def test_tunable_parameters_take_effect_before_the_move(fmus, tmp_path):
+    """Before t_start the scripted move can be retuned (the outputs are at rest at p_start: no jump)."""
+    s = slave2(fmus[2, 2], tmp_path)
+    vr = s.vr
+    initialized(s, t_start=1.0)
+    s.doStep(0.0, 0.5)
+    s.setReal([vr["p_end"], vr["T"]], [-0.3, 2.5])
+    assert "before the current time" in rejected(s, s.setReal, [vr["t_start"]], [0.25])
+    t = 0.5
+    for _ in range(30):
+        s.doStep(t, 0.05)
+        t += 0.05
+    plan = reference(2, **CHANGED)
+    assert s.getReal([vr["f"]])[0] == pytest.approx(plan.signals([t - 1.0]).f[0], rel=1e-13)
     s.terminate()
     s.freeInstance()
 
@@ -443,8 +468,11 @@ def test_bad_parameters_are_rejected_with_a_message(fmus, tmp_path):
     s.setupExperiment(startTime=0.0)
     box = parameter_box(reference(2))
     assert "must be a finite number" in rejected(s, s.setReal, [vr["T"]], [math.nan])
-    assert f"outside [{box.T_min:g}, 1e+06]" in rejected(s, s.setReal, [vr["T"]], [-1.0])
-    assert f"outside [{box.s_min:g}, {box.s_max:g}]" in rejected(s, s.setReal, [vr["s"]], [1.02])
+    assert f"outside [{box.T_min!r}, 1000000]" in rejected(s, s.setReal, [vr["T"]], [-1.0])
+    assert f"outside [{box.s_min!r}, {box.s_max!r}]" in rejected(s, s.setReal, [vr["s"]], [1.02])
+    # a refused value is printed with every digit it has: just below the bound is not the bound
+    below = math.nextafter(box.T_min, 0.0)
+    assert f"\"T\" = {below!r} is outside [{box.T_min!r}, 1000000]" in rejected(s, s.setReal, [vr["T"]], [below])
     assert "must be a finite number" in rejected(s, s.setReal, [vr["p_end"]], [math.inf])
     assert "calculated parameter \"N\"" in rejected(s, s.setInteger, [vr["N"]], [3])
     s.enterInitializationMode()
@@ -469,6 +497,41 @@ def test_bad_parameters_are_rejected_with_a_message(fmus, tmp_path):
     assert "fmi2DoStep must not be called in instantiated mode" in rejected(s, s.doStep, 0.0, 0.1)
     assert s.dll.fmi2SetTime(c_void_p(s.component), c_double(1.0)) == 3  # a Model Exchange function
     assert "is a Model Exchange function" in s.log[-1].message
+    s.freeInstance()
+
+
+def _corners(fmu) -> tuple[list[str], list[tuple[float, ...]]]:
+    """The parameters with their declared [min, max] (from the FMU's description) and every corner of that box."""
+    bounds = {v.name: (float(v.min), float(v.max)) for v in read_model_description(fmu).modelVariables
+              if v.causality == "parameter"}
+    return list(bounds), list(itertools.product(*bounds.values()))
+
+
+@pytest.mark.parametrize("k, version", [(1, 2), (2, 2), (2, 3)])
+def test_every_corner_of_the_declared_ranges_initializes_and_runs(fmus, tmp_path, k, version):
+    """The declared min and max are exactly what the planner accepts (issue 21): every parameter at either bound,
+    all at once (the box's worst case: T at its shortest with s at either end, the rest positions and t_start at
+    their extremes), initializes and steps with finite outputs, before the motion, in it and after it; and each
+    parameter next to a bound but outside is refused at the set call. The declared ranges are read from the
+    description, the run is the FMU's own."""
+    fmu = fmus[k, version]
+    names, corners = _corners(fmu)
+    s = slave2(fmu, tmp_path) if version == 2 else slave3(fmu, tmp_path)
+    get, set_ = (s.getReal, s.setReal) if version == 2 else (s.getFloat64, s.setFloat64)
+    for corner in corners:
+        values = dict(zip(names, corner))
+        for t in (values["t_start"] - 1.0, values["t_start"] + values["T"] / 2, values["t_start"] + values["T"] + 1):
+            s.reset()
+            initialized(s, start_time=t, **values)
+            s.doStep(t, 1e-3)
+            out = get([s.vr[n] for n in ("f", "f_dot", "f_ddot", "tip", "tip_slope")])
+            assert all(math.isfinite(v) for v in out), (values, t, out)
+    s.reset()
+    for name, (lo, hi) in zip(names, zip(*[corners[0], corners[-1]])):
+        for x in (math.nextafter(lo, -math.inf), math.nextafter(hi, math.inf)):
+            with pytest.raises(FMICallException):
+                set_([s.vr[name]], [x])
+            assert f"\"{name}\" = {x!r} is outside" in s.log[-1].message
     s.freeInstance()
 
 

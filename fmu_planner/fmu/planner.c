@@ -32,6 +32,7 @@
 
 #include "fmu_model.h"
 #include "gevrey.h"
+#include "motion.h"
 
 typedef struct {
     double mantissa;  /* c = mantissa * 2^exponent: c_l T^-2l cannot under- or overflow early */
@@ -53,6 +54,7 @@ typedef struct {
 #define N_TIP_DERS (1 + FMU_MAX_OUTPUT_DERIVATIVE_ORDER)
 /* the signals, in this order: f^(0..N_F_DERS-1), tip^(0..), tip slope^(0..) */
 #define N_SIGNALS (N_F_DERS + 2 * N_TIP_DERS)
+typedef char motion_signals_match[N_SIGNALS == MOTION_SIGNALS ? 1 : -1];
 #define N_CHECK_POINTS 121    /* uniform part of the convergence check's points */
 #define CONVERGENCE_TOL 1e-3  /* estimated remainder / max|f| that counts as not converged */
 #define CAPACITY ((int)(sizeof ((ModelData *)0)->step_ends / sizeof(double)))
@@ -452,8 +454,9 @@ static bool converged(const Plan *v, double s, char *msg) {
         double out[N_SIGNALS], P[N_ORDERS];
         direct(v, check_point(&v->g, i), out, NULL, P);
         if (!all_finite(out, N_SIGNALS)) {
-            snprintf(msg, FMU_MSG_SIZE, "the series overflows for T = %g, s = %g: choose a longer T or a "
-                     "larger s", v->T, s);
+            char Ts[FMU_NUMBER_SIZE], ss[FMU_NUMBER_SIZE];
+            snprintf(msg, FMU_MSG_SIZE, "T = %s, s = %s: the series overflows, choose a longer T or a larger s",
+                     fmu_number(Ts, v->T), fmu_number(ss, s));
             return false;
         }
         for (int l = 0; l < N_TERMS; l++) sizes[l] = fmax(sizes[l], fabs(v->c_input[l] * P[2 * l]));
@@ -466,9 +469,10 @@ static bool converged(const Plan *v, double s, char *msg) {
     }
 #endif
     if (remainder > CONVERGENCE_TOL * f_max) {
-        snprintf(msg, FMU_MSG_SIZE, "the series of N = %d terms has not converged for T = %g, s = %g "
-                 "(estimated remainder %.2g of max|f| = %.3g): choose a longer T or a larger s",
-                 PLAN_N, v->T, s, f_max > 0.0 ? remainder / f_max : remainder, f_max);
+        char Ts[FMU_NUMBER_SIZE], ss[FMU_NUMBER_SIZE];
+        snprintf(msg, FMU_MSG_SIZE, "T = %s, s = %s: the series of N = %d terms has not converged (estimated "
+                 "remainder %.2g of max|f| = %.3g), choose a longer T or a larger s", fmu_number(Ts, v->T),
+                 fmu_number(ss, s), PLAN_N, f_max > 0.0 ? remainder / f_max : remainder, f_max);
         return false;
     }
     return true;
@@ -484,17 +488,21 @@ bool model_check(const ModelData *m, char *msg) {
     /* the box of (T, s) checked at export to converge everywhere (see export.py): also the declared
      * [min, max], so the shared layer refuses a value outside first; this covers FMU states too */
     if (!(m->T >= PLAN_T_MIN && m->T <= PLAN_T_MAX)) {
-        snprintf(msg, FMU_MSG_SIZE, "the duration T = %g is outside [%.17g, %g] s, where the series of N = %d "
-                 "terms converges for every s in [%.17g, %.17g]", m->T, PLAN_T_MIN, PLAN_T_MAX, PLAN_N,
-                 PLAN_S_MIN, PLAN_S_MAX);
+        char x[FMU_NUMBER_SIZE], lo[FMU_NUMBER_SIZE], slo[FMU_NUMBER_SIZE], shi[FMU_NUMBER_SIZE];
+        snprintf(msg, FMU_MSG_SIZE, "the duration T = %s is outside [%s, %.17g] s, where the series of N = %d "
+                 "terms converges for every s in [%s, %s]", fmu_number(x, m->T), fmu_number(lo, PLAN_T_MIN),
+                 PLAN_T_MAX, PLAN_N, fmu_number(slo, PLAN_S_MIN), fmu_number(shi, PLAN_S_MAX));
         return false;
     }
     if (!(m->s >= PLAN_S_MIN && m->s <= PLAN_S_MAX)) {
-        snprintf(msg, FMU_MSG_SIZE, "the Gevrey order s = %g is outside [%.17g, %.17g], where the series of "
-                 "N = %d terms converges for every T in [%.17g, %g] s", m->s, PLAN_S_MIN, PLAN_S_MAX, PLAN_N,
-                 PLAN_T_MIN, PLAN_T_MAX);
+        char x[FMU_NUMBER_SIZE], lo[FMU_NUMBER_SIZE], hi[FMU_NUMBER_SIZE], tlo[FMU_NUMBER_SIZE];
+        snprintf(msg, FMU_MSG_SIZE, "the Gevrey order s = %s is outside [%s, %s], where the series of "
+                 "N = %d terms converges for every T in [%s, %.17g] s", fmu_number(x, m->s),
+                 fmu_number(lo, PLAN_S_MIN), fmu_number(hi, PLAN_S_MAX), PLAN_N, fmu_number(tlo, PLAN_T_MIN),
+                 PLAN_T_MAX);
         return false;
     }
+    if (!motion_check(m, msg)) return false;
     /* checked before for these values (the verdict is kept with the table, computed, never restored) */
     if (m->tab_converged && m->tab_n != 0 && m->tab_T == m->T && m->tab_s == m->s &&
         m->tab_p_start == p_start_of(m) && m->tab_p_end == p_end_of(m))
@@ -510,7 +518,7 @@ bool model_check(const ModelData *m, char *msg) {
         n_ends = gevrey_build(m->s, ends, sums, CAPACITY);
     }
     if (n_ends < 0) {
-        snprintf(msg, FMU_MSG_SIZE, "s = %g needs more than %d quadrature panels", m->s, CAPACITY);
+        snprintf(msg, FMU_MSG_SIZE, "s = %.17g: needs more than %d quadrature panels", m->s, CAPACITY);
         return false;
     }
     scale_coefficients(PLAN_INPUT, m->T, c_input);
@@ -528,15 +536,16 @@ bool model_check(const ModelData *m, char *msg) {
 
 bool model_initialize(ModelData *m, char *msg) {
     m->N = PLAN_N;
+    motion_initialize(m);
     if (!refresh(m)) {
-        snprintf(msg, FMU_MSG_SIZE, "s = %g needs more than %d quadrature panels", m->s, CAPACITY);
+        snprintf(msg, FMU_MSG_SIZE, "s = %.17g: needs more than %d quadrature panels", m->s, CAPACITY);
         return false;
     }
     return true;
 }
 
 bool model_do_step(ModelData *m, double h, char *msg) {
-    (void)m;
+    motion_process(m);  /* a communication point: moves on command start here */
     (void)h;
     (void)msg;
     return true;
@@ -545,11 +554,14 @@ bool model_do_step(ModelData *m, double h, char *msg) {
 void model_update_outputs(ModelData *m) {
     double out[N_SIGNALS];
     const double tau = scaled_time(m, m->time);
+    motion_process(m);
     if (!refresh(m)) {  /* cannot happen: model_check accepted this s */
         m->f = m->f_dot = m->f_ddot = m->tip = m->tip_slope = NAN;
         return;
     }
-    if (m->tab_n > 0) {
+    if (motion_signals(m, out)) {
+        /* the motion block drives the outputs after the scripted move */
+    } else if (m->tab_n > 0) {
         table_signals(m, tau, out);
     } else {
         double P[N_ORDERS];
@@ -578,7 +590,8 @@ bool model_output_derivative(const ModelData *m, unsigned int vr, int order, dou
     default: return false;
     }
     /* the derivatives of the outputs as they are: constant where they are held */
-    *value = local >= 0.0 && local < m->T ? d : 0.0;
+    if (m->mv_engaged) *value = m->mv_moving ? d : 0.0;
+    else *value = local >= 0.0 && local < m->T ? d : 0.0;
     return true;
 }
 

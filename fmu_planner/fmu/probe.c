@@ -2,7 +2,7 @@
  * in the FMU). planner.c compiled with -DPLANNER_PROBE gives it the table and the direct evaluation
  * side by side. Compile it against an FMU's sources (config.h, plan_data.h):
  *
- *   cc -O2 -DPLANNER_PROBE -I SOURCES probe.c SOURCES/planner.c SOURCES/gevrey.c -lm -o probe
+ *   cc -O2 -DPLANNER_PROBE -I SOURCES probe.c SOURCES/planner.c SOURCES/gevrey.c SOURCES/motion.c -lm -o probe
  *   probe T s [NAME=VALUE ...] < TAU.bin > OUT.bin
  *
  * Parameters start at their start values (NAME=VALUE sets p_start, p_end, t_start). Runs model_check
@@ -26,6 +26,12 @@ int planner_probe_signals(const ModelData *m, double tau, double table[], double
 int planner_probe_table_order(void);
 
 #define MAX_SIGNALS 64
+
+/* The shared layer's message helper (fmu_core.c, not linked here): all digits are as good. */
+const char *fmu_number(char buf[FMU_NUMBER_SIZE], double x) {
+    snprintf(buf, FMU_NUMBER_SIZE, "%.17g", x);
+    return buf;
+}
 
 static double cpu_now(void) {
     struct timespec ts;

@@ -15,9 +15,14 @@
  *
  *  1. model_check(m, msg)      Validate the parameters beyond their [min, max]
  *                              (the shared layer already rejects NaN and values
- *                              outside [min, max]). Called on leaving
- *                              initialization mode and after a tunable
- *                              parameter is set; a failure there undoes the set.
+ *                              outside [min, max]). Called after every set call
+ *                              that writes a parameter, in any mode (a failure
+ *                              refuses and undoes the set, so a value is refused
+ *                              at once, not later), on leaving initialization
+ *                              mode and on loading a serialized state of a
+ *                              running instance. Declare [min, max] so that
+ *                              every combination inside passes: then this is a
+ *                              safety net that never refuses.
  *  2. model_initialize(m, msg) Compute calculated parameters and internal data
  *                              from the parameters; may overwrite start values
  *                              of states. Called when leaving initialization
@@ -45,6 +50,11 @@
  *                              states current if model_derivatives restores them.
  *                              Outputs are checked to be finite after every
  *                              evaluation (the states when they are evaluated).
+ *  7. model_input_event(m)     Only if FMU_INPUT_EVENTS (ModelTable.input_events):
+ *                              Model Exchange, at an event after an input moved.
+ *                              The model may re-express its continuous states (the
+ *                              same physical state in a new frame); the change is
+ *                              reported, and the importer restarts its integrator.
  *  6. model_output_derivative(m, vr, order, value)
  *                              Only if FMU_MAX_OUTPUT_DERIVATIVE_ORDER > 0: the
  *                              order-th time derivative of output vr (order >= 1);
@@ -74,12 +84,21 @@ bool model_initialize(ModelData *m, char *msg);
 bool model_do_step(ModelData *m, double h, char *msg);
 void model_update_outputs(ModelData *m);
 
+/* Helper for messages: x with the fewest significant digits (at most 17) that read back as x, into buf,
+ * which it returns; so a refused value is shown as it was given ("name = value: rule"). */
+#define FMU_NUMBER_SIZE 32
+const char *fmu_number(char buf[FMU_NUMBER_SIZE], double x);
+
 #if FMU_N_STATES > 0
 void model_derivatives(ModelData *m);
 
 /* Helper for model_do_step: n >= 1 classical Runge-Kutta steps over [m->time,
  * m->time + h], calling model_derivatives at the stage times. */
 void fmu_rk4(ModelData *m, double h, int n);
+#endif
+
+#if FMU_INPUT_EVENTS
+void model_input_event(ModelData *m);
 #endif
 
 #if FMU_MAX_OUTPUT_DERIVATIVE_ORDER > 0

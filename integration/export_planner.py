@@ -11,33 +11,13 @@ from flatbeam.common.errors import PlanError
 
 from . import plan_limits
 
-FAMILIES = ("fastest", "gevrey", "shaped")
+FAMILIES = plan_limits.FAMILIES
 
 
 def add_options(q, families=FAMILIES) -> None:
-    """--fastest, --s-range, --write-transfer and --family (``export system``: the Gevrey step only, until
-    integration/system.py builds its planner FMU with the motion block that carries a shaped plan)."""
-    plan_limits.add_fastest_options(q)
-    if len(families) > 1:
-        q.add_argument("--family", choices=families, default=families[0],
-                       help="flat output for --fastest: the faster of the two (default), the Gevrey step, or the "
-                            "shaped superposition of short Gevrey steps (always with [robust])")
-    else:
-        q.set_defaults(family=families[0])
-
-
-def _fastest(args, beam, transfer, limits, robust):
-    family = "shaped" if robust is not None else args.family
-    if family != "fastest":
-        return plan_limits._fastest(args, beam, transfer, family, limits, robust)
-    found = []
-    for name in ("shaped", "gevrey"):
-        try:
-            found.append(plan_limits._fastest(args, beam, transfer, name, limits, None))
-        except PlanError:
-            if name == "gevrey" and not found:
-                raise
-    return min(found, key=lambda p: p.T)
+    """--fastest, --s-range, --write-transfer and --family, as on ``plan`` (``export system``: the Gevrey step
+    only, until integration/system.py builds its planner FMU with the motion block that carries a shaped plan)."""
+    plan_limits.add_plan_options(q, families)
 
 
 def plan_of(args, beam, transfer):
@@ -48,7 +28,7 @@ def plan_of(args, beam, transfer):
     if robust is not None and not args.fastest:
         raise PlanError("[robust]: a robust plan is searched by --fastest; add --fastest")
     if args.fastest:
-        return _fastest(args, beam, transfer, limits, robust), limits, robust
+        return plan_limits._fastest(args, beam, transfer, args.family, limits, robust), limits, robust
     return make_plan(beam, transfer), limits, robust
 
 

@@ -23,11 +23,18 @@ def add_fastest_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--write-transfer", metavar="FILE", help="write the --fastest [transfer] table to FILE (TOML)")
 
 
-def add_plan_options(p: argparse.ArgumentParser) -> None:
+#: The flat-output families of --fastest; "fastest" is the shorter plan of the other two
+FAMILIES = ("fastest", "gevrey", "shaped")
+
+
+def add_plan_options(p: argparse.ArgumentParser, families=FAMILIES) -> None:
     add_fastest_options(p)
-    p.add_argument("--family", choices=("gevrey", "shaped"), default="gevrey",
-                   help="flat output for --fastest: the Gevrey step (default) or an optimised superposition of "
-                        "short Gevrey steps (shaped; needed for [robust])")
+    if len(families) > 1:
+        p.add_argument("--family", choices=families, default=families[0],
+                       help="flat output for --fastest: the shorter plan of the two families (default), the Gevrey "
+                            "step, or an optimised superposition of short Gevrey steps (shaped; always with [robust])")
+    else:
+        p.set_defaults(family=families[0])
 
 
 def _config_tables(args):
@@ -47,6 +54,8 @@ def _fastest(args, beam, transfer, family, limits, robust):
         raise PlanError("--fastest needs a [limits] table in the --config file")
     if family == "shaped" or robust is not None:
         return _shaped(args, beam, transfer, limits, robust)
+    if family == "fastest":
+        return _shorter(args, beam, transfer, limits)
     res = fastest(beam, transfer, limits, s_range=tuple(args.s_range))
     print(f"fastest (Gevrey step): T = {res.T:.4f} s, s = {res.s:.4f}, N = {res.N}, "
           f"active: {', '.join(res.active) or 'none'} ({res.evaluations} plans tried)")
@@ -54,6 +63,24 @@ def _fastest(args, beam, transfer, family, limits, robust):
         path = write_transfer(args.write_transfer, replace(transfer, N="auto"), res)
         print(f"  wrote {path}")
     return res.plan
+
+
+def _shorter(args, beam, transfer, limits):
+    """--family fastest: the shorter of the shaped and the Gevrey plan; the Gevrey step alone where a shaped
+    plan cannot be had (a move that does not start and end at rest, --write-transfer, no shaped plan within
+    the limits)."""
+    from flatbeam.common.errors import PlanError
+    from flatbeam.fmu_planner.shaped import is_rest_to_rest
+
+    plans = [_fastest(args, beam, transfer, "gevrey", limits, None)]
+    if is_rest_to_rest(transfer) and not args.write_transfer:
+        try:
+            plans.append(_shaped(args, beam, transfer, limits, None))
+        except PlanError as e:
+            print(f"  (no shaped plan: {e})")
+    best = min(plans, key=lambda p: p.T)
+    print(f"  chosen: the {'shaped' if best is not plans[0] else 'Gevrey'} plan, T = {best.T:.4f} s")
+    return best
 
 
 def _shaped(args, beam, transfer, limits, robust):

@@ -64,6 +64,29 @@ def test_fastest_cli_prints_T_s_N_and_the_active_constraint(tmp_path, capsys):
     assert "needs a [limits] table" in capsys.readouterr().err
 
 
+@pytest.mark.slow
+def test_fastest_means_the_shorter_family_by_default(tmp_path, capsys):
+    """--fastest without --family plans both families and keeps the shorter plan (Problem 2's limits: the shaped
+    one), which is what --family shaped alone gives; --family gevrey keeps the Gevrey step."""
+    import re
+
+    from flatbeam.integration.cli import main
+
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[limits]\nvelocity = 0.578141\nacceleration = 2.51921\njerk = 29.0674\n")
+
+    def fastest(*family) -> dict[str, float]:
+        assert main(["plan", "--config", str(cfg), "--fastest", "--s-range", "1.85", "1.95", "--dt", "0.01",
+                     *family]) == 0
+        text = capsys.readouterr().out
+        return {m[1]: float(m[2]) for m in re.finditer(r"fastest \((Gevrey step|shaped)[^\n]*?\): T = ([0-9.]+)", text)}
+
+    both = fastest()
+    assert set(both) == {"Gevrey step", "shaped"} and both["shaped"] < both["Gevrey step"]
+    assert fastest("--family", "shaped") == {"shaped": both["shaped"]}
+    assert fastest("--family", "gevrey") == {"Gevrey step": both["Gevrey step"]}
+
+
 @pytest.fixture(scope="module")
 def shaped(setup):
     """The fastest shaped plan of Problem 2 (s = 1.9, w = 0.45) within the paper plan's peaks."""

@@ -36,7 +36,7 @@ residual of a plant between those frequencies is of the order of the product of 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.interpolate
@@ -48,6 +48,7 @@ from .flat_output import Constant
 from .gevrey import GevreyStep, gevrey_step
 from .limits import Feasibility, Limits, check, quantities
 from .planner import AUTO_N_MAX, MotionPlan, Signals, Transfer, make_plan
+from .robust import MODE_SHARE, BoxModes, ResidualTarget, flat_output_spectrum, polygon_rows
 from .superposition import StepTable, superpose
 
 MAX_STEPS = 400
@@ -55,6 +56,9 @@ FLAT_TABLE_ORDER = 3  # ShapedPlan.flat_output up to this order from the table (
 EXCHANGE_STRIDE = 25  # the first subset of the constraint exchange: every 25th grid time
 EXCHANGE_TOL = 1e-9  # a row is violated when it exceeds its bound by this much of its own size
 EXCHANGE_MAXITER = 20000  # simplex iterations of one relaxation (deterministic, unlike a time limit)
+POLYGON_SIDES = 16  # |g A(omega)| <= u by this many rows (inside the circle: at most 2 % too strict)
+FIRST_SIDES = 4  # the constraint exchange starts with every 4th side of each polygon
+NEAR_LIMIT, NEAR_LIMIT_FINER = 1e-3, 4  # after a failed check: the times within 0.1 % of a violated limit
 _BINDINGS = True  # keep one HiGHS model across the exchange (scipy's bundled bindings); False: linprog each time
 
 
@@ -149,18 +153,66 @@ class ShapedPlan(MotionPlan):
         omega = np.atleast_1d(np.asarray(omega, dtype=float))
         return np.exp(-1j * np.outer(omega, self.shifts)) @ self.weights
 
+    def to_mapping(self) -> dict:
+        """Everything that fixes the plan besides the beam, exactly (floats as hex strings): the Gevrey
+        order s, the width w, the step plan's N, the shifts t_i and weights a_i, start and end. What a
+        planner that evaluates the superposition itself (e.g. a planner FMU) needs; :meth:`from_mapping`
+        rebuilds the same plan."""
+        def hex_(v):
+            return float(v).hex()
+
+        return {"family": "shaped", "s": hex_(self.s), "w": hex_(self.w), "N": int(self.N),
+                "start": hex_(self.p_start), "end": hex_(self.p_end),
+                "shifts": [hex_(v) for v in self.shifts], "weights": [hex_(v) for v in self.weights]}
+
+    @classmethod
+    def from_mapping(cls, beam, data: dict, gf=None) -> ShapedPlan:
+        """The plan of :meth:`to_mapping`'s ``data`` for ``beam`` (its step plan made again with the same N)."""
+        if data.get("family") != "shaped":
+            raise PlanError(f"family = {data.get('family')!r}: must be 'shaped'")
+        s, w = float.fromhex(data["s"]), float.fromhex(data["w"])
+        start, end = float.fromhex(data["start"]), float.fromhex(data["end"])
+        step = make_plan(beam, Transfer(T=w, s=s, N=int(data["N"]), start=0.0, end=1.0), gf=gf)
+        return cls(beam, s, w, [float.fromhex(v) for v in data["shifts"]], [float.fromhex(v) for v in data["weights"]],
+                   start, end, step)
+
     def describe(self) -> str:
         return (f"shaped flat output: {self.weights.size} Gevrey steps (s = {self.s:g}, width w = {self.w:.4g} s, "
                 f"spacing h = {self.shifts[1] - self.shifts[0] if self.shifts.size > 1 else 0:.4g} s)")
 
 
 @dataclass
+class ResidualReport:
+    """What a tolerance-designed plan claims: the spectrum formula's residual (fmu_planner.robust) at
+    every sample of the check grid, all of them within ``tolerance``."""
+
+    tolerance: float
+    samples: list[dict[str, float]]  # the check grid's factors
+    residuals: np.ndarray  # m, per sample (sum over the MAX_MODES modes of each sample beam)
+    modes: list[int]  # the modes (0 = first) that had rows in the programme
+    design_samples: int  # samples whose rows the final programme had (the design grid and any that joined)
+
+    @property
+    def worst(self) -> float:
+        return float(self.residuals.max())
+
+    @property
+    def worst_sample(self) -> dict[str, float]:
+        return self.samples[int(np.argmax(self.residuals))]
+
+
+@dataclass
 class ShapedResult:
+    """The fastest shaped plan: ``plan`` (its T, s, w, shifts and weights describe it completely), the
+    exact limit check ``report``, and for a tolerance design the residual claim ``residual``."""
+
     plan: ShapedPlan
     T: float
     report: Feasibility
     lp_value: float  # z of the linear programme (max peak / limit on its grid)
     evaluations: int
+    residual: ResidualReport | None = None
+    curve: list[tuple[float, float, int, float]] = field(default_factory=list)  # shaped_fastest: (s, w, K, T)
 
     @property
     def active(self) -> list[str]:
@@ -212,6 +264,7 @@ class _Relaxation:
             self.core, inf = _core, _core.kHighsInf
             h = _core._Highs()
             h.setOptionValue("output_flag", False)
+            h.setOptionValue("presolve", "off")
             h.setOptionValue("simplex_iteration_limit", EXCHANGE_MAXITER)
             lp = _core.HighsLp()
             n = len(cost)
@@ -269,7 +322,7 @@ class ShapedDesigner:
 
     def __init__(self, beam, start: float, end: float, limits: Limits, s: float = 1.5, w: float = 0.3,
                  per_width: int = 32, gf=None, grid: int = 2500, robust_frequencies=(), table_samples: int = 6001,
-                 exchange: bool = True, table: bool = True):
+                 exchange: bool = True, table: bool = True, residual: ResidualTarget | None = None):
         if not limits:
             raise PlanError("a shaped plan needs at least one limit: add a [limits] table")
         if not (isinstance(per_width, int) and 1 <= per_width <= 100):
@@ -286,6 +339,23 @@ class ShapedDesigner:
         # (today's methods before the issue-15 speed-up, kept as the references of tests and benchmarks)
         self.exchange, self.table, self._warm, self.fallbacks = bool(exchange), bool(table), None, 0
         self.relaxations: dict[str, int] = {}  # how the exchange's relaxations were solved (see _Relaxation)
+        self.target, self.residual_shrink = residual, 1.0
+        self.last_K = 0  # the number of steps of the last programme built (0: none yet)
+        if residual is not None:
+            self._set_design(residual.design)
+
+    def _set_design(self, design: BoxModes) -> None:
+        """The design samples' gains per unit |A(omega)| and the (sample, mode) pairs that get rows: those
+        whose potential residual (|A| = 1) exceeds MODE_SHARE of the tolerance."""
+        step = np.abs(flat_output_spectrum(self.step, design.omega.ravel())).reshape(design.omega.shape)
+        self.design = design
+        self.design_gain = design.flat * step * abs(self.end - self.start)
+        self.design_rows = self.design_gain > MODE_SHARE * self.target.tolerance
+        at_stake = float(self.design_gain.max(initial=0.0))
+        if self.target.tolerance < TOLERANCE_FLOOR * at_stake:
+            raise PlanError(f"robust.tolerance = {self.target.tolerance:g}: must be at least {TOLERANCE_FLOOR:g} of "
+                            f"the residual at stake ({at_stake:.3g} m for one step of {self.w:g} s): the programme's "
+                            "rows cannot resolve less")
 
     def _lp(self, T: float, shrink: float = 1.0, extra=(), exchange: bool | None = None):
         """(z, weights) of the linear programme for duration T (z = inf if infeasible); ``extra``:
@@ -298,32 +368,38 @@ class ShapedDesigner:
         if K > MAX_STEPS:
             return math.inf, None
         h = (T - w) / (K - 1)
+        self.last_K = K
         shifts = h * np.arange(K)
         tj = np.union1d(np.linspace(0.0, T, self.grid), np.clip(np.asarray(extra, dtype=float), 0.0, T))
         jump = self.end - self.start
+        fixed_A, fixed_b, fixed_first = self._residual_rows(shifts)
+        n_u = fixed_A.shape[1] - K
+        pad = np.zeros((len(tj), n_u))
         A_ub, b_ub = [], []
         for name, limit in self.limits.items():
             G = jump * self.tables[name](tj[:, None] - shifts[None, :])  # (grid, K)
             if name == "position":
                 lo, hi = limit
-                A_ub += [np.c_[G, np.zeros(len(tj))], np.c_[-G, np.zeros(len(tj))]]
+                A_ub += [np.c_[G, pad, np.zeros(len(tj))], np.c_[-G, pad, np.zeros(len(tj))]]
                 b_ub += [np.full(len(tj), hi - self.start), np.full(len(tj), self.start - lo)]
             else:
                 col = -np.full((len(tj), 1), limit * shrink)
-                A_ub += [np.c_[G, col], np.c_[-G, col]]
+                A_ub += [np.c_[G, pad, col], np.c_[-G, pad, col]]
                 b_ub += [np.zeros(len(tj))] * 2
-        A_eq = [np.r_[np.ones(K), 0.0]]
+        A_ub.append(np.c_[fixed_A, np.zeros(len(fixed_b))])
+        b_ub.append(fixed_b)
+        A_eq = [np.r_[np.ones(K), np.zeros(n_u), 0.0]]
         b_eq = [1.0]
         for om in self.robust:
-            A_eq += [np.r_[np.cos(om * shifts), 0.0], np.r_[np.sin(om * shifts), 0.0]]
+            A_eq += [np.r_[np.cos(om * shifts), np.zeros(n_u), 0.0], np.r_[np.sin(om * shifts), np.zeros(n_u), 0.0]]
             b_eq += [0.0, 0.0]
-        cost = np.r_[np.zeros(K), 1.0]
+        cost = np.r_[np.zeros(K + n_u), 1.0]
         self.evaluations += 1
         A_ub, b_ub, A_eq, b_eq = np.vstack(A_ub), np.concatenate(b_ub), np.array(A_eq), np.array(b_eq)
-        bounds = [(None, None)] * K + [(0, None)]
+        bounds = [(None, None)] * K + [(0, None)] * (n_u + 1)
         if self.exchange if exchange is None else exchange:
             must = ~np.isin(tj, np.linspace(0.0, T, self.grid))
-            res = self._solve_exchange(cost, A_ub, b_ub, A_eq, b_eq, bounds, len(tj), tj / T, must)
+            res = self._solve_exchange(cost, A_ub, b_ub, A_eq, b_eq, bounds, len(tj), tj / T, must, fixed_first)
         else:
             res = scipy.optimize.linprog(cost, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=b_eq, bounds=bounds,
                                          method="highs")
@@ -331,7 +407,34 @@ class ShapedDesigner:
             return math.inf, None
         return float(res.x[-1]), (shifts, res.x[:K])
 
-    def _solve_exchange(self, cost, A_ub, b_ub, A_eq, b_eq, bounds, n_grid, frac, must):
+    def _residual_rows(self, shifts) -> tuple[np.ndarray, np.ndarray]:
+        """The tolerance design's rows over the columns (weights, u): for each design (sample, mode) pair
+        with rows, |g A(omega)| <= u by a polygon, and per sample sum_k u_k <= tolerance minus the
+        potential residual of its modes without rows; and which rows the first relaxation has (every
+        FIRST_SIDES-th side and the sums: the exchange adds the others that bind). (0 rows without a target.)"""
+        K = shifts.size
+        if self.target is None:
+            return np.zeros((0, K)), np.zeros(0), np.zeros(0, dtype=bool)
+        pairs = np.argwhere(self.design_rows)
+        n_u = len(pairs)
+        blocks, rhs = [], []
+        budget = self.target.tolerance * self.residual_shrink
+        for n, (j, k) in enumerate(pairs):
+            om, g = self.design.omega[j, k], self.design_gain[j, k]
+            rows, c = polygon_rows(g * np.cos(om * shifts), -g * np.sin(om * shifts), POLYGON_SIDES)
+            u = np.zeros((rows.shape[0], n_u))
+            u[:, n] = -c
+            blocks.append(np.c_[rows, u])
+            rhs.append(np.zeros(rows.shape[0]))
+        for j in range(self.design_rows.shape[0]):
+            row = np.zeros(K + n_u)
+            row[K + np.flatnonzero(pairs[:, 0] == j)] = 1.0
+            blocks.append(row[None, :])
+            rhs.append([budget - self.design_gain[j][~self.design_rows[j]].sum()])
+        first = np.r_[np.tile(np.arange(POLYGON_SIDES) % FIRST_SIDES == 0, n_u), np.ones(len(rhs) - n_u, dtype=bool)]
+        return np.vstack(blocks), np.concatenate(rhs), first
+
+    def _solve_exchange(self, cost, A_ub, b_ub, A_eq, b_eq, bounds, n_grid, frac, must, fixed_first=()):
         """The linear programme over every row of A_ub, solved on a subset of its rows: every
         ``EXCHANGE_STRIDE``-th grid time, the extra times and the rows that bound the previous
         programme's optimum (``frac``: each grid time / T, to map them across T), then the full grid is
@@ -339,15 +442,18 @@ class ShapedDesigner:
         until no row is violated by more than ``EXCHANGE_TOL`` of its scale. A relaxation whose optimum
         satisfies every row is optimal for the full programme: the same z (to the solver's
         tolerance). An infeasible relaxation means the full programme is infeasible; any other
-        failure falls back to the full programme."""
-        blocks = A_ub.shape[0] // n_grid
+        failure falls back to the full programme. The last rows (the residual's, ``fixed_first``: those
+        the first relaxation has) join whenever violated."""
+        fixed_first = np.asarray(fixed_first, dtype=bool)
+        blocks = (A_ub.shape[0] - fixed_first.size) // n_grid
+        n_rows = blocks * n_grid
         scale = np.maximum(np.abs(A_ub).max(axis=1), np.abs(b_ub))  # each row's own size
         scale = np.where(scale > 0, scale, 1.0)
         base = np.zeros(n_grid, dtype=bool)
         base[::EXCHANGE_STRIDE] = True
         base[[-1]] = True
         base |= must  # the extra times
-        rows = np.tile(base, blocks)
+        rows = np.r_[np.tile(base, blocks), fixed_first]
         A_s, b_s = A_ub / scale[:, None], b_ub / scale  # the same rows, each of size 1 (better conditioned)
         if self._warm is not None:  # the rows that were active in the previous programme, at the same t / T
             for block, fr in self._warm:
@@ -358,24 +464,67 @@ class ShapedDesigner:
             res = solver.solve(rows)
             if res.status == 2:
                 return res
+            if res.status != 0 and fixed_first.size:  # the residual rows make it numerically hard (a tolerance
+                return res  # far below the residuals at stake): no plan here, the full programme would stall too
             if res.status != 0:  # e.g. the iteration limit (a stalling relaxation): the full programme
                 break
             slack = A_s @ res.x - b_s
             bad = (slack > EXCHANGE_TOL) & ~rows  # (the subset's own rows hold to the solver's tolerance)
             if not bad.any():  # remember the rows that bound the optimum (the next T starts there)
                 self._warm = [(int(i // n_grid), float(frac[i % n_grid]))
-                              for i in np.flatnonzero(rows & (slack > -1e-9))]
+                              for i in np.flatnonzero(rows[:n_rows] & (slack[:n_rows] > -1e-9))]
                 return res
             # per block, the local maxima of the violation and their neighbours
-            v = np.where(bad, slack, -np.inf).reshape(blocks, n_grid)
+            v = np.where(bad, slack, -np.inf)[:n_rows].reshape(blocks, n_grid)
             left = np.pad(v, ((0, 0), (1, 0)), constant_values=-np.inf)[:, :-1]
             right = np.pad(v, ((0, 0), (0, 1)), constant_values=-np.inf)[:, 1:]
             peak = np.isfinite(v) & (v >= left) & (v >= right)
             peak = peak | np.pad(peak, ((0, 0), (1, 0)))[:, :-1] | np.pad(peak, ((0, 0), (0, 1)))[:, 1:]
-            rows |= peak.ravel()
+            rows[:n_rows] |= peak.ravel()
+            rows[n_rows:] |= bad[n_rows:]
         self.fallbacks += 1
         return scipy.optimize.linprog(cost, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=b_eq, bounds=bounds,
                                       method="highs")
+
+    def _near_limit(self, plan: ShapedPlan, names) -> np.ndarray:
+        """Times on a grid NEAR_LIMIT_FINER x finer than the programme's where a violated quantity is within
+        NEAR_LIMIT of its limit: the other peaks between grid points that would break the next check."""
+        t = np.linspace(0.0, plan.T, NEAR_LIMIT_FINER * self.grid)
+        qs = quantities(plan, names, self.limits.cart_mass)
+        out = []
+        for name in names:
+            limit = getattr(self.limits, name)
+            if isinstance(limit, tuple):
+                continue
+            out.append(t[np.abs(qs[name].evaluate(plan, t)) > (1 - NEAR_LIMIT) * limit])
+        return np.concatenate(out) if out else np.zeros(0)
+
+    def residual_report(self, plan: ShapedPlan) -> ResidualReport | None:
+        """The spectrum formula's residual of ``plan`` at every check sample, every mode (None without a
+        target): sum_k flat_k |U_w(omega_k)| |p_T - p_0| |A(omega_k)|, the P1 of a shaped plan factored."""
+        if self.target is None:
+            return None
+        box = self.target.check
+        if getattr(self, "_check_gain", None) is None:
+            step = np.abs(flat_output_spectrum(self.step, box.omega.ravel())).reshape(box.omega.shape)
+            self._check_gain = box.flat * step * abs(self.end - self.start)
+        A = np.abs(plan.spectrum_factor(box.omega.ravel())).reshape(box.omega.shape)
+        modes = sorted({int(k) for k in np.flatnonzero(self.design_rows.any(axis=0))})
+        return ResidualReport(self.target.tolerance, box.samples, (self._check_gain * A).sum(axis=1), modes,
+                              len(self.design.samples))
+
+    def _tighten(self, claim: ResidualReport) -> None:
+        """A check sample above the tolerance joins the design; if every such sample already has rows (the
+        polygon and the unconstrained modes' share were not enough), the residual budget shrinks."""
+        have = {tuple(sorted(s.items())) for s in self.design.samples}
+        over = [i for i, r in enumerate(claim.residuals) if r > claim.tolerance]
+        new = [i for i in over if tuple(sorted(claim.samples[i].items())) not in have]
+        if new:
+            box, add = self.design, self.target.check.subset(new)
+            self._set_design(BoxModes(box.samples + add.samples, np.vstack([box.omega, add.omega]),
+                                      np.vstack([box.gain, add.gain]), np.vstack([box.flat, add.flat])))
+        else:
+            self.residual_shrink *= claim.tolerance / claim.worst * (1 - 1e-3)
 
     def plan(self, T: float, shrink: float = 1.0, extra=()) -> tuple[float, ShapedPlan | None]:
         z, sol = self._lp(T, shrink, extra)
@@ -390,11 +539,12 @@ class ShapedDesigner:
         programme is solved again (an exchange step); if that is not enough, T grows by 0.2 %."""
         with np.errstate(over="ignore", invalid="ignore"):
             hi = T_hi or 4.0 * self.w
-            while self._lp(hi)[0] > 1.0:
-                hi *= 1.5
-                if hi > 1e3:
-                    raise PlanError("no shaped plan up to 1000 s satisfies the limits")
             lo = self.w * (1 + 1e-9)
+            while self._lp(hi)[0] > 1.0:
+                lo, hi = hi, 1.5 * hi  # (an infeasible duration is the bracket's lower end)
+                if hi > 1e3:
+                    raise PlanError("no shaped plan up to 1000 s satisfies the limits" + (
+                        f" and robust.tolerance = {self.target.tolerance:g} m" if self.target else ""))
             while hi - lo > max(rel_tol * hi, abs_tol):
                 mid = 0.5 * (lo + hi)
                 if self._lp(mid)[0] <= 1.0:
@@ -410,39 +560,100 @@ class ShapedDesigner:
                     continue
                 report = check(plan, self.limits)
                 if report.ok:
-                    return ShapedResult(plan=plan, T=hi, report=report, lp_value=z, evaluations=self.evaluations)
+                    claim = self.residual_report(plan)
+                    if claim is None or claim.worst <= self.target.tolerance:
+                        return ShapedResult(plan=plan, T=hi, report=report, lp_value=z, evaluations=self.evaluations,
+                                            residual=claim)
+                    self._tighten(claim)
+                    continue
                 failed_checks += 1
                 if failed_checks % 6 == 0:  # narrow peaks the grid keeps missing: a finer grid
                     self.grid *= 2
                 extra.extend(r.time for r in report.rows if not r.ok)
+                extra.extend(self._near_limit(plan, [r.name for r in report.rows if not r.ok]))
                 ratio = max((r.peak / r.limit for r in report.rows if not r.ok and not isinstance(r.limit, tuple)),
                             default=1.0)
                 shrink /= max(1.0, ratio) * (1 + 1e-4)
         raise PlanError("the shaped plan violates its limits between grid points: increase the grid")
 
 
+WIDTH_FACTORS = (0.8, 0.9, 1.0, 1.15, 1.3)  # the search's first widths, x default_width
+#: the command line's widths, x default_width: T(w) rises steeply below a width that depends on the beam
+#: (Problem 2 at s = 1.9: 2.58 s at w = 0.40, 1.254 s at 0.45; the uniform beam of bench_comparison: 2.04 s at
+#: 0.45, 1.31 s at 0.53) and slowly above it, so the wider widths guard against landing below it
+CLI_WIDTH_FACTORS = (1.0, 1.15, 1.3)
+TOLERANCE_FLOOR = 1e-6  # the least tolerance / potential residual the programme resolves (HiGHS: 1e-7 rows)
+PRUNE_MARGIN = 1e-3  # without refine, a width must be feasible this far below the best T to be searched
+GOLDEN_STEPS = 5  # golden-section steps on w around the best first width (0.236^... of the bracket)
+
+
 def shaped_fastest(beam, start: float, end: float, limits: Limits, s_values=(1.6, 1.75, 1.9),
-                   w_values=None, per_width: int = 32, gf=None, robust_frequencies=(), grid: int = 2500
-                   ) -> ShapedResult:
-    """The best shaped plan over a few Gevrey orders s and step widths w (each a full T search)."""
+                   w_values=None, per_width: int = 32, gf=None, robust_frequencies=(), grid: int = 2500,
+                   residual: ResidualTarget | None = None, refine: bool = False) -> ShapedResult:
+    """The best shaped plan over Gevrey orders s and step widths w, each (s, w) a full T search; the
+    result's ``curve`` lists (s, w, K, T) of every design tried. ``w_values`` (default: default_width x
+    WIDTH_FACTORS) are tried for every s; without ``refine`` a width whose programme is infeasible
+    PRUNE_MARGIN below the best T so far is not searched further (T = inf in the curve: not shorter, as
+    the bisection also takes z(T) to fall with T); ``refine``: every width searched, then GOLDEN_STEPS of
+    golden-section search on w between the best width's neighbours, for that s. The claim: no width
+    tried (nor any between the neighbours, if T(w) is unimodal there) gives a shorter T at the same s
+    and spacing w / per_width (tests/test_fastest.py scans it). ``robust_frequencies`` / ``residual``:
+    the zeros or the tolerance design (fmu_planner.robust)."""
     if gf is None:
         from flatbeam.symbolic.generating import generating_functions
 
         gf = generating_functions(beam, N=AUTO_N_MAX, digits=30)
-    best = None
-    for s in s_values:
-        for w in (w_values if w_values is not None else (0.25, 0.35, 0.5)):
-            try:
+    if w_values is None:
+        w0 = default_width(limits, end - start)
+        w_values = tuple(round(w0 * f, 4) for f in WIDTH_FACTORS)
+    tried: dict[tuple[float, float], ShapedResult | None] = {}
+    pruned: list[tuple[float, float, int, float]] = []
+    failures: list[str] = []
+
+    def at(s, w, prune=False):
+        if (s, w) not in tried:
+            best = min((r.T for r in tried.values() if r is not None), default=None)  # a bracket to start from
+            try:  # (a step plan whose series does not converge at this width, or no plan up to 1000 s)
                 des = ShapedDesigner(beam, start, end, limits, s=s, w=w, per_width=per_width, gf=gf, grid=grid,
-                                     robust_frequencies=robust_frequencies)
-                res = des.fastest()
-            except PlanError:
-                continue
-            if best is None or res.T < best.T:
-                best = res
-    if best is None:
-        raise PlanError("no shaped plan satisfies the limits for the given s and w")
+                                     robust_frequencies=robust_frequencies, residual=residual)
+                if prune and best is not None and des._lp(best * (1 - PRUNE_MARGIN))[0] > 1.0:
+                    pruned.append((s, w, des.last_K, math.inf))  # infeasible just below the best: not shorter
+                    tried[s, w] = None
+                    return math.inf
+                tried[s, w] = des.fastest(T_hi=None if best is None else max(1.05 * best, 1.5 * w))
+            except PlanError as exc:
+                failures.append(str(exc))
+                tried[s, w] = None
+        return math.inf if tried[s, w] is None else tried[s, w].T
+
+    for s in s_values:
+        for w in w_values:
+            at(float(s), float(w), prune=not refine)
+    if refine:
+        _refine_width(at, tried, sorted(float(w) for w in w_values))
+    found = {k: r for k, r in tried.items() if r is not None}
+    if not found:
+        raise PlanError("no shaped plan satisfies the limits for the given s and w" + (f": {failures[-1]}" if failures
+                                                                                      else ""))
+    best = min(found.values(), key=lambda r: r.T)
+    best.curve = sorted([(s, w, r.plan.weights.size, r.T) for (s, w), r in found.items()] + pruned)
     return best
+
+
+def _refine_width(at, tried, widths) -> None:
+    """Golden-section search on w between the neighbours of the best (s, w) tried so far, at its s."""
+    s, w = min(tried, key=lambda k: at(*k))
+    i = widths.index(w)
+    a, b = widths[max(i - 1, 0)], widths[min(i + 1, len(widths) - 1)]
+    g = (math.sqrt(5) - 1) / 2
+    c, d = b - g * (b - a), a + g * (b - a)
+    for _ in range(GOLDEN_STEPS if b > a else 0):
+        if at(s, c) <= at(s, d):
+            b, d = d, c
+            c = b - g * (b - a)
+        else:
+            a, c = c, d
+            d = a + g * (b - a)
 
 
 def default_width(limits: Limits, distance: float) -> float:

@@ -23,11 +23,18 @@ def add_fastest_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--write-transfer", metavar="FILE", help="write the --fastest [transfer] table to FILE (TOML)")
 
 
-def add_plan_options(p: argparse.ArgumentParser) -> None:
+#: The flat-output families of --fastest; "fastest" is the shorter plan of the other two
+FAMILIES = ("fastest", "gevrey", "shaped")
+
+
+def add_plan_options(p: argparse.ArgumentParser, families=FAMILIES) -> None:
     add_fastest_options(p)
-    p.add_argument("--family", choices=("gevrey", "shaped"), default="gevrey",
-                   help="flat output for --fastest: the Gevrey step (default) or an optimised superposition of "
-                        "short Gevrey steps (shaped; needed for [robust])")
+    if len(families) > 1:
+        p.add_argument("--family", choices=families, default=families[0],
+                       help="flat output for --fastest: the shorter plan of the two families (default), the Gevrey "
+                            "step, or an optimised superposition of short Gevrey steps (shaped; always with [robust])")
+    else:
+        p.set_defaults(family=families[0])
 
 
 def _config_tables(args):
@@ -46,25 +53,9 @@ def _fastest(args, beam, transfer, family, limits, robust):
     if not limits:
         raise PlanError("--fastest needs a [limits] table in the --config file")
     if family == "shaped" or robust is not None:
-        from flatbeam.fmu_planner.robust import robust_frequencies
-        from flatbeam.fmu_planner.shaped import default_width, is_rest_to_rest, shaped_fastest
-
-        if not is_rest_to_rest(transfer):
-            raise PlanError("the shaped flat output plans rest-to-rest moves: transfer.start and transfer.end "
-                            "must be numbers")
-        freqs = robust_frequencies(beam, robust) if robust is not None else ()
-        lo, hi = args.s_range
-        start, end = transfer.p0.value, transfer.pT.value
-        res = shaped_fastest(beam, start, end, limits, s_values=(min(max(1.9, lo), hi),),
-                             w_values=(default_width(limits, end - start),), robust_frequencies=freqs)
-        print(f"fastest ({res.plan.describe()}): T = {res.T:.4f} s, s = {res.plan.s:g}, N = {res.plan.N}, "
-              f"active: {', '.join(res.active) or ('the spectrum zeros' if len(freqs) else 'none')}")
-        if len(freqs):
-            print(f"  robust: flat-output spectrum zero at omega = {', '.join(f'{w:.5g}' for w in freqs)} rad/s")
-        if args.write_transfer:
-            raise PlanError("--write-transfer: a shaped plan is not described by a [transfer] table; "
-                            "use --family gevrey")
-        return res.plan
+        return _shaped(args, beam, transfer, limits, robust)
+    if family == "fastest":
+        return _shorter(args, beam, transfer, limits)
     res = fastest(beam, transfer, limits, s_range=tuple(args.s_range))
     print(f"fastest (Gevrey step): T = {res.T:.4f} s, s = {res.s:.4f}, N = {res.N}, "
           f"active: {', '.join(res.active) or 'none'} ({res.evaluations} plans tried)")
@@ -72,6 +63,60 @@ def _fastest(args, beam, transfer, family, limits, robust):
         path = write_transfer(args.write_transfer, replace(transfer, N="auto"), res)
         print(f"  wrote {path}")
     return res.plan
+
+
+def _shorter(args, beam, transfer, limits):
+    """--family fastest: the shorter of the shaped and the Gevrey plan; the Gevrey step alone where a shaped
+    plan cannot be had (a move that does not start and end at rest, --write-transfer, no shaped plan within
+    the limits)."""
+    from flatbeam.common.errors import PlanError
+    from flatbeam.fmu_planner.shaped import is_rest_to_rest
+
+    plans = [_fastest(args, beam, transfer, "gevrey", limits, None)]
+    if is_rest_to_rest(transfer) and not args.write_transfer:
+        try:
+            plans.append(_shaped(args, beam, transfer, limits, None))
+        except PlanError as e:
+            print(f"  (no shaped plan: {e})")
+    best = min(plans, key=lambda p: p.T)
+    print(f"  chosen: the {'shaped' if best is not plans[0] else 'Gevrey'} plan, T = {best.T:.4f} s")
+    return best
+
+
+def _shaped(args, beam, transfer, limits, robust):
+    """--family shaped (or a [robust] table): the fastest shaped plan, robust if asked, and what it claims."""
+    from flatbeam.common.errors import PlanError
+    from flatbeam.fmu_planner.robust import residual_target, robust_frequencies
+    from flatbeam.fmu_planner.shaped import CLI_WIDTH_FACTORS, default_width, is_rest_to_rest, shaped_fastest
+
+    if not is_rest_to_rest(transfer):
+        raise PlanError("the shaped flat output plans rest-to-rest moves: transfer.start and transfer.end "
+                        "must be numbers")
+    if args.write_transfer:
+        raise PlanError("--write-transfer: a shaped plan is not described by a [transfer] table; use --family gevrey")
+    tolerance = robust is not None and robust.tolerance is not None
+    freqs = robust_frequencies(beam, robust) if robust is not None and not tolerance else ()
+    target = residual_target(beam, robust) if tolerance else None
+    lo, hi = args.s_range
+    start, end = transfer.p0.value, transfer.pT.value
+    w0 = default_width(limits, end - start)
+    res = shaped_fastest(beam, start, end, limits, s_values=(min(max(1.9, lo), hi),),
+                         w_values=tuple(round(w0 * f, 4) for f in CLI_WIDTH_FACTORS), robust_frequencies=freqs,
+                         residual=target)
+    print(f"fastest ({res.plan.describe()}): T = {res.T:.4f} s, s = {res.plan.s:g}, N = {res.plan.N}, "
+          f"active: {', '.join(res.active) or ('the spectrum zeros' if len(freqs) else 'none')}")
+    if len(freqs):
+        print(f"  robust: flat-output spectrum zero at omega = {', '.join(f'{w:.5g}' for w in freqs)} rad/s")
+    if res.residual is not None:
+        print(_residual_line(res.residual))
+    return res.plan
+
+
+def _residual_line(claim) -> str:
+    worst = ", ".join(f"{k} x{v:.3g}" for k, v in claim.worst_sample.items())
+    return (f"  robust: residual <= {claim.tolerance:.3g} m over the box ({len(claim.samples)} samples, spectrum "
+            f"formula): worst {claim.worst:.3g} m at {worst}; modes with rows: "
+            f"{', '.join(str(k + 1) for k in claim.modes)}")
 
 
 def prepare(args, beam, transfer):
@@ -151,7 +196,27 @@ def cmd_robustness(args) -> int:
         print(f"  {'':<8}" + "".join(f"{q:>10.3f}" for q in factors))
         for i, f in enumerate(factors):
             print(f"  {f:<8.3f}" + "".join(f"{v:>10.1e}" for v in grid[i]))
+    _, robust = _config_tables(args)
+    if robust is not None and robust.tolerance is not None:
+        _box_check(plan, robust, args.n)
     if args.plot:
         robustness_figure(args.plot, factors, table, (args.map, factors, grid) if args.map else None)
         print(f"  wrote {args.plot}")
     return 0
+
+
+def _box_check(plan, robust, n: int) -> None:
+    """The [robust] tolerance on the FE plant at every sample of the design's check grid (joint box)."""
+    import numpy as np
+
+    from flatbeam.fmu_planner.robust import perturbed
+    from flatbeam.integration.comparison import plan_residuals
+    from flatbeam.plant import HermiteBeam
+
+    samples = robust.samples(2 * robust.grid - 1)
+    fe = np.array(plan_residuals(plan, [HermiteBeam(perturbed(plan.beam, **s), n) for s in samples]))
+    worst = samples[int(np.argmax(fe))]
+    verdict = "holds" if fe.max() <= robust.tolerance else "EXCEEDED"
+    print(f"joint box ({len(samples)} samples, every parameter in its [robust] range at once): worst residual "
+          f"{fe.max():.3g} m at {', '.join(f'{k} x{v:.3g}' for k, v in worst.items())}; tolerance "
+          f"{robust.tolerance:.3g} m {verdict}")

@@ -64,6 +64,29 @@ def test_fastest_cli_prints_T_s_N_and_the_active_constraint(tmp_path, capsys):
     assert "needs a [limits] table" in capsys.readouterr().err
 
 
+@pytest.mark.slow
+def test_fastest_means_the_shorter_family_by_default(tmp_path, capsys):
+    """--fastest without --family plans both families and keeps the shorter plan (Problem 2's limits: the shaped
+    one), which is what --family shaped alone gives; --family gevrey keeps the Gevrey step."""
+    import re
+
+    from flatbeam.integration.cli import main
+
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[limits]\nvelocity = 0.578141\nacceleration = 2.51921\njerk = 29.0674\n")
+
+    def fastest(*family) -> dict[str, float]:
+        assert main(["plan", "--config", str(cfg), "--fastest", "--s-range", "1.85", "1.95", "--dt", "0.01",
+                     *family]) == 0
+        text = capsys.readouterr().out
+        return {m[1]: float(m[2]) for m in re.finditer(r"fastest \((Gevrey step|shaped)[^\n]*?\): T = ([0-9.]+)", text)}
+
+    both = fastest()
+    assert set(both) == {"Gevrey step", "shaped"} and both["shaped"] < both["Gevrey step"]
+    assert fastest("--family", "shaped") == {"shaped": both["shaped"]}
+    assert fastest("--family", "gevrey") == {"Gevrey step": both["Gevrey step"]}
+
+
 @pytest.fixture(scope="module")
 def shaped(setup):
     """The fastest shaped plan of Problem 2 (s = 1.9, w = 0.45) within the paper plan's peaks."""
@@ -182,3 +205,80 @@ def test_shaped_plan_rests_on_the_fe_plant_and_beats_ruckig_within_1_3(setup, sh
     assert ruckig and res.T <= 1.3 * rk.duration
     r50 = residual(HermiteBeam(beam, 50), PlanCart(res.plan), 0.0, dt=1e-3)
     assert r50 <= 1e-8  # the plant's discretisation level (the paper's plan: 4e-10 on this mesh)
+
+
+@pytest.mark.slow
+def test_width_search_finds_the_optimum_it_claims(setup):
+    """shaped_fastest with refine: the (s, w, K, T) it returns against a dense scan of the widths around
+    it (every 5 ms across the bracket it refined, each a full T search) and the other s: none is
+    shorter beyond the T search's own resolution (0.1 %: T(w) is rugged at that level, K steps with w).
+    At the claimed (s, w) the programme is infeasible on a dense grid of shorter durations."""
+    from flatbeam.fmu_planner.shaped import WIDTH_FACTORS, default_width, shaped_fastest
+
+    beam, _, limits, gf = setup
+    res = shaped_fastest(beam, 0.4, 0.0, limits, s_values=(1.9, 1.95), gf=gf, refine=True)
+    s, w, K, T = min(res.curve, key=lambda c: c[3])
+    assert (s, w, K, T) == (res.plan.s, res.plan.w, res.plan.weights.size, res.T)
+    w0 = default_width(limits, -0.4)
+    widths = sorted(round(w0 * f, 4) for f in WIDTH_FACTORS)
+    i = min(range(len(widths)), key=lambda k: abs(widths[k] - w))
+    lo, hi = widths[max(i - 1, 0)], widths[min(i + 1, len(widths) - 1)]
+    lo, hi = min(lo, w), max(hi, w)
+    scan = []
+    for width in np.arange(lo, hi + 1e-9, 0.005):
+        des = ShapedDesigner(beam, 0.4, 0.0, limits, s=s, w=float(width), gf=gf)
+        scan.append(des.fastest(T_hi=1.1 * T).T)
+    other = [c[3] for c in res.curve if c[0] != s]
+    assert min(scan) >= T * (1 - 2e-3) and min(other) >= T, (min(scan), T)
+    des = ShapedDesigner(beam, 0.4, 0.0, limits, s=s, w=w, gf=gf)
+    assert all(des._lp(t)[0] > 1.0 for t in np.linspace(0.9 * T, T * (1 - 1e-3), 12))
+
+
+def test_shaped_plan_round_trips_through_its_mapping(setup):
+    """ShapedPlan.to_mapping holds everything besides the beam (floats exact, as hex): the rebuilt plan
+    has the same T and the same signals, bit for bit; a mapping of another family is refused."""
+    import json
+
+    from flatbeam.fmu_planner.flat_output import PlanError
+    from flatbeam.fmu_planner.planner import Transfer
+    from flatbeam.fmu_planner.shaped import ShapedPlan
+
+    beam, _, _, gf = setup
+    step = make_plan(beam, Transfer(T=0.45, s=1.9, N="auto", start=0.0, end=1.0), gf=gf)
+    plan = ShapedPlan(beam, 1.9, 0.45, [0.0, 0.1 / 3, 0.2], [0.3, 0.5 + 1e-13, 0.2 - 1e-13], 0.4, 0.0, step)
+    again = ShapedPlan.from_mapping(beam, json.loads(json.dumps(plan.to_mapping())), gf=gf)
+    assert again.T == plan.T and again.N == plan.N and np.array_equal(again.weights, plan.weights)
+    t = np.linspace(-0.1, plan.T + 0.1, 1001)
+    a, b = plan.signals(t), again.signals(t)
+    assert all(np.array_equal(getattr(a, k), getattr(b, k)) for k in ("f", "f_dot", "f_ddot", "tip", "tip_slope"))
+    with pytest.raises(PlanError, match="family = 'gevrey': must be 'shaped'"):
+        ShapedPlan.from_mapping(beam, {**plan.to_mapping(), "family": "gevrey"})
+
+
+@pytest.mark.slow
+def test_pruned_widths_are_not_shorter(setup):
+    """Without refine, a width whose programme is infeasible just below the best T is not searched (T = inf
+    in the curve): its own full search finds no shorter T (to the T search's resolution)."""
+    from flatbeam.fmu_planner.shaped import CLI_WIDTH_FACTORS, default_width, shaped_fastest
+
+    beam, _, limits, gf = setup
+    widths = tuple(round(default_width(limits, -0.4) * f, 4) for f in CLI_WIDTH_FACTORS)
+    res = shaped_fastest(beam, 0.4, 0.0, limits, s_values=(1.9,), w_values=widths, gf=gf)
+    pruned = [c for c in res.curve if c[3] == float("inf")]
+    assert len(res.curve) == len(widths) and pruned
+    for s, w, K, _ in pruned:
+        assert K > 0
+        full = ShapedDesigner(beam, 0.4, 0.0, limits, s=s, w=w, gf=gf).fastest()
+        assert full.T >= res.T * (1 - 2e-3), (w, full.T, res.T)
+
+
+def test_a_width_whose_step_series_does_not_converge_is_skipped():
+    """A step of 0.36 s at s = 1.9 on a uniform beam: its series does not converge within N <= 30, so
+    that width is left out of the search (not an error) and the other one is planned."""
+    from flatbeam.fmu_planner.shaped import shaped_fastest
+    from flatbeam.symbolic.beam import Beam
+
+    beam = Beam(L="0.6", m="0.2", J="1e-4", rho="0.2", EI="0.5")
+    res = shaped_fastest(beam, 0.0, 0.3, Limits(velocity=0.5, acceleration=2.0, jerk=20.0), s_values=(1.9,),
+                         w_values=(0.36, 0.5))
+    assert [c[1] for c in res.curve] == [0.5] and res.report.ok

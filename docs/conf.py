@@ -33,7 +33,7 @@ extensions = [
 
 source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
 root_doc = "index"
-exclude_patterns = ["_build", "_generated", "README.md", "api_notes.md"]
+exclude_patterns = ["_build", "_generated", "README.md"]
 
 # MyST: $...$ maths, {{ substitutions }} for the figures that `flatbeam reproduce` makes, anchors for
 # every heading down to ### so that pages link to sections (checked: a missing one is a warning)
@@ -63,9 +63,6 @@ def _plain_signature(app, what, name, obj, options, signature, return_annotation
     return text.replace("=<factory>", "=..."), ""  # a dataclass field's default_factory
 
 
-# flatbeam.Robust (fmu_planner/robust.py, being changed elsewhere: see docs/api_notes.md) is a dataclass
-# whose string annotations autodoc still shows; until it has its docstring, its one annotation is let be
-nitpick_ignore = [("py:class", "'dict[str"), ("py:class", "float]'")]
 
 
 def setup(app):

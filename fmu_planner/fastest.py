@@ -98,8 +98,43 @@ class _Search:
 
 def fastest(beam, transfer: Transfer, limits: Limits, s_range: tuple[float, float] = S_RANGE,
             s_step: float = 0.1, samples: int = 2001, gf=None, joint: bool = True) -> FastestResult:
-    """Shortest T and best s in s_range such that every limit holds (see the module docstring).
-    joint=False: each limit's peaks refined on their own (fmu_planner.limits.peaks_of; the baseline)."""
+    """The shortest Gevrey-step plan, and its order s, within every limit (``plan --fastest --family gevrey``).
+
+    For each s on a grid over ``s_range`` the shortest feasible T is bracketed and bisected to 0.1 % of T
+    or 1 ms, whichever is coarser; the best s is then refined by golden-section search on T_min(s).
+    Feasible means the series converges (N = "auto") and every limit holds for the continuous signals
+    (:func:`flatbeam.check`). The returned T is the upper end of the final bracket, so its plan is feasible.
+
+    Parameters
+    ----------
+    beam : flatbeam.Beam
+        The beam.
+    transfer : flatbeam.Transfer
+        The move; its start, end and tol are kept, its T and s are searched.
+    limits : flatbeam.Limits
+        At least one limit.
+    s_range : (float, float)
+        The Gevrey orders searched, 1 < min <= max < 2.
+    s_step : float
+        The spacing of the grid of s before the refinement.
+    samples : int
+        Grid points on [0, T] of each feasibility check before the peaks are refined.
+    gf : GeneratingFunctions, optional
+        Generating functions of ``beam`` computed before (enough terms for N = "auto").
+    joint : bool
+        Refine all limited quantities' peaks together (True) or each on its own (the baseline).
+
+    Returns
+    -------
+    FastestResult
+        ``plan``, ``T``, ``s``, ``N``, the feasibility ``report``, ``active`` (the limits that bind),
+        ``curve`` (s, T_min(s)) of every s tried and the number of ``evaluations``.
+
+    Raises
+    ------
+    flatbeam.InputError
+        No limit, a bad s range or step, or no feasible plan (a ``PlanError``).
+    """
     if not limits:
         raise PlanError("--fastest needs at least one limit: add a [limits] table")
     lo_s, hi_s = (float(v) for v in s_range)

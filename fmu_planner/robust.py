@@ -63,7 +63,27 @@ def _number(value) -> bool:
 
 @dataclass
 class Robust:
-    """The ``[robust]`` table: relative half-ranges and the design (``tolerance`` or zeros)."""
+    """The ``[robust]`` table: which beam parameters may be off, by how much, and how to plan for it.
+
+    With a ``tolerance`` the plan's residual must stay below it over the joint box of every named
+    parameter in its range (sampled at corners and a ``grid`` inside); without one the flat output's
+    spectrum is zeroed at the first frequencies of the beam at the ranges' ends (``points``).
+    ``Robust.from_mapping(table)`` reads a config's table.
+
+    Parameters
+    ----------
+    ranges : dict of str to float
+        Relative half-ranges of the parameters ``m``, ``J``, ``EI``, ``rho``, ``L``, each in (0, 0.9).
+    points : int
+        The zeros design: 1 a double zero at the nominal first frequency, 2 zeros at the ranges' ends,
+        3 both.
+    modes : int
+        The zeros design: how many of the lowest modes get zeros.
+    tolerance : float, optional
+        The tolerance design: the largest residual (m) allowed anywhere in the box.
+    grid : int
+        Samples per axis of the design grid (the check grid has 2 grid - 1).
+    """
 
     ranges: dict[str, float] = field(default_factory=dict)
     points: int = 3

@@ -590,15 +590,54 @@ GOLDEN_STEPS = 5  # golden-section steps on w around the best first width (0.236
 def shaped_fastest(beam, start: float, end: float, limits: Limits, s_values=(1.6, 1.75, 1.9),
                    w_values=None, per_width: int = 32, gf=None, robust_frequencies=(), grid: int = 2500,
                    residual: ResidualTarget | None = None, refine: bool = False) -> ShapedResult:
-    """The best shaped plan over Gevrey orders s and step widths w, each (s, w) a full T search; the
-    result's ``curve`` lists (s, w, K, T) of every design tried. ``w_values`` (default: default_width x
-    WIDTH_FACTORS) are tried for every s; without ``refine`` a width whose programme is infeasible
-    PRUNE_MARGIN below the best T so far is not searched further (T = inf in the curve: not shorter, as
-    the bisection also takes z(T) to fall with T); ``refine``: every width searched, then GOLDEN_STEPS of
-    golden-section search on w between the best width's neighbours, for that s. The claim: no width
-    tried (nor any between the neighbours, if T(w) is unimodal there) gives a shorter T at the same s
-    and spacing w / per_width (tests/test_fastest.py scans it). ``robust_frequencies`` / ``residual``:
-    the zeros or the tolerance design (fmu_planner.robust)."""
+    """The fastest shaped plan within every limit (``plan --fastest --family shaped``).
+
+    The flat output is a superposition of K short Gevrey steps, p(t) = p_0 + (p_T - p_0) sum a_i
+    U((t - t_i)/w) with sum a_i = 1, still an exact plan on the nominal beam; the weights come from a
+    linear programme, T is bisected and the result checked with the continuous peaks. Each (s, w) is a
+    full T search and the result's ``curve`` lists (s, w, K, T) of every design tried. Without
+    ``refine`` a width whose programme is infeasible PRUNE_MARGIN below the best T so far is not searched
+    further (T = inf in the curve); with it every width is searched, then GOLDEN_STEPS of golden-section
+    search on w between the best width's neighbours. The claim: no width tried (nor any between the
+    neighbours, if T(w) is unimodal there) gives a shorter T at the same s and spacing w / per_width.
+
+    Parameters
+    ----------
+    beam : flatbeam.Beam
+        The beam.
+    start, end : float
+        Rest positions before and after the move (m).
+    limits : flatbeam.Limits
+        At least one limit.
+    s_values : sequence of float
+        The Gevrey orders of the short steps tried, each in (1, 2).
+    w_values : sequence of float, optional
+        The step widths w (s) tried for every s (default: ``default_width`` times WIDTH_FACTORS).
+    per_width : int
+        Steps per width: the spacing of the t_i is w / per_width.
+    gf : GeneratingFunctions, optional
+        Generating functions of ``beam`` computed before.
+    robust_frequencies : sequence of float
+        Angular frequencies (rad/s) where the flat output's spectrum is also zeroed (the zeros design of
+        :class:`flatbeam.Robust`).
+    grid : int
+        Points of the linear programme's time grid.
+    residual : ResidualTarget, optional
+        The tolerance design: the residual bound over a box of beams (``flatbeam.fmu_planner.robust``).
+    refine : bool
+        Search the width (every width, then golden-section steps) instead of pruning.
+
+    Returns
+    -------
+    ShapedResult
+        ``plan`` (a ShapedPlan), ``T``, the feasibility ``report``, ``active``, ``curve`` and, for the
+        tolerance design, ``residual`` (a ResidualReport: the claim over the check grid).
+
+    Raises
+    ------
+    flatbeam.InputError
+        No feasible shaped plan for any (s, w) (a ``PlanError``).
+    """
     if gf is None:
         from flatbeam.symbolic.generating import generating_functions
 

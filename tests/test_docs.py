@@ -16,11 +16,6 @@ import flatbeam
 
 ROOT = Path(__file__).resolve().parents[1]
 
-#: Names defined in modules other developers are changing while this was written
-#: (fmu_planner/fastest.py, shaped.py, robust.py, fmu/export.py). TODO for the lead, after merging:
-#: apply the docstrings of docs/api_notes.md to these and empty this set.
-PENDING = {"Robust", "fastest", "shaped_fastest", "export_planner_fmu"}
-
 SECTION = re.compile(r"^(?P<indent>[ ]*)(?P<title>[A-Z][A-Za-z ]+)\n(?P=indent)-{3,}[ ]*$", re.M)
 
 
@@ -57,7 +52,7 @@ def required_parameters(obj) -> set[str]:
     return names
 
 
-@pytest.mark.parametrize("name", sorted(set(flatbeam.__all__) - PENDING))
+@pytest.mark.parametrize("name", sorted(flatbeam.__all__))
 def test_public_names_have_numpydoc_parameters_naming_every_parameter(name):
     obj = getattr(flatbeam, name)
     doc = inspect.getdoc(obj) or ""
@@ -68,13 +63,6 @@ def test_public_names_have_numpydoc_parameters_naming_every_parameter(name):
     assert not missing, f"{name}: Parameters does not name {sorted(missing)}"
     if not inspect.isclass(obj):
         assert "Returns" in found, f"{name}: no Returns section"
-
-
-def test_pending_names_are_public_and_have_intended_docstrings_written_down():
-    notes = (ROOT / "docs" / "api_notes.md").read_text()
-    for name in PENDING:
-        assert name in flatbeam.__all__, f"{name} is no longer public: drop it from PENDING"
-        assert f"## `{name}`" in notes, f"docs/api_notes.md has no intended docstring for {name}"
 
 
 def test_the_checker_reads_numpydoc_sections():

@@ -17,7 +17,7 @@ e.g. Problem 1's start). Tunable parameters (start values from the transfer):
 
 A change of T, s, t_start or p_end takes effect before t_start and is refused (logger message) once the scripted
 move has started, so that no change makes the outputs jump; p_start is fixed. With a ladder of designs
-(fmu_planner.moves, :func:`motion_ladder`) the FMU also has the motion block (motion.c): moves on command from
+(fmu_planner.moves, ``motion_ladder``) the FMU also has the motion block (motion.c): moves on command from
 the input ``target``.
 Every change is checked in C: the box, and (a safety net, it cannot fail inside the box) a series
 that has clearly not converged (estimated remainder after N above 1e-3 of max|f|, sampled on a
@@ -568,12 +568,31 @@ _LADDERS: dict[tuple, object] = {}
 
 def export_planner_fmu(out_path: str | os.PathLike, beam: Beam, transfer: Transfer, fmi_version: int = 2, *,
                        platforms=None, limits=None, robust=None) -> Path:
-    """Plan the transfer and export it as a planner FMU (FMI 2: CS + ME, FMI 3: CS); returns its path.
+    """Plan the transfer and export it as a planner FMU (FMI 2: CS + ME, FMI 3: CS).
 
-    (beam, transfer) as from fmu_planner.planner.problem(n) or load_config(path); platforms: None for
-    every platform of the standard, "host" for this machine only, or a list (fmukit.platforms). limits
-    (fmu_planner.limits.Limits) and robust (fmu_planner.robust.Robust): the motion block's designs
-    (:func:`motion_ladder`).
+    Parameters
+    ----------
+    out_path : str or os.PathLike
+        The .fmu to write (atomically; its folder must exist).
+    beam : flatbeam.Beam
+        The beam.
+    transfer : flatbeam.Transfer
+        The scripted move, e.g. from :func:`flatbeam.problem` or :func:`flatbeam.load_config`.
+    fmi_version : int
+        2 or 3.
+    platforms : str or list of str, optional
+        None for every platform of the standard, "host" for this machine only, or a list of
+        ``flatbeam.fmukit.platforms`` names.
+    limits : flatbeam.Limits, optional
+        With a motion limit (and a rest-to-rest transfer) the FMU is a motion block: an input ``target``
+        and a ladder of designs checked against these limits (``motion_ladder`` in this module).
+    robust : flatbeam.Robust, optional
+        The robustness of the ladder's designs (shaped plans).
+
+    Returns
+    -------
+    pathlib.Path
+        The path written.
     """
     if fmi_version not in (2, 3):
         raise InputError(f"fmi_version = {fmi_version!r}: must be 2 or 3")

@@ -323,7 +323,7 @@ def test_export_fastest_delivers_the_plan_fastest_prints(tmp_path, capsys, robus
     f, f', f'', tip and tip slope within 1e-12 of each signal's largest value."""
     from flatbeam.fmu_planner.limits import load_limits
     from flatbeam.fmu_planner.robust import load_robust, robust_frequencies
-    from flatbeam.fmu_planner.shaped import default_width, shaped_fastest
+    from flatbeam.fmu_planner.shaped import CLI_WIDTH_FACTORS, default_width, shaped_fastest
     from flatbeam.integration.cli import main
 
     cfg = tmp_path / "c.toml"
@@ -333,8 +333,9 @@ def test_export_fastest_delivers_the_plan_fastest_prints(tmp_path, capsys, robus
     beam, tr = problem(2)
     limits, spec = load_limits(cfg), load_robust(cfg)
     freqs = robust_frequencies(beam, spec) if spec is not None else ()
-    plan = shaped_fastest(beam, 0.4, 0.0, limits, s_values=(1.9,), w_values=(default_width(limits, -0.4),),
-                          robust_frequencies=freqs).plan
+    w0 = default_width(limits, -0.4)  # the widths plan --fastest tries (plan_limits._shaped)
+    plan = shaped_fastest(beam, 0.4, 0.0, limits, s_values=(1.9,), w_values=tuple(round(w0 * f, 4) for f in
+                          CLI_WIDTH_FACTORS), robust_frequencies=freqs).plan
     from fmpy import read_model_description
 
     described = {v.name: v.description for v in read_model_description(str(out)).modelVariables}

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fmi_harness import checker, initialized, rejected, slave2
+from fmi_harness import checker, rejected, slave2
 from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 from test_macos import check_mac_binary
@@ -344,7 +344,8 @@ def test_base_units_are_dimensionally_right():
 def test_bounds_are_what_the_fmu_accepts(exported, kind, tmp_path):
     """Each tunable parameter: a value just outside [min, max] is refused by the FMU itself; the values
     at the bounds are accepted (the planner's T and s too: their bounds are a box in which the series
-    converges for every pair, fmu_planner.fmu.export.parameter_box)."""
+    converges for every pair, fmu_planner.fmu.export.parameter_box). They are set in Initialization Mode:
+    the planner refuses a change of its scripted move once the move has started (at t_start = 0 here)."""
     fmu = exported[kind, 2]
     md = read_model_description(fmu)
     for v in md.modelVariables:
@@ -357,12 +358,15 @@ def test_bounds_are_what_the_fmu_accepts(exported, kind, tmp_path):
             outside, inside = [int(lo) - 1, int(hi) + 1], [int(lo), int(hi)]
         for value in outside + inside:
             inst = slave2(fmu, tmp_path / v.name)
-            initialized(inst)
+            inst.setupExperiment(startTime=0.0)
+            inst.enterInitializationMode()
             setter = inst.setInteger if v.type == "Integer" else inst.setReal
             if value in outside:
                 assert f'"{v.name}" = ' in rejected(inst, setter, [v.valueReference], [value])
+                inst.exitInitializationMode()
             else:
                 setter([v.valueReference], [value])
+                inst.exitInitializationMode()
                 inst.doStep(currentCommunicationPoint=0.0, communicationStepSize=1e-3)
                 y = inst.getReal([inst.vr["tip"]])[0]
                 assert math.isfinite(y)

@@ -74,14 +74,20 @@ static double scripted_end(const ModelData *m) {
 }
 #endif
 
-void motion_initialize(ModelData *m) {
-    m->run_on = 1;
+/* The scripted move's parameters the outputs are now made with (model_check refused any change that would
+ * make them jump). */
+static void adopt_parameters(ModelData *m) {
     m->run_T = m->T;
     m->run_s = m->s;
     m->run_t_start = m->t_start;
 #if MOTION_END_REST
     m->run_p_end = m->p_end;
 #endif
+}
+
+void motion_initialize(ModelData *m) {
+    m->run_on = 1;
+    adopt_parameters(m);
     m->mv_engaged = m->mv_moving = m->mv_has_pending = m->mv_count = m->mv_scheduled = 0;
 #if MOTION_RUNGS > 0
     m->mv_last = m->target;
@@ -156,13 +162,7 @@ static void scripted_by_rung(ModelData *m) {
 #endif
 
 void motion_process(ModelData *m) {
-    /* the parameters the outputs are now made with (model_check refused any change that would jump) */
-    m->run_T = m->T;
-    m->run_s = m->s;
-    m->run_t_start = m->t_start;
-#if MOTION_END_REST
-    m->run_p_end = m->p_end;
-#endif
+    adopt_parameters(m);
 #if MOTION_RUNGS > 0
     scripted_by_rung(m);
     if (!m->mv_engaged && m->time >= scripted_end(m)) {

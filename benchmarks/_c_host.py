@@ -23,3 +23,13 @@ static double now(void) {
 
 #define LOAD(f) f##TYPE *f; *(void **)&f = dlsym(lib, #f); if (!f) return 2
 """
+
+#: C: cpu_now(), for hosts that time themselves
+CPU_CLOCK = r"""
+/* CPU time of this process: robust to a loaded machine, where wall time includes waiting for a core */
+static double cpu_now(void) {
+    struct timespec ts;
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return ts.tv_sec + 1e-9 * ts.tv_nsec;
+}
+"""

@@ -50,7 +50,7 @@ _USER_PLATFORMS = os.environ.get("FLATBEAM_PLATFORMS")  # reproduce is timed wit
 os.environ.setdefault("FLATBEAM_PLATFORMS", "host")  # only this machine's binaries are timed
 
 import numpy as np  # noqa: E402
-from _c_host import HOST_PREAMBLE  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
+from _c_host import CPU_CLOCK, HOST_PREAMBLE  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
 from fmpy import extract, read_model_description  # noqa: E402
 
 from flatbeam.fmu_planner.fmu.export import OUTPUTS as PLANNER_OUTPUTS  # noqa: E402
@@ -83,15 +83,6 @@ BASELINE_SOURCES = {
 }
 BASELINE_C_FILES = {"plant": ("plant.c", "jacobi_svd.c", "fmu_core.c", "fmi2_functions.c"),
                     "planner": ("planner.c", "gevrey.c", "fmu_core.c", "fmi2_functions.c")}
-
-CPU_CLOCK = r"""
-/* CPU time of this process: robust to a loaded machine, where wall time includes waiting for a core */
-static double cpu_now(void) {
-    struct timespec ts;
-    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
-    return ts.tv_sec + 1e-9 * ts.tv_nsec;
-}
-"""
 
 PLANT_HOST = HOST_PREAMBLE + CPU_CLOCK + r"""
 #include <math.h>

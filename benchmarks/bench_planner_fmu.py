@@ -40,7 +40,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("FLATBEAM_PLATFORMS", "host")
 
 import numpy as np  # noqa: E402
-from _c_host import HOST_PREAMBLE  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
+from _c_host import CPU_CLOCK, HOST_PREAMBLE  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
 from fmpy import extract, read_model_description  # noqa: E402
 from fmpy.fmi2 import FMU2Slave  # noqa: E402
 
@@ -53,13 +53,7 @@ REPO = Path(__file__).resolve().parent.parent
 PROBE = REPO / "fmu_planner" / "fmu" / "probe.c"
 COSIM_HOST = REPO / "tools" / "cosim_host.c"
 
-HOST_C = HOST_PREAMBLE + r"""
-static double cpu_now(void) {
-    struct timespec ts;
-    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
-    return ts.tv_sec + 1e-9 * ts.tv_nsec;
-}
-
+HOST_C = HOST_PREAMBLE + CPU_CLOCK + r"""
 /* host LIB GUID STEPS DURATION VR...: steps of DURATION / STEPS, reading the VRs after each. Prints the
  * exit of initialization (wall, CPU), the time per step (wall, CPU) and a checksum of the first VR. */
 int main(int argc, char **argv) {
@@ -102,13 +96,7 @@ void model_update_outputs(ModelData *m) { m->f = m->f_dot = m->f_ddot = m->tip =
 """
 
 
-MOTION_HOST_C = HOST_PREAMBLE + r"""
-static double cpu_now(void) {
-    struct timespec ts;
-    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
-    return ts.tv_sec + 1e-9 * ts.tv_nsec;
-}
-
+MOTION_HOST_C = HOST_PREAMBLE + CPU_CLOCK + r"""
 /* motion LIB GUID STEPS H T0 VR_TARGET A B VR_F: one step to T0 (the end of the scripted move), then STEPS
  * steps of H, the target set to A before even and B before odd steps, f read after each. Prints the CPU
  * time per step and a checksum. */

@@ -259,9 +259,17 @@ def test_refused_target_keeps_the_axis(fmus, tmp_path):
         t += 0.01
     for bad in (0.6, -1.0):
         inst.setReal([vr["target"]], [bad])
-        inst.doStep(t, 0.01)
+        before = len(inst.log)
+        inst.doStep(t, 0.01)  # the step goes on, as a warning (fmi2Warning = 1) with one line; the target does not
+        warned = [e.message for e in inst.log[before:] if e.status == 1]
+        assert len(warned) == 1 and f"target = {bad:g} is outside the stroke" in warned[0], warned
+        assert "refused, the axis stays at 0 m" in warned[0]
         t += 0.01
         assert inst.getReal([vr["f"]])[0] == 0.0 and not inst.getBoolean([vr["moving"]])[0]
+        before = len(inst.log)
+        inst.doStep(t, 0.01)
+        assert not [e for e in inst.log[before:] if e.status == 1]  # reported once
+        t += 0.01
     assert inst.getInteger([vr["refused"]])[0] == 2
     with pytest.raises(Exception):
         inst.setReal([vr["target"]], [math.nan])  # non-finite: refused at the set call by the runtime

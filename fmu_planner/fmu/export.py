@@ -352,11 +352,13 @@ def _motion_internals(t: ModelTable) -> None:
                        ("mv_scheduled", "1: the scripted move (a baked-in design) waits for t_start"),
                        ("mv_count", "moves on command started")):
         t.internal(name, ctype="int", description=what)
+    t.internal("mv_refused_why", ctype="int", description="Why the last target was refused, until a step reports it")
     for name, what in (("run_T", "T"), ("run_s", "s"), ("run_t_start", "t_start"), ("run_p_end", "p_end")):
         t.internal(name, description=f"{what} the outputs are made with")
     for name, what in (("mv_t0", "start time of the move"), ("mv_from", "its start position"),
                        ("mv_dist", "its distance"), ("mv_pos", "the rest position"),
-                       ("mv_last", "the last target read"), ("mv_pending", "the remembered target")):
+                       ("mv_last", "the last target read"), ("mv_pending", "the remembered target"),
+                       ("mv_refused_target", "the last refused target"), ("mv_refused_at", "where the axis stayed")):
         t.internal(name, description=what)
 
 

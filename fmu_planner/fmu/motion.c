@@ -99,18 +99,22 @@ void motion_initialize(ModelData *m) {
 }
 
 #if MOTION_RUNGS > 0
-/* Why a target cannot be moved to from `from`, or NULL. */
-static const char *refusal(double target, double from) {
+/* Why a target cannot be moved to (an index into REFUSALS, kept in ModelData as a number: FMU states are data) */
+enum { ACCEPTED, NOT_FINITE, OUTSIDE, LEAVES };
+static const char *const REFUSALS[] = {"", "is not finite", "is outside the stroke", "would move the axis out of the stroke"};
+
+/* Why a target cannot be moved to from `from`, or ACCEPTED. */
+static int refusal(double target, double from) {
     const MotionRung *r;
     double d, a, b;
-    if (!isfinite(target)) return "not finite";
-    if (!(target >= MOTION_STROKE_MIN && target <= MOTION_STROKE_MAX)) return "outside the stroke";
+    if (!isfinite(target)) return NOT_FINITE;
+    if (!(target >= MOTION_STROKE_MIN && target <= MOTION_STROKE_MAX)) return OUTSIDE;
     d = target - from;
     r = &MOTION_LADDER[rung_of(d)];
     a = from + d * r->e_lo;
     b = from + d * r->e_hi;
-    if (fmin(a, b) < MOTION_STROKE_MIN || fmax(a, b) > MOTION_STROKE_MAX) return "its move leaves the stroke";
-    return NULL;
+    if (fmin(a, b) < MOTION_STROKE_MIN || fmax(a, b) > MOTION_STROKE_MAX) return LEAVES;
+    return ACCEPTED;
 }
 
 static void start_move(ModelData *m, double target) {
@@ -129,8 +133,12 @@ static void read_target(ModelData *m) {
     if (m->target == m->mv_last) return;
     m->mv_last = m->target;
     motion_constants(m);  /* the read-only values of what the block was checked against */
-    if (refusal(m->target, from)) {
+    const int why = refusal(m->target, from);
+    if (why != ACCEPTED) {
         m->refused++;
+        m->mv_refused_why = why;  /* reported by the next step (motion_refusal_message) */
+        m->mv_refused_target = m->target;
+        m->mv_refused_at = from;
     } else if (m->mv_engaged && !m->mv_moving && !m->mv_scheduled) {
         start_move(m, m->target);
     } else {
@@ -228,4 +236,21 @@ bool motion_check(const ModelData *m, char *msg) {
         return false;
     }
     return true;
+}
+
+bool motion_refusal_message(ModelData *m, char *msg) {
+#if MOTION_RUNGS > 0
+    char target[FMU_NUMBER_SIZE], lo[FMU_NUMBER_SIZE], hi[FMU_NUMBER_SIZE], at[FMU_NUMBER_SIZE];
+    const int why = m->mv_refused_why;
+    if (why <= ACCEPTED || why > LEAVES) return false;
+    m->mv_refused_why = ACCEPTED;
+    snprintf(msg, FMU_MSG_SIZE, "target = %s %s [%s, %s] m: refused, the axis stays at %s m",
+             fmu_number(target, m->mv_refused_target), REFUSALS[why], fmu_number(lo, MOTION_STROKE_MIN),
+             fmu_number(hi, MOTION_STROKE_MAX), fmu_number(at, m->mv_refused_at));
+    return true;
+#else
+    (void)m;
+    (void)msg;
+    return false;
+#endif
 }

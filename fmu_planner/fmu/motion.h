@@ -13,6 +13,8 @@
 void motion_initialize(ModelData *m);
 /* A processing instant at m->time: a finished move ends, a remembered target starts, the target is read. */
 void motion_process(ModelData *m);
+/* A target refused since the last call, as one line in msg (FMU_MSG_SIZE); false if there is none. */
+bool motion_refusal_message(ModelData *m, char *msg);
 /* The signals of the motion block at m->time; false while the scripted move (the parameters) drives them. */
 bool motion_signals(const ModelData *m, double out[MOTION_SIGNALS]);
 /* A move of the block or the scripted move is in progress at m->time (output derivatives are zero at rest). */

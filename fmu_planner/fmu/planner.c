@@ -547,7 +547,7 @@ bool model_initialize(ModelData *m, char *msg) {
 bool model_do_step(ModelData *m, double h, char *msg) {
     motion_process(m);  /* a communication point: moves on command start here */
     (void)h;
-    (void)msg;
+    motion_refusal_message(m, msg);  /* a refused target since the last step: the step is a warning */
     return true;
 }
 

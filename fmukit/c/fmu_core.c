@@ -611,7 +611,10 @@ FmuStatus fmu_do_step(FmuInstance *inst, const char *f, double t, double h) {
     clear_input_derivatives(inst);
     inst->dirty = inst->states_dirty = true;
     /* a diverging model shows up as non-finite outputs (states when they are read): stop there */
-    return evaluate_outputs(inst, f) ? FMU_OK : FMU_ERROR;
+    if (!evaluate_outputs(inst, f)) return FMU_ERROR;
+    if (!msg[0]) return FMU_OK;
+    fmu_log(inst, LOG_STATUS_WARNING, FMU_WARNING, "%s: %s", f, msg);  /* the step went on: a warning */
+    return FMU_WARNING;
 }
 
 FmuStatus fmu_set_input_derivative(FmuInstance *inst, const char *f, unsigned int vr,

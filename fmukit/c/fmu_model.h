@@ -30,7 +30,10 @@
  *                              must give the same result when called twice.
  *                              It is not called again when a tunable parameter
  *                              changes: use tunable parameters directly.
- *  3. model_do_step(m, h, msg) Co-Simulation: advance from m->time by h. How is
+ *  3. model_do_step(m, h, msg) Co-Simulation: advance from m->time by h. Returning
+ *                              true with a message in msg makes the step a warning
+ *                              (the message logged): something the importer should
+ *                              know, such as a refused command; false is an error. How is
  *                              the model's business (fmu_rk4 is available for
  *                              ODE models). The shared layer sets m->time to the
  *                              end of the step afterwards and zeroes the input

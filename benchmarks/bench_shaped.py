@@ -59,6 +59,13 @@ def main():
         rows.append(text)
         print(text, flush=True)
 
+    def paired(what, new, base, same):
+        """One row: ``new()`` timed against ``base()`` (unless --skip-baseline); ``same(new_res, base_res)``
+        says whether both found the same thing (base_res None without the baseline)."""
+        new_t, new_res = cpu_timed(new, args.repeat)
+        base_t, base_res = cpu_timed(base, args.repeat) if not args.skip_baseline else (None, None)
+        row(what(new_res) if callable(what) else what, base_t, new_t, same(new_res, base_res))
+
     def designer(**kw):
         return ShapedDesigner(beam, 0.4, 0.0, limits, s=1.9, w=0.45, gf=gf, **kw)
 
@@ -107,25 +114,19 @@ def main():
         same = f"peaks agree to {worst:.1e} (relative)"
     row("check of the final plan (table built in it)", base_t, new_t, same)
 
-    new_t, new_res = cpu_timed(lambda: designer().fastest(T_hi=1.6), args.repeat)
-    base_t, same = None, ""
-    if not args.skip_baseline:
-        base_t, base_res = cpu_timed(lambda: designer(exchange=False, table=False).fastest(T_hi=1.6), args.repeat)
-        same = f"T = {new_res.T!r} (baseline {base_res.T!r}, same: {new_res.T == base_res.T})"
-    row("fastest (whole search)", base_t, new_t, same)
+    paired("fastest (whole search)", lambda: designer().fastest(T_hi=1.6),
+           lambda: designer(exchange=False, table=False).fastest(T_hi=1.6),
+           lambda n, b: "" if b is None else f"T = {n.T!r} (baseline {b.T!r}, same: {n.T == b.T})")
     new_t, new_res = cpu_timed(lambda: designer().fastest(), args.repeat)
     row("fastest, T_hi = 4 w (integration.comparison's call)", None, new_t, f"T = {new_res.T!r}")
 
     print("Problem 2, Gevrey step, s in [1.8, 1.95] (fmu_planner.fastest)")
-    new_t, new_res = cpu_timed(lambda: fastest(beam, transfer, limits, s_range=(1.8, 1.95), s_step=0.05, gf=gf),
-                               args.repeat)
-    base_t, same = None, ""
-    if not args.skip_baseline:
-        base_t, base_res = cpu_timed(lambda: fastest(beam, transfer, limits, s_range=(1.8, 1.95), s_step=0.05, gf=gf,
-                                                     joint=False), args.repeat)
-        same = (f"T = {new_res.T!r}, s = {new_res.s:.6f} (same T, s and T_min(s) curve: "
-                f"{(new_res.T, new_res.s, new_res.curve) == (base_res.T, base_res.s, base_res.curve)})")
-    row(f"fastest ({new_res.evaluations} plans tried)", base_t, new_t, same)
+    def gevrey(**kw):
+        return fastest(beam, transfer, limits, s_range=(1.8, 1.95), s_step=0.05, gf=gf, **kw)
+
+    paired(lambda n: f"fastest ({n.evaluations} plans tried)", gevrey, lambda: gevrey(joint=False),
+           lambda n, b: "" if b is None else (f"T = {n.T!r}, s = {n.s:.6f} (same T, s and T_min(s) curve: "
+                                              f"{(n.T, n.s, n.curve) == (b.T, b.s, b.curve)})"))
 
     if args.robust:
         print("robust (m +-5 %, points = 2), shaped s = 1.9 (fmu_planner.robust / shaped_fastest)")
@@ -136,12 +137,8 @@ def main():
         def robust(**kw):
             return ShapedDesigner(beam, 0.4, 0.0, lim, s=1.9, w=w, gf=gf, robust_frequencies=freqs, **kw).fastest()
 
-        new_t, new_res = cpu_timed(robust, args.repeat)
-        base_t, same = None, ""
-        if not args.skip_baseline:
-            base_t, base_res = cpu_timed(lambda: robust(exchange=False, table=False), args.repeat)
-            same = f"T = {new_res.T!r} (same: {new_res.T == base_res.T})"
-        row("robust fastest (whole search)", base_t, new_t, same)
+        paired("robust fastest (whole search)", robust, lambda: robust(exchange=False, table=False),
+               lambda n, b: "" if b is None else f"T = {n.T!r} (same: {n.T == b.T})")
 
         print("robust tolerance design (tip mass +-10 %, EI +-5 % at once, residual <= 2.4e-4 m), s = 1.9, w = 0.45")
         spec = Robust({"m": 0.1, "EI": 0.05}, tolerance=2.4e-4)
@@ -150,12 +147,8 @@ def main():
             target = residual_target(beam, spec, nominal_gf=gf)
             return ShapedDesigner(beam, 0.4, 0.0, lim, s=1.9, w=0.45, gf=gf, residual=target, **kw).fastest()
 
-        new_t, new_res = cpu_timed(tolerance, args.repeat)
-        base_t, same = None, ""
-        if not args.skip_baseline:
-            base_t, base_res = cpu_timed(lambda: tolerance(exchange=False, table=False), args.repeat)
-            same = f"T = {new_res.T!r} (same: {new_res.T == base_res.T}), worst {new_res.residual.worst:.4g} m"
-        row("tolerance design (box, then search)", base_t, new_t, same)
+        paired("tolerance design (box, then search)", tolerance, lambda: tolerance(exchange=False, table=False),
+               lambda n, b: "" if b is None else f"T = {n.T!r} (same: {n.T == b.T}), worst {n.residual.worst:.4g} m")
 
 
 if __name__ == "__main__":

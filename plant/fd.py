@@ -43,9 +43,20 @@ Outputs (all O(h^2)):
 
 The shear is the discrete total momentum balance: the half cell [L - h/2, L]
 moves with the cart, hence the f'' term.
+
+Segmented beams. The mesh stays equal (the scheme is second order only there) and is refined until
+every breakpoint is a node (model.mesh_intervals). At a node on a segment boundary the node mass is
+the cell's, h (rho_left + rho_right) / 2, and EI_i is the harmonic mean of the two sides (the
+moment is continuous, the curvature jumps: ``node_EI``). An attached mass m_a at node i adds to that
+node's mass; an attached rotary inertia J_a gets its own slope coordinate theta_a with one-sided
+curvatures on the two half cells, as at the tip (``_split_rows``; M stays diagonal, but the plant
+FMU's band solver has no such coordinate and refuses it). The frequencies converge at second order
+(tests/test_axis_plants.py measures it; a central-difference slope for J_a was first order).
 """
 
 from __future__ import annotations
+
+from functools import cached_property
 
 import numpy as np
 import scipy.sparse
@@ -74,12 +85,14 @@ class FiniteDifferenceBeam(BeamModel):
     def __init__(self, beam, n_intervals: int = 150):
         super().__init__(beam, n_intervals)
         N, h = self.n_intervals, self.h
-        rho = self.sample("rho", self.x)
-        EI = self.sample("EI", self.x)
+        rho, EI = self.node_rho, self.node_EI
 
-        # curvature kappa = D q + d f on the full coordinates (theta, w_0..w_{N-1}); column of w_i is i + 1
-        D = scipy.sparse.lil_matrix((N + 1, N + 1))
-        d = np.zeros(N + 1)
+        # curvature kappa = D q + d f on the full coordinates (theta, w_0..w_{N-1}, theta_a...); column of w_i
+        # is i + 1, an attached rotary inertia's slope theta_a is a coordinate after them (_split_rows)
+        rotary = [(node, J_a) for node, _, J_a in self.attachments if J_a > 0]
+        F = N + 1 + len(rotary)
+        D = scipy.sparse.lil_matrix((F, F))  # one curvature row per coordinate
+        d = np.zeros(F)
         D[0, 0], D[0, 1], D[0, 2] = -2.0 / h, -2.0 / h**2, 2.0 / h**2
         for i in range(1, N):
             D[i, i], D[i, i + 1] = 1.0 / h**2, -2.0 / h**2
@@ -88,34 +101,79 @@ class FiniteDifferenceBeam(BeamModel):
             else:
                 d[i] = 1.0 / h**2
         D[N, N], d[N] = 2.0 / h**2, -2.0 / h**2
+        row_EI = np.r_[EI, np.zeros(len(rotary))]  # the EI of each curvature row
+        shares = np.r_[0.5, np.ones(N - 1), 0.5, np.full(len(rotary), 0.5)]  # its part of h
+        self._split_rows(D, d, row_EI, shares, rotary)
         D = D.tocsr()
-        weights = h * EI * np.r_[0.5, np.ones(N - 1), 0.5]
+        weights = h * shares * row_EI
 
-        masses = np.r_[self.J, self.m + rho[0] * h / 2, rho[1:N] * h]
-        moment = EI[:, None] * D.toarray()  # rows: M_i = EI_i kappa_i as functions of q
-        moment_f = EI * d
+        masses = np.r_[self.J, self.m + rho[0] * h / 2, rho[1:N] * h, [J_a for _, J_a in rotary]]
+        moment = row_EI[:, None] * D.toarray()  # rows: M_i = EI_i kappa_i as functions of q
+        moment_f = row_EI * d
         shear = LinearOutput((moment[N] - moment[N - 1]) / h, (moment_f[N] - moment_f[N - 1]) / h,
                              -rho[N] * h / 2)
         outputs = {
-            "tip": LinearOutput(np.eye(N + 1)[1]),
-            "tip_slope": LinearOutput(np.eye(N + 1)[0]),
+            "tip": LinearOutput(np.eye(F)[1]),
+            "tip_slope": LinearOutput(np.eye(F)[0]),
             "clamp_shear": shear,
             "clamp_moment": LinearOutput(moment[N], moment_f[N]),
         }
 
         # theta is condensed when J = 0 (kappa_0 = 0); T maps the kept coordinates to the full ones
         if self.J > 0:
-            T = scipy.sparse.identity(N + 1, format="csr")
+            T = scipy.sparse.identity(F, format="csr")
         else:
-            T = scipy.sparse.vstack([-D[0, 1:] / D[0, 0], scipy.sparse.identity(N)]).tocsr()
+            T = scipy.sparse.vstack([-D[0, 1:] / D[0, 0], scipy.sparse.identity(F - 1)]).tocsr()
         self._offset = 1 if self.J > 0 else 0
+        self._rotary_nodes = [node for node, _ in rotary]
         self.M = (T.T @ scipy.sparse.diags(masses) @ T).tocsr()
         self.G = (D @ T).tocsr()
         self.g = d
         self.strain_weights = weights
         self.b2 = np.zeros(self.n)
-        self.r = np.r_[np.zeros(self._offset), np.ones(N)]
+        self.r = np.r_[np.zeros(self._offset), np.ones(N), np.zeros(len(rotary))]
         self.outputs = {name: LinearOutput(T.T @ out.c, out.d0, out.d2) for name, out in outputs.items()}
+
+    def _split_rows(self, D, d, row_EI, shares, rotary) -> None:
+        """An attached rotary inertia J_a at node i gets its own slope theta_a (mass J_a, M stays diagonal),
+        and the node's curvature splits into the one-sided ones of the half cells, as at the tip:
+
+            kappa_- = 2 (w_{i-1} - w_i + h theta_a) / h^2,   kappa_+ = 2 (w_{i+1} - w_i - h theta_a) / h^2,
+
+        weighted h/2 EI_left and h/2 EI_right; the moment jump EI (kappa_+ - kappa_-) then balances J_a theta_a''."""
+        N, h = self.n_intervals, self.h
+        left, right = self.node_sides("EI")
+        for k, (i, _) in enumerate(rotary):
+            col, row = N + 1 + k, N + 1 + k
+            D[i, :] = 0
+            d[i] = 0.0
+            D[i, i], D[i, i + 1], D[i, col] = 2.0 / h**2, -2.0 / h**2, 2.0 / h
+            D[row, i + 1], D[row, col] = -2.0 / h**2, -2.0 / h
+            if i + 1 < N:
+                D[row, i + 2] = 2.0 / h**2
+            else:
+                d[row] = 2.0 / h**2
+            row_EI[i], row_EI[row], shares[i] = left[i], right[i], 0.5
+
+    @cached_property
+    def node_rho(self) -> np.ndarray:
+        """Mass per length of each node's cell [x_i - h/2, x_i + h/2] (half cells at the ends), with the
+        attached point masses' m_a / h: the node masses are node_rho * h (the plant FMU's rho parameters)."""
+        left, right = self.node_sides("rho")
+        rho = 0.5 * (left + right)
+        rho[0], rho[-1] = right[0], left[-1]
+        for node, m_a, _ in self.attachments:
+            rho[node] += m_a / self.h
+        return rho
+
+    @cached_property
+    def node_EI(self) -> np.ndarray:
+        """EI at the nodes; at a segment boundary the harmonic mean of the two sides: the moment
+        M = EI w_xx is continuous there, the second difference sees the mean curvature
+        M (1/EI_left + 1/EI_right) / 2, and so the cell's strain energy is h M^2 / (2 EI_harmonic)."""
+        left, right = self.node_sides("EI")
+        harmonic = 2.0 * left * right / (left + right)
+        return np.where(left == right, right, harmonic)
 
     def node_output(self, i: int) -> LinearOutput:
         i = self.check_node(i)
@@ -125,5 +183,6 @@ class FiniteDifferenceBeam(BeamModel):
 
     def coordinates(self, w, w_x) -> np.ndarray:
         w = np.asarray(w, dtype=float)
-        head = [float(np.asarray(w_x)[0])] if self._offset else []
-        return np.r_[head, w[: self.n_intervals]]
+        w_x = np.asarray(w_x, dtype=float)
+        head = [float(w_x[0])] if self._offset else []
+        return np.r_[head, w[: self.n_intervals], w_x[self._rotary_nodes]]

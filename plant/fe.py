@@ -16,7 +16,12 @@ the latter in the factored form of the base class: the strains are w_xx at the
 Gauss points, weighted by EI times the Gauss weight.
 
 The tip mass and inertia are added to the (w_0, w_0) and (theta_0, theta_0)
-entries. The clamp fixes w_N = f, theta_N = 0; with the assembled matrices
+entries, an attached mass and inertia at x_a = i h to (w_i, w_i) and (theta_i, theta_i).
+A segmented beam has a node on every breakpoint (segment boundaries, attachments: the mesh is
+refined to a multiple of their common step, model.mesh_intervals), so each element lies in one
+segment and its Gauss points sample that segment's smooth profile; the interface conditions
+(w, w_x, EI w_xx, (EI w_xx)_x continuous, the jumps of the point masses) are natural ones of the
+weak form. The clamp fixes w_N = f, theta_N = 0; with the assembled matrices
 partitioned into free (q) and clamp (c = (w_N, theta_N)) rows,
 
     M q'' + K q = b0 f + b2 f'',   M = M_qq, K = K_qq,
@@ -80,7 +85,11 @@ class HermiteBeam(BeamModel):
         M_full = scipy.sparse.coo_matrix(
             (Me.ravel(), (np.repeat(dofs, 4, axis=1).ravel(), np.tile(dofs, (1, 4)).ravel())),
             shape=(size, size)).tocsr()
-        M_full = M_full + scipy.sparse.diags(np.r_[self.m, self.J, np.zeros(size - 2)])
+        point = np.r_[self.m, self.J, np.zeros(size - 2)]
+        for node, m_a, J_a in self.attachments:  # a point mass and inertia on its node's (w, w_x)
+            point[2 * node] += m_a
+            point[2 * node + 1] += J_a
+        M_full = M_full + scipy.sparse.diags(point)
         # strains: w_xx at every Gauss point, row e * n_gauss + g
         n_gauss = len(_GAUSS_XI)
         G_full = scipy.sparse.coo_matrix(

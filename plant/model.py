@@ -38,9 +38,11 @@ is done on the relative motion, so E is conserved while the cart stands still
 
 from __future__ import annotations
 
+import math
 import numbers
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
+from fractions import Fraction
 from functools import cached_property
 
 import numpy as np
@@ -51,6 +53,38 @@ from flatbeam.common.errors import InputError
 
 OUTPUT_NAMES = ("tip", "tip_slope", "clamp_shear", "clamp_moment")
 MIN_INTERVALS = 4
+#: The finest equal mesh a beam's breakpoints may ask for (a mass at x = 0.123457 m would need 500000 intervals).
+MAX_MESH_INTERVALS = 20000
+
+
+def _exact(value) -> Fraction:
+    """A breakpoint as an exact fraction (sympy Rationals print as "p/q", floats at their shortest repr)."""
+    return Fraction(str(value))
+
+
+def breakpoint_positions(beam) -> list:
+    """The exact interior breakpoints of a beam: segment boundaries and attachment positions."""
+    segments = tuple(getattr(beam, "segments", ()))
+    return [seg.start for seg in segments[1:]] + [mass.at for mass in getattr(beam, "masses", ())]
+
+
+def mesh_intervals(beam, requested: int) -> int:
+    """The smallest multiple of the breakpoints' common step that is >= ``requested``.
+
+    Both plants use equal intervals h = L/N (the FD scheme is second order only on an equal mesh, and the
+    simulator, the FMU and the Modelica export index nodes as x_i = i h); a segment boundary or an attachment
+    must sit on a node, so N is rounded up until h divides every breakpoint.
+    """
+    L = _exact(beam.L)
+    step = 1
+    for position in breakpoint_positions(beam):
+        step = math.lcm(step, (_exact(position) / L).denominator)
+        n = -(-requested // step) * step
+        if n > MAX_MESH_INTERVALS:
+            raise InputError(f"beam breakpoint x = {position}: an equal mesh with a node there and on every other "
+                             f"breakpoint needs a multiple of {step} intervals, more than {MAX_MESH_INTERVALS}; "
+                             f"round the positions to a coarser grid (e.g. mm)")
+    return -(-requested // step) * step
 
 
 @dataclass(frozen=True)
@@ -75,7 +109,7 @@ class BeamModel(ABC):
             raise InputError(f"n_intervals = {n_intervals!r}: must be an integer >= {MIN_INTERVALS}; "
                              "a coarser mesh cannot represent even the first bending mode")
         self.beam = beam
-        self.n_intervals = int(n_intervals)
+        self.n_intervals = mesh_intervals(beam, int(n_intervals))
         self.L = float(beam.L)
         self.m = float(beam.m)
         self.J = float(beam.J)
@@ -91,6 +125,30 @@ class BeamModel(ABC):
             raise InputError(f"beam.{name}({float(xs[k]):.6g}) = {float(values[k])!r}: "
                              "must be finite and > 0 on [0, L]")
         return values
+
+    def node_of(self, position) -> int:
+        """The node index of a breakpoint (exact: mesh_intervals put it on a node)."""
+        return int(_exact(position) / _exact(self.beam.L) * self.n_intervals)
+
+    @property
+    def attachments(self) -> list[tuple[int, float, float]]:
+        """(node, m, J) of each attached point mass (the tip mass is ``m``, ``J``)."""
+        return [(self.node_of(a.at), float(a.m), float(a.J)) for a in getattr(self.beam, "masses", ())]
+
+    def node_sides(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """rho or EI at the nodes from the tip side and from the clamp side (they differ at a segment boundary)."""
+        right = self.sample(name, self.x)
+        left = right.copy()
+        for seg in tuple(getattr(self.beam, "segments", ()))[:-1]:
+            i = self.node_of(seg.end)
+            left[i] = self.sample_profile(getattr(seg, name), name, self.x[i])
+        return left, right
+
+    def sample_profile(self, profile, name: str, at: float) -> float:
+        value = float(np.asarray(profile(np.array([at])), dtype=float).ravel()[0])
+        if not (math.isfinite(value) and value > 0):
+            raise InputError(f"beam.{name}({at:.6g}) = {value!r}: must be finite and > 0 on [0, L]")
+        return value
 
     @property
     def n(self) -> int:

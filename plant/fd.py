@@ -61,6 +61,8 @@ from functools import cached_property
 import numpy as np
 import scipy.sparse
 
+from flatbeam.common.errors import InputError
+
 from .model import BeamModel, LinearOutput
 
 
@@ -174,6 +176,17 @@ class FiniteDifferenceBeam(BeamModel):
         left, right = self.node_sides("EI")
         harmonic = 2.0 * left * right / (left + right)
         return np.where(left == right, right, harmonic)
+
+    def nodal_parameters(self, consumer: str) -> tuple[np.ndarray, np.ndarray]:
+        """(node_rho, node_EI): the whole beam as nodal values, the form the plant FMU and the Modelica
+        export carry (segments and point masses included); an attached rotary inertia needs its own slope
+        coordinate, which they do not have, so ``consumer`` refuses it."""
+        for k, (node, _, J_a) in enumerate(self.attachments, start=1):
+            if J_a > 0:
+                raise InputError(f"beam.mass[{k}].J = {J_a!r}: {consumer} carries point masses as nodal masses "
+                                 "but has no slope coordinate for an attached rotary inertia; allowed: J = 0 "
+                                 "(the Python plants FiniteDifferenceBeam and HermiteBeam take J > 0)")
+        return self.node_rho, self.node_EI
 
     def node_output(self, i: int) -> LinearOutput:
         i = self.check_node(i)

@@ -128,7 +128,7 @@ CLAMP_SHEAR = "(M[n + 1] - M[n]) / h - rho[n + 1] * h / 2 * f_ddot"
 
 def beam_fields(model, beam) -> dict:
     """The values of the beam and mesh a plant's text needs, as Modelica text."""
-    rho, EI = model.sample("rho", model.x), model.sample("EI", model.x)
+    rho, EI = model.nodal_parameters("the Modelica export")  # steps and attached masses included
     tip = TIP_INERTIA[model.J > 0]
     return {"n": model.n_intervals, "L": number(model.L), "m": number(model.m), "J": number(model.J),
             "J_template": tip["J"], "rho": array(rho), "EI": array(EI),

@@ -27,6 +27,17 @@ class _Mass:
         self.at, self.m, self.J = sp.Rational(at), sp.Rational(m), sp.Rational(J)
 
 
+class _Piecewise:
+    def __init__(self, beam, name):
+        self.beam, self.name = beam, name
+
+    def __call__(self, xs):
+        return self.beam._at(self.name, xs)
+
+    def __repr__(self):
+        return f"piecewise {self.name}"
+
+
 class StandIn:
     """The segmented-beam contract of symbolic/beam.py (branch segments), duck-typed: uniform pieces."""
 
@@ -37,6 +48,7 @@ class StandIn:
         self.masses = tuple(_Mass(*m) for m in masses)
         cuts = {float(s.start) for s in self.segments[1:]} | {float(a.at) for a in self.masses}
         self.breakpoints = tuple(sorted(cuts))
+        self.rho, self.EI = _Piecewise(self, "rho"), _Piecewise(self, "EI")
 
     def _at(self, name, xs):
         xs = np.asarray(xs, dtype=float)

@@ -4,7 +4,8 @@
 The mesh (``n_intervals`` = N, so N + 1 nodes x_i = i h, h = L/N) is fixed at
 export; everything else is a parameter whose start value comes from the beam:
 
-- ``L``, ``m``, ``J``, ``rho[i]``, ``EI[i]`` (i = 1..N+1: node x_(i-1)); fixed, in the ranges of
+- ``L``, ``m``, ``J``, ``rho[i]``, ``EI[i]`` (i = 1..N+1: node x_(i-1); FiniteDifferenceBeam's
+  node_rho, node_EI, so a segmented beam's steps and attached point masses are in them); fixed, in the ranges of
   :data:`BOUNDS` (every value in them works). J = 0 is allowed (the tip slope is then condensed, as in
   plant/fd.py), and so is a J too small to matter (below 1e-12 (m + rho[1] h/2) h^2: condensed too).
 - the start state in the cart frame, so that the default (all zero) is the beam
@@ -132,8 +133,8 @@ def check_model_exchange(model_exchange: str | None, me_modes, n_intervals: int,
 
 def check_bounds(model: FiniteDifferenceBeam) -> None:
     """The beam's values (the parameters' start values) inside BOUNDS, or an InputError naming the first outside."""
-    values = {"L": [model.L], "m": [model.m], "J": [model.J], "rho": model.sample("rho", model.x),
-              "EI": model.sample("EI", model.x)}
+    rho, EI = model.nodal_parameters("the plant FMU")
+    values = {"L": [model.L], "m": [model.m], "J": [model.J], "rho": rho, "EI": EI}
     for name, samples in values.items():
         lo, hi = BOUNDS[name]
         bad = [float(v) for v in samples if not lo <= v <= hi]
@@ -162,10 +163,11 @@ def plant_table(model: FiniteDifferenceBeam, fmi_version: int = 2, *, dt: float 
     t.parameter("m", model.m, min=b["m"][0], max=b["m"][1], unit="kg", description="Tip mass")
     t.parameter("J", model.J, min=b["J"][0], max=b["J"][1], unit="kg.m2",
                 description="Rotary inertia of the tip mass (below 1e-12 (m + rho[1] h/2) h^2 it is taken as 0)")
-    t.parameter("rho", list(model.sample("rho", model.x)), size=N + 1, min=b["rho"][0], max=b["rho"][1],
-                unit="kg/m", description="Mass per length at node x_(i-1) = (i-1) L/N")
-    t.parameter("EI", list(model.sample("EI", model.x)), size=N + 1, min=b["EI"][0], max=b["EI"][1],
-                unit="N.m2", description="Bending stiffness at node x_(i-1) = (i-1) L/N")
+    rho, EI = model.nodal_parameters("the plant FMU")
+    t.parameter("rho", list(rho), size=N + 1, min=b["rho"][0], max=b["rho"][1], unit="kg/m",
+                description="Mass per length of the cell of node x_(i-1) = (i-1) L/N (an attached mass adds m/h)")
+    t.parameter("EI", list(EI), size=N + 1, min=b["EI"][0], max=b["EI"][1], unit="N.m2",
+                description="Bending stiffness at node x_(i-1) = (i-1) L/N (at a step: the sides' harmonic mean)")
     t.parameter("deflection_start", 0.0, size=N, min=b["deflection_start"][0], max=b["deflection_start"][1],
                 unit="m", description="w(x_(i-1), 0) - f(0): start displacement relative to the cart")
     t.parameter("deflection_dot_start", 0.0, size=N, min=b["deflection_dot_start"][0],

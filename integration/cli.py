@@ -475,6 +475,10 @@ def build_parser() -> argparse.ArgumentParser:
     from flatbeam.integration.sweep import add_parser as add_sweep_parser  # flatbeam sweep (issue 14)
 
     add_sweep_parser(sub)
+    from flatbeam.integration import calibrate, modes  # issue 25: flatbeam modes, flatbeam calibrate
+
+    modes.add_parser(sub)
+    calibrate.add_parser(sub)
     return parser
 
 

@@ -21,6 +21,8 @@ _PUBLIC = {
     "InputError": "flatbeam.common.errors",
     # the beam and its generating functions
     "Beam": "flatbeam.symbolic.beam",
+    "Segment": "flatbeam.symbolic.beam",
+    "Attachment": "flatbeam.symbolic.beam",
     "generating_functions": "flatbeam.symbolic.generating",
     "series_coefficients": "flatbeam.symbolic.generating",
     # plans

@@ -176,7 +176,7 @@ def load_config(path: str | Path) -> tuple[Beam, Transfer]:
         The file is unreadable or malformed, or a value is out of range (one line naming it).
     """
     data = load_toml(path)
-    beam = Beam.from_mapping(data.get("beam", {}))
+    beam = Beam.from_mapping(data.get("beam", {}), base=Path(path).parent)  # a profile table beside the config
     return beam, Transfer.from_mapping(data.get("transfer", {}))
 
 

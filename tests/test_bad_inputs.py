@@ -19,6 +19,9 @@ from flatbeam.integration.cli import MAX_MESH_INTERVALS, main
 
 ROOT = Path(__file__).resolve().parents[1]
 
+#: one [[beam.segment]] with rho = EI = 1 and the given length/end line(s)
+SEG = '[[beam.segment]]\n{}\nrho = "1"\nEI = "1"\n'
+
 # (id, argv, config text or None, words the one line must contain)
 # CONFIG in argv is replaced by the config file's path; a leading "@" in a word means "case-insensitive".
 CLI_CASES = [
@@ -46,7 +49,8 @@ CLI_CASES = [
     ("rho huge power", ["plan", "--config", "CONFIG"], '[beam]\nrho = "9**9**9"\n', ["beam.rho", "bits"]),
     ("EI code", ["plan", "--config", "CONFIG"], '[beam]\nEI = "__import__(\\"sys\\").exit(7)"\n', ["beam.EI"]),
     # config shape
-    ("beam unknown key", ["plan", "--config", "CONFIG"], "[beam]\nmass = 1\n", ["mass", "allowed: L, m, J, rho, EI"]),
+    ("beam unknown key", ["plan", "--config", "CONFIG"], "[beam]\ntip_mass = 1\n",
+     ["tip_mass", "allowed: L, m, J, rho, EI"]),
     ("transfer unknown key", ["plan", "--config", "CONFIG"], "[transfer]\nTT = 3\n", ["TT", "allowed: T, s, N"]),
     ("table beams", ["plan", "--config", "CONFIG"], "[beams]\nL = 1\n", ["[beams]", "allowed tables: [beam]"]),
     ("table transfers", ["plan", "--config", "CONFIG"], "[transfers]\nT = 1\n", ["[transfers]", "[transfer]"]),
@@ -210,7 +214,75 @@ CLI_CASES = [
      ["robust", "remove the [robust] table"]),
     ("sweep T 1e308", ["sweep", "CONFIG"], "[transfer]\nT = 1e308\n[sweep.transfer]\ns = [1.4, 1.5]\n",
      ["transfer.T", "[0.01, 1000] s"]),
+    # issue 25: segmented beams, attachments, profile tables (the CSV cases are CSV_CASES below)
+    ("segments overlap", ["plan", "--config", "CONFIG"],
+     SEG.format("end = 0.3") + SEG.format("end = 0.2") + SEG.format("end = 0.5"),
+     ["beam.segment[2].end = 0.2", "must be > 0.3", "overlap"]),
+    ("segment missing", ["plan", "--config", "CONFIG"], "[beam]\nL = 0.5\n" + SEG.format("length = 0.25")
+     + SEG.format("length = 0.2"), ["beam.segment[2].end = 0.45", "cover [0, L] = [0, 0.5]", "missing from 0.45"]),
+    ("segments too long", ["plan", "--config", "CONFIG"], "[beam]\nL = 0.5\n" + SEG.format("length = 0.3")
+     + SEG.format("length = 0.3"), ["beam.segment[2].end = 0.6", "beyond the clamp", "beam.L = 0.5"]),
+    ("segment zero length", ["plan", "--config", "CONFIG"], SEG.format("length = 0") + SEG.format("length = 0.5"),
+     ["beam.segment[1].length = 0", "must be > 0", "zero length"]),
+    ("segment no length", ["plan", "--config", "CONFIG"], SEG.format(""), ["beam.segment[1]", "length and end"]),
+    ("segment both lengths", ["plan", "--config", "CONFIG"], SEG.format("length = 0.5\nend = 0.5"),
+     ["beam.segment[1]", "exactly one of length and end"]),
+    ("segment no EI", ["plan", "--config", "CONFIG"], '[[beam.segment]]\nlength = 0.5\nrho = "1"\n',
+     ["beam.segment[1]", "missing key 'EI'"]),
+    ("segment unknown key", ["plan", "--config", "CONFIG"], SEG.format("length = 0.5\nlenght = 1"),
+     ["beam.segment[1]", "unknown key(s) lenght", "allowed: length, end, rho, EI"]),
+    ("segment EI negative", ["plan", "--config", "CONFIG"],
+     SEG.format("length = 0.25") + '[[beam.segment]]\nlength = 0.25\nrho = "1"\nEI = "0.3 - x"\n',
+     ["beam.segment[2].EI = '0.3 - x'", "strictly positive on [0.25, 0.5]"]),
+    ("segment rho Abs", ["plan", "--config", "CONFIG"], '[[beam.segment]]\nlength = 0.5\nrho = "Abs(x)"\nEI = "1"\n',
+     ["beam.segment[1].rho", "analytic"]),
+    ("segment not array", ["plan", "--config", "CONFIG"], '[beam.segment]\nlength = 0.5\nrho = "1"\nEI = "1"\n',
+     ["beam.segment", "[[beam.segment]]"]),
+    ("segments and rho", ["plan", "--config", "CONFIG"], '[beam]\nrho = "1"\n' + SEG.format("length = 0.5"),
+     ["beam.rho", "beam.segment", "not both"]),
+    ("mass at tip", ["plan", "--config", "CONFIG"], "[[beam.mass]]\nat = 0\nm = 0.1\n",
+     ["beam.mass[1].at = 0", "(0, L) = (0, 0.5)", "tip mass is beam.m"]),
+    ("mass beyond clamp", ["plan", "--config", "CONFIG"], "[[beam.mass]]\nat = 0.7\nm = 0.1\n",
+     ["beam.mass[1].at = 0.7", "must be inside the beam"]),
+    ("mass negative", ["plan", "--config", "CONFIG"], "[[beam.mass]]\nat = 0.2\nm = -0.1\n",
+     ["beam.mass[1].m = -0.1", "[0, 10000] kg"]),
+    ("mass no at", ["plan", "--config", "CONFIG"], "[[beam.mass]]\nm = 0.1\n", ["beam.mass[1]", "missing key 'at'"]),
+    ("mass unknown key", ["plan", "--config", "CONFIG"], "[[beam.mass]]\nat = 0.2\nmass = 0.1\n",
+     ["beam.mass[1]", "unknown key(s) mass", "allowed: at, m, J"]),
+    ("table missing", ["plan", "--config", "CONFIG"], '[beam]\ntable = "none.csv"\n',
+     ["beam.table = 'none.csv'", "does not exist"]),
+    ("table and rho", ["plan", "--config", "CONFIG"], '[beam]\ntable = "p.csv"\nrho = "1"\n',
+     ["beam.table = 'p.csv'", "give no rho, EI"]),
 ]
+
+# (id, CSV text, words): [beam] table = "p.csv" beside the config, for `plan --config`
+CSV_CASES = [
+    ("csv x decreasing", "x,rho,EI\n0,1,1\n0.3,1,1\n0.2,1,1\n0.5,1,1\n",
+     ["beam.table = 'p.csv' line 4", "x = 0.2 after x = 0.3", "strictly increasing"]),
+    ("csv x repeated", "0,1,1\n0.25,1,1\n0.25,2,2\n0.5,2,2\n", ["line 3", "strictly increasing"]),
+    ("csv nan", "0,1,1\n0.5,nan,1\n", ["beam.table = 'p.csv' line 2", "rho = 'nan'", "not a finite decimal"]),
+    ("csv one row", "x,rho,EI\n0,1,1\n", ["beam.table = 'p.csv'", "1 data row", "at least two rows"]),
+    ("csv empty", "", ["beam.table = 'p.csv'", "0 data row", "at least two rows"]),
+    ("csv two columns", "0,1\n0.5,1,1\n", ["line 1", "2 columns", "x, rho, EI"]),
+    ("csv not at tip", "0.1,1,1\n0.5,1,1\n", ["line 1", "first x = 0.1", "x = 0"]),
+    ("csv EI negative", "0,1,1\n0.5,1,-2\n", ["line 2", "EI = -2", "[1e-06, 1e+10] N m^2"]),
+    ("csv L mismatch", "0,1,1\n0.4,1,1\n", ["beam.table = 'p.csv'", "last x = 0.4", "beam.L = 0.5"]),
+]
+
+
+@pytest.mark.parametrize("case", CSV_CASES, ids=[c[0] for c in CSV_CASES])
+def test_cli_bad_profile_table(case, tmp_path, monkeypatch, capsys):
+    _, text, words = case
+    (tmp_path / "c.toml").write_text('[beam]\nL = 0.5\ntable = "p.csv"\n')
+    (tmp_path / "p.csv").write_text(text)
+    before = _snapshot(tmp_path)
+    code, out, err = _run(["plan", "--config", str(tmp_path / "c.toml")], tmp_path, monkeypatch, capsys)
+    assert code == 2, (code, out, err)
+    lines = [ln for ln in err.strip().splitlines() if not _progress(ln)]
+    assert len(lines) == 1 and "Traceback" not in err, err
+    for w in words:
+        assert w in lines[0], (w, lines[0])
+    assert _snapshot(tmp_path) == before
 
 
 def _progress(line: str) -> bool:

@@ -82,9 +82,9 @@ def plot_modes(path, modes: Modes, beam: Beam) -> None:
         ax = axes[0][0]
         for k, w in enumerate(modes.shapes, start=1):
             ax.plot(modes.x, w, label=f"mode {k}: {modes.plant[k - 1] / (2 * math.pi):.4g} Hz")
-        for seg in tuple(getattr(beam, "segments", ()))[1:]:
+        for seg in tuple(beam.segments)[1:]:
             ax.axvline(float(seg.start), color="0.5", ls="--", lw=1)
-        for a in getattr(beam, "masses", ()):
+        for a in beam.masses:
             ax.plot([float(a.at)], [0.0], "ks", ms=7, label=f"mass {float(a.m):g} kg at x = {float(a.at):g} m")
         ax.plot([0.0], [0.0], "k^", ms=8, label=f"tip mass {float(beam.m):g} kg")
         ax.set_xlabel("x (m): 0 = tip, L = clamp")

@@ -64,8 +64,8 @@ def _exact(value) -> Fraction:
 
 def breakpoint_positions(beam) -> list:
     """The exact interior breakpoints of a beam: segment boundaries and attachment positions."""
-    segments = tuple(getattr(beam, "segments", ()))
-    return [seg.start for seg in segments[1:]] + [mass.at for mass in getattr(beam, "masses", ())]
+    segments = tuple(beam.segments)
+    return [seg.start for seg in segments[1:]] + [mass.at for mass in beam.masses]
 
 
 def mesh_intervals(beam, requested: int) -> int:
@@ -133,13 +133,13 @@ class BeamModel(ABC):
     @property
     def attachments(self) -> list[tuple[int, float, float]]:
         """(node, m, J) of each attached point mass (the tip mass is ``m``, ``J``)."""
-        return [(self.node_of(a.at), float(a.m), float(a.J)) for a in getattr(self.beam, "masses", ())]
+        return [(self.node_of(a.at), float(a.m), float(a.J)) for a in self.beam.masses]
 
     def node_sides(self, name: str) -> tuple[np.ndarray, np.ndarray]:
         """rho or EI at the nodes from the tip side and from the clamp side (they differ at a segment boundary)."""
         right = self.sample(name, self.x)
         left = right.copy()
-        for seg in tuple(getattr(self.beam, "segments", ()))[:-1]:
+        for seg in tuple(self.beam.segments)[:-1]:
             i = self.node_of(seg.end)
             left[i] = self.sample_profile(getattr(seg, name), name, self.x[i])
         return left, right

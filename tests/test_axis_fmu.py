@@ -13,27 +13,31 @@ from flatbeam.plant import FiniteDifferenceBeam
 from flatbeam.plant.fmu import build_plant_fmu
 from flatbeam.plant.modelica import modelica_text
 from flatbeam.plant.modelica_text import array
-from tests.test_axis_plants import StandIn
+from tests.test_axis_plants import segmented
 
 pytestmark = [pytest.mark.fmu]
 
-STEPPED_WITH_MASS = StandIn("0.5", "0.402", "1.9e-4", [("0.25", "0.11", "0.297"), ("0.5", "0.22", "0.6")],
-                            masses=[("0.1", "0.05", "0")])
+STEPPED_SPEC = ("0.5", "0.402", "1.9e-4", [("0.25", "0.11", "0.297"), ("0.5", "0.22", "0.6")])
+STEPPED = segmented(*STEPPED_SPEC)
+STEPPED_WITH_MASS = segmented(*STEPPED_SPEC, masses=[("0.1", "0.05", "0")])
 
 
-def test_planner_and_plant_fmus_reproduce_the_python_fd_plant_of_a_stepped_beam(tmp_path):
-    plan = make_plan(*problem(2))
-    model = FiniteDifferenceBeam(STEPPED_WITH_MASS, 40)
+@pytest.mark.parametrize("masses", [[], [("0.1", "0.05", "0")]], ids=["stepped", "stepped_with_mass"])
+def test_planner_and_plant_fmus_reproduce_the_python_fd_plant_of_a_stepped_beam(tmp_path, masses):
+    """Problem 2's move planned for the stepped beam; the plant carries that beam, or it with a mass at x = 0.1."""
+    plan = make_plan(STEPPED, problem(2)[1])
+    model = FiniteDifferenceBeam(segmented(*STEPPED_SPEC, masses=masses), 40)
     planner = build_planner_fmu(plan, tmp_path / "planner.fmu", 2, platforms="host")
     plant = build_plant_fmu(model, tmp_path / "plant.fmu", 2, platforms="host", model_exchange="physical")
     result = cosimulate(planner, plant, plan.T + 1.0, 1e-3, connections=CONNECTIONS, record=RECORD)
-    ref, _ = run_python_plant(plan, model, after=1.0)
-    assert np.abs(ref.tip).max() > 1e-3  # the plan is the plain beam's: this beam vibrates
+    ref, ref_metrics = run_python_plant(plan, model, after=1.0)
     assert np.abs(result["plant.tip"] - ref.tip).max() <= 1e-10
+    # the FD plant's own O(h^2) residual without the mass; the mass (not in the plan) leaves millimetres
+    assert (ref_metrics.residual < 1e-3) == (not masses), ref_metrics.residual
 
 
 def test_an_attached_rotary_inertia_is_refused_by_the_nodal_exports(tmp_path):
-    beam = StandIn("0.5", "0.402", "0", [("0.5", "0.11", "0.297")], masses=[("0.2", "0.05", "1e-5")])
+    beam = segmented("0.5", "0.402", "0", [("0.5", "0.11", "0.297")], masses=[("0.2", "0.05", "1e-5")])
     model = FiniteDifferenceBeam(beam, 20)
     with pytest.raises(InputError, match=r"^beam.mass\[1\].J = 1e-05: the plant FMU .* allowed: J = 0"):
         build_plant_fmu(model, tmp_path / "plant.fmu", 2, platforms="host")

@@ -2,84 +2,35 @@
 
 import numpy as np
 import pytest
-import sympy as sp
 
 from flatbeam.plant import FiniteDifferenceBeam, HermiteBeam, natural_frequencies
 from flatbeam.symbolic.beam import Beam
 from tests.reference_tm import UniformChain, frequencies_float
 
 
-class _Const:
-    def __init__(self, value):
-        self.value = float(value)
-
-    def __call__(self, xs):
-        return np.full(np.shape(xs), self.value)
+def segmented(L, m, J, pieces, masses=()):
+    """A Beam from the [beam] table of uniform pieces (end, rho, EI) and attachments (at, m, J)."""
+    return Beam.from_mapping({"L": L, "m": m, "J": J, "segment": [{"end": e, "rho": r, "EI": k} for e, r, k in pieces],
+                              "mass": [{"at": a, "m": mm, "J": j} for a, mm, j in masses]})
 
 
-class _Piece:
-    def __init__(self, start, end, rho, EI):
-        self.start, self.end, self.rho, self.EI = sp.Rational(start), sp.Rational(end), _Const(rho), _Const(EI)
+def chain_of(L, m, J, pieces, masses=()):
+    """The same beam for tests/reference_tm.py, from the same strings."""
+    return UniformChain(ends=tuple(e for e, _, _ in pieces), rho=tuple(r for _, r, _ in pieces),
+                        EI=tuple(k for _, _, k in pieces), m=m, J=J, masses=tuple(masses))
 
 
-class _Mass:
-    def __init__(self, at, m, J):
-        self.at, self.m, self.J = sp.Rational(at), sp.Rational(m), sp.Rational(J)
-
-
-class _Piecewise:
-    def __init__(self, beam, name):
-        self.beam, self.name = beam, name
-
-    def __call__(self, xs):
-        return self.beam._at(self.name, xs)
-
-    def __repr__(self):
-        return f"piecewise {self.name}"
-
-
-class StandIn:
-    """The segmented-beam contract of symbolic/beam.py (branch segments), duck-typed: uniform pieces."""
-
-    def __init__(self, L, m, J, pieces, masses=()):
-        self.L, self.m, self.J = sp.Rational(L), sp.Rational(m), sp.Rational(J)
-        starts = ["0"] + [end for end, _, _ in pieces[:-1]]
-        self.segments = tuple(_Piece(s, e, r, k) for s, (e, r, k) in zip(starts, pieces))
-        self.masses = tuple(_Mass(*m) for m in masses)
-        cuts = {float(s.start) for s in self.segments[1:]} | {float(a.at) for a in self.masses}
-        self.breakpoints = tuple(sorted(cuts))
-        self.rho, self.EI = _Piecewise(self, "rho"), _Piecewise(self, "EI")
-
-    def _at(self, name, xs):
-        xs = np.asarray(xs, dtype=float)
-        out = np.empty_like(xs)
-        for seg in self.segments:  # the clamp side wins at a boundary
-            inside = xs >= float(seg.start)
-            out[inside] = getattr(seg, name).value
-        return out
-
-    def rho_at(self, xs):
-        return self._at("rho", xs)
-
-    def EI_at(self, xs):
-        return self._at("EI", xs)
-
-
-def chain_of(beam):
-    return UniformChain(ends=tuple(str(s.end) for s in beam.segments),
-                        rho=tuple(str(s.rho.value) for s in beam.segments),
-                        EI=tuple(str(s.EI.value) for s in beam.segments), m=str(beam.m), J=str(beam.J),
-                        masses=tuple((str(a.at), str(a.m), str(a.J)) for a in beam.masses))
-
-
-STEPPED = StandIn("0.5", "0.402", "1.9e-4", [("0.25", "0.11", "0.297"), ("0.5", "0.22", "0.6")])
-ATTACHED = StandIn("0.5", "0.402", "1.9e-4", [("0.5", "0.11", "0.297")], masses=[("0.2", "0.05", "1e-5")])
-BEAMS = {"stepped": STEPPED, "attached": ATTACHED}
+SPECS = {
+    "stepped": ("0.5", "0.402", "1.9e-4", [("0.25", "0.11", "0.297"), ("0.5", "0.22", "0.6")]),
+    "attached": ("0.5", "0.402", "1.9e-4", [("0.5", "0.11", "0.297")], [("0.2", "0.05", "1e-5")]),
+}
+BEAMS = {name: segmented(*spec) for name, spec in SPECS.items()}
+STEPPED = BEAMS["stepped"]
 
 
 @pytest.fixture(scope="module")
 def reference():
-    return {name: np.array(frequencies_float(chain_of(beam), 5)) for name, beam in BEAMS.items()}
+    return {name: np.array(frequencies_float(chain_of(*spec), 5)) for name, spec in SPECS.items()}
 
 
 @pytest.mark.parametrize("name", BEAMS)
@@ -100,8 +51,8 @@ def test_finite_differences_converge_at_second_order_to_the_transfer_matrices(na
 
 
 def test_breakpoints_are_nodes_of_the_refined_mesh():
-    beam = StandIn("0.5", "0.402", "0", [("0.125", "0.11", "0.297"), ("0.5", "0.22", "0.6")],
-                   masses=[("0.3", "0.05", "0")])
+    beam = segmented("0.5", "0.402", "0", [("0.125", "0.11", "0.297"), ("0.5", "0.22", "0.6")],
+                     masses=[("0.3", "0.05", "0")])
     model = FiniteDifferenceBeam(beam, 10)
     assert model.n_intervals == 20  # 0.125 / 0.5 = 1/4 and 0.3 / 0.5 = 3/5: a multiple of 20
     assert model.x[5] == pytest.approx(0.125, abs=1e-15) and model.x[12] == pytest.approx(0.3, abs=1e-15)
@@ -111,8 +62,8 @@ def test_breakpoints_are_nodes_of_the_refined_mesh():
 @pytest.mark.parametrize("cls", [FiniteDifferenceBeam, HermiteBeam])
 def test_two_equal_segments_and_a_zero_mass_are_the_plain_beam(cls):
     plain = Beam(L="0.5", m="0.402", J="1.9e-4", rho="0.11", EI="0.297")
-    split = StandIn("0.5", "0.402", "1.9e-4", [("0.2", "0.11", "0.297"), ("0.5", "0.11", "0.297")],
-                    masses=[("0.35", "0", "0")])
+    split = segmented("0.5", "0.402", "1.9e-4", [("0.2", "0.11", "0.297"), ("0.5", "0.11", "0.297")],
+                      masses=[("0.35", "0", "0")])
     a, b = cls(plain, 40), cls(split, 40)
     for name in ("M", "K"):
         np.testing.assert_allclose(getattr(b, name).toarray(), getattr(a, name).toarray(), rtol=0,

@@ -33,7 +33,7 @@ from flatbeam.common.files import atomic_write, writable_path
 from flatbeam.plant import HermiteBeam, natural_frequencies
 from flatbeam.symbolic.beam import Beam, load_toml
 
-RANK_TOLERANCE = 1e-6
+RANK_TOLERANCE = 1e-5
 UNDETERMINED_SHARE = 0.1
 DEFAULT_INTERVALS = 50
 SCALES = ("EI_scale", "rho_scale")
@@ -55,6 +55,7 @@ class Fit:
     singular_values: np.ndarray
     undetermined: list[str]
     rank: int
+    free_directions: np.ndarray  # rows: combinations of log-parameters the data leave free
 
 
 def _check_frequencies(frequencies) -> np.ndarray:
@@ -64,10 +65,10 @@ def _check_frequencies(frequencies) -> np.ndarray:
                          "(the lowest modes, in order)")
     for k, f in enumerate(values, start=1):
         if not (math.isfinite(f) and f > 0):
-            raise InputError(f"--frequencies value {k} = {f!r}: must be a finite number of Hz > 0")
+            raise InputError(f"--frequencies value {k} = {float(f)!r}: must be a finite number of Hz > 0")
     if np.any(np.diff(values) <= 0):
         k = int(np.argmax(np.diff(values) <= 0)) + 2
-        raise InputError(f"--frequencies value {k} = {values[k - 1]!r}: must be above the one before "
+        raise InputError(f"--frequencies value {k} = {float(values[k - 1])!r}: must be above the one before "
                          "(the lowest modes in increasing order)")
     return values
 
@@ -136,34 +137,62 @@ def model_frequencies(beam: Beam, count: int, n_intervals: int = DEFAULT_INTERVA
     return (16 * fine - coarse) / 15
 
 
+def _directions(S: np.ndarray) -> tuple[np.ndarray, int, np.ndarray]:
+    """(singular values, rank, right singular vectors as rows) of the sensitivity matrix."""
+    _, sigma, vt = np.linalg.svd(S, full_matrices=True)
+    rank = int(np.sum(sigma > RANK_TOLERANCE * sigma[0])) if sigma.size and sigma[0] > 0 else 0
+    return sigma, rank, vt
+
+
 def fit(parameters: BeamParameters, frequencies_hz, n_intervals: int = DEFAULT_INTERVALS, progress=None) -> Fit:
-    """Least squares of the named parameters to the measured frequencies (Hz), from the config's values."""
+    """Least squares of the named parameters to the measured frequencies (Hz), from the config's values.
+
+    The sensitivity at the start fixes the directions the data determine; the fit moves only along them
+    (a free direction would let the solver drift to values the beam refuses), and the sensitivity at the
+    result is the one reported."""
     from scipy.optimize import least_squares
+
+    from flatbeam.common.errors import FlatbeamError
 
     measured = 2 * math.pi * _check_frequencies(frequencies_hz)
     count, say = len(measured), progress or (lambda _: None)
 
-    def residuals(theta):
-        say(f"FE frequencies at {', '.join(f'{n} = {v:.6g}' for n, v in zip(parameters.names, values(theta)))}")
-        return model_frequencies(parameters.beam(values(theta)), count, n_intervals) / measured - 1
-
     def values(theta):
         return parameters.start * np.exp(theta)
 
-    theta0 = np.zeros(len(parameters.names))
-    result = least_squares(residuals, theta0, method="trf", x_scale=1.0, xtol=1e-14, ftol=1e-14, gtol=1e-14,
-                           diff_step=1e-6, max_nfev=200)
-    S = result.jac / (1 + result.fun)[:, None]  # d log omega / d log p
-    sigma = np.linalg.svd(S, compute_uv=False) if S.size else np.zeros(0)
-    rank = int(np.sum(sigma > RANK_TOLERANCE * (sigma[0] if sigma.size else 1.0)))
-    _, _, vt = np.linalg.svd(S)
-    determined = vt[:rank]
-    share = 1 - np.sum(determined**2, axis=0)  # of each parameter's unit vector outside the determined space
+    def residuals(theta):
+        at = ", ".join(f"{n} = {v:.6g}" for n, v in zip(parameters.names, values(theta)))
+        say(f"FE frequencies at {at}")
+        try:
+            beam = parameters.beam(values(theta))
+        except FlatbeamError as exc:
+            raise InputError(f"--fit: the fit reached {at}, where the beam is refused ({exc}); check that the "
+                             "frequencies belong to this beam, or fit fewer parameters") from None
+        return model_frequencies(beam, count, n_intervals) / measured - 1
+
+    def sensitivity(theta):
+        # central differences with a step of 1e-4 in log p: truncation ~1e-8, and the FE frequencies' own
+        # rounding (~1e-11 relative) over the step ~1e-7, well below RANK_TOLERANCE
+        step, columns = 1e-4, []
+        for j in range(len(theta)):
+            e = np.zeros(len(theta))
+            e[j] = step
+            columns.append((np.log1p(residuals(theta + e)) - np.log1p(residuals(theta - e))) / (2 * step))
+        return np.column_stack(columns)
+
+    _, rank, vt = _directions(sensitivity(np.zeros(len(parameters.names))))
+    basis = vt[:rank]  # the fit's coordinates z: theta = basis^T z
+    result = least_squares(lambda z: residuals(basis.T @ z), np.zeros(rank), method="trf", jac="3-point",
+                           diff_step=1e-4, xtol=1e-14, ftol=1e-14, gtol=1e-14, max_nfev=200)
+    theta = basis.T @ result.x
+    S = sensitivity(theta)
+    sigma, rank, vt = _directions(S)
+    share = 1 - np.sum(vt[:rank] ** 2, axis=0)  # of each parameter's unit vector outside the determined space
     undetermined = [n for n, s in zip(parameters.names, share) if s > UNDETERMINED_SHARE]
-    model = measured * (1 + result.fun)
-    return Fit(names=parameters.names, start=parameters.start, values=values(result.x), sensitivity=S,
-               residuals=result.fun, measured=measured, model=model, singular_values=sigma,
-               undetermined=undetermined, rank=rank)
+    fun = result.fun
+    return Fit(names=parameters.names, start=parameters.start, values=values(theta), sensitivity=S,
+               residuals=fun, measured=measured, model=measured * (1 + fun), singular_values=sigma,
+               undetermined=undetermined, rank=rank, free_directions=vt[rank:])
 
 
 def report(result: Fit) -> str:
@@ -182,8 +211,11 @@ def report(result: Fit) -> str:
     if result.undetermined:
         lines.append(f"warning: {len(result.measured)} frequencies determine {result.rank} combination(s) of the "
                      f"{len(result.names)} parameters; not determined by the data: {', '.join(result.undetermined)} "
-                     "(their fitted values are the start values moved along the data's directions only: "
-                     "measure more modes or fit fewer parameters)")
+                     "(the fit keeps the config's values along the free combinations below: measure more modes "
+                     "or fit fewer parameters)")
+        for row in result.free_directions:
+            terms = " ".join(f"{v:+.3f} log {n}" for v, n in zip(row, result.names) if abs(v) > 1e-3)
+            lines.append(f"  free combination (the frequencies do not change along it): {terms}")
     return "\n".join(lines)
 
 

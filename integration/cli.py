@@ -509,7 +509,7 @@ def _progress_after() -> float:
 def _check_paths(args) -> None:
     """Every output path of the command differs from its inputs and from its other outputs."""
     outputs = {flag: getattr(args, attr, None) for attr, flag in OUTPUT_OPTIONS.items()}
-    if args.command in ("reproduce", "sweep"):  # their output is the option --out, not OUT
+    if args.command in ("reproduce", "sweep", "calibrate"):  # their output is the option --out, not OUT
         outputs["--out"] = outputs.pop("OUT")
     inputs = {flag: getattr(args, attr, None) for attr, flag in INPUT_OPTIONS.items()}
     distinct_outputs(outputs, inputs)

@@ -81,9 +81,9 @@ def mesh_intervals(beam, requested: int) -> int:
         step = math.lcm(step, (_exact(position) / L).denominator)
         n = -(-requested // step) * step
         if n > MAX_MESH_INTERVALS:
-            raise InputError(f"beam breakpoint x = {position}: an equal mesh with a node there and on every other "
-                             f"breakpoint needs a multiple of {step} intervals, more than {MAX_MESH_INTERVALS}; "
-                             f"round the positions to a coarser grid (e.g. mm)")
+            raise InputError(f"beam breakpoint x = {float(position):.15g}: an equal mesh with a node there and on "
+                             f"every other breakpoint needs a multiple of {step} intervals, more than "
+                             f"{MAX_MESH_INTERVALS}; round the positions to a coarser grid (e.g. mm)")
     return -(-requested // step) * step
 
 

@@ -534,3 +534,34 @@ def test_api_bad_input(case, tmp_path):
 
 def test_at_least_sixty_cases():
     assert len(CLI_CASES) + len(API_CASES) >= 60
+
+
+# issue 25: flatbeam modes and flatbeam calibrate (the plants' side)
+STEP_CONFIG = "[beam]\nm = 0.402\nJ = 0\n" + SEG.format("length = 0.25") + SEG.format("length = 0.25")
+AXIS_CLI_CASES = [
+    ("modes count zero", ["modes", "--count", "0"], None, ["--count = 0", "1..10"]),
+    ("modes mesh", ["modes", "-n", "2"], None, ["-n = 2", "4 to 2000"]),
+    ("modes fine breakpoint", ["modes", "--config", "CONFIG"], "[[beam.mass]]\nat = 0.123457\nm = 0.1\n",
+     ["beam breakpoint x = 0.123457", "more than 20000", "coarser grid"]),
+    ("calibrate decreasing", ["calibrate", "--config", "CONFIG", "--frequencies", "0.8", "0.7", "--fit", "m"],
+     STEP_CONFIG, ["--frequencies value 2 = 0.7", "above the one before"]),
+    ("calibrate nan", ["calibrate", "--config", "CONFIG", "--frequencies", "nan", "--fit", "m"], STEP_CONFIG,
+     ["--frequencies value 1 = nan", "finite number of Hz > 0"]),
+    ("calibrate negative", ["calibrate", "--config", "CONFIG", "--frequencies", "-1", "--fit", "m"], STEP_CONFIG,
+     ["--frequencies value 1 = -1.0", "> 0"]),
+    ("calibrate no mass", ["calibrate", "--config", "CONFIG", "--frequencies", "1", "--fit", "mass1.m"], STEP_CONFIG,
+     ["--fit mass1.m", "not a parameter of this beam", "no [[beam.mass]]"]),
+    ("calibrate unknown", ["calibrate", "--config", "CONFIG", "--frequencies", "1", "--fit", "E"], STEP_CONFIG,
+     ["--fit E", "allowed: m, J, EI_scale, rho_scale"]),
+    ("calibrate twice", ["calibrate", "--config", "CONFIG", "--frequencies", "1", "--fit", "m", "m"], STEP_CONFIG,
+     ["--fit = m m", "named twice"]),
+    ("calibrate zero start", ["calibrate", "--config", "CONFIG", "--frequencies", "1", "--fit", "J"], STEP_CONFIG,
+     ["--fit J", "0.0", "value > 0 to start from"]),
+    ("calibrate over input", ["calibrate", "--config", "CONFIG", "--frequencies", "1", "--fit", "m", "--out",
+                              "CONFIG"], STEP_CONFIG, ["--out", "the --config file"]),
+]
+
+
+@pytest.mark.parametrize("case", AXIS_CLI_CASES, ids=[c[0] for c in AXIS_CLI_CASES])
+def test_cli_bad_input_modes_and_calibrate(case, tmp_path, monkeypatch, capsys):
+    test_cli_bad_input(case, tmp_path, monkeypatch, capsys)

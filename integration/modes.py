@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from flatbeam.common.errors import InputError
+from flatbeam.common.errors import FlatbeamError, InputError
 from flatbeam.fmu_planner.robust import natural_frequencies as series_frequencies
 from flatbeam.plant import HermiteBeam
 from flatbeam.symbolic.beam import Beam
@@ -36,6 +36,7 @@ class Modes:
     shapes: np.ndarray  # (count, len(x))
     n_intervals: int
     terms: int
+    series_error: str | None = None  # why the series route gave no roots (then ``series`` is NaN)
 
     @property
     def relative_difference(self) -> np.ndarray:
@@ -54,7 +55,10 @@ def beam_modes(beam: Beam, count: int = DEFAULT_COUNT, n_intervals: int = DEFAUL
     count = check_count(count)
     say = progress or (lambda _: None)
     say(f"characteristic function of the generating functions (N = {terms})")
-    series = series_frequencies(beam, count, terms)
+    try:
+        series, series_error = series_frequencies(beam, count, terms), None
+    except FlatbeamError as exc:  # the FE route still answers; the table says why the series did not
+        series, series_error = np.full(count, np.nan), str(exc)
     say(f"finite-element plant ({n_intervals} elements)")
     model = HermiteBeam(beam, n_intervals)
     omega, phi = model.modes
@@ -62,7 +66,7 @@ def beam_modes(beam: Beam, count: int = DEFAULT_COUNT, n_intervals: int = DEFAUL
     scale = np.abs(w).max(axis=1, keepdims=True)
     sign = np.where(w[:, :1] < 0, -1.0, 1.0)
     return Modes(series=np.asarray(series), plant=omega[:count].copy(), x=model.x.copy(), shapes=sign * w / scale,
-                 n_intervals=model.n_intervals, terms=terms)
+                 n_intervals=model.n_intervals, terms=terms, series_error=series_error)
 
 
 def table(modes: Modes) -> str:
@@ -71,6 +75,8 @@ def table(modes: Modes) -> str:
     for k, (a, b, d) in enumerate(zip(modes.series, modes.plant, modes.relative_difference), start=1):
         lines.append(f"{k:>4}  {a / (2 * math.pi):>16.10g}  {b / (2 * math.pi):>16.10g}  {d:>13.2e}")
     lines.append(f"series: roots of C(-omega^2), N = {modes.terms}; FE plant: {modes.n_intervals} Hermite elements")
+    if modes.series_error:
+        lines.append(f"warning: no series roots ({modes.series_error}); the FE plant's frequencies stand alone")
     return "\n".join(lines)
 
 
@@ -82,8 +88,8 @@ def plot_modes(path, modes: Modes, beam: Beam) -> None:
         ax = axes[0][0]
         for k, w in enumerate(modes.shapes, start=1):
             ax.plot(modes.x, w, label=f"mode {k}: {modes.plant[k - 1] / (2 * math.pi):.4g} Hz")
-        for seg in tuple(beam.segments)[1:]:
-            ax.axvline(float(seg.start), color="0.5", ls="--", lw=1)
+        for i, seg in enumerate(tuple(beam.segments)[1:]):
+            ax.axvline(float(seg.start), color="0.5", ls="--", lw=1, label="segment boundary" if i == 0 else None)
         for a in beam.masses:
             ax.plot([float(a.at)], [0.0], "ks", ms=7, label=f"mass {float(a.m):g} kg at x = {float(a.at):g} m")
         ax.plot([0.0], [0.0], "k^", ms=8, label=f"tip mass {float(beam.m):g} kg")
@@ -103,7 +109,7 @@ def cmd_modes(args, progress) -> int:
     progress.close()
     print(table(modes))
     worst = float(np.abs(modes.relative_difference).max())
-    if worst > 1e-6:
+    if worst > 1e-6:  # NaN (no series roots) is not > 1e-6: the table said so
         print(f"warning: the routes differ by up to {worst:.1e}: refine the mesh (-n) or raise N")
     if png:
         plot_modes(png, modes, beam)

@@ -44,3 +44,16 @@ def test_cli_prints_the_table_and_draws_the_shapes(tmp_path, capsys):
     rows = [line.split() for line in out.splitlines() if line.strip()[:1].isdigit()]
     assert [r[0] for r in rows] == ["1", "2", "3"]
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_without_series_roots_the_fe_frequencies_stand_alone(monkeypatch):
+    from flatbeam.common.errors import PlanError
+    from flatbeam.integration import modes as modes_module
+
+    def refuse(*_):
+        raise PlanError("found only 2 natural frequencies in the series' range of validity")
+
+    monkeypatch.setattr(modes_module, "series_frequencies", refuse)
+    result = beam_modes(segmented(*STEPPED), 3, 40)
+    assert np.all(np.isnan(result.series)) and np.all(np.isfinite(result.plant))
+    assert "warning: no series roots (found only 2" in table(result)

@@ -109,7 +109,8 @@ class FiniteDifferenceBeam(BeamModel):
         D = D.tocsr()
         weights = h * shares * row_EI
 
-        masses = np.r_[self.J, self.m + rho[0] * h / 2, rho[1:N] * h, [J_a for _, J_a in rotary]]
+        point = self.point_masses()
+        masses = np.r_[self.J, self.m + rho[0] * h / 2 + point[0], rho[1:N] * h + point[1:N], [J for _, J in rotary]]
         moment = row_EI[:, None] * D.toarray()  # rows: M_i = EI_i kappa_i as functions of q
         moment_f = row_EI * d
         shear = LinearOutput((moment[N] - moment[N - 1]) / h, (moment_f[N] - moment_f[N - 1]) / h,
@@ -159,13 +160,11 @@ class FiniteDifferenceBeam(BeamModel):
 
     @cached_property
     def node_rho(self) -> np.ndarray:
-        """Mass per length of each node's cell [x_i - h/2, x_i + h/2] (half cells at the ends), with the
-        attached point masses' m_a / h: the node masses are node_rho * h (the plant FMU's rho parameters)."""
+        """Mass per length of each node's cell [x_i - h/2, x_i + h/2] (half cells at the ends): the node
+        masses are node_rho * h plus the attached point masses (the plant FMU's rho and attachment_m)."""
         left, right = self.node_sides("rho")
         rho = 0.5 * (left + right)
         rho[0], rho[-1] = right[0], left[-1]
-        for node, m_a, _ in self.attachments:
-            rho[node] += m_a / self.h
         return rho
 
     @cached_property
@@ -177,16 +176,23 @@ class FiniteDifferenceBeam(BeamModel):
         harmonic = 2.0 * left * right / (left + right)
         return np.where(left == right, right, harmonic)
 
+    def point_masses(self) -> np.ndarray:
+        """The attached point masses per node (N + 1 values)."""
+        masses = np.zeros(self.n_intervals + 1)
+        for node, m_a, _ in self.attachments:
+            masses[node] += m_a
+        return masses
+
     def nodal_parameters(self, consumer: str) -> tuple[np.ndarray, np.ndarray]:
-        """(node_rho, node_EI): the whole beam as nodal values, the form the plant FMU and the Modelica
-        export carry (segments and point masses included); an attached rotary inertia needs its own slope
-        coordinate, which they do not have, so ``consumer`` refuses it."""
+        """(rho, EI) at the nodes with the point masses in rho (node_rho + point mass / h): the whole beam
+        as nodal values, the form the Modelica export carries; an attached rotary inertia needs its own
+        slope coordinate, which neither it nor the plant FMU has, so ``consumer`` refuses it."""
         for k, (node, _, J_a) in enumerate(self.attachments, start=1):
             if J_a > 0:
                 raise InputError(f"beam.mass[{k}].J = {J_a!r}: {consumer} carries point masses as nodal masses "
                                  "but has no slope coordinate for an attached rotary inertia; allowed: J = 0 "
                                  "(the Python plants FiniteDifferenceBeam and HermiteBeam take J > 0)")
-        return self.node_rho, self.node_EI
+        return self.node_rho + self.point_masses() / self.h, self.node_EI
 
     def node_output(self, i: int) -> LinearOutput:
         i = self.check_node(i)

@@ -1,5 +1,10 @@
 """The plant FMU and the Modelica export of segmented beams: nodal parameters carry steps and point masses."""
 
+import json
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -11,6 +16,7 @@ from flatbeam.integration.scenario import run_python_plant
 from flatbeam.integration.system import CONNECTIONS, RECORD
 from flatbeam.plant import FiniteDifferenceBeam
 from flatbeam.plant.fmu import build_plant_fmu
+from flatbeam.plant.fmu.export import plant_table
 from flatbeam.plant.modelica import modelica_text
 from flatbeam.plant.modelica_text import array
 from tests.test_axis_plants import segmented
@@ -22,18 +28,38 @@ STEPPED = segmented(*STEPPED_SPEC)
 STEPPED_WITH_MASS = segmented(*STEPPED_SPEC, masses=[("0.1", "0.05", "0")])
 
 
-@pytest.mark.parametrize("masses", [[], [("0.1", "0.05", "0")]], ids=["stepped", "stepped_with_mass"])
-def test_planner_and_plant_fmus_reproduce_the_python_fd_plant_of_a_stepped_beam(tmp_path, masses):
-    """Problem 2's move planned for the stepped beam; the plant carries that beam, or it with a mass at x = 0.1."""
+@pytest.fixture(scope="module")
+def stepped_fmus(tmp_path_factory):
+    """Problem 2's move planned for the stepped beam, its planner FMU and the stepped beam's plant FMU (n = 40)."""
+    folder = tmp_path_factory.mktemp("axis")
     plan = make_plan(STEPPED, problem(2)[1])
+    model = FiniteDifferenceBeam(segmented(*STEPPED_SPEC, masses=[("0.45", "0", "0")]), 40)  # one slot, empty
+    return plan, build_planner_fmu(plan, folder / "planner.fmu", 2, platforms="host"), \
+        build_plant_fmu(model, folder / "plant.fmu", 2, platforms="host", model_exchange="physical")
+
+
+@pytest.mark.parametrize("masses", [[], [("0.1", "0.05", "0")]], ids=["stepped", "stepped_with_mass"])
+def test_planner_and_plant_fmus_reproduce_the_python_fd_plant_of_a_stepped_beam(stepped_fmus, masses):
+    """The plant FMU of the stepped beam with one attachment of mass 0; the attached mass at x = 0.1 (node 8)
+    enters as its parameters, against the Python FD plant of the beam with the [[beam.mass]]."""
+    plan, planner, plant = stepped_fmus
     model = FiniteDifferenceBeam(segmented(*STEPPED_SPEC, masses=masses), 40)
-    planner = build_planner_fmu(plan, tmp_path / "planner.fmu", 2, platforms="host")
-    plant = build_plant_fmu(model, tmp_path / "plant.fmu", 2, platforms="host", model_exchange="physical")
-    result = cosimulate(planner, plant, plan.T + 1.0, 1e-3, connections=CONNECTIONS, record=RECORD)
+    parameters = {"attachment_m[1]": 0.05, "attachment_node[1]": 8} if masses else {}
+    result = cosimulate(planner, plant, plan.T + 1.0, 1e-3, connections=CONNECTIONS, record=RECORD,
+                        plant_parameters=parameters)
     ref, ref_metrics = run_python_plant(plan, model, after=1.0)
     assert np.abs(result["plant.tip"] - ref.tip).max() <= 1e-10
     # the FD plant's own O(h^2) residual without the mass; the mass (not in the plan) leaves millimetres
     assert (ref_metrics.residual < 1e-3) == (not masses), ref_metrics.residual
+
+
+def test_the_plant_fmu_declares_the_attached_masses():
+    model = FiniteDifferenceBeam(STEPPED_WITH_MASS, 40)
+    table = plant_table(model, 2, model_exchange="physical")
+    assert table["attachment_m[1]"].start == 0.05 and table["attachment_node[1]"].start == 8
+    assert table["rho[9]"].start == 0.11 and table["rho[21]"].start == pytest.approx(0.165, rel=1e-15)
+    plain = plant_table(FiniteDifferenceBeam(STEPPED, 40), 2, model_exchange="physical")
+    assert not [v for v in plain.variables if v.name.startswith("attachment")]  # a plain beam's FMU as before
 
 
 def test_an_attached_rotary_inertia_is_refused_by_the_nodal_exports(tmp_path):
@@ -50,6 +76,22 @@ def test_the_modelica_export_carries_the_node_values():
     model = FiniteDifferenceBeam(STEPPED_WITH_MASS, 20)
     text = modelica_text(STEPPED_WITH_MASS, 20)
     i = 4  # x = 0.1: the attached mass, 0.05 kg on h = 0.025 m adds 2 kg/m
-    assert model.node_rho[i] == pytest.approx(0.11 + 2.0, rel=1e-15)
-    assert model.node_EI[10] == pytest.approx(2 * 0.297 * 0.6 / (0.297 + 0.6), rel=1e-15)
-    assert array(model.node_rho) in text and array(model.node_EI) in text
+    rho, EI = model.nodal_parameters("the Modelica export")
+    assert rho[i] == pytest.approx(0.11 + 2.0, rel=1e-15) and model.point_masses()[i] == 0.05
+    assert rho[10] == pytest.approx((0.11 + 0.22) / 2, rel=1e-15)
+    assert EI[10] == pytest.approx(2 * 0.297 * 0.6 / (0.297 + 0.6), rel=1e-15)
+    assert array(rho) in text and array(EI) in text
+
+
+@pytest.mark.parametrize("version, interface", [(2, "cs"), (2, "me"), (3, "cs")])
+def test_random_call_sequences_on_a_plant_with_attachments_never_crash(tmp_path, version, interface):
+    """tests/fmi_fuzz.py (random calls, values at and beyond the bounds, the new attachment_* parameters
+    among them) on the plant FMU of a stepped beam with two attached masses."""
+    beam = segmented(*STEPPED_SPEC, masses=[("0.1", "0.05", "0"), ("0.3", "0.02", "0")])
+    fmu = build_plant_fmu(FiniteDifferenceBeam(beam, 20), tmp_path / "plant.fmu", version, platforms="host",
+                          model_exchange="physical")
+    run = subprocess.run([sys.executable, str(Path(__file__).with_name("fmi_fuzz.py")), str(fmu), "--interface",
+                          interface, "--sequences", "200", "--seed", "25"], capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, run.stderr[-2000:]
+    result = json.loads(run.stdout.strip().splitlines()[-1])
+    assert result["violations"] == [] and result["counts"]["bound sets"] > 50, result["counts"]

@@ -5,7 +5,9 @@ The mesh (``n_intervals`` = N, so N + 1 nodes x_i = i h, h = L/N) is fixed at
 export; everything else is a parameter whose start value comes from the beam:
 
 - ``L``, ``m``, ``J``, ``rho[i]``, ``EI[i]`` (i = 1..N+1: node x_(i-1); FiniteDifferenceBeam's
-  node_rho, node_EI, so a segmented beam's steps and attached point masses are in them); fixed, in the ranges of
+  node values, so a segmented beam's steps are in them); for a beam with ``[[beam.mass]]``
+  attachments also ``attachment_m[k]`` and ``attachment_node[k]`` (k = 1..A: the k-th point mass and
+  its node, nodes 0..N-1, 0 adds to the tip mass); fixed, in the ranges of
   :data:`BOUNDS` (every value in them works). J = 0 is allowed (the tip slope is then condensed, as in
   plant/fd.py), and so is a J too small to matter (below 1e-12 (m + rho[1] h/2) h^2: condensed too).
 - the start state in the cart frame, so that the default (all zero) is the beam
@@ -98,7 +100,8 @@ INPUT_DERIVATIVE_ORDER = 3  # f'' is a cubic within a step, as in plant.simulate
 #: Declared [min, max] of the beam and start-state parameters: every value inside works (the modes of every
 #: corner are computed, tests/test_plant_fmu.py), so the declared range is what the FMU accepts. Positive
 #: minima: L, rho and EI enter as divisors; huge values would overflow the energy or the curvature rows.
-BOUNDS = {"L": (1e-3, 1e3), "m": (0.0, 1e6), "J": (0.0, 1e6), "rho": (1e-6, 1e6), "EI": (1e-6, 1e9),
+BOUNDS = {"L": (1e-3, 1e3), "m": (0.0, 1e6), "J": (0.0, 1e6), "attachment_m": (0.0, 1e6), "rho": (1e-6, 1e6),
+          "EI": (1e-6, 1e9),
           "deflection_start": (-1e3, 1e3), "deflection_dot_start": (-1e6, 1e6),
           "slope_start": (-1e3, 1e3), "slope_dot_start": (-1e6, 1e6)}
 
@@ -133,8 +136,9 @@ def check_model_exchange(model_exchange: str | None, me_modes, n_intervals: int,
 
 def check_bounds(model: FiniteDifferenceBeam) -> None:
     """The beam's values (the parameters' start values) inside BOUNDS, or an InputError naming the first outside."""
-    rho, EI = model.nodal_parameters("the plant FMU")
-    values = {"L": [model.L], "m": [model.m], "J": [model.J], "rho": rho, "EI": EI}
+    model.nodal_parameters("the plant FMU")  # refuses an attached rotary inertia
+    values = {"L": [model.L], "m": [model.m], "J": [model.J], "rho": model.node_rho, "EI": model.node_EI,
+              "attachment_m": [m_a for _, m_a, _ in model.attachments]}
     for name, samples in values.items():
         lo, hi = BOUNDS[name]
         bad = [float(v) for v in samples if not lo <= v <= hi]
@@ -163,11 +167,18 @@ def plant_table(model: FiniteDifferenceBeam, fmi_version: int = 2, *, dt: float 
     t.parameter("m", model.m, min=b["m"][0], max=b["m"][1], unit="kg", description="Tip mass")
     t.parameter("J", model.J, min=b["J"][0], max=b["J"][1], unit="kg.m2",
                 description="Rotary inertia of the tip mass (below 1e-12 (m + rho[1] h/2) h^2 it is taken as 0)")
-    rho, EI = model.nodal_parameters("the plant FMU")
-    t.parameter("rho", list(rho), size=N + 1, min=b["rho"][0], max=b["rho"][1], unit="kg/m",
-                description="Mass per length of the cell of node x_(i-1) = (i-1) L/N (an attached mass adds m/h)")
-    t.parameter("EI", list(EI), size=N + 1, min=b["EI"][0], max=b["EI"][1], unit="N.m2",
+    t.parameter("rho", list(model.node_rho), size=N + 1, min=b["rho"][0], max=b["rho"][1], unit="kg/m",
+                description="Mass per length of the cell of node x_(i-1) = (i-1) L/N (the two sides' mean at a step)")
+    t.parameter("EI", list(model.node_EI), size=N + 1, min=b["EI"][0], max=b["EI"][1], unit="N.m2",
                 description="Bending stiffness at node x_(i-1) = (i-1) L/N (at a step: the sides' harmonic mean)")
+    attachments = model.attachments
+    if attachments:  # a plain beam's FMU has none of these (and is the FMU it always was)
+        t.parameter("attachment_m", [m_a for _, m_a, _ in attachments], size=len(attachments),
+                    min=b["attachment_m"][0], max=b["attachment_m"][1], unit="kg",
+                    description="Mass of the k-th [[beam.mass]] (a point mass on its node)")
+        t.parameter("attachment_node", [node for node, _, _ in attachments], size=len(attachments),
+                    type="Integer", min=0, max=N - 1,
+                    description=f"Node index i (x_i = i L/N, 0..{N - 1}) of the k-th attached mass")
     t.parameter("deflection_start", 0.0, size=N, min=b["deflection_start"][0], max=b["deflection_start"][1],
                 unit="m", description="w(x_(i-1), 0) - f(0): start displacement relative to the cart")
     t.parameter("deflection_dot_start", 0.0, size=N, min=b["deflection_dot_start"][0],
@@ -219,6 +230,10 @@ def plant_table(model: FiniteDifferenceBeam, fmi_version: int = 2, *, dt: float 
     t.internal("beam_J", description="J the modes were computed for")
     t.internal("beam_rho", shape=n, description="rho the modes were computed for")
     t.internal("beam_EI", shape=n, description="EI the modes were computed for")
+    if attachments:
+        t.internal("beam_attachment_m", shape=len(attachments), description="attachment_m the modes were computed for")
+        t.internal("beam_attachment_node", ctype="int", shape=len(attachments),
+                   description="attachment_node the modes were computed for")
     t.internal("h", description="Mesh spacing L/N")
     t.internal("mass", shape=n, description="Diagonal of M")
     t.internal("weight", shape=n, description="Strain weights W")
@@ -265,7 +280,8 @@ def plant_table(model: FiniteDifferenceBeam, fmi_version: int = 2, *, dt: float 
     deps = plant_dependencies(N) if kept is None else modal_dependencies(kept)
     for name, knowns in deps.items():
         t.depends(name, knowns)
-    beam = ["L", "m", "J", *(f"{p}[{i}]" for p in ("rho", "EI") for i in range(1, N + 2))]
+    beam = ["L", "m", "J", *(f"{p}[{i}]" for p in ("rho", "EI") for i in range(1, N + 2)),
+            *(f"attachment_{p}[{k}]" for p in ("m", "node") for k in range(1, len(attachments) + 1))]
     for k in range(1, N + 1):
         t.depends(f"omega[{k}]", beam, initial=True)
     return t

@@ -3,7 +3,8 @@
  *   M q'' + K q = b0 f,   q = (slope, w_0, ..., w_{N-1}),   K = D^T W D,  b0 = -D^T W g,
  *
  * with the curvatures kappa = D q + g f (D upper triangular with two
- * superdiagonals), the diagonal M = diag(J, m + rho_0 h/2, rho_i h) and the
+ * superdiagonals), the diagonal M = diag(J, m + rho_0 h/2, rho_i h) (plus the attached
+ * point masses attachment_m[k] on their nodes attachment_node[k], if the beam has any) and the
  * strain weights W = h EI_i (1/2 at both ends). With J = 0 the slope is
  * condensed, slope = (w_1 - w_0)/h, which makes kappa_0 = 0.
  *
@@ -117,6 +118,11 @@ static bool same_beam(const ModelData *m) {
     if (!m->modes_valid || m->L != m->beam_L || m->m != m->beam_m || m->J != m->beam_J) return false;
     for (int i = 0; i < N_rho; i++)
         if (m->rho[i] != m->beam_rho[i] || m->EI[i] != m->beam_EI[i]) return false;
+#ifdef N_attachment_m
+    for (int k = 0; k < N_attachment_m; k++)
+        if (m->attachment_m[k] != m->beam_attachment_m[k] || m->attachment_node[k] != m->beam_attachment_node[k])
+            return false;
+#endif
     return true;
 }
 
@@ -127,6 +133,9 @@ static void assemble(ModelData *m) {
     m->mass[0] = rotary(m) ? m->J : 0.0;
     m->mass[1] = m->m + m->rho[0] * h / 2.0;
     for (int j = 2; j < N_COORDS; j++) m->mass[j] = m->rho[j - 1] * h;
+#ifdef N_attachment_m  /* the attached point masses, on their nodes (coordinate node + 1) */
+    for (int k = 0; k < N_attachment_m; k++) m->mass[m->attachment_node[k] + 1] += m->attachment_m[k];
+#endif
     for (int i = 0; i < N_COORDS; i++) {
         m->weight[i] = h * m->EI[i] * (i == 0 || i == N_INTERVALS ? 0.5 : 1.0);
         m->band[i][0] = 1.0 / h2;
@@ -242,6 +251,12 @@ static bool compute_modes(ModelData *m, char *msg) {
         m->beam_rho[i] = m->rho[i];
         m->beam_EI[i] = m->EI[i];
     }
+#ifdef N_attachment_m
+    for (int k = 0; k < N_attachment_m; k++) {
+        m->beam_attachment_m[k] = m->attachment_m[k];
+        m->beam_attachment_node[k] = m->attachment_node[k];
+    }
+#endif
     output_rows(m);
     m->table_dt = 0.0;  /* the step tables belong to the old frequencies */
     m->modes_valid = 1;

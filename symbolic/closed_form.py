@@ -255,7 +255,7 @@ def _fraction(value: sp.Expr) -> Fraction:
 
 def monomial_form(beam: Beam) -> MonomialEI | None:
     """Detect EI = c (1 + beta x)^p with rational c, beta, p (constant EI included), polynomial rho."""
-    if not beam.rho.is_polynomial or beam.EI.expr is None:
+    if beam.is_segmented or not beam.rho.is_polynomial or beam.EI.expr is None:
         return None
     if not all(c.is_Rational for c in beam.rho.poly().all_coeffs()):
         return None

@@ -141,9 +141,11 @@ MEMO_SIZE = 16
 
 def _memo_key(beam: Beam, N: int, digits: int, method: str, verify: bool):
     """The inputs as a value, or None for a beam with a callable profile (its values are no key)."""
-    if beam.rho.expr is None or beam.EI.expr is None:
+    if any(s.rho.expr is None or s.EI.expr is None for s in beam.segments):
         return None
-    return (beam.L, beam.m, beam.J, beam.rho.expr, beam.EI.expr, N, digits, method, verify)
+    segments = tuple((s.start, s.end, s.rho.expr, s.EI.expr) for s in beam.segments)
+    masses = tuple((a.at, a.m, a.J) for a in beam.masses)
+    return (beam.L, beam.m, beam.J, segments, masses, N, digits, method, verify)
 
 
 def generating_functions(beam: Beam, N: int = 20, digits: int = 30, method: str = "auto",

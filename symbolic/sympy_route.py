@@ -45,7 +45,7 @@ def _worker(beam: Beam, N: int, conn) -> None:
 
 def sympy_closed_forms(beam: Beam, N: int, budget: float = 5.0) -> list[tuple[sp.Expr, sp.Expr]]:
     """[(g_k, h_k) for k = 1..K], K <= N being as many as sympy finishes within ``budget`` seconds."""
-    if beam.rho.expr is None or beam.EI.expr is None or N < 1 or budget <= 0:
+    if beam.is_segmented or beam.rho.expr is None or beam.EI.expr is None or N < 1 or budget <= 0:
         return []
     ctx = mp.get_context("fork")
     parent, child = ctx.Pipe(duplex=False)

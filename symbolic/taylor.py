@@ -151,23 +151,27 @@ class _Segment:
     rho: np.ndarray  # sigma-monomial coefficients
     a: np.ndarray
     ratio: float  # h / distance to the nearest singularity of rho, 1/EI: Taylor convergence rate
+    piece: int = 0  # the beam segment (Beam.segments) whose profiles these are
+    jump: tuple | None = None  # (m, J) of an attachment at x0: applied to the state entering here
     # coefficient arrays of g_k, h_k on this segment, shape (N+1, M+1, 2)
     series: np.ndarray = field(default=None, repr=False)
 
 
 class _Segmenter:
-    """Splits [0, L] into segments where rho and 1/EI are resolved by a low-degree interpolant."""
+    """Splits an interval of one beam segment into Taylor segments where rho and 1/EI are resolved
+    by a low-degree interpolant."""
 
-    def __init__(self, beam: Beam, arith: _Arith):
+    def __init__(self, rho, EI, arith: _Arith, L):
         self.arith = arith
+        self.longest = arith.number(L) if arith.mp else arith.number(L) / MIN_SEGMENTS_FLOAT64
         # float64 series from expression profiles: the interpolants are fitted and turned into
         # monomials at FIT_DPS digits and rounded once, so each coefficient is good to an ulp (a
         # float64 fit carries ~1e-14 of noise into every g_k, i.e. ~k*1e-14 into g_k)
-        exact_profiles = beam.rho.expr is not None and beam.EI.expr is not None
+        exact_profiles = rho.expr is not None and EI.expr is not None
         self.fit = _Arith(FIT_DPS) if not arith.mp and exact_profiles else arith
         with self._fit_precision():
-            self.rho = _Sampler(beam.rho, self.fit)
-            self.EI = _Sampler(beam.EI, self.fit)
+            self.rho = _Sampler(rho, self.fit)
+            self.EI = _Sampler(EI, self.fit)
             # degree high enough for the precision, small enough that resolution means a far singularity
             self.degree = 16 if not arith.mp else max(16, int(0.75 * arith.dps) + 8)
             self.nodes, self.to_cheb = _chebyshev_nodes(self.degree + 1, self.fit)
@@ -196,11 +200,12 @@ class _Segmenter:
         reach = ((R + 1 / R) / 2 - 1) / 2  # in segment lengths
         return cheb, 1 / reach
 
-    def segments(self, L, max_segments: int = 4000) -> list[_Segment]:
+    def segments(self, a, b, max_segments: int = 4000) -> list[_Segment]:
+        """Taylor segments from a to b (exact rationals: both ends exactly where the beam's are)."""
         out = []
-        x0 = self.arith.number(0)
-        L = self.arith.number(L)
-        longest = L if self.arith.mp else L / MIN_SEGMENTS_FLOAT64
+        x0 = self.arith.rational(a)
+        L = self.arith.rational(b)
+        longest = self.longest
         h = longest
         while x0 < L:
             h = min(h, L - x0, longest)
@@ -209,8 +214,8 @@ class _Segmenter:
             if cheb is None or q > (MAX_TAYLOR_RATIO if self.arith.mp else MAX_TAYLOR_RATIO_FLOAT64):
                 h = h / 2
                 if len(out) + L / h > max_segments:
-                    raise InputError(f"rho or EI is not smooth enough on [0, {L}] to be resolved with "
-                                     f"{max_segments} segments near x = {float(x0):.6g}")
+                    raise InputError(f"rho or EI is not smooth enough on [{float(a):g}, {float(b):g}] to be "
+                                     f"resolved with {max_segments} segments near x = {float(x0):.6g}")
                 continue
             with self._fit_precision():
                 mono = [_chebyshev_to_sigma_monomials(c, self.fit) for c in cheb]
@@ -304,7 +309,7 @@ def taylor_generating_functions(beam: Beam, N: int = 20, dps: int | None = None)
     arith = _Arith(dps)
     ctx = mpmath.workdps(dps) if dps is not None else _NoContext()
     with ctx:
-        segments = _Segmenter(beam, arith).segments(beam.L)
+        segments = _taylor_segments(beam, arith)
         # Taylor terms kept beyond x^(4N), which g_N needs exactly. The first guess comes from
         # the singularity distance; the series' own last terms then decide (deterministically):
         # the order grows until they are below the working precision on every segment.
@@ -324,6 +329,25 @@ def taylor_generating_functions(beam: Beam, N: int = 20, dps: int | None = None)
                                       tail_size=float(size))
 
 
+def _taylor_segments(beam: Beam, arith: _Arith) -> list[_Segment]:
+    """Taylor segments over [0, L]: every beam segment boundary and every attachment is a boundary
+    (the profiles jump there, or the shear and moment do), each interval fitted with its own
+    segment's profiles."""
+    cuts = sorted({s.start for s in beam.segments} | {s.end for s in beam.segments} | {a.at for a in beam.masses})
+    masses = {a.at: a for a in beam.masses}
+    out = []
+    for a, b in zip(cuts, cuts[1:]):
+        piece = next(i for i, s in enumerate(beam.segments) if s.start <= a < s.end)
+        seg = beam.segments[piece]
+        parts = _Segmenter(seg.rho, seg.EI, arith, beam.L).segments(a, b)
+        for part in parts:
+            part.piece = piece
+        if a in masses:
+            parts[0].jump = (arith.rational(masses[a].m), arith.rational(masses[a].J))
+        out += parts
+    return out
+
+
 MAX_ORDER_ROUNDS = 8
 TAIL_TERMS = 4  # the last terms of each truncated series that must be negligible
 
@@ -341,6 +365,11 @@ def _step_all(beam, segments, arith, N, M):
         state[1, 2, 1] = arith.rational(beam.J)
     worst = 0.0
     for seg in segments:
+        if seg.jump is not None:  # an attachment: jumps like the tip's, from the functions of order k-1 there
+            m, J = seg.jump
+            state = state.copy()
+            state[1:, 3] = state[1:, 3] - m * state[:-1, 0]
+            state[1:, 2] = state[1:, 2] + J * state[:-1, 1]
         series = arith.zeros((N + 1, M + 1, 2))
         h = seg.h
         series[0, 0, 0] = one
@@ -372,18 +401,19 @@ def ode_residual(num: TaylorGeneratingFunctions, beam: Beam, samples=(0.35, 0.7,
 
     None when a profile is a callable (no derivatives of EI to check with). A value near the
     precision means the interpolants, the Taylor order and the stepping hold; it can fail."""
-    if beam.rho.expr is None or beam.EI.expr is None:
+    if any(s.rho.expr is None or s.EI.expr is None for s in beam.segments):
         return None
     mp = num.dps is not None
     ctx = mpmath.workdps(num.dps) if mp else _NoContext()
     worst = 0.0
     with ctx:
         module = "mpmath" if mp else "math"
-        rho = sp.lambdify(x, beam.rho.expr, module)
-        EI = [sp.lambdify(x, sp.diff(beam.EI.expr, x, q), module) for q in range(3)]
+        pieces = [(sp.lambdify(x, s.rho.expr, module), [sp.lambdify(x, sp.diff(s.EI.expr, x, q), module)
+                                                        for q in range(3)]) for s in beam.segments]
         conv = mpmath.mpf if mp else float
         floor = 0 if mp else 1e-250
         for seg in num.segments:
+            rho, EI = pieces[seg.piece]
             c = seg.series  # (N+1, M+1, 2)
             h = conv(seg.h)
             M = c.shape[1] - 1

@@ -1,0 +1,80 @@
+"""Generating functions of segmented beams (issue 25) against references that share no code with them.
+
+(a) two segments of one profile are the one-segment beam (the exact closed forms of the plain beam);
+(b) the roots of sum c_l lambda^l (lambda = -omega^2) are the natural frequencies by transfer matrices
+    (tests/reference_tm.py: Krylov-Duncan propagators in mpmath, no flatbeam code);
+(c) Problem 2 planned for a stepped, a tabulated and an attached beam comes to rest on the Hermite FE
+    plant whose element boundaries are the beam's breakpoints.
+"""
+
+from __future__ import annotations
+
+import mpmath
+import numpy as np
+import pytest
+
+from flatbeam.fmu_planner.planner import Transfer, make_plan
+from flatbeam.fmu_planner.robust import natural_frequencies
+from flatbeam.integration.scenario import run_python_plant
+from flatbeam.plant import HermiteBeam
+from flatbeam.symbolic.beam import Beam
+from flatbeam.symbolic.generating import generating_functions
+from tests.reference_tm import UniformChain
+from tests.reference_tm import natural_frequencies as tm_frequencies
+
+TIP = dict(m="0.402", J="1.9e-4")
+STEPPED = Beam(**TIP, segments=[dict(length="0.25", rho="0.11", EI="0.297"), dict(length="0.25", rho="0.22", EI="0.6")])
+ATTACHED = Beam(**TIP, rho="0.2", EI="0.45", masses=[dict(at="0.25", m="0.1", J="2e-4")])
+CHAINS = {
+    "stepped": UniformChain(ends=("0.25", "0.5"), rho=("0.11", "0.22"), EI=("0.297", "0.6"), m="0.402", J="1.9e-4"),
+    "attached": UniformChain(ends=("0.5",), rho=("0.2",), EI=("0.45",), m="0.402", J="1.9e-4",
+                             masses=(("0.25", "0.1", "2e-4"),)),
+}
+
+
+def _relative(a, b) -> float:
+    with mpmath.workdps(60):
+        return max(float(abs(u - v) / abs(v)) for u, v in zip(a, b) if v != 0)
+
+
+def test_two_segments_of_one_profile_are_the_one_segment_beam():
+    one = Beam()  # the experiment: exact closed forms
+    two = Beam(segments=[dict(length="0.2", rho="0.11*(1+3*x)", EI="0.297*(1+3*x)"),
+                         dict(end="0.5", rho="0.11*(1+3*x)", EI="0.297*(1+3*x)")])
+    g1, g2 = generating_functions(one, N=20), generating_functions(two, N=20)
+    assert g1.methods[1] == "exact" and g2.methods[1] != "exact" or g2.closed is None  # two routes compared
+    for name in ("g_L", "dg_L", "h_L", "dh_L"):
+        assert _relative(getattr(g2, name), getattr(g1, name)) <= 1e-12, name
+    c1, c2 = g1.coefficients(), g2.coefficients()
+    for name in ("input", "tip", "tip_slope"):
+        assert _relative(getattr(c2, name), getattr(c1, name)) <= 1e-12, name
+
+
+@pytest.mark.parametrize("name, beam", [("stepped", STEPPED), ("attached", ATTACHED)])
+def test_series_roots_are_the_transfer_matrix_frequencies(name, beam):
+    reference = tm_frequencies(CHAINS[name], 5)
+    omega = natural_frequencies(beam, 5, N=20)
+    with mpmath.workdps(40):
+        errors = [float(abs(mpmath.mpf(w) / r - 1)) for w, r in zip(omega, reference)]
+    assert max(errors) <= 1e-8, errors
+    # the check can fail: without the step or the attachment the frequencies are others
+    plain = natural_frequencies(Beam(**TIP, rho="0.11", EI="0.297") if name == "stepped" else
+                                Beam(**TIP, rho="0.2", EI="0.45"), 5, N=20)
+    assert np.min(np.abs(plain / omega - 1)) > 1e-3
+
+
+TABLE = "x,rho,EI\n0,0.11,0.297\n0.1,0.13,0.33\n0.25,0.16,0.42\n0.4,0.2,0.55\n0.5,0.22,0.6\n"
+
+
+@pytest.mark.parametrize("name", ["stepped", "table", "attached"])
+def test_problem2_comes_to_rest_on_the_fe_plant(name, tmp_path):
+    if name == "table":
+        (tmp_path / "p.csv").write_text(TABLE)
+        beam = Beam.from_mapping({**TIP, "table": "p.csv"}, base=tmp_path)
+    else:
+        beam = STEPPED if name == "stepped" else Beam(**TIP, masses=[dict(at="0.25", m="0.05", J="1e-5")])
+    plan = make_plan(beam, Transfer())  # Problem 2: 0.4 -> 0 in T = 3 s, s = 1.5
+    plant = HermiteBeam(beam, 40)
+    assert all(np.min(np.abs(plant.x - b)) < 1e-15 for b in beam.breakpoints)  # element boundaries there
+    _, m = run_python_plant(plan, plant)
+    assert m.residual <= 1e-8 and abs(m.tip_at_T) <= 1e-8, m

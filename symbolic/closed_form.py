@@ -254,16 +254,24 @@ def _fraction(value: sp.Expr) -> Fraction:
 
 
 def monomial_form(beam: Beam) -> MonomialEI | None:
-    """Detect EI = c (1 + beta x)^p with rational c, beta, p (constant EI included), polynomial rho."""
-    if beam.is_segmented or not beam.rho.is_polynomial or beam.EI.expr is None:
+    """Detect EI = c (1 + beta x)^p with rational c, beta, p (constant EI included), polynomial rho,
+    on a beam of one segment without attachments (segmented beams: :func:`segment_forms`)."""
+    if beam.is_segmented:
         return None
-    if not all(c.is_Rational for c in beam.rho.poly().all_coeffs()):
+    return monomial_form_of(beam.rho.expr, beam.EI.expr)
+
+
+def monomial_form_of(rho: sp.Expr | None, EI_expr: sp.Expr | None) -> MonomialEI | None:
+    """:func:`monomial_form` of the expressions rho(x), EI(x) (None: a callable profile)."""
+    if rho is None or EI_expr is None or not rho.is_polynomial(x):
         return None
-    EI = sp.expand(beam.EI.expr)
+    if not all(c.is_Rational for c in sp.Poly(rho, x).all_coeffs()):
+        return None
+    EI = sp.expand(EI_expr)
     if EI.is_Rational:
         return MonomialEI(c=_fraction(EI), p=Rational(0), xi0=0, b=Rational(1))
-    if beam.EI.is_polynomial:
-        poly = beam.EI.poly()
+    if EI.is_polynomial(x):
+        poly = sp.Poly(EI, x)
         if not all(c.is_Rational for c in poly.all_coeffs()):
             return None
         d = poly.degree()
@@ -273,7 +281,7 @@ def monomial_form(beam: Beam) -> MonomialEI | None:
             return MonomialEI(c=_fraction(c0), p=Rational(d), xi0=1, b=_fraction(beta))
         return None
     # c * (b0 + b1 x)^p with rational p and rational c * b0^p
-    coeff, rest = sp.factor(beam.EI.expr).as_coeff_Mul()
+    coeff, rest = sp.factor(EI_expr).as_coeff_Mul()
     if not (rest.is_Pow and rest.exp.is_Rational and coeff.is_Rational):
         return None
     base = sp.Poly(rest.base, x) if rest.base.is_polynomial(x) else None
@@ -379,3 +387,79 @@ def closed_forms(beam: Beam, N: int) -> ClosedForms | None:
         g.append(gk)
         h.append(hk)
     return ClosedForms(form=form, g=g, h=h, rho_xi=rho_xi, m=m, J=J)
+
+
+@dataclass
+class SegmentForms:
+    """The exact transfer of one piece [a, b] of a segmented beam, in the local u = x - a.
+
+    ``basis[n][j]`` (n = 0..N, j = 0..3) is the LogPoly (in xi = xi0 + b u) whose state
+    (f, f', EI f'', (EI f'')') at u = 0 is the j-th unit vector for n = 0 and zero for n > 0, with
+    (EI B^n'')'' = -rho B^(n-1). Any g_k on the piece is then sum_(k', j) s_(k', j) B^(k-k')_j, where
+    s_(k') is the state of g_(k') entering the piece: the boundary values are exact closed forms,
+    only the states carried from piece to piece are numbers (at the working precision)."""
+
+    form: MonomialEI
+    length: Fraction
+    basis: list[list[LogPoly]]
+    rho_xi: LogPoly
+
+    def _d_dx(self, f: LogPoly) -> LogPoly:
+        return f.derivative(self.form.b)
+
+    def _state(self, f: LogPoly) -> list[LogPoly]:
+        """(f, f', EI f'', (EI f'')') as LogPolys."""
+        f1 = self._d_dx(f)
+        moment = f1.derivative(self.form.b).shift_scale(self.form.p, self.form.c)
+        return [f, f1, moment, self._d_dx(moment)]
+
+    def residuals_ok(self) -> bool:
+        """Every basis function satisfies its ODE and its initial state exactly (by differentiation)."""
+        xi0 = self.form.xi0
+        for n, row in enumerate(self.basis):
+            for j, f in enumerate(row):
+                state = self._state(f)
+                ode = self._d_dx(state[3])
+                if n > 0:
+                    ode = ode + self.basis[n - 1][j].mul_poly(self.rho_xi)
+                want = [Rational(int(n == 0 and i == j)) for i in range(4)]
+                if not ode.is_zero() or [g.value_at_xi0(xi0) for g in state] != want:
+                    return False
+        return True
+
+    def transfer(self, dps: int) -> list:
+        """E[n][j][r]: component r of the state of B^n_j at u = length, as mpmath numbers to dps digits."""
+        xi = self.form.xi_of_x(self.length)
+        return [[[f.evaluate_adaptive(xi, dps) for f in self._state(b)] for b in row] for row in self.basis]
+
+
+def segment_forms(rho: sp.Expr | None, EI: sp.Expr | None, a: sp.Rational, b: sp.Rational,
+                  N: int) -> SegmentForms | None:
+    """The exact transfer basis of the piece [a, b] with profiles rho(x), EI(x) in the global x, or None
+    when, in u = x - a, EI is not c (1 + beta u)^p with rational c, beta, p or rho is not a polynomial."""
+    if rho is None or EI is None:
+        return None
+    u = sp.Symbol("u")
+    local = [sp.expand(e.subs(x, x + a)) if e.is_polynomial(x) else e.subs(x, u + a).subs(u, x) for e in (rho, EI)]
+    form = monomial_form_of(*local)
+    if form is None:
+        return None
+    xi = sp.Symbol("xi")
+    x_of_xi = (xi - form.xi0) / sp.Rational(form.b.numerator, form.b.denominator)
+    rho_in_xi = sp.Poly(sp.expand(local[0].subs(x, x_of_xi)), xi)
+    rho_xi = LogPoly.polynomial({m[0]: _fraction(c) for m, c in zip(rho_in_xi.monoms(), rho_in_xi.coeffs())})
+    inv_b, inv_c = 1 / form.b, 1 / form.c
+
+    def integrate(f: LogPoly, factor: Fraction = Rational(1)) -> LogPoly:  # in u from 0: du = dxi / b
+        return f.integral(form.xi0, inv_b * factor)
+
+    def over_EI(f: LogPoly) -> LogPoly:
+        return f.shift_scale(-form.p, inv_c)
+
+    one = LogPoly.polynomial({0: Rational(1)})
+    u_poly = LogPoly.polynomial({1: inv_b, 0: -form.xi0 * inv_b})
+    basis = [[one, u_poly, integrate(integrate(over_EI(one))), integrate(integrate(over_EI(u_poly)))]]
+    for _ in range(N):
+        basis.append([integrate(integrate(over_EI(integrate(integrate(f.mul_poly(rho_xi))))), Rational(-1))
+                      for f in basis[-1]])
+    return SegmentForms(form=form, length=_fraction(b - a), basis=basis, rho_xi=rho_xi)

@@ -41,7 +41,7 @@ from flatbeam.common.checks import terms, whole_number
 from flatbeam.common.errors import InputError, NumericalError
 
 from .beam import Beam, x
-from .closed_form import ClosedForms, closed_forms
+from .closed_form import ClosedForms, SegmentForms, closed_forms, segment_forms
 from .sympy_route import sympy_closed_forms
 from .taylor import PrecisionUnavailable, TaylorGeneratingFunctions, ode_residual, taylor_generating_functions
 
@@ -80,6 +80,13 @@ class GeneratingFunctions:
     checks: dict = field(default_factory=dict)  # name -> measured value (see CHECKS)
     #: digits of the Taylor route where it was used: None for float64 (a float-only callable), else its precision
     taylor_dps: int | None = None
+    #: the route of each of the beam's segments (``Beam.segments``): "exact" (closed forms per segment,
+    #: the states between segments carried at the working precision), "taylor" or "sympy"
+    segment_routes: list[str] = field(default_factory=list)
+
+    def __post_init__(self):
+        if not self.segment_routes:  # one segment: the route of the highest k
+            self.segment_routes = [self.methods[-1]] * len(self.beam.segments)
 
     @property
     def taylor(self) -> TaylorGeneratingFunctions:
@@ -118,6 +125,9 @@ class GeneratingFunctions:
                 text += f"\n\n\\text{{where }} \\xi = {sp.latex(form.xi_symbol_expr())}"
             return text
         exprs = self.expressions(k)
+        if exprs is None and self.beam.is_segmented:
+            raise InputError(f"k = {k}: a segmented beam has no one expression of g_k, h_k on [0, L] (they are "
+                             "piecewise); LaTeX is for beams of one segment")
         if exprs is None:  # asked for explicitly: sympy.integrate up to k, an error if it cannot
             forms = sympy_closed_forms(self.beam, k, SYMPY_TIMEOUT)
             if len(forms) < k:
@@ -202,9 +212,71 @@ def generating_functions(beam: Beam, N: int = 20, digits: int = 30, method: str 
     return gf
 
 
+def _pieces(beam: Beam) -> list[tuple[sp.Rational, sp.Rational, int]]:
+    """(a, b, segment index) of the intervals between consecutive breakpoints (segment ends, attachments)."""
+    cuts = sorted({s.start for s in beam.segments} | {beam.L} | {a.at for a in beam.masses})
+    return [(a, b, next(i for i, s in enumerate(beam.segments) if s.start <= a < s.end))
+            for a, b in zip(cuts, cuts[1:])]
+
+
+def _segment_forms(beam: Beam, N: int) -> list[SegmentForms] | None:
+    """The exact transfer of every piece of a segmented beam, or None if a segment has no closed form."""
+    out = []
+    for a, b, i in _pieces(beam):
+        seg = beam.segments[i]
+        forms = segment_forms(seg.rho.expr, seg.EI.expr, a, b, N)
+        if forms is None:
+            return None
+        out.append(forms)
+    return out
+
+
+def _step_exact(beam: Beam, N: int, pieces: list[SegmentForms], wdps: int, say) -> list:
+    """Boundary values at x = L from the pieces' exact transfers: the state (f, f', EI f'', (EI f'')') of
+    every g_k, h_k from the tip's, across each piece, and an attachment's jumps (the tip's rule:
+    shear - m_a f_(k-1), moment + J_a f_(k-1)') where a piece starts at one."""
+    masses = {a.at: a for a in beam.masses}
+    with mpmath.workdps(wdps):
+        one = mpmath.mpf(1)
+        zero = mpmath.mpf(0)
+        state = [[[zero, zero] for _ in range(4)] for _ in range(N + 1)]  # [k][row][family]
+        state[0][0][0] = one  # g_0 = 1
+        state[0][1][1] = one  # h_0 = x
+        if N >= 1:
+            state[1][3][0] = -mpmath.mpf(int(beam.m.p)) / int(beam.m.q)
+            state[1][2][1] = mpmath.mpf(int(beam.J.p)) / int(beam.J.q)
+        for (a, b, _), forms in zip(_pieces(beam), pieces):
+            if a in masses:
+                m, J = (mpmath.mpf(int(v.p)) / int(v.q) for v in (masses[a].m, masses[a].J))
+                for k in range(N, 0, -1):
+                    for fam in range(2):
+                        state[k][3][fam] -= m * state[k - 1][0][fam]
+                        state[k][2][fam] += J * state[k - 1][1][fam]
+            say(f"exact transfer of [{float(a):g}, {float(b):g}]")
+            E = forms.transfer(wdps)
+            state = [[[mpmath.fsum(E[n][j][r] * state[k - n][j][fam] for n in range(k + 1) for j in range(4))
+                       for fam in range(2)] for r in range(4)] for k in range(N + 1)]
+        return [[state[k][r][fam] for k in range(N + 1)] for r, fam in ((0, 0), (1, 0), (0, 1), (1, 1))]
+
+
 def _compute(beam: Beam, N: int, digits: int, method: str, verify: bool, say) -> GeneratingFunctions:
     wdps = digits + guard_digits(N)
     closed = closed_forms(beam, N) if method in ("auto", "exact") else None
+    pieces = _segment_forms(beam, N) if method in ("auto", "exact") and beam.is_segmented else None
+    if pieces is not None:
+        say(f"exact closed forms per segment for k <= {N}")
+        if verify and not all(p.residuals_ok() for p in pieces):
+            raise NumericalError("segment closed forms fail their ODEs/initial states")
+        values = _step_exact(beam, N, pieces, wdps, say)
+        checks = {"ode_residual_exact": 0.0} if verify else {}
+        gf = GeneratingFunctions(beam, N, digits, wdps, ["exact"] * (N + 1), *values,
+                                 taylor_route=functools.partial(taylor_generating_functions, beam, N), checks=checks)
+        if verify:
+            _run_checks(gf)
+        return gf
+    if method == "exact" and beam.is_segmented:
+        raise InputError("method = 'exact': needs, on every segment, EI = c*(1+beta*u)^p in u = x - start with "
+                         "rational c, beta, p and a polynomial rho; got " + _profiles(beam))
     if method == "exact" and closed is None:
         raise InputError("method = 'exact': needs EI = c*(1+beta*x)^p with rational c, beta, p and a "
                          f"polynomial rho; got EI = {beam.EI}, rho = {beam.rho}")

@@ -41,19 +41,35 @@ def test_two_segments_of_one_profile_are_the_one_segment_beam():
     one = Beam()  # the experiment: exact closed forms
     two = Beam(segments=[dict(length="0.2", rho="0.11*(1+3*x)", EI="0.297*(1+3*x)"),
                          dict(end="0.5", rho="0.11*(1+3*x)", EI="0.297*(1+3*x)")])
-    g1, g2 = generating_functions(one, N=20), generating_functions(two, N=20)
-    assert g1.methods[1] == "exact" and g2.methods[1] != "exact" or g2.closed is None  # two routes compared
-    for name in ("g_L", "dg_L", "h_L", "dh_L"):
-        assert _relative(getattr(g2, name), getattr(g1, name)) <= 1e-12, name
-    c1, c2 = g1.coefficients(), g2.coefficients()
-    for name in ("input", "tip", "tip_slope"):
-        assert _relative(getattr(c2, name), getattr(c1, name)) <= 1e-12, name
+    g1 = generating_functions(one, N=20)
+    assert g1.closed is not None  # the plain beam's one closed form per k
+    for method in ("auto", "taylor"):  # exact per segment with the state carried across; Taylor stepping
+        g2 = generating_functions(two, N=20, method=method)
+        assert g2.segment_routes == (["exact", "exact"] if method == "auto" else ["taylor", "taylor"])
+        for name in ("g_L", "dg_L", "h_L", "dh_L"):
+            assert _relative(getattr(g2, name), getattr(g1, name)) <= 1e-12, (method, name)
+        c1, c2 = g1.coefficients(), g2.coefficients()
+        for name in ("input", "tip", "tip_slope"):
+            assert _relative(getattr(c2, name), getattr(c1, name)) <= 1e-12, (method, name)
+
+
+def test_an_attachment_on_a_tapered_beam_exact_per_segment_is_taylor_stepping():
+    """The jumps enter both routes in their own code: closed forms per piece, Taylor series per segment."""
+    beam = Beam(**TIP, masses=[dict(at="0.3", m="0.08", J="3e-4")])  # the experiment's taper
+    exact, taylor = (generating_functions(beam, N=12, method=m) for m in ("auto", "taylor"))
+    assert exact.segment_routes == ["exact"] and taylor.segment_routes == ["taylor"]
+    assert _relative(exact.coefficients().input, taylor.coefficients().input) <= 1e-12
+    plain = generating_functions(Beam(**TIP), N=12).coefficients().input
+    assert _relative(exact.coefficients().input, plain) > 1e-3  # the attachment counts
 
 
 @pytest.mark.parametrize("name, beam", [("stepped", STEPPED), ("attached", ATTACHED)])
-def test_series_roots_are_the_transfer_matrix_frequencies(name, beam):
+@pytest.mark.parametrize("method", ["auto", "taylor"])
+def test_series_roots_are_the_transfer_matrix_frequencies(name, beam, method):
     reference = tm_frequencies(CHAINS[name], 5)
-    omega = natural_frequencies(beam, 5, N=20)
+    gf = generating_functions(beam, N=20, method=method)
+    assert gf.segment_routes == ["exact" if method == "auto" else "taylor"] * len(beam.segments)
+    omega = natural_frequencies(beam, 5, N=20, gf=gf)
     with mpmath.workdps(40):
         errors = [float(abs(mpmath.mpf(w) / r - 1)) for w, r in zip(omega, reference)]
     assert max(errors) <= 1e-8, errors

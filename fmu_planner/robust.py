@@ -45,7 +45,6 @@ from pathlib import Path
 
 import mpmath
 import numpy as np
-import sympy as sp
 
 from flatbeam.common.errors import PlanError
 from flatbeam.symbolic.beam import Beam, load_toml, reject_unknown_keys
@@ -143,20 +142,7 @@ def perturbed(beam: Beam, **factors: float) -> Beam:
         if isinstance(f, bool) or not isinstance(f, (int, float)) or not math.isfinite(f) or f <= 0:
             raise PlanError(f"factor for {name} = {f!r}: must be a finite number > 0")
 
-    def rational(f):
-        return sp.Rational(repr(float(f)))
-
-    def profile(p, f):
-        if f == 1:
-            return p.expr if p.expr is not None else p.callable
-        if p.expr is not None:
-            return rational(f) * p.expr
-        return lambda xs, _p=p, _f=float(f): _f * _p(xs)
-
-    L = beam.L * rational(factors.get("L", 1.0))
-    rho, EI = profile(beam.rho, factors.get("rho", 1.0)), profile(beam.EI, factors.get("EI", 1.0))
-    return Beam(L=L, m=beam.m * rational(factors.get("m", 1.0)), J=beam.J * rational(factors.get("J", 1.0)),
-                rho=rho, EI=EI)
+    return beam.scaled(**{name: float(f) for name, f in factors.items()})  # segments and attachments kept
 
 
 def natural_frequencies(beam: Beam, count: int = 1, N: int = 20, gf=None) -> np.ndarray:

@@ -146,6 +146,10 @@ def cmd_plan(args, progress) -> int:
           "largest value of f..f^(5), tip, tip slope)")
     print(f"  max|f| = {summary['max_abs_f']:.4g} m, max|f'| = {summary['max_abs_f_dot']:.4g} m/s, "
           f"max|f''| = {summary['max_abs_f_ddot']:.4g} m/s^2")
+    from flatbeam.integration.coefficients_output import segment_lines  # issue 25: the route per segment
+
+    for line in segment_lines(beam, plan.coefficients.gf):
+        print(f"  {line}")
     if csv_path:
         from flatbeam.integration.plots import write_csv
 

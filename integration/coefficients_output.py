@@ -11,6 +11,20 @@ def decimal(value, digits: int) -> str:
     return mpmath.nstr(value, digits, strip_zeros=False, min_fixed=1, max_fixed=0)
 
 
+def segment_lines(beam, gf) -> list[str]:
+    """One line per segment of a segmented beam with the route of its generating functions, and one per
+    attachment (nothing for a plain beam: its method per k says it)."""
+    if not beam.is_segmented:
+        return []
+    lines = [f"segments from the tip ({len(beam.segments)}; route of the generating functions on each):"]
+    for i, (seg, route) in enumerate(zip(beam.segments, gf.segment_routes), 1):
+        lines.append(f"  {i:>3}  x in [{float(seg.start):g}, {float(seg.end):g}] m: rho(x) = {seg.rho}, "
+                     f"EI(x) = {seg.EI}   {route}")
+    lines += [f"  attachment at x = {float(a.at):g} m: m = {float(a.m):g} kg, J = {float(a.J):g} kg m^2"
+              for a in beam.masses]
+    return lines
+
+
 def coefficients_json(beam, gf, co, digits: int) -> dict:
     """The JSON object of ``flatbeam coefficients --json``."""
     return {
@@ -25,6 +39,9 @@ def coefficients_json(beam, gf, co, digits: int) -> dict:
         "tip_slope": [decimal(v, digits) for v in co.tip_slope],
         "checks": gf.checks,
         "method": gf.methods,
+        "segments": [{"start": str(s.start), "end": str(s.end), "rho": str(s.rho), "EI": str(s.EI), "route": route}
+                     for s, route in zip(beam.segments, gf.segment_routes)],
+        "masses": [{"at": str(a.at), "m": str(a.m), "J": str(a.J)} for a in beam.masses],
     }
 
 
@@ -32,6 +49,8 @@ def print_coefficients(beam, gf, co, digits: int) -> None:
     """The table of ``flatbeam coefficients``, with the checks that can fail."""
     d, w = digits, digits + 8
     print(f"beam: {beam.describe()}")
+    for line in segment_lines(beam, gf):
+        print(line)
     print(f"generating functions at x = L, {d} significant digits\n")
     print(f"{'k':>3}  {'method':<15}{'g_k(L)':>{w}}{'g_k′(L)':>{w}}{'h_k(L)':>{w}}{'h_k′(L)':>{w}}")
     for k in range(gf.N + 1):

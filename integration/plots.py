@@ -438,3 +438,43 @@ def plot_sign_error(path, name: str, T: float, curves, title: str | None = None)
         _legend(ax_f)
         _legend(ax_err)
     return drawn
+
+
+# -- the beam (issue 25) -------------------------------------------------------------------------
+
+def plot_beam(path, beam, title: str = "The beam: profiles along x, segments and attachments") -> dict:
+    """ρ(x) and EI(x) along the beam, each segment drawn on its own (a step shows as a jump), the
+    segment boundaries dotted, the tip mass at x = 0 and every attachment marked with its m and J.
+    Returns {"segments": how many, "attachments": how many, "rho": (min, max), "EI": (min, max)}."""
+    extremes = {}
+    with _figure(path, title, nrows=2) as (fig, axes):
+        ax_rho, ax_EI = axes[:, 0]
+        for ax, name, label in ((ax_rho, "rho", "ρ(x) [kg/m]"), (ax_EI, "EI", "EI(x) [N m²]")):
+            values = []
+            for i, seg in enumerate(beam.segments):
+                xs = np.linspace(float(seg.start), float(seg.end), 200)
+                ys = getattr(seg, name)(xs)
+                values.append(ys)
+                ax.plot(xs, ys, color="C0", label="profile" if i == 0 else None)
+            for seg in beam.segments[1:]:
+                ax.axvline(float(seg.start), color="0.35", lw=0.9, ls=":",
+                           label="segment boundary" if seg is beam.segments[1] else None)
+            for j, a in enumerate(beam.masses):
+                ax.axvline(float(a.at), color="C1", lw=1.2, ls="--", label="attachment" if j == 0 else None)
+            ax.set_ylabel(label)
+            values = np.concatenate(values)
+            extremes[name] = (float(values.min()), float(values.max()))
+        ax_rho.set_title(f"mass per length ρ(x), {len(beam.segments)} segment(s)")
+        ax_EI.set_title("bending stiffness EI(x)")
+        ax_EI.set_xlabel("x [m] (tip mass at 0, cart at L)")
+        notes = [(0.0, f"tip: m = {float(beam.m):.4g} kg, J = {float(beam.J):.3g} kg m²")]
+        notes += [(float(a.at), f"m = {float(a.m):.4g} kg, J = {float(a.J):.3g} kg m²") for a in beam.masses]
+        for xv, text in notes:
+            ax_rho.annotate(text, (xv, 1.0), xycoords=("data", "axes fraction"), xytext=(3, -3),
+                            textcoords="offset points", va="top", fontsize=8, rotation=0,
+                            bbox={"facecolor": "white", "alpha": 0.8, "lw": 0, "pad": 1})
+        ax_rho.plot([0.0], [beam.segments[0].rho([0.0])[0]], "s", color="C1", ms=8, label="tip mass")
+        ax_rho.set_xlim(-0.02 * float(beam.L), 1.02 * float(beam.L))
+        for ax in (ax_rho, ax_EI):
+            _legend(ax)
+    return {"segments": len(beam.segments), "attachments": len(beam.masses), **extremes}

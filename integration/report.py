@@ -128,8 +128,27 @@ def summary_table(summary: dict) -> str:
             f'<th class="name">definition</th></tr>{defs}</table>')
 
 
+def beam_rows(beam, segment_routes: list[str] | None = None) -> list[tuple[str, str, str]]:
+    """(quantity, value, unit) rows of the beam table: L, the tip, the profiles (one row pair per segment of
+    a segmented beam, with the route of its generating functions) and the attachments."""
+    rows = [("length L", f"{beam.L} = {float(beam.L):g}", "m"), ("tip mass m", f"{beam.m} = {float(beam.m):g}", "kg"),
+            ("tip inertia J", f"{beam.J} = {float(beam.J):g}", "kg m²")]
+    if len(beam.segments) == 1:
+        rows += [("mass per length ρ(x)", _expr(beam.rho), "kg/m"), ("bending stiffness EI(x)", _expr(beam.EI), "N m²")]
+    routes = segment_routes or [""] * len(beam.segments)
+    for i, (seg, route) in enumerate(zip(beam.segments, routes), 1) if len(beam.segments) > 1 else ():
+        where = f"segment {i}, x ∈ [{float(seg.start):g}, {float(seg.end):g}]"
+        rows += [(f"{where}: ρ(x)", _expr(seg.rho.expr if seg.rho.expr is not None else seg.rho), "kg/m"),
+                 (f"{where}: EI(x)", _expr(seg.EI.expr if seg.EI.expr is not None else seg.EI)
+                  + (f" (route: {route})" if route else ""), "N m²")]
+    rows += [(f"attachment at x = {float(a.at):g} m", f"m = {float(a.m):g} kg, J = {float(a.J):g} kg m²", "")
+             for a in beam.masses]
+    return rows
+
+
 def write_report(path: str | Path, *, beam, frequencies_hz, gf_methods: list[str], plans: dict, summary: dict,
-                 figures: list[FigureEntry], n_intervals: int, fe_elements: int, after: float) -> Path:
+                 figures: list[FigureEntry], n_intervals: int, fe_elements: int, after: float,
+                 segment_routes: list[str] | None = None) -> Path:
     """Write the page to ``path`` (atomically) and return its path. Figure files are read
     relative to the page's folder."""
     path = Path(path)
@@ -142,9 +161,7 @@ def write_report(path: str | Path, *, beam, frequencies_hz, gf_methods: list[str
              "beam, and fmpy co-simulates the two. The same plans also drive two Python reference plants.</p>"]
 
     parts.append("<h2>The beam</h2><table>")
-    rows = [("length L", f"{beam.L} = {float(beam.L):g}", "m"), ("tip mass m", f"{beam.m} = {float(beam.m):g}", "kg"),
-            ("tip inertia J", f"{beam.J} = {float(beam.J):g}", "kg m²"),
-            ("mass per length ρ(x)", _expr(beam.rho), "kg/m"), ("bending stiffness EI(x)", _expr(beam.EI), "N m²")]
+    rows = beam_rows(beam, segment_routes)
     rows.append(("natural frequencies (clamped cart)",
                  ", ".join(f"{v:.4g}" for v in np.asarray(frequencies_hz)) + " …", "Hz"))
     for label, value, unit in rows:

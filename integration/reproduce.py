@@ -197,11 +197,18 @@ def run(out: str | Path = "out", config: str | None = None, n_intervals: int = 1
         p = Path(p).resolve()
         inside = p.parent == out.resolve()
         figs.append(FigureEntry(p.name if inside else str(p), title, caption))
+    if beam0.is_segmented:  # issue 25: a picture of the segments and attachments the table lists
+        from .plots import plot_beam
+
+        drawn["beam"] = plot_beam(out / "beam.png", beam0)
+        figs.insert(0, FigureEntry("beam.png", "The beam", "ρ(x) and EI(x) per segment (dotted: segment "
+                                   "boundaries), the tip mass and the attachments (dashed) with their m and J."))
     atomic_write(out / "summary.json", json.dumps(summary, indent=1))
     atomic_write(out / "figures.json", json.dumps({"figures": [f.__dict__ for f in figs], "drawn": drawn}, indent=1))
     report = write_report(out / "report.html", beam=beam0, frequencies_hz=freqs, gf_methods=gf.methods,
                           plans={name: r.plan for name, r in runs.items()}, summary=summary, figures=figs,
-                          n_intervals=n_intervals, fe_elements=FE_ELEMENTS, after=AFTER)
+                          n_intervals=n_intervals, fe_elements=FE_ELEMENTS, after=AFTER,
+                          segment_routes=gf.segment_routes)
     print_summary(summary)
     shown = Path(shown) if shown is not None else out
     print(f"\nwrote {shown}/: {', '.join(f.file for f in figs)}, summary.json, FMUs, SSP")

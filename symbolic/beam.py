@@ -566,6 +566,30 @@ class Beam:
         """More than one segment, or any attachment."""
         return len(self.segments) > 1 or bool(self.masses)
 
+    def scaled(self, *, L: Any = 1, m: Any = 1, J: Any = 1, rho: Any = 1, EI: Any = 1) -> "Beam":
+        """This beam with L, m, J multiplied and ρ, EI scaled by the given factors (1 = unchanged).
+
+        Factors are read exactly (a float at its shortest decimal). A segmented beam's boundaries and
+        attachment points move with L (each profile keeps its expression in x); its attachments'
+        masses are unchanged (``Attachment`` values of a new ``Beam`` change them)."""
+        f = {name: exact_number(v, f"scale of {name}") for name, v in (("L", L), ("m", m), ("J", J), ("rho", rho),
+                                                                          ("EI", EI))}
+
+        def profile(p: Profile, factor):
+            if factor == 1:
+                return p.expr if p.expr is not None else p.callable
+            if p.expr is not None:
+                return factor * p.expr
+            return lambda xs, _p=p, _f=float(factor): _f * _p(xs)
+
+        common = dict(L=self.L * f["L"], m=self.m * f["m"], J=self.J * f["J"])
+        if not self.is_segmented:
+            return Beam(**common, rho=profile(self.rho, f["rho"]), EI=profile(self.EI, f["EI"]))
+        segments = [Segment(s.start * f["L"], s.end * f["L"], profile(s.rho, f["rho"]), profile(s.EI, f["EI"]),
+                            label=s.label) for s in self.segments]
+        masses = [Attachment(a.at * f["L"], a.m, a.J, label=a.label) for a in self.masses]
+        return Beam(**common, segments=segments, masses=masses)
+
     @classmethod
     def experiment(cls) -> "Beam":
         """The paper's experimental beam (Section 5)."""

@@ -83,6 +83,9 @@ class GeneratingFunctions:
     #: the route of each of the beam's segments (``Beam.segments``): "exact" (closed forms per segment,
     #: the states between segments carried at the working precision), "taylor" or "sympy"
     segment_routes: list[str] = field(default_factory=list)
+    #: (EI g_k'', (EI g_k'')', EI h_k'', (EI h_k'')') at x = L (mpmath, working precision) where the route
+    #: computed them on its way (stepping carries the whole state to the clamp); None otherwise
+    clamp_values: tuple | None = None
 
     def __post_init__(self):
         if not self.segment_routes:  # one segment: the route of the highest k
@@ -256,7 +259,8 @@ def _step_exact(beam: Beam, N: int, pieces: list[SegmentForms], wdps: int, say) 
             E = forms.transfer(wdps)
             state = [[[mpmath.fsum(E[n][j][r] * state[k - n][j][fam] for n in range(k + 1) for j in range(4))
                        for fam in range(2)] for r in range(4)] for k in range(N + 1)]
-        return [[state[k][r][fam] for k in range(N + 1)] for r, fam in ((0, 0), (1, 0), (0, 1), (1, 1))]
+        return [[state[k][r][fam] for k in range(N + 1)] for r, fam in ((0, 0), (1, 0), (0, 1), (1, 1))], \
+            tuple([state[k][r][fam] for k in range(N + 1)] for fam, r in ((0, 2), (0, 3), (1, 2), (1, 3)))
 
 
 def _compute(beam: Beam, N: int, digits: int, method: str, verify: bool, say) -> GeneratingFunctions:
@@ -267,10 +271,11 @@ def _compute(beam: Beam, N: int, digits: int, method: str, verify: bool, say) ->
         say(f"exact closed forms per segment for k <= {N}")
         if verify and not all(p.residuals_ok() for p in pieces):
             raise NumericalError("segment closed forms fail their ODEs/initial states")
-        values = _step_exact(beam, N, pieces, wdps, say)
+        values, clamp = _step_exact(beam, N, pieces, wdps, say)
         checks = {"ode_residual_exact": 0.0} if verify else {}
         gf = GeneratingFunctions(beam, N, digits, wdps, ["exact"] * (N + 1), *values,
-                                 taylor_route=functools.partial(taylor_generating_functions, beam, N), checks=checks)
+                                 taylor_route=functools.partial(taylor_generating_functions, beam, N), checks=checks,
+                                 clamp_values=clamp)
         if verify:
             _run_checks(gf)
         return gf

@@ -566,12 +566,14 @@ class Beam:
         """More than one segment, or any attachment."""
         return len(self.segments) > 1 or bool(self.masses)
 
-    def scaled(self, *, L: Any = 1, m: Any = 1, J: Any = 1, rho: Any = 1, EI: Any = 1) -> "Beam":
+    def scaled(self, *, L: Any = 1, m: Any = 1, J: Any = 1, rho: Any = 1, EI: Any = 1,
+               attached: Sequence | None = None) -> "Beam":
         """This beam with L, m, J multiplied and ρ, EI scaled by the given factors (1 = unchanged).
 
         Factors are read exactly (a float at its shortest decimal). A segmented beam's boundaries and
-        attachment points move with L (each profile keeps its expression in x); its attachments'
-        masses are unchanged (``Attachment`` values of a new ``Beam`` change them)."""
+        attachment points move with L (each profile keeps its expression in x); ``attached`` gives the
+        attachments' new (m, J) values in kg and kg m², one pair per attachment from the tip (None:
+        unchanged)."""
         f = {name: exact_number(v, f"scale of {name}") for name, v in (("L", L), ("m", m), ("J", J), ("rho", rho),
                                                                           ("EI", EI))}
 
@@ -587,7 +589,10 @@ class Beam:
             return Beam(**common, rho=profile(self.rho, f["rho"]), EI=profile(self.EI, f["EI"]))
         segments = [Segment(s.start * f["L"], s.end * f["L"], profile(s.rho, f["rho"]), profile(s.EI, f["EI"]),
                             label=s.label) for s in self.segments]
-        masses = [Attachment(a.at * f["L"], a.m, a.J, label=a.label) for a in self.masses]
+        pairs = [(a.m, a.J) for a in self.masses] if attached is None else list(attached)
+        if len(pairs) != len(self.masses):
+            raise BeamError(f"attached: {len(pairs)} (m, J) pair(s) for {len(self.masses)} attachment(s)")
+        masses = [Attachment(a.at * f["L"], mj[0], mj[1], label=a.label) for a, mj in zip(self.masses, pairs)]
         return Beam(**common, segments=segments, masses=masses)
 
     @classmethod

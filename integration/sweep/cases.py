@@ -31,7 +31,7 @@ from flatbeam.integration.scenario import metrics, run_python_plant
 from flatbeam.symbolic.beam import Beam
 from flatbeam.symbolic.generating import SeriesCoefficients
 
-from .study import Study
+from .study import Study, attachment_parameters, base_beam
 
 PEAK_GRID = 4001
 PEAK_COLUMNS = ("peak_f", "peak_f_dot", "peak_f_ddot", "peak_f_dddot", "peak_clamp_moment", "peak_clamp_shear",
@@ -93,9 +93,10 @@ def _f(value) -> float:
 
 
 def beam_values(study: Study, case: dict, group: str, base: dict) -> dict:
-    """L, m, J, EI_scale, rho_scale of ``group`` ("beam" or "plant") for a case, relative to ``base``."""
+    """L, m, J, EI_scale, rho_scale and the attachments' m1, J1, ... of ``group`` ("beam" or "plant") for a
+    case, relative to ``base``."""
     out = dict(base)
-    for name in ("L", "m", "J", "EI_scale", "rho_scale"):
+    for name in ("L", "m", "J", "EI_scale", "rho_scale", *attachment_parameters(study.beam_table)):
         column = f"{group}.{name}"
         if column in case:
             p = next(p for p in study.parameters if p.column == column)
@@ -111,21 +112,23 @@ def base_beam_of(study: Study) -> Beam:
     if key not in _BASE:
         if len(_BASE) > 4:
             _BASE.clear()
-        _BASE[key] = Beam.from_mapping(dict(study.beam_table))
+        _BASE[key] = base_beam(study)
     return _BASE[key]
 
 
 def plan_beam_values(study: Study, case: dict) -> dict:
     b = base_beam_of(study)
+    attached = {f"{q}{i}": _f(getattr(a, q)) for i, a in enumerate(b.masses, 1) for q in ("m", "J")}
     return beam_values(study, case, "beam", {"L": _f(b.L), "m": _f(b.m), "J": _f(b.J),
-                                              "EI_scale": 1.0, "rho_scale": 1.0})
+                                              "EI_scale": 1.0, "rho_scale": 1.0, **attached})
 
 
 def beam_key(study: Study, values: dict) -> str:
     """A beam's identity: the base [beam] table (its profiles) and the case's L, m, J and scales.
     Worker caches outlive a study (a cluster runs many), so the base table is part of the key."""
     base = repr(sorted((k, repr(v)) for k, v in study.beam_table.items()))
-    return base + ":" + ",".join(f"{k}={values[k]!r}" for k in ("L", "m", "J", "EI_scale", "rho_scale"))
+    names = ("L", "m", "J", "EI_scale", "rho_scale", *attachment_parameters(study.beam_table))
+    return base + ":" + ",".join(f"{k}={values[k]!r}" for k in names)
 
 
 def _scaled_profile(profile, scale: float):
@@ -139,12 +142,25 @@ def _scaled_profile(profile, scale: float):
 def make_beam(study: Study, values: dict) -> Beam:
     """The Beam of the plan (exact values, as the planner needs them)."""
     b = base_beam_of(study)
+    if b.is_segmented:  # segments and attachments kept; positions move with L
+        return _segmented(b, values)
     return Beam(L=values["L"], m=values["m"], J=values["J"], rho=_scaled_profile(b.rho, values["rho_scale"]),
                 EI=_scaled_profile(b.EI, values["EI_scale"]))
 
 
+def _segmented(b: Beam, values: dict) -> Beam:
+    """The segmented base beam with the case's L, m, J, scales and attachment values (exact decimals)."""
+    def exact(v):
+        return sp.Rational(repr(float(v)))
+
+    attached = [(exact(values[f"m{i}"]), exact(values[f"J{i}"])) for i in range(1, len(b.masses) + 1)]
+    moved = b.scaled(L=exact(values["L"]) / b.L, rho=values["rho_scale"], EI=values["EI_scale"], attached=attached)
+    return Beam(L=moved.L, m=exact(values["m"]), J=exact(values["J"]), segments=moved.segments, masses=moved.masses)
+
+
 class PlantBeam:
-    """The beam the plant simulates: the plan's beam with the case's model error (floats only)."""
+    """The beam the plant simulates: the study's base beam with the case's values (floats only; a
+    segmented one is a Beam of exact decimals)."""
 
     def __init__(self, base: Beam, values: dict):
         self.L, self.m, self.J = values["L"], values["m"], values["J"]
@@ -158,10 +174,19 @@ class PlantBeam:
             if not (math.isfinite(values[name]) and values[name] > 0):
                 raise ValueError(f"plant {name} = {values[name]!r}: must be > 0")
 
+        # a segmented plant beam is a Beam: its segments and attachments are what the plants mesh on
+        self._beam = _segmented(base, values) if base.is_segmented else None
+        self.segments = self._beam.segments if self._beam else ()
+        self.masses = self._beam.masses if self._beam else ()
+
     def rho_at(self, xs):
+        if self._beam is not None:
+            return self._beam.rho_at(xs)
         return self._rho * np.asarray(self._base.rho_at(xs), dtype=float)
 
     def EI_at(self, xs):
+        if self._beam is not None:
+            return self._beam.EI_at(xs)
         return self._EI * np.asarray(self._base.EI_at(xs), dtype=float)
 
 
@@ -335,7 +360,7 @@ def run_fmus(pair: _FmuPair, plan: MotionPlan, plant_beam: PlantBeam, model, aft
     slope = float(plan.profile([0.0], [0.0], x_derivative=1)[0, 0])
     plant_params = start_parameters(model, z0["w"], z0["w_t"], slope, float(z0["tip_slope_velocity"]))
     plant_params.update({"L": plant_beam.L, "m": plant_beam.m, "J": plant_beam.J, "dt": step})
-    rho, EI = plant_beam.rho_at(x), plant_beam.EI_at(x)
+    rho, EI = model.nodal_parameters("the sweep's plant FMU")  # the plant FMU's own nodal form (steps, masses)
     for i in range(x.size):
         plant_params[f"rho[{i + 1}]"] = float(rho[i])
         plant_params[f"EI[{i + 1}]"] = float(EI[i])
@@ -423,7 +448,7 @@ def run_case(context: Context, index: int, case: dict, keys: dict[str, str]) -> 
                 base[p.column] = (plan_values if p.group == "beam" else plant_values)[p.name]
             elif p.name in ("T", "s"):
                 base[p.column] = getattr(transfer, p.name)
-        plant_beam = PlantBeam(beam, plant_values)
+        plant_beam = PlantBeam(base_beam_of(study), plant_values)  # the scales are the base's (not the plan's again)
         common = {"N": plan.N, "feasible": feasible, "violated": violated, **peaks, **margins}
     except Exception as exc:  # noqa: BLE001 - a case that fails is a row
         plan_time = time.perf_counter() - start

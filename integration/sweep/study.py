@@ -56,6 +56,14 @@ GROUP_PARAMETERS = {
     "beam": ("L", "m", "J", "EI_scale", "rho_scale"),
     "plant": ("L", "m", "J", "EI_scale", "rho_scale"),
 }
+#: the attachments' masses and inertias ([[beam.mass]], counted from the tip) as parameters of the
+#: beam and plant groups: m1, J1, m2, J2, ...
+def attachment_parameters(beam_table: dict) -> tuple[str, ...]:
+    masses = beam_table.get("mass", [])
+    count = len(masses) if isinstance(masses, list) else 0
+    return tuple(f"{q}{i}" for i in range(1, count + 1) for q in ("m", "J"))
+
+
 MAX_CASES = 1_000_000
 MAX_COUNT = 100_000
 
@@ -243,6 +251,8 @@ def parse_study(data: dict, source: str = "") -> Study:
     parameters = []
     for group, allowed in GROUP_PARAMETERS.items():
         table = _table(f"sweep.{group}", sweep.get(group, {}))
+        if group != "transfer":
+            allowed = allowed + attachment_parameters(beam_table)
         _unknown(table, allowed, f"sweep.{group}")
         parameters += [_parameter(group, name, spec) for name, spec in table.items()]
     for p in parameters:
@@ -306,7 +316,8 @@ def load_study(path: str | Path) -> Study:
 
 
 def base_beam(study: Study) -> Beam:
-    return Beam.from_mapping(dict(study.beam_table))
+    """The study's [beam]; a profile table's path is relative to the study file's folder."""
+    return Beam.from_mapping(dict(study.beam_table), base=Path(study.source).parent if study.source else None)
 
 
 def base_transfer(study: Study) -> Transfer:

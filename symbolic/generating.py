@@ -43,7 +43,13 @@ from flatbeam.common.errors import InputError, NumericalError
 from .beam import Beam, x
 from .closed_form import ClosedForms, SegmentForms, closed_forms, segment_forms
 from .sympy_route import sympy_closed_forms
-from .taylor import PrecisionUnavailable, TaylorGeneratingFunctions, ode_residual, taylor_generating_functions
+from .taylor import (
+    PrecisionUnavailable,
+    TaylorGeneratingFunctions,
+    TaylorPiece,
+    ode_residual,
+    taylor_generating_functions,
+)
 
 #: The routes to g_k, h_k; ``GeneratingFunctions.methods`` names the one used for each k
 #: ("exact", "sympy" or "taylor"), the same words as the CLI output and the README.
@@ -222,22 +228,25 @@ def _pieces(beam: Beam) -> list[tuple[sp.Rational, sp.Rational, int]]:
             for a, b in zip(cuts, cuts[1:])]
 
 
-def _segment_forms(beam: Beam, N: int) -> list[SegmentForms] | None:
-    """The exact transfer of every piece of a segmented beam, or None if a segment has no closed form."""
-    out = []
+def _segment_forms(beam: Beam, N: int) -> tuple[list, list[str]] | None:
+    """The transfer of every piece of a segmented beam, exact (closed forms) where the piece admits them,
+    else by Taylor stepping, and the route of each segment; None when no piece has a closed form (then
+    the whole beam is stepped in one Taylor run, which carries g_k, h_k themselves)."""
+    out, routes = [], ["exact"] * len(beam.segments)
     for a, b, i in _pieces(beam):
         seg = beam.segments[i]
         forms = segment_forms(seg.rho.expr, seg.EI.expr, a, b, N)
         if forms is None:
-            return None
+            forms = TaylorPiece(seg.rho, seg.EI, a, b, N, beam.L)
+            routes[i] = "taylor"
         out.append(forms)
-    return out
+    return None if "exact" not in routes else (out, routes)
 
 
-def _step_exact(beam: Beam, N: int, pieces: list[SegmentForms], wdps: int, say) -> list:
-    """Boundary values at x = L from the pieces' exact transfers: the state (f, f', EI f'', (EI f'')') of
-    every g_k, h_k from the tip's, across each piece, and an attachment's jumps (the tip's rule:
-    shear - m_a f_(k-1), moment + J_a f_(k-1)') where a piece starts at one."""
+def _step_pieces(beam: Beam, N: int, pieces: list, wdps: int, say) -> list:
+    """Boundary values at x = L from the pieces' transfers (SegmentForms or TaylorPiece): the state
+    (f, f', EI f'', (EI f'')') of every g_k, h_k from the tip's, across each piece, and an attachment's
+    jumps (the tip's rule: shear - m_a f_(k-1), moment + J_a f_(k-1)') where a piece starts at one."""
     masses = {a.at: a for a in beam.masses}
     with mpmath.workdps(wdps):
         one = mpmath.mpf(1)
@@ -255,7 +264,7 @@ def _step_exact(beam: Beam, N: int, pieces: list[SegmentForms], wdps: int, say) 
                     for fam in range(2):
                         state[k][3][fam] -= m * state[k - 1][0][fam]
                         state[k][2][fam] += J * state[k - 1][1][fam]
-            say(f"exact transfer of [{float(a):g}, {float(b):g}]")
+            say(f"{'exact' if isinstance(forms, SegmentForms) else 'Taylor'} transfer of [{float(a):g}, {float(b):g}]")
             E = forms.transfer(wdps)
             state = [[[mpmath.fsum(E[n][j][r] * state[k - n][j][fam] for n in range(k + 1) for j in range(4))
                        for fam in range(2)] for r in range(4)] for k in range(N + 1)]
@@ -266,16 +275,20 @@ def _step_exact(beam: Beam, N: int, pieces: list[SegmentForms], wdps: int, say) 
 def _compute(beam: Beam, N: int, digits: int, method: str, verify: bool, say) -> GeneratingFunctions:
     wdps = digits + guard_digits(N)
     closed = closed_forms(beam, N) if method in ("auto", "exact") else None
-    pieces = _segment_forms(beam, N) if method in ("auto", "exact") and beam.is_segmented else None
-    if pieces is not None:
-        say(f"exact closed forms per segment for k <= {N}")
-        if verify and not all(p.residuals_ok() for p in pieces):
+    found = _segment_forms(beam, N) if method in ("auto", "exact") and beam.is_segmented else None
+    if method == "exact" and found is not None and "taylor" in found[1]:
+        found = None  # an error below: "exact" promises closed forms on every segment
+    if found is not None:
+        pieces, routes = found
+        say(f"exact closed forms per segment for k <= {N} ({routes.count('taylor')} segment(s) by Taylor stepping)")
+        if verify and not all(p.residuals_ok() for p in pieces if isinstance(p, SegmentForms)):
             raise NumericalError("segment closed forms fail their ODEs/initial states")
-        values, clamp = _step_exact(beam, N, pieces, wdps, say)
+        values, clamp = _step_pieces(beam, N, pieces, wdps, say)
         checks = {"ode_residual_exact": 0.0} if verify else {}
-        gf = GeneratingFunctions(beam, N, digits, wdps, ["exact"] * (N + 1), *values,
+        methods = ["exact"] * (N + 1) if "taylor" not in routes else ["exact"] + ["taylor"] * N
+        gf = GeneratingFunctions(beam, N, digits, wdps, methods, *values,
                                  taylor_route=functools.partial(taylor_generating_functions, beam, N), checks=checks,
-                                 clamp_values=clamp)
+                                 clamp_values=clamp, segment_routes=routes)
         if verify:
             _run_checks(gf)
         return gf

@@ -329,6 +329,68 @@ def taylor_generating_functions(beam: Beam, N: int = 20, dps: int | None = None)
                                       tail_size=float(size))
 
 
+@dataclass
+class TaylorPiece:
+    """The transfer of one piece [a, b] of a segmented beam by Taylor stepping (no closed form there):
+    the basis functions B^n_j of ``closed_form.SegmentForms`` (state e_j at x = a for n = 0, zero for
+    n > 0, (EI B^n'')'' = -rho B^(n-1)) as Taylor series, their states at x = b the transfer."""
+
+    rho: object  # the segment's Profiles
+    EI: object
+    a: sp.Rational
+    b: sp.Rational
+    N: int
+    L: sp.Rational
+
+    def transfer(self, dps: int) -> list:
+        """E[n][j][r]: component r of the state of B^n_j at x = b, mpmath at ``dps`` digits."""
+        arith = _Arith(max(dps, 20))
+        with mpmath.workdps(arith.dps):
+            segments = _Segmenter(self.rho, self.EI, arith, self.L).segments(self.a, self.b)
+            worst = max(seg.ratio for seg in segments)
+            tail = 10 + (math.ceil(arith.dps / -math.log10(worst)) if worst > 0 else 0)
+            for _ in range(MAX_ORDER_ROUNDS):
+                M = 4 * self.N + tail
+                end, size = _step_basis(segments, arith, self.N, M)
+                if size <= arith.eps:
+                    break
+                tail = tail + max(16, tail // 2)
+            else:
+                raise NumericalError(f"the Taylor series on [{float(self.a):g}, {float(self.b):g}] did not converge "
+                                     f"to {arith.dps} digits with order {M} (last terms {size:.2g} of the values)")
+            return [[[+end[n, r, j] for r in range(4)] for j in range(4)] for n in range(self.N + 1)]
+
+
+def _step_basis(segments, arith, N, M):
+    """_step_all for the four basis columns j (state e_j at the start for n = 0, zero above): every
+    order n, n = 0 included, by the same chain of integrals (n = 0 with a zero source)."""
+    state = arith.zeros((N + 1, 4, 4))  # [n, row, column j]
+    for j in range(4):
+        state[0, j, j] = arith.number(1)
+    worst = 0.0
+    for seg in segments:
+        h = seg.h
+        series = arith.zeros((N + 1, M + 1, 4))
+        new_state = arith.zeros((N + 1, 4, 4))
+        for n in range(N + 1):
+            s0 = state[n]
+            source = _banded_product(seg.rho, series[n - 1]) if n else arith.zeros((M + 1, 4))
+            shear = _integrate(source, -h, s0[3])
+            moment = _integrate(shear, h, s0[2])
+            slope = _integrate(_banded_product(seg.a, moment), h, s0[1])
+            series[n] = _integrate(slope, h, s0[0])
+            for row, part in enumerate((series[n], slope, moment, shear)):
+                new_state[n, row] = part.sum(axis=0)
+                mags = np.abs(part)
+                total = mags.sum(axis=0)
+                last = mags[-TAIL_TERMS:].sum(axis=0)
+                for col in range(4):
+                    if total[col] > 0:
+                        worst = max(worst, float(last[col] / total[col]))
+        state = new_state
+    return state, worst
+
+
 def _taylor_segments(beam: Beam, arith: _Arith) -> list[_Segment]:
     """Taylor segments over [0, L]: every beam segment boundary and every attachment is a boundary
     (the profiles jump there, or the shear and moment do), each interval fitted with its own

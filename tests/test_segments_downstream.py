@@ -77,8 +77,8 @@ def test_plan_and_coefficients_name_the_route_of_each_segment(tmp_path, monkeypa
     assert main(["plan", "--config", "c.toml"]) == 0
     out = capsys.readouterr().out
     lines = [ln for ln in out.splitlines() if "x in [" in ln]
-    # the exp profile has no closed form, so the whole beam takes Taylor stepping (one route per beam)
-    assert len(lines) == 2 and all(ln.rstrip().endswith("taylor") for ln in lines), out
+    # the exp profile has no closed form: that segment takes Taylor stepping, the constant one stays exact
+    assert len(lines) == 2 and lines[0].rstrip().endswith("exact") and lines[1].rstrip().endswith("taylor"), out
     assert "attachment at x = 0.3 m: m = 0.05 kg" in out
     (tmp_path / "e.toml").write_text(CONFIG.replace('"0.22*exp(x - 0.5)"', '"0.22"'))
     assert main(["coefficients", "--config", "e.toml", "-N", "4", "--json"]) == 0

@@ -13,6 +13,7 @@ import mpmath
 import numpy as np
 import pytest
 
+from flatbeam.common.errors import InputError
 from flatbeam.fmu_planner.planner import Transfer, make_plan
 from flatbeam.fmu_planner.robust import natural_frequencies
 from flatbeam.integration.scenario import run_python_plant
@@ -61,6 +62,22 @@ def test_an_attachment_on_a_tapered_beam_exact_per_segment_is_taylor_stepping():
     assert _relative(exact.coefficients().input, taylor.coefficients().input) <= 1e-12
     plain = generating_functions(Beam(**TIP), N=12).coefficients().input
     assert _relative(exact.coefficients().input, plain) > 1e-3  # the attachment counts
+
+
+def test_a_segment_without_closed_form_takes_taylor_and_the_others_stay_exact():
+    """Mixed routes: closed forms on [0, 0.25], Taylor stepping of the transfer basis on [0.25, 0.5] (exp
+    profile), against one Taylor run over the whole beam that carries g_k, h_k themselves."""
+    from flatbeam.fmu_planner.limits import clamp_coefficients
+
+    beam = Beam(**TIP, segments=[dict(length="0.25", rho="0.11", EI="0.297"),
+                                 dict(length="0.25", rho="0.22*exp(x - 0.5)", EI="0.6")],
+                masses=[dict(at="0.3", m="0.05", J="1e-5")])
+    mixed, taylor = (generating_functions(beam, N=12, method=m) for m in ("auto", "taylor"))
+    assert mixed.segment_routes == ["exact", "taylor"] and taylor.segment_routes == ["taylor", "taylor"]
+    assert _relative(mixed.coefficients().input, taylor.coefficients().input) <= 1e-12
+    assert _relative(sum(clamp_coefficients(mixed), []), sum(clamp_coefficients(taylor), [])) <= 1e-12
+    with pytest.raises(InputError, match="method = 'exact'"):
+        generating_functions(beam, N=4, method="exact")
 
 
 @pytest.mark.parametrize("name, beam", [("stepped", STEPPED), ("attached", ATTACHED)])

@@ -54,14 +54,14 @@ def beam_modes(beam: Beam, count: int = DEFAULT_COUNT, n_intervals: int = DEFAUL
     """The lowest ``count`` modes of ``beam`` clamped to a fixed cart, by the series and by the FE plant."""
     count = check_count(count)
     say = progress or (lambda _: None)
+    say(f"finite-element plant ({n_intervals} elements)")
+    model = HermiteBeam(beam, n_intervals)
+    omega, phi = model.modes  # first: a mesh the beam cannot have fails before the series' work
     say(f"characteristic function of the generating functions (N = {terms})")
     try:
         series, series_error = series_frequencies(beam, count, terms), None
     except FlatbeamError as exc:  # the FE route still answers; the table says why the series did not
         series, series_error = np.full(count, np.nan), str(exc)
-    say(f"finite-element plant ({n_intervals} elements)")
-    model = HermiteBeam(beam, n_intervals)
-    omega, phi = model.modes
     w = np.vstack([phi[0::2, :count], np.zeros((1, count))]).T  # w at nodes 0..N (the clamp: 0 relative)
     scale = np.abs(w).max(axis=1, keepdims=True)
     sign = np.where(w[:, :1] < 0, -1.0, 1.0)

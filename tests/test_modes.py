@@ -23,6 +23,14 @@ def test_series_roots_and_fe_plant_match_the_transfer_matrices(stepped):
     np.testing.assert_allclose(modes.relative_difference, modes.plant / modes.series - 1)
 
 
+def test_with_an_attached_mass_and_inertia_both_routes_match_too():
+    spec = SPECS["attached"]
+    modes, reference = beam_modes(segmented(*spec), 5, 400), np.array(frequencies_float(chain_of(*spec), 5))
+    np.testing.assert_allclose(modes.plant, reference, rtol=1e-8, atol=0)
+    np.testing.assert_allclose(modes.series, reference, rtol=1e-8, atol=0)
+    np.testing.assert_allclose(modes.relative_difference, modes.plant / modes.series - 1)
+
+
 def test_mode_shapes_are_the_fe_modes_normalised(stepped):
     modes, _ = stepped
     assert modes.shapes.shape == (5, modes.n_intervals + 1)

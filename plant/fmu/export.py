@@ -100,7 +100,7 @@ INPUT_DERIVATIVE_ORDER = 3  # f'' is a cubic within a step, as in plant.simulate
 #: Declared [min, max] of the beam and start-state parameters: every value inside works (the modes of every
 #: corner are computed, tests/test_plant_fmu.py), so the declared range is what the FMU accepts. Positive
 #: minima: L, rho and EI enter as divisors; huge values would overflow the energy or the curvature rows.
-BOUNDS = {"L": (1e-3, 1e3), "m": (0.0, 1e6), "J": (0.0, 1e6), "attachment_m": (0.0, 1e6), "rho": (1e-6, 1e6),
+BOUNDS = {"L": (1e-3, 1e3), "m": (0.0, 1e6), "J": (0.0, 1e6), "rho": (1e-6, 1e6),
           "EI": (1e-6, 1e9),
           "deflection_start": (-1e3, 1e3), "deflection_dot_start": (-1e6, 1e6),
           "slope_start": (-1e3, 1e3), "slope_dot_start": (-1e6, 1e6)}
@@ -140,7 +140,7 @@ def check_bounds(model: FiniteDifferenceBeam) -> None:
     values = {"L": [model.L], "m": [model.m], "J": [model.J], "rho": model.node_rho, "EI": model.node_EI,
               "attachment_m": [m_a for _, m_a, _ in model.attachments]}
     for name, samples in values.items():
-        lo, hi = BOUNDS[name]
+        lo, hi = BOUNDS[name if name in BOUNDS else "m"]  # an attached mass has the tip mass's range
         bad = [float(v) for v in samples if not lo <= v <= hi]
         if bad:
             raise InputError(f"{name} = {bad[0]!r}: the plant FMU accepts [{lo:g}, {hi:g}] (plant.fmu.export.BOUNDS)")
@@ -174,7 +174,7 @@ def plant_table(model: FiniteDifferenceBeam, fmi_version: int = 2, *, dt: float 
     attachments = model.attachments
     if attachments:  # a plain beam's FMU has none of these (and is the FMU it always was)
         t.parameter("attachment_m", [m_a for _, m_a, _ in attachments], size=len(attachments),
-                    min=b["attachment_m"][0], max=b["attachment_m"][1], unit="kg",
+                    min=b["m"][0], max=b["m"][1], unit="kg",
                     description="Mass of the k-th [[beam.mass]] (a point mass on its node)")
         t.parameter("attachment_node", [node for node, _, _ in attachments], size=len(attachments),
                     type="Integer", min=0, max=N - 1,

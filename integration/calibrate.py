@@ -5,8 +5,7 @@ r_k = omega_k(p) / omega_k,measured - 1 (scipy.optimize.least_squares): relative
 every mode alike, log-parameters keep masses and scales positive and make the Jacobian the
 dimensionless sensitivity S_kj = d log omega_k / d log p_j. The model frequencies are the Hermite FE
 plant's, Richardson-extrapolated from n and 2n elements (O(h^4) errors, so (16 omega_2n - omega_n) / 15;
-1e-10 relative at n = 50 on the tests' stepped beams): independent of the generating functions' route,
-and about 0.1 s per evaluation.
+1e-10 relative at n = 50 on the tests' stepped beams): independent of the generating functions' route.
 
 Parameters (``--fit``): ``m``, ``J`` (tip), ``EI_scale``, ``rho_scale`` (factors on every EI and rho
 expression of the beam, segments included), ``massK.m``, ``massK.J`` (the K-th ``[[beam.mass]]``).

@@ -295,13 +295,15 @@ def load_toml_text(text: str) -> dict:
 def add_parser(sub) -> None:
     """``flatbeam calibrate``: registered by integration/cli.py."""
     import argparse
+    import textwrap
 
     p = sub.add_parser("calibrate", formatter_class=argparse.RawDescriptionHelpFormatter,
                        help="fit beam parameters (tip mass, scales, attached masses) to measured natural frequencies",
-                       description="Least squares of the named beam parameters to measured natural frequencies "
+                       description=textwrap.fill(
+                           "Least squares of the named beam parameters to measured natural frequencies "
                                    "(the lowest modes, Hz); prints the fit with each parameter's sensitivity and "
                                    "the residual per frequency, warns where the data cannot determine a parameter, "
-                                   "and writes the calibrated config.",
+                                   "and writes the calibrated config.", 100),
                        epilog="examples:\n  flatbeam calibrate --config axis.toml --frequencies 2.31 17.9 51.2 "
                               "--fit m EI_scale\n  flatbeam calibrate --config axis.toml --frequencies 2.3 18 "
                               "--fit mass1.m --out fitted.toml")

@@ -120,12 +120,14 @@ def cmd_modes(args, progress) -> int:
 def add_parser(sub) -> None:
     """``flatbeam modes``: registered by integration/cli.py."""
     import argparse
+    import textwrap
 
     p = sub.add_parser("modes", formatter_class=argparse.RawDescriptionHelpFormatter,
                        help="natural frequencies (series roots beside the FE plant's) and mode shapes",
-                       description="Natural frequencies of the beam clamped to a fixed cart: the roots of the "
+                       description=textwrap.fill(
+                           "Natural frequencies of the beam clamped to a fixed cart: the roots of the "
                                    "generating functions' characteristic function beside the Hermite FE plant's, "
-                                   "with their relative difference; --plot draws the mode shapes.",
+                                   "with their relative difference; --plot draws the mode shapes.", 100),
                        epilog="examples:\n  flatbeam modes\n  flatbeam modes --config axis.toml --count 3 "
                               "--plot modes.png")
     p.add_argument("--config", metavar="FILE", help="TOML file with a [beam] table (default: the paper's experiment)")

@@ -8,7 +8,8 @@ plant's, Richardson-extrapolated from n and 2n elements (O(h^4) errors, so (16 o
 1e-10 relative at n = 50 on the tests' stepped beams): independent of the generating functions' route.
 
 Parameters (``--fit``): ``m``, ``J`` (tip), ``EI_scale``, ``rho_scale`` (factors on every EI and rho
-expression of the beam, segments included), ``massK.m``, ``massK.J`` (the K-th ``[[beam.mass]]``).
+expression of the beam, segments included; for a profile table, on its columns: the calibrated config
+then names a scaled copy written beside it), ``massK.m``, ``massK.J`` (the K-th ``[[beam.mass]]``).
 A parameter the data cannot determine is named: the Jacobian's singular values (relative to the
 largest, below ``RANK_TOLERANCE`` counts as zero) give the number of combinations the frequencies fix,
 and a parameter whose unit vector has more than ``UNDETERMINED_SHARE`` outside the determined
@@ -31,6 +32,7 @@ from flatbeam.common.errors import InputError
 from flatbeam.common.files import atomic_write, writable_path
 from flatbeam.plant import HermiteBeam, natural_frequencies
 from flatbeam.symbolic.beam import Beam, load_toml
+from flatbeam.symbolic.beam import x as X
 
 RANK_TOLERANCE = 1e-5
 UNDETERMINED_SHARE = 0.1
@@ -92,9 +94,6 @@ class BeamParameters:
         if name in ("m", "J"):
             value = float(getattr(self.nominal, name))
         elif name in SCALES:
-            if "table" in self.table:
-                raise InputError(f"--fit {name}: the beam's profiles are a table ({self.table['table']}); "
-                                 "scale its columns instead (allowed with a table: m, J, massK.m, massK.J)")
             value = 1.0
         else:
             match = re.fullmatch(r"mass([1-9][0-9]*)\.(m|J)", name)
@@ -106,10 +105,31 @@ class BeamParameters:
                              "value > 0 to start from (give a guess in the config)")
         return value
 
+    def scales(self, values) -> dict[str, float]:
+        """The rho and EI factors among ``values`` (1 where not fitted)."""
+        fitted = dict(zip(self.names, values))
+        return {key: float(fitted.get(f"{key}_scale", 1.0)) for key in ("rho", "EI")}
+
+    def table_rows(self, values) -> list[tuple[float, float, float]]:
+        """A profile table's samples (x, rho, EI) with the scales of ``values``: the table is piecewise
+        linear, so the segments' values at their ends are its rows."""
+        factor = self.scales(values)
+        ends = [seg.start for seg in self.nominal.segments] + [self.nominal.segments[-1].end]
+        pieces = list(self.nominal.segments) + [self.nominal.segments[-1]]
+        return [(float(x), factor["rho"] * float(seg.rho.expr.subs(X, x)), factor["EI"] * float(seg.EI.expr.subs(X, x)))
+                for x, seg in zip(ends, pieces)]
+
     def mapping(self, values) -> dict:
-        """The [beam] table with the parameters set to ``values``."""
+        """The [beam] table with the parameters set to ``values`` (a profile table as segments when scaled)."""
         table = copy.deepcopy(self.table)
-        for name, value in zip(self.names, values):
+        if "table" in table and self.scales(values) != {"rho": 1.0, "EI": 1.0}:
+            rows = self.table_rows(values)
+            del table["table"]
+            table["segment"] = [{"end": repr(b[0]), "rho": f"{a[1]!r} + ({b[1]!r} - {a[1]!r})*(x - {a[0]!r})/"
+                                 f"({b[0]!r} - {a[0]!r})", "EI": f"{a[2]!r} + ({b[2]!r} - {a[2]!r})*(x - {a[0]!r})/"
+                                 f"({b[0]!r} - {a[0]!r})"} for a, b in zip(rows[:-1], rows[1:])]
+        kept = [(n, v) for n, v in zip(self.names, values) if not ("table" in self.table and n in SCALES)]
+        for name, value in kept:  # a table's scales are in its segments above (or 1)
             text = repr(float(value))
             if name in ("m", "J"):
                 table[name] = text
@@ -252,10 +272,14 @@ def dump_toml(data: dict) -> str:
     return "\n".join(out) + "\n"
 
 
-def calibrated_config(config: Path, out: Path, beam_table: dict) -> str:
+def calibrated_config(config: Path, out: Path, beam_table: dict, table_name: str | None = None) -> str:
+    """The input config's text with ``beam_table`` as [beam]; ``table_name``: a new profile table beside
+    ``out`` (a scaled one), else the input's table, its path rewritten relative to ``out``."""
     data = load_toml(config)
     beam_table = copy.deepcopy(beam_table)
-    if "table" in beam_table:  # the CSV path is relative to the config: keep it pointing at the same file
+    if table_name is not None:
+        beam_table["table"] = table_name
+    elif "table" in beam_table:  # the CSV path is relative to the config: keep it pointing at the same file
         csv = (config.parent / beam_table["table"]).resolve()
         beam_table["table"] = os.path.relpath(csv, out.absolute().parent)
     data["beam"] = beam_table
@@ -279,11 +303,31 @@ def cmd_calibrate(args, progress) -> int:
     result = fit(parameters, args.frequencies, args.n, progress=progress)
     progress.close()
     print(report(result))
-    text = calibrated_config(config, out, parameters.mapping(result.values))
+    values, csv_path = result.values, None
+    if "table" in table and parameters.scales(values) != {"rho": 1.0, "EI": 1.0}:
+        csv_path = scaled_table_path(config, table["table"], out)
+        rows = parameters.table_rows(values)
+        values = [1.0 if n in SCALES else v for n, v in zip(parameters.names, values)]  # the scales are in the CSV
+    text = calibrated_config(config, out, parameters.mapping(values), csv_path.name if csv_path else None)
+    if csv_path is not None:
+        csv_text = "x,rho,EI\n" + "".join(f"{x!r},{r!r},{e!r}\n" for x, r, e in rows)
+        atomic_write(csv_path, lambda tmp: Path(tmp).write_text(csv_text, encoding="utf-8"))
+        print(f"wrote {csv_path} (the profile table with the fitted scales)")
     Beam.from_mapping(load_toml_text(text).get("beam", {}), base=out.absolute().parent)  # it reads back
     atomic_write(out, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
     print(f"wrote {out}")
     return 0
+
+
+def scaled_table_path(config: Path, table_name: str, out: Path) -> Path:
+    """Where a scaled profile table goes: beside ``out``, named after it, never over the input's table."""
+    path = out.with_name(out.name.removesuffix(".toml") + ".profile.csv")
+    source = (config.parent / table_name).resolve()
+    if path.resolve() == source:
+        raise InputError(f"--out = {str(out)!r}: its profile table {path.name} would replace the input's "
+                         f"{table_name}; choose another --out")
+    writable_path(path, "--out's profile table")
+    return path
 
 
 def load_toml_text(text: str) -> dict:

@@ -77,3 +77,25 @@ def test_dump_toml_round_trips_a_config():
                      "mass": [{"at": 0.1, "m": 0.05}]},
             "limits": {"flag": True, "values": [1, 2.5]}, "robust": {"m": 0.1}}
     assert tomllib.loads(dump_toml(data)) == data
+
+
+def test_a_profile_table_is_scaled_into_a_new_table_beside_the_output(tmp_path, capsys):
+    """A table of equal rows is the uniform beam, which the transfer matrices know; EI_scale then scales its
+    EI column, written to a new CSV beside the calibrated config (the input's table stays)."""
+    (tmp_path / "p.csv").write_text("x,rho,EI\n0,0.11,0.297\n0.2,0.11,0.297\n0.5,0.11,0.297\n")
+    config = tmp_path / "tab.toml"
+    config.write_text('[beam]\nm = 0.402\nJ = "1.9e-4"\ntable = "p.csv"\n')
+    chain = UniformChain(ends=("0.5",), rho=("0.11",), EI=(mp.mpf("0.96") * mp.mpf("0.297"),),
+                         m=mp.mpf("0.402") * mp.mpf("1.07"), J="1.9e-4")
+    (tmp_path / "out").mkdir()
+    out = tmp_path / "out" / "fitted.toml"
+    argv = ["calibrate", "--config", str(config), "--frequencies", *map(repr, hz(chain, 3)), "--fit", "m",
+            "EI_scale", "--out", str(out)]
+    assert main(argv) == 0
+    assert (tmp_path / "p.csv").read_text().endswith("0.5,0.11,0.297\n")
+    written = tomllib.loads(out.read_text())["beam"]
+    assert written["table"] == "fitted.profile.csv"
+    beam = Beam.from_mapping(written, base=out.parent)
+    assert float(beam.m) == pytest.approx(0.402 * 1.07, rel=1e-6)
+    assert beam.EI_at(np.array([0.0, 0.3, 0.5])) == pytest.approx(0.96 * 0.297, rel=1e-6)
+    assert beam.rho_at(np.array([0.1])) == pytest.approx(0.11, rel=1e-15)

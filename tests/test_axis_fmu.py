@@ -95,3 +95,24 @@ def test_random_call_sequences_on_a_plant_with_attachments_never_crash(tmp_path,
     assert run.returncode == 0, run.stderr[-2000:]
     result = json.loads(run.stdout.strip().splitlines()[-1])
     assert result["violations"] == [] and result["counts"]["bound sets"] > 50, result["counts"]
+
+
+def test_a_sweep_of_an_attached_mass_on_the_plant_fmu_is_the_python_fd_plant(tmp_path):
+    """kind = "fmu": the case's attached mass reaches the plant FMU as attachment_m (once, not also in rho)."""
+    pytest.importorskip("distributed", reason="flatbeam[sweep] (dask[distributed]) is not installed")
+    pytest.importorskip("pyarrow", reason="flatbeam[sweep] (pyarrow) is not installed")
+    from flatbeam.fmu_planner.planner import Transfer
+    from flatbeam.integration.sweep import parse_study, run_study
+
+    table = {"m": 0.402, "J": 1.9e-4, "segment": [{"length": 0.25, "rho": "0.11", "EI": "0.297"},
+                                                  {"length": 0.25, "rho": "0.22", "EI": "0.6"}],
+             "mass": [{"at": 0.1, "m": 0.05}]}
+    transfer = {"T": 3.0, "s": 1.5, "start": 0.4, "end": 0.0}
+    plant = {"kind": "fmu", "n": 20, "after": 0.5, "dt": 2e-3}
+    study = parse_study({"beam": table, "transfer": transfer, "plant": plant, "sweep": {"plant": {"m1": [0.08]}}})
+    row = run_study(study, tmp_path, workers=0, progress=False, figures=False).rows[0]
+    assert row["status"] == "ok", row
+    plan = make_plan(segmented(*STEPPED_SPEC, masses=[("0.1", "0.05", "0")]), Transfer(**transfer))
+    _, m = run_python_plant(plan, FiniteDifferenceBeam(segmented(*STEPPED_SPEC, masses=[("0.1", "0.08", "0")]), 20),
+                            after=0.5, dt=2e-3)
+    assert row["residual"] == pytest.approx(m.residual, rel=1e-6)

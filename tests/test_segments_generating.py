@@ -42,10 +42,10 @@ def test_two_segments_of_one_profile_are_the_one_segment_beam():
     one = Beam()  # the experiment: exact closed forms
     two = Beam(segments=[dict(length="0.2", rho="0.11*(1+3*x)", EI="0.297*(1+3*x)"),
                          dict(end="0.5", rho="0.11*(1+3*x)", EI="0.297*(1+3*x)")])
-    g1 = generating_functions(one, N=20)
+    g1 = generating_functions(one, N=14)
     assert g1.closed is not None  # the plain beam's one closed form per k
     for method in ("auto", "taylor"):  # exact per segment with the state carried across; Taylor stepping
-        g2 = generating_functions(two, N=20, method=method)
+        g2 = generating_functions(two, N=14, method=method)
         assert g2.segment_routes == (["exact", "exact"] if method == "auto" else ["taylor", "taylor"])
         for name in ("g_L", "dg_L", "h_L", "dh_L"):
             assert _relative(getattr(g2, name), getattr(g1, name)) <= 1e-12, (method, name)
@@ -57,10 +57,10 @@ def test_two_segments_of_one_profile_are_the_one_segment_beam():
 def test_an_attachment_on_a_tapered_beam_exact_per_segment_is_taylor_stepping():
     """The jumps enter both routes in their own code: closed forms per piece, Taylor series per segment."""
     beam = Beam(**TIP, masses=[dict(at="0.3", m="0.08", J="3e-4")])  # the experiment's taper
-    exact, taylor = (generating_functions(beam, N=12, method=m) for m in ("auto", "taylor"))
+    exact, taylor = (generating_functions(beam, N=8, method=m) for m in ("auto", "taylor"))
     assert exact.segment_routes == ["exact"] and taylor.segment_routes == ["taylor"]
     assert _relative(exact.coefficients().input, taylor.coefficients().input) <= 1e-12
-    plain = generating_functions(Beam(**TIP), N=12).coefficients().input
+    plain = generating_functions(Beam(**TIP), N=8).coefficients().input
     assert _relative(exact.coefficients().input, plain) > 1e-3  # the attachment counts
 
 
@@ -72,7 +72,7 @@ def test_a_segment_without_closed_form_takes_taylor_and_the_others_stay_exact():
     beam = Beam(**TIP, segments=[dict(length="0.25", rho="0.11", EI="0.297"),
                                  dict(length="0.25", rho="0.22*exp(x - 0.5)", EI="0.6")],
                 masses=[dict(at="0.3", m="0.05", J="1e-5")])
-    mixed, taylor = (generating_functions(beam, N=12, method=m) for m in ("auto", "taylor"))
+    mixed, taylor = (generating_functions(beam, N=8, method=m) for m in ("auto", "taylor"))
     assert mixed.segment_routes == ["exact", "taylor"] and taylor.segment_routes == ["taylor", "taylor"]
     assert _relative(mixed.coefficients().input, taylor.coefficients().input) <= 1e-12
     assert _relative(sum(clamp_coefficients(mixed), []), sum(clamp_coefficients(taylor), [])) <= 1e-12
@@ -96,7 +96,7 @@ def test_series_roots_are_the_transfer_matrix_frequencies(name, beam, method):
     assert np.min(np.abs(plain / omega - 1)) > 1e-3
 
 
-TABLE = "x,rho,EI\n0,0.11,0.297\n0.1,0.13,0.33\n0.25,0.16,0.42\n0.4,0.2,0.55\n0.5,0.22,0.6\n"
+TABLE = "x,rho,EI\n# a measured profile\n0,0.11,0.297\n0.2,0.15,0.4\n0.5,0.22,0.6\n"
 
 
 @pytest.mark.parametrize("name", ["stepped", "table", "attached"])

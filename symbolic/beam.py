@@ -272,10 +272,9 @@ class Segment:
         for kind in ("rho", "EI"):
             raw = getattr(self, kind)
             profile = raw if isinstance(raw, Profile) else Profile(raw, f"{prefix}{kind}", kind)
-            if not isinstance(raw, Profile):
-                _check_positive(profile, raw, start, end, domain, points)
-                _check_poles(profile, raw, start, end, domain)
-                _check_magnitude(profile, raw, start, end, domain, points)
+            _check_positive(profile, raw, start, end, domain, points)  # on this segment, also for a Profile
+            _check_poles(profile, raw, start, end, domain)
+            _check_magnitude(profile, raw, start, end, domain, points)
             object.__setattr__(self, kind, profile)
 
     @property

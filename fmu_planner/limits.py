@@ -145,7 +145,7 @@ def _clamp_boundary(gf: GeneratingFunctions):
     cached = getattr(gf, "_flatbeam_clamp_values", None)
     if cached is not None:
         return cached
-    if gf.clamp_values is not None:  # carried to the clamp by the route itself (segmented beams)
+    if getattr(gf, "clamp_values", None) is not None:  # carried to the clamp by the route itself (segmented beams)
         values = gf.clamp_values
     elif gf.closed is not None:  # exact: differentiate the closed forms, evaluate at adaptive precision
         form = gf.closed.form

@@ -288,7 +288,8 @@ def _compute(beam: Beam, N: int, digits: int, method: str, verify: bool, say) ->
         methods = ["exact"] * (N + 1) if "taylor" not in routes else ["exact"] + ["taylor"] * N
         gf = GeneratingFunctions(beam, N, digits, wdps, methods, *values,
                                  taylor_route=functools.partial(taylor_generating_functions, beam, N), checks=checks,
-                                 clamp_values=clamp, segment_routes=routes)
+                                 clamp_values=clamp, segment_routes=routes,
+                                 taylor_dps=max(wdps, 20) if "taylor" in routes else None)  # Taylor pieces: mpmath
         if verify:
             _run_checks(gf)
         return gf

@@ -74,6 +74,7 @@ def test_a_segment_without_closed_form_takes_taylor_and_the_others_stay_exact():
                 masses=[dict(at="0.3", m="0.05", J="1e-5")])
     mixed, taylor = (generating_functions(beam, N=8, method=m) for m in ("auto", "taylor"))
     assert mixed.segment_routes == ["exact", "taylor"] and taylor.segment_routes == ["taylor", "taylor"]
+    assert mixed.digits_guaranteed == taylor.digits_guaranteed == 30  # the Taylor pieces run in mpmath too
     assert _relative(mixed.coefficients().input, taylor.coefficients().input) <= 1e-12
     assert _relative(sum(clamp_coefficients(mixed), []), sum(clamp_coefficients(taylor), [])) <= 1e-12
     with pytest.raises(InputError, match="method = 'exact'"):

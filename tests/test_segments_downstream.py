@@ -102,3 +102,14 @@ def test_the_report_table_and_the_beam_figure(tmp_path):
     drawn = plot_beam(tmp_path / "beam.png", beam)
     assert drawn == {"segments": 2, "attachments": 1, "rho": (0.11, 0.22), "EI": (0.297, 0.6)}
     assert (tmp_path / "beam.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_robustness_of_a_stepped_beam(tmp_path, monkeypatch, capsys):
+    """`robustness` perturbs the stepped beam (segments and attachment kept): at factor 1 the plan rests on
+    the FE plant, 10 % off it does not."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "e.toml").write_text(CONFIG.replace('"0.22*exp(x - 0.5)"', '"0.22"'))
+    assert main(["robustness", "--config", "e.toml", "--parameters", "m", "EI", "--points", "3", "-n", "20"]) == 0
+    rows = {ln.split()[1]: [float(v) for v in ln.split()[2:]] for ln in capsys.readouterr().out.splitlines()
+            if ln.strip().startswith("x ")}
+    assert max(rows["1.000"]) < 1e-8 and min(rows["0.900"] + rows["1.100"]) > 1e-4, rows

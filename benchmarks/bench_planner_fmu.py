@@ -175,7 +175,7 @@ def trivial_fmu(folder: Path) -> Path:
     for name in OUTPUTS:
         table.output(name)
     (folder / "trivial.c").write_text(TRIVIAL_C)
-    return build_fmu(table, [folder / "trivial.c"], folder / "trivial.fmu")
+    return build_fmu(table, [folder / "trivial.c"], folder / "trivial.fmu", platforms="host")
 
 
 def output_vrs(fmu: Path) -> list[int]:

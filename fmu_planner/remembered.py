@@ -1,10 +1,11 @@
 """Results that are pure functions of their inputs and of the planner's code, remembered across runs.
 
-An entry lives in the build cache (fmukit.platforms.BuildCache, $FLATBEAM_BUILD_CACHE; "off" keeps
-nothing) under a sha256 of its kind, its inputs as exact text (floats as float.hex), the numpy and
-scipy versions and the source of every module of common, symbolic and fmu_planner, so any change to
-the code that computes it is a miss. Entries are JSON, written to a temporary name and renamed; an
-entry that cannot be read or written only costs the computation again.
+An entry lives in the build cache (fmukit.platforms.BuildCache at common.settings.build_cache_dir(),
+$FLATBEAM_BUILD_CACHE; "off" keeps nothing) under a sha256 of its kind, its inputs as exact text
+(floats as float.hex), the numpy and scipy versions and the source of every module of common,
+symbolic and fmu_planner, so any change to the code that computes it is a miss. Entries are JSON,
+written to a temporary name and renamed; an entry that cannot be read or written only costs the
+computation again.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import hashlib
 import json
 from pathlib import Path
 
+from flatbeam.common import settings
 from flatbeam.common.files import atomic_write
 
 #: the packages whose source is part of every key
@@ -38,7 +40,7 @@ def _entry(kind: str, parts, cache) -> Path | None:
 
     key = hashlib.sha256("\0".join([kind, *map(str, parts), np.__version__, scipy.__version__,
                                     code_digest()]).encode()).hexdigest()
-    return (cache if cache is not None else BuildCache()).marker(f"{kind}-{key}.json")
+    return (cache if cache is not None else BuildCache(settings.build_cache_dir())).marker(f"{kind}-{key}.json")
 
 
 def recall(kind: str, parts, cache=None) -> dict | None:

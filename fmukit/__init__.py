@@ -1,8 +1,10 @@
-"""fmukit: the FMU packaging toolkit under both of flatbeam's FMUs.
+"""fmukit: the FMU packaging toolkit under both FMUs of this project.
 
-It knows nothing of beams or plans: it imports no flatbeam layer above it, only
-``common`` (the error root, argument checks, atomic writes), so it could be
-lifted out as a library of its own. The FMU folders ``fmu_planner/fmu`` and
+It knows nothing of beams or plans: it imports no layer above it, only the package
+beside it, ``common`` (the error root, atomic writes), and reads no environment
+variable: the caller passes the build cache (:class:`BuildCache`), the platforms
+and the generator's name (``ModelTable.generator``), so it could be lifted out as a
+library of its own. The FMU folders ``fmu_planner/fmu`` and
 ``plant/fmu`` build on it.
 
 Declare the variables once in a :class:`ModelTable`, write a small model C

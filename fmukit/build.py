@@ -22,9 +22,8 @@ from pathlib import Path
 import fmpy
 from fmpy.validation import validate_fmu
 
-from flatbeam.common.errors import FmuBuildError
-from flatbeam.common.files import atomic_write, output_path
-
+from ..common.errors import FmuBuildError
+from ..common.files import atomic_write, output_path
 from .codegen import config_header
 from .describe import build_description, model_description
 from .docs import Documentation, build_notes, host_build_command, icon_png, index_html
@@ -91,15 +90,15 @@ ADVISED OF THE POSSIBILITY OF SUCH DAMAGE.
 
 
 def build_fmu(table: ModelTable, model_c_files: Sequence[str | os.PathLike], out_path: str | os.PathLike,
-              fmi_version: int = 2, *, platforms: str | Sequence[str] | None = None, cc: str | None = None,
+              fmi_version: int = 2, *, platforms: str | Sequence[str] = "all", cc: str | None = None,
               cflags: Sequence[str] = PLATFORM_CFLAGS, documentation: Documentation | None = None,
               icon: str = "planner", validate: str = "once", cache: BuildCache | None = None) -> Path:
     """Build, package and check the FMU of ``table`` and return its path.
 
     ``model_c_files`` are the model's own files: .c files are compiled, .h
     files only copied; all go flat into sources/ next to the generated config.h,
-    the shared layer and the FMI headers. ``platforms``: None = $FLATBEAM_PLATFORMS or every
-    platform of the standard; "host" = this machine only; or names of fmukit.platforms.TARGETS
+    the shared layer and the FMI headers. ``platforms``: "all" = every platform of the standard;
+    "host" = this machine only; or names of fmukit.platforms.TARGETS
     (``cc`` as in fmukit.platforms.build_binaries). The FMU is assembled in a temporary
     folder and only moved to ``out_path`` once it passed its checks, so a failed build leaves
     nothing behind (nor an old FMU changed).
@@ -108,14 +107,12 @@ def build_fmu(table: ModelTable, model_c_files: Sequence[str | os.PathLike], out
         raise ValueError("fmi_version must be 2 or 3")
     if validate not in VALIDATE:
         raise ValueError(f"validate = {validate!r}: must be one of {VALIDATE}")
-    if platforms is None:
-        platforms = os.environ.get("FLATBEAM_PLATFORMS") or "all"
     names = resolve_platforms(platforms, fmi_version)
     model_files = [Path(f) for f in model_c_files]
     _check_model_files(model_files, fmi_version)
     out_path = output_path(out_path)  # fail before compiling, not after
     identifier = table.model_identifier
-    cache = cache if cache is not None else BuildCache()
+    cache = cache if cache is not None else BuildCache()  # no cache: compiled afresh
 
     files: dict[str, bytes] = {f.name: f.read_bytes() for f in model_files}
     files.update({name: (C_DIR / name).read_bytes() for name in SHARED_FILES[fmi_version]})
@@ -180,20 +177,6 @@ def _all_cached(sources: Path, names: Sequence[str], cc: str | None, cflags: Seq
     return True
 
 
-def source_tree_dir(cache: BuildCache) -> Path | None:
-    """Where :func:`source_tree` keeps its trees: $FLATBEAM_SOURCE_TREES, else ~/.cache/flatbeam/sources
-    ($XDG_CACHE_HOME); None (a temporary folder per build) when the build cache is off."""
-    if cache.root is None:
-        return None
-    value = os.environ.get("FLATBEAM_SOURCE_TREES")
-    if value is not None and value.strip().lower() in ("off", "0", "no", ""):
-        return None
-    if value:
-        return Path(value)
-    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-    return base / "flatbeam" / "sources"
-
-
 def source_tree(files: dict[str, bytes], cache: BuildCache) -> Path | None:
     """A folder holding exactly ``files`` at a path that depends only on their names and contents, or None.
 
@@ -204,10 +187,10 @@ def source_tree(files: dict[str, bytes], cache: BuildCache) -> Path | None:
     once, to a temporary name renamed into place (concurrent builds of the same sources share it), never
     changed, and removed when SOURCE_TREES_KEPT newer ones exist. Any OSError: None (the build compiles from its
     temporary folder, as it would without this)."""
-    base = source_tree_dir(cache)
+    base = cache.source_trees  # None: the cache or its trees are off
     if base is None:
         return None
-    h = hashlib.sha256(b"flatbeam source tree 1")
+    h = hashlib.sha256(b"fmukit source tree 1")
     for name in sorted(files):
         h.update(b"\0" + name.encode() + b"\0" + hashlib.sha256(files[name]).digest())
     tree = base / h.hexdigest()[:32]

@@ -8,36 +8,6 @@ from collections.abc import Sequence
 from .table import LOG_CATEGORIES, ModelTable, Variable
 from .units import UNITS
 
-
-def generation_tool() -> str:
-    """generationTool: flatbeam's fmukit with flatbeam's version."""
-    from importlib import metadata
-
-    try:
-        version = metadata.version("flatbeam")
-    except metadata.PackageNotFoundError:
-        version = "unknown"
-    return f"flatbeam {version} (fmukit)"
-
-
-GENERATION_TOOL = generation_tool()
-
-
-def package_metadata() -> dict[str, str]:
-    """author, version, copyright and license of the flatbeam distribution (pyproject.toml), for the
-    fields a ModelTable leaves empty."""
-    from importlib import metadata
-
-    try:
-        m = metadata.metadata("flatbeam")
-    except metadata.PackageNotFoundError:
-        return {}
-    author = m.get("Author") or (m.get("Author-email") or "").split("<")[0].strip().strip('"')
-    license_ = m.get("License-Expression") or m.get("License") or ""
-    year = datetime.date.today().year
-    return {"author": author, "version": m.get("Version") or "", "license": license_,
-            "copyright": f"Copyright (c) {year} {author}" if author else ""}
-
 _FMI3_TYPE = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
 
 
@@ -51,18 +21,17 @@ def model_description(table: ModelTable, fmi_version: int = 2, source_files: Seq
     if fmi_version not in (2, 3):
         raise ValueError("fmi_version must be 2 or 3")
     when = generation_time or datetime.datetime.now(datetime.timezone.utc)
-    meta = package_metadata()
     root = ET.Element("fmiModelDescription", _attrs(
         fmiVersion=f"{fmi_version}.0",
         modelName=table.model_name,
         **({"guid": table.instantiation_token} if fmi_version == 2
            else {"instantiationToken": table.instantiation_token}),
         description=table.description or None,
-        author=table.author or meta.get("author") or None,
-        version=table.version or meta.get("version") or None,
-        copyright=table.copyright or meta.get("copyright") or None,
-        license=table.license or meta.get("license") or None,
-        generationTool=GENERATION_TOOL,
+        author=table.author or None,
+        version=table.version or None,
+        copyright=table.copyright or None,
+        license=table.license or None,
+        generationTool=f"{table.generator} (fmukit)" if table.generator else "fmukit",
         # xs:dateTime, in UTC without fractional seconds
         generationDateAndTime=when.astimezone(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
         # "structured" makes x[1] and der(x) legal names

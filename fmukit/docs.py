@@ -37,15 +37,6 @@ class Documentation:
     notes: str = ""
 
 
-def _version() -> str:
-    from importlib import metadata
-
-    try:
-        return metadata.version("flatbeam")
-    except metadata.PackageNotFoundError:
-        return "unknown"
-
-
 def _paragraphs(text: str) -> str:
     return "\n".join(f"<p>{html.escape(' '.join(p.split()))}</p>" for p in text.split("\n\n") if p.strip())
 
@@ -143,7 +134,7 @@ def index_html(table: ModelTable, doc: Documentation, *, fmi_version: int, platf
         "<p>See <code>documentation/build.txt</code>"
         + (" and <code>sources/buildDescription.xml</code>" if fmi_version == 3 else "") + ".</p>",
         "<h2>Made by</h2>",
-        f"<p>flatbeam {esc(_version())}, {esc(when)}; {esc(table.copyright or '')} "
+        f"<p>{esc(table.generator or 'fmukit')}, {esc(when)}; {esc(table.copyright or '')} "
         f"License: {esc(table.license or 'see the archive')}.</p>",
         "</body></html>", ""]
     return "\n".join(parts)

@@ -47,9 +47,9 @@ from functools import lru_cache
 from importlib import metadata
 from pathlib import Path
 
-from flatbeam.common.errors import FmuBuildError as BuildError
-from flatbeam.common.errors import InputError
-from flatbeam.common.files import atomic_write
+from ..common.errors import FmuBuildError as BuildError
+from ..common.errors import InputError
+from ..common.files import atomic_write
 
 #: Warnings are errors and only the FMI functions (marked by the FMI headers) are visible, so two
 #: FMUs in one process cannot bind to each other's model_* and fmu_* functions.
@@ -174,28 +174,21 @@ def compile_command(target: Target, cc: str, sources: Path, c_files: Sequence[st
 # ---- the build cache -----------------------------------------------------------------------------------
 
 
-def default_cache_dir() -> Path | None:
-    """$FLATBEAM_BUILD_CACHE ("off" disables the cache), else ~/.cache/flatbeam/builds."""
-    value = os.environ.get("FLATBEAM_BUILD_CACHE")
-    if value is not None and value.strip().lower() in ("off", "0", "no", ""):
-        return None
-    if value:
-        return Path(value)
-    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-    return base / "flatbeam" / "builds"
-
-
 class BuildCache:
     """Content-addressed store of compiled binaries: key = sha256 of (target, compiler, flags, every source).
 
     A hit is a file copy. Entries are written to a temporary name and renamed, so concurrent builds
     (several test processes) never see half a binary. ``hits``/``misses`` count this object's lookups.
+    ``root`` None: no cache (every build compiles). ``source_trees``: the folder of
+    :func:`fmukit.build.source_tree` (None: each build compiles from a temporary folder); the caller
+    chooses both, the toolkit reads no setting of its own.
     """
 
-    VERSION = b"flatbeam-build-cache 1"
+    VERSION = b"fmukit-build-cache 1"
 
-    def __init__(self, root: str | os.PathLike | None = None):
-        self.root = Path(root) if root is not None else default_cache_dir()
+    def __init__(self, root: str | os.PathLike | None = None, source_trees: str | os.PathLike | None = None):
+        self.root = Path(root) if root is not None else None
+        self.source_trees = Path(source_trees) if source_trees is not None and root is not None else None
         self.hits = 0
         self.misses = 0
 
@@ -255,8 +248,8 @@ def build_binaries(sources: Path, c_files: Sequence[str], out_dir: Path, identif
         if use is None:
             use = "zig" if zig_available() else ("cc" if name == host else None)
         if use is None:
-            raise BuildError(f"building for {name} needs zig's C compiler: pip install ziglang "
-                             "(or the extra flatbeam[platforms]), or build for the host only (--platforms host)")
+            raise BuildError(f"building for {name} needs zig's C compiler: pip install ziglang, "
+                             "or build for the host only (--platforms host)")
         if use == "zig" and not zig_available():
             raise BuildError("cc='zig' needs the ziglang package: pip install ziglang")
         if use != "zig" and name != host:

@@ -160,6 +160,9 @@ class ModelTable:
     max_input_derivative_order: int = 0
     input_events: bool = False
     default_experiment: DefaultExperiment | None = None
+    #: who made the FMU, e.g. "mytool 1.2": the generationTool is "mytool 1.2 (fmukit)", and the FMU's
+    #: documentation names it
+    generator: str = ""
     variables: list[Variable] = field(default_factory=list, init=False)
     internals: list[InternalField] = field(default_factory=list, init=False)
     _field_sizes: dict[str, int | None] = field(default_factory=dict, init=False, repr=False)

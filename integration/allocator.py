@@ -9,7 +9,7 @@ reused (benchmarks/bench_sweep.py --allocator measures it).
 """
 from __future__ import annotations
 
-import os
+from flatbeam.common import settings
 
 MMAP_THRESHOLD = 32 << 20  # the most glibc's dynamic threshold reaches by itself on 64-bit (DEFAULT_MMAP_THRESHOLD_MAX)
 TRIM_THRESHOLD = 256 << 20  # at most this much free memory kept at the heap's top
@@ -22,7 +22,7 @@ def tune_allocator() -> bool:
     if _TUNED:
         return _TUNED[0]
     ok = False
-    if os.environ.get("FLATBEAM_SWEEP_MALLOC", "") != "default":
+    if settings.sweep_malloc() != "default":
         try:
             import ctypes
 

@@ -8,40 +8,36 @@ shows the traceback), 130 interrupted (nothing written either).
 
 from __future__ import annotations
 
-import os
+import argparse
+import inspect
+import json
+import sys
+import tempfile
+import warnings
+from pathlib import Path
 
-# One BLAS thread: the plant's small dense products only lose to thread start-up on
-# more threads (measured: reproduce 20 % faster). Must precede the first numpy import.
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-
-import argparse  # noqa: E402
-import inspect  # noqa: E402
-import json  # noqa: E402
-import sys  # noqa: E402
-import tempfile  # noqa: E402
-import warnings  # noqa: E402
-from pathlib import Path  # noqa: E402
-
-from flatbeam.common.checks import positive  # noqa: E402
-from flatbeam.common.errors import (  # noqa: E402
+# blas first, before anything imports numpy: one BLAS thread for the command line (common/blas.py says why)
+from flatbeam.common import blas, settings  # noqa: F401  (blas: imported for that effect)
+from flatbeam.common.checks import positive
+from flatbeam.common.errors import (
     EXIT_INPUT,
     EXIT_INTERNAL,
     EXIT_INTERRUPTED,
     FlatbeamError,
     InputError,
 )
-from flatbeam.common.files import (  # noqa: E402
+from flatbeam.common.files import (
     distinct_outputs,
     staged,
     staged_folder,
     writable_folder,
     writable_path,
 )
-from flatbeam.symbolic.beam import Beam  # noqa: E402
-from flatbeam.symbolic.generating import generating_functions  # noqa: E402
+from flatbeam.symbolic.beam import Beam
+from flatbeam.symbolic.generating import generating_functions
 
-from .coefficients_output import coefficients_json, print_coefficients  # noqa: E402
-from .progress import Progress  # noqa: E402
+from .coefficients_output import coefficients_json, print_coefficients
+from .progress import Progress
 
 #: The largest plant mesh the CLI builds: the plant's dense matrices grow like n^2 (n = 100000
 #: would need ~75 GiB); 2000 intervals (h = L/2000) take ~100 MB and minutes to build.
@@ -191,8 +187,8 @@ def _cross_check(args, beam, transfer, progress, **fmus) -> None:
 
 
 def _platforms_label(args) -> str:
-    """The platforms a build makes, as fmukit.build resolves its default (the environment, else all)."""
-    return args.platforms or os.environ.get("FLATBEAM_PLATFORMS") or "all"
+    """The platforms a build makes, as the FMU exports resolve their default (the environment, else all)."""
+    return args.platforms or settings.platforms()
 
 
 def cmd_export_planner(args, progress) -> int:
@@ -490,18 +486,6 @@ def _one_line(exc: BaseException) -> str:
     return text if len(text) <= 600 else text[:580] + " ..."
 
 
-def _progress_after() -> float:
-    """FLATBEAM_PROGRESS_AFTER: seconds a stage runs before it is reported (default 2; the tests use 0)."""
-    text = os.environ.get("FLATBEAM_PROGRESS_AFTER", "2")
-    try:
-        after = float(text)
-    except ValueError:
-        after = float("nan")
-    if not 0 <= after <= 1e6:  # also nan and inf
-        raise InputError(f"FLATBEAM_PROGRESS_AFTER = {text!r}: must be a number of seconds in [0, 1e6]")
-    return after
-
-
 def _check_paths(args) -> None:
     """Every output path of the command differs from its inputs and from its other outputs."""
     outputs = {flag: getattr(args, attr, None) for attr, flag in OUTPUT_OPTIONS.items()}
@@ -512,7 +496,8 @@ def _check_paths(args) -> None:
 
 
 def _run(args, name: str) -> int:
-    progress = Progress(name, after=_progress_after())
+    settings.debug()  # a bad FLATBEAM_DEBUG is refused now, not while an internal error is shown
+    progress = Progress(name, after=settings.progress_after())
     ok = False
     try:
         _check_paths(args)
@@ -548,7 +533,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"flatbeam {name}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
     except Exception as exc:  # a bug: still one line, unless asked for the traceback
-        if os.environ.get("FLATBEAM_DEBUG"):
+        if settings.debug():
             raise
         print(f"flatbeam {name}: internal error: {type(exc).__name__}: {_one_line(exc)} "
               "(FLATBEAM_DEBUG=1 shows the traceback; please report it)", file=sys.stderr)

@@ -17,7 +17,6 @@ The FMI 3 FMUs have no cross-check layout in that validator; only FMI 2 FMUs are
 """
 from __future__ import annotations
 
-import os
 import shutil
 import subprocess
 import zipfile
@@ -28,6 +27,7 @@ from pathlib import Path
 import numpy as np
 from fmpy import read_model_description
 
+from flatbeam.common import settings
 from flatbeam.fmu_planner.planner import MotionPlan
 from flatbeam.plant import FiniteDifferenceBeam
 
@@ -125,8 +125,7 @@ def write_case(root: Path, case: Case, version: str | None = None) -> list[Path]
 
 def checker_path() -> Path | None:
     """fmuCheck as tools/build_checkers.sh installs it, if it is there."""
-    base = Path(os.environ.get("FLATBEAM_CHECKERS") or Path.home() / ".cache" / "flatbeam" / "checkers")
-    exe = base / "bin" / "fmuCheck"
+    exe = settings.checkers_dir() / "bin" / "fmuCheck"
     return exe if exe.is_file() else None
 
 

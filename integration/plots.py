@@ -14,7 +14,6 @@ the values they drew, so a caller can check them against its own metrics.
 from __future__ import annotations
 
 import csv
-import os
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,7 +21,7 @@ from pathlib import Path
 import numpy as np
 from cycler import cycler  # a dependency of matplotlib
 
-from flatbeam.common.errors import InputError
+from flatbeam.common import settings
 from flatbeam.common.files import atomic_write
 
 STYLE = {
@@ -50,17 +49,11 @@ def write_csv(path, columns: dict[str, np.ndarray]) -> None:
     atomic_write(path, write)
 
 
-#: "explicit": margins placed here from fixed sizes and the measured legends and tick labels (one
-#: pass, no layout engine); "constrained": matplotlib's constrained layout (the look this replaced,
-#: about 1.5 times the drawing time; $FLATBEAM_FIGURE_LAYOUT, the baseline of benchmarks/bench_reproduce.py).
-LAYOUTS = ("explicit", "constrained")
-
-
 def layout() -> str:
-    value = os.environ.get("FLATBEAM_FIGURE_LAYOUT", "explicit").strip().lower() or "explicit"
-    if value not in LAYOUTS:
-        raise InputError(f"FLATBEAM_FIGURE_LAYOUT = {value!r}: must be one of {', '.join(LAYOUTS)}")
-    return value
+    """$FLATBEAM_FIGURE_LAYOUT: "explicit" (margins placed here from fixed sizes and the measured legends
+    and tick labels: one pass, no layout engine) or "constrained" (matplotlib's constrained layout, the
+    look this replaced, about 1.5 times the drawing time; the baseline of benchmarks/bench_reproduce.py)."""
+    return settings.figure_layout()
 
 
 @dataclass

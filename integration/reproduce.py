@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import copy
 import json
-import os
 import sys
 import time
 from contextlib import contextmanager
@@ -23,7 +22,7 @@ from pathlib import Path
 import mpmath
 import numpy as np
 
-from flatbeam.common.errors import InputError
+from flatbeam.common import settings
 from flatbeam.common.files import atomic_write
 from flatbeam.fmu_planner.planner import MotionPlan, Transfer, load_config, make_plan, problem
 from flatbeam.plant import FiniteDifferenceBeam, HermiteBeam, simulate
@@ -234,16 +233,9 @@ def _comparison_job(receive, out: Path, gf: GeneratingFunctions) -> list:
     return more_figures(out, gf)
 
 
-BACKGROUND_VALUES = {"1": True, "on": True, "yes": True, "0": False, "off": False, "no": False}
-
-
 def background_setting() -> bool:
     """$FLATBEAM_REPRODUCE_BACKGROUND: on (the default) or off (the serial path)."""
-    value = os.environ.get("FLATBEAM_REPRODUCE_BACKGROUND", "1").strip().lower() or "1"
-    if value not in BACKGROUND_VALUES:
-        raise InputError(f"FLATBEAM_REPRODUCE_BACKGROUND = {value!r}: must be one of "
-                         f"{', '.join(BACKGROUND_VALUES)}")
-    return BACKGROUND_VALUES[value]
+    return settings.reproduce_background()
 
 
 def more_figures(out: Path, gf: GeneratingFunctions | None = None) -> list[tuple[Path, str, str]]:

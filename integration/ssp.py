@@ -18,6 +18,7 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 from fmpy import read_model_description
 
+from flatbeam.common import settings
 from flatbeam.common.errors import CosimError, InputError
 from flatbeam.common.files import atomic_write
 
@@ -302,10 +303,9 @@ def simulate_with_libcosim(ssp_path: str | os.PathLike, t_end: float, step: floa
 
 
 def omsimulator_executable() -> Path | None:
-    """OMSimulator as tools/build_omsimulator.sh installs it ($FLATBEAM_OMSIMULATOR/bin, else
-    ~/.cache/flatbeam/omsimulator/bin), or None where it is not built."""
-    base = Path(os.environ.get("FLATBEAM_OMSIMULATOR") or Path.home() / ".cache" / "flatbeam" / "omsimulator")
-    exe = base / "bin" / "OMSimulator"
+    """OMSimulator as tools/build_omsimulator.sh installs it (common.settings.omsimulator_dir()/bin), or
+    None where it is not built."""
+    exe = settings.omsimulator_dir() / "bin" / "OMSimulator"
     return exe if exe.is_file() and os.access(exe, os.X_OK) else None
 
 

@@ -142,7 +142,9 @@ def discarded(instance, call, *args) -> str:
 def checker(name: str) -> str:
     """A third-party tool built by tools/build_checkers.sh (fmuCheck, fmusim); skips the test if it is not built
     (fails instead under FLATBEAM_CHECKERS_REQUIRED=1, which .ci/run sets once it has built them)."""
-    base = Path(os.environ.get("FLATBEAM_CHECKERS") or Path.home() / ".cache" / "flatbeam" / "checkers")
+    from flatbeam.common import settings
+
+    base = settings.checkers_dir()  # where flatbeam.integration.crosscheck finds fmuCheck too
     exe = base / "bin" / name
     if not exe.is_file() and os.environ.get("FLATBEAM_CHECKERS_REQUIRED") == "1":  # .ci/run built them
         pytest.fail(f"{name} is not in {base}/bin although FLATBEAM_CHECKERS_REQUIRED=1")

@@ -29,13 +29,12 @@ def ramp_table(slope: float = 2.0) -> ModelTable:
 
 
 @pytest.fixture
-def trees(tmp_path, monkeypatch):
-    monkeypatch.setenv("FLATBEAM_SOURCE_TREES", str(tmp_path / "trees"))
+def trees(tmp_path):
     return tmp_path / "trees"
 
 
 def test_a_tree_depends_only_on_names_and_contents_and_is_written_once(tmp_path, trees):
-    cache = BuildCache(tmp_path / "cache")
+    cache = BuildCache(tmp_path / "cache", source_trees=trees)
     files = {"a.c": b"int a;\n", "a.h": b"#define A 1\n"}
     first = build.source_tree(files, cache)
     assert first is not None and first.parent == trees
@@ -48,17 +47,16 @@ def test_a_tree_depends_only_on_names_and_contents_and_is_written_once(tmp_path,
     assert not [p for p in trees.iterdir() if p.name.startswith(".part-")]
 
 
-def test_no_tree_when_the_cache_or_the_trees_are_off(tmp_path, trees, monkeypatch):
-    monkeypatch.setenv("FLATBEAM_BUILD_CACHE", "off")
-    assert build.source_tree({"a.c": b""}, BuildCache()) is None
-    monkeypatch.setenv("FLATBEAM_BUILD_CACHE", str(tmp_path / "cache"))
-    monkeypatch.setenv("FLATBEAM_SOURCE_TREES", "off")
-    assert build.source_tree({"a.c": b""}, BuildCache()) is None
+def test_no_tree_when_the_cache_or_the_trees_are_off(tmp_path, trees):
+    assert build.source_tree({"a.c": b""}, BuildCache(None, source_trees=trees)) is None  # no cache: no tree
+    assert build.source_tree({"a.c": b""}, BuildCache(tmp_path / "cache")) is None
+    assert build.source_tree({"a.c": b""}, BuildCache()) is None  # the toolkit's default: neither
     assert not trees.exists()
+    assert build.source_tree({"a.c": b""}, BuildCache(tmp_path / "cache", trees)).parent == trees  # can fail
 
 
 def test_old_trees_beyond_the_limit_are_pruned_recent_ones_kept(tmp_path, trees, monkeypatch):
-    cache = BuildCache(tmp_path / "cache")
+    cache = BuildCache(tmp_path / "cache", source_trees=trees)
     monkeypatch.setattr(build, "SOURCE_TREES_KEPT", 2)
     made = [build.source_tree({"a.c": f"int v{i};".encode()}, cache) for i in range(4)]
     old = time.time() - 2 * 3600
@@ -74,7 +72,7 @@ def test_old_trees_beyond_the_limit_are_pruned_recent_ones_kept(tmp_path, trees,
 
 @pytest.mark.fmu
 def test_a_build_compiles_from_the_tree_only_when_a_binary_is_missing(tmp_path, trees, monkeypatch):
-    monkeypatch.setenv("FLATBEAM_BUILD_CACHE", str(tmp_path / "cache"))
+    cache = BuildCache(tmp_path / "cache", source_trees=trees)
     model = tmp_path / "ramp.c"
     model.write_text(RAMP_C)
     compiled_from = []
@@ -85,15 +83,15 @@ def test_a_build_compiles_from_the_tree_only_when_a_binary_is_missing(tmp_path, 
         return real(sources, *args, **kwargs)
 
     monkeypatch.setattr(build, "build_binaries", recording)
-    fmu = build.build_fmu(ramp_table(), [model], tmp_path / "a.fmu", platforms="host")
+    fmu = build.build_fmu(ramp_table(), [model], tmp_path / "a.fmu", platforms="host", cache=cache)
     assert compiled_from[-1].parent == trees  # nothing cached: compiled from the tree
     tree = compiled_from[-1]
     with zipfile.ZipFile(fmu) as zf:
         shipped = {n[len("sources/"):]: zf.read(n) for n in zf.namelist() if n.startswith("sources/")}
     assert {p.name: p.read_bytes() for p in tree.iterdir()} == {
         n: data for n, data in shipped.items() if n != "FMI_HEADERS_LICENSE.txt"}  # what the FMU ships
-    build.build_fmu(ramp_table(), [model], tmp_path / "b.fmu", platforms="host")
+    build.build_fmu(ramp_table(), [model], tmp_path / "b.fmu", platforms="host", cache=cache)
     assert compiled_from[-1].parent != trees  # every binary cached: no tree needed
     assert list(trees.iterdir()) == [tree]
-    build.build_fmu(ramp_table(3.0), [model], tmp_path / "c.fmu", platforms="host")  # a new start value
+    build.build_fmu(ramp_table(3.0), [model], tmp_path / "c.fmu", platforms="host", cache=cache)  # a new start value
     assert compiled_from[-1].parent == trees and compiled_from[-1] != tree

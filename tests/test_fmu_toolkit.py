@@ -47,7 +47,7 @@ def ramp_table() -> ModelTable:
 @pytest.fixture(scope="module")
 def fmus(tmp_path_factory):
     folder = tmp_path_factory.mktemp("fmus")
-    return {version: build(folder / f"oscillator{version}.fmu", version) for version in (2, 3)}
+    return {version: build(folder / f"oscillator{version}.fmu", version, platforms="host") for version in (2, 3)}
 
 
 # ---- low-level instances: tests/fmi_harness.py -----------------------------------
@@ -441,7 +441,8 @@ def test_c_host_program_runs_the_fmu_without_python(fmus, tmp_path):
 def test_model_without_states_builds_for_both_versions(tmp_path):
     (tmp_path / "ramp.c").write_text(RAMP_C)
     for version in (2, 3):
-        fmu = build_fmu(ramp_table(), [tmp_path / "ramp.c"], tmp_path / f"ramp{version}.fmu", version)
+        fmu = build_fmu(ramp_table(), [tmp_path / "ramp.c"], tmp_path / f"ramp{version}.fmu", version,
+                        platforms="host")
         assert read_model_description(fmu).modelExchange is None
         r = simulate_fmu(fmu, stop_time=1.0, output_interval=0.5, output=["y"])
         assert r["y"].tolist() == [0.0, 1.0, 2.0]
@@ -452,12 +453,12 @@ def test_build_errors_leave_nothing_behind(tmp_path, monkeypatch):
     broken.write_text(RAMP_C.replace("m->slope", "m->no_such_member"))
     out = tmp_path / "out.fmu"
     with pytest.raises(FmuBuildError, match="compiling ramp failed") as e:
-        build_fmu(ramp_table(), [broken], out)
+        build_fmu(ramp_table(), [broken], out, platforms="host")
     assert "no_such_member" in e.value.compiler_output
     missing = tmp_path / "missing.c"  # a model function left out is a link error, not a load error
     missing.write_text(RAMP_C.replace("bool model_check", "bool renamed_check"))
     with pytest.raises(FmuBuildError, match="model_check"):
-        build_fmu(ramp_table(), [missing], out)
+        build_fmu(ramp_table(), [missing], out, platforms="host")
     assert not out.exists()
 
     good = tmp_path / "ramp.c"
@@ -467,7 +468,7 @@ def test_build_errors_leave_nothing_behind(tmp_path, monkeypatch):
     monkeypatch.setattr(build_module, "model_description",
                         lambda table, version, **kw: "<fmiModelDescription fmiVersion='2.0'/>")
     with pytest.raises(FmuBuildError, match="validate_fmu found") as e:
-        build_fmu(ramp_table(), [good], out)
+        build_fmu(ramp_table(), [good], out, platforms="host")
     assert e.value.problems
     assert out.read_bytes() == b"old" and sorted(p.name for p in tmp_path.iterdir()) == [
         "broken.c", "missing.c", "out.fmu", "ramp.c"]

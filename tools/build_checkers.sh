@@ -9,7 +9,7 @@
 # usage: tools/build_checkers.sh SOURCES [CACHE]
 #   SOURCES holds FMUComplianceChecker/, fmi-library/, Reference-FMUs/ and zlib/: git repositories
 #   (bare or with a work tree; the tags above are checked out) or plain source trees.
-#   CACHE defaults to $FLATBEAM_CHECKERS or ~/.cache/flatbeam/checkers; the tools land in CACHE/bin.
+#   CACHE defaults to $FLATBEAM_CHECKERS or ${XDG_CACHE_HOME:-~/.cache}/flatbeam/checkers; the tools land in CACHE/bin.
 #   The tests look there too (same variable, same default).
 # Needs: bash, git, cmake, make, a C and C++ compiler, and the Debian packages
 #   cmake build-essential libxml2-dev zlib1g-dev libsundials-dev
@@ -18,7 +18,7 @@
 set -euo pipefail
 
 SOURCES=$(cd "${1:?usage: $0 SOURCES [CACHE]}" && pwd)
-CACHE=${2:-${FLATBEAM_CHECKERS:-$HOME/.cache/flatbeam/checkers}}
+CACHE=${2:-${FLATBEAM_CHECKERS:-${XDG_CACHE_HOME:-$HOME/.cache}/flatbeam/checkers}}  # as common/settings.py
 FMIL_TAG=2.0.3
 REFERENCE_TAG=v0.0.39
 JOBS=${JOBS:-2}

@@ -12,7 +12,7 @@
 #   OMSimulator (first parent from HEAD) whose pinned 3rdParty commit OMSimulator-3rdParty holds is
 #   built, with that 3rdParty commit: OMSimulator's CMake names the 3rdParty targets of its own pin
 #   (a newer OMSimulator on an older 3rdParty fails to configure). OMS_REF=<commit> overrides it.
-#   CACHE defaults to $FLATBEAM_OMSIMULATOR or ~/.cache/flatbeam/omsimulator; the tool lands in
+#   CACHE defaults to $FLATBEAM_OMSIMULATOR or ${XDG_CACHE_HOME:-~/.cache}/flatbeam/omsimulator; the tool lands in
 #   CACHE/bin/OMSimulator. The tests look there too (same variable, same default).
 # Needs: bash, git, cmake >= 3.14, make, a C and C++17 compiler (Debian: cmake build-essential git).
 # Nothing is downloaded: SUNDIALS, zlib, minizip, fmi4c, xerces, pugixml and the rest are built
@@ -22,7 +22,7 @@ set -euo pipefail
 export GIT_CONFIG_COUNT=1 GIT_CONFIG_KEY_0=gc.auto GIT_CONFIG_VALUE_0=0
 
 SOURCES=$(cd "${1:?usage: $0 SOURCES [CACHE]}" && pwd)
-CACHE=${2:-${FLATBEAM_OMSIMULATOR:-$HOME/.cache/flatbeam/omsimulator}}
+CACHE=${2:-${FLATBEAM_OMSIMULATOR:-${XDG_CACHE_HOME:-$HOME/.cache}/flatbeam/omsimulator}}  # as common/settings.py
 JOBS=${JOBS:-2}
 mkdir -p "$CACHE/build"
 CACHE=$(cd "$CACHE" && pwd)

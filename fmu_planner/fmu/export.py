@@ -45,8 +45,10 @@ from pathlib import Path
 import mpmath
 import numpy as np
 
+from flatbeam.common import settings
+from flatbeam.common.about import fmu_identity
 from flatbeam.common.errors import InputError
-from flatbeam.fmukit import DefaultExperiment, ModelTable, build_fmu
+from flatbeam.fmukit import BuildCache, DefaultExperiment, ModelTable, build_fmu
 from flatbeam.fmukit.docs import Documentation
 from flatbeam.symbolic.beam import Beam
 
@@ -201,7 +203,7 @@ def planner_table(plan: MotionPlan, fmi_version: int = 2, box: ParameterBox | No
     ``refused``."""
     tr = plan.transfer
     start_rest, end_rest = _rest(tr.p0), _rest(tr.pT)
-    t = ModelTable(MODEL_IDENTIFIER,
+    t = ModelTable(MODEL_IDENTIFIER, **fmu_identity(),
                    description="Flatness-based motion plan of a moving beam with tip mass: cart "
                                "trajectory f(t) and planned tip motion" + motion_summary(ladder),
                    model_exchange=fmi_version == 2, max_output_derivative_order=OUTPUT_DERIVATIVE_ORDER,
@@ -529,7 +531,8 @@ def build_planner_fmu(plan: MotionPlan, out_path: str | os.PathLike, fmi_version
         motion.write_text(motion_header(ladder, _rest(plan.transfer.pT), scripted))
         return build_fmu(planner_table(plan, fmi_version, box, ladder),
                          [*(C_DIR / f for f in MODEL_FILES), header, motion],
-                         out_path, fmi_version, platforms=platforms,
+                         out_path, fmi_version, platforms=settings.platforms() if platforms is None else platforms,
+                         cache=BuildCache(settings.build_cache_dir(), settings.source_trees_dir()),
                          documentation=planner_documentation(plan, box, ladder), icon="planner")
 
 

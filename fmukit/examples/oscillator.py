@@ -44,8 +44,9 @@ def oscillator_table(stiffness: Sequence[float] = (1.0, 4.0, 9.0)) -> ModelTable
     return t
 
 
-def build(out_path, fmi_version: int = 2, stiffness: Sequence[float] = (1.0, 4.0, 9.0)) -> Path:
-    return build_fmu(oscillator_table(stiffness), [MODEL_C], out_path, fmi_version)
+def build(out_path, fmi_version: int = 2, stiffness: Sequence[float] = (1.0, 4.0, 9.0), **options) -> Path:
+    """The oscillator FMU; ``options`` as for :func:`fmukit.build_fmu` (``platforms``, ``cache``...)."""
+    return build_fmu(oscillator_table(stiffness), [MODEL_C], out_path, fmi_version, **options)
 
 
 def free_response(t, k: float, m: float = 1.0, c: float = 0.4, x0: float = 1.0, v0: float = 0.0):

@@ -64,9 +64,11 @@ from pathlib import Path
 
 import numpy as np
 
+from flatbeam.common import settings
+from flatbeam.common.about import fmu_identity
 from flatbeam.common.checks import finite, positive
 from flatbeam.common.errors import InputError
-from flatbeam.fmukit import DefaultExperiment, ModelTable, build_fmu
+from flatbeam.fmukit import BuildCache, DefaultExperiment, ModelTable, build_fmu
 from flatbeam.fmukit.docs import Documentation
 from flatbeam.symbolic.beam import Beam
 
@@ -149,7 +151,7 @@ def plant_table(model: FiniteDifferenceBeam, fmi_version: int = 2, *, dt: float 
     kept = check_model_exchange(model_exchange, me_modes, N, fmi_version)
     check_bounds(model)
     what = "Finite-difference" if kept is None else f"Modal ({kept} of the modes of a finite-difference"
-    t = ModelTable(MODEL_IDENTIFIER,
+    t = ModelTable(MODEL_IDENTIFIER, **fmu_identity(),
                    description=f"{what} model ({N} intervals){')' if kept else ''} of a non-uniform beam with tip "
                                "mass clamped to a moving cart; input: cart position f(t) (f_dot, f_ddot: optional, "
                                "its derivatives)",
@@ -378,7 +380,9 @@ def build_plant_fmu(model: FiniteDifferenceBeam, out_path: str | os.PathLike, fm
     model_exchange, me_modes: see the module docstring)."""
     table = plant_table(model, fmi_version, dt=dt, f0=f0, model_exchange=model_exchange, me_modes=me_modes)
     kept = check_model_exchange(model_exchange, me_modes, model.n_intervals, fmi_version)
-    return build_fmu(table, [C_DIR / f for f in MODEL_FILES], out_path, fmi_version, platforms=platforms,
+    return build_fmu(table, [C_DIR / f for f in MODEL_FILES], out_path, fmi_version,
+                     platforms=settings.platforms() if platforms is None else platforms,
+                     cache=BuildCache(settings.build_cache_dir(), settings.source_trees_dir()),
                      documentation=plant_documentation(model, dt, f0, kept), icon="plant")
 
 

@@ -196,18 +196,7 @@ def transfer_toml(transfer: Transfer, T: float, s: float, N: int | str) -> str:
 
 
 def write_transfer(path: str | Path, transfer: Transfer, result: FastestResult) -> Path:
-    """Write the fastest plan's [transfer] table (TOML) to path, atomically."""
-    import os
-    import tempfile
+    """Write the fastest plan's [transfer] table (TOML) to path, atomically (its folder must exist)."""
+    from flatbeam.common.files import atomic_write
 
-    path = Path(path)
-    text = transfer_toml(transfer, result.T, result.s, result.N)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".toml")
-    with os.fdopen(fd, "w") as fh:
-        fh.write(text)
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)
-    os.replace(tmp, path)
-    return path
+    return atomic_write(path, transfer_toml(transfer, result.T, result.s, result.N), name="--write-transfer")

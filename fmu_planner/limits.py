@@ -140,7 +140,7 @@ def load_limits(path: str | Path) -> Limits | None:
 
 # -- series of the limited quantities -----------------------------------------------------------
 
-def _clamp_boundary(gf: GeneratingFunctions):
+def clamp_boundary(gf: GeneratingFunctions):
     """(EI g_k'', (EI g_k'')', EI h_k'', (EI h_k'')') at x = L, k = 0..N, mpmath at gf.working_dps."""
     cached = getattr(gf, "_flatbeam_clamp_values", None)
     if cached is not None:
@@ -178,7 +178,7 @@ def _clamp_boundary(gf: GeneratingFunctions):
 
 def clamp_coefficients(gf: GeneratingFunctions) -> tuple[list, list]:
     """Series coefficients (mpmath) of the clamp moment EI w_xx(L, t) and shear (EI w_xx)_x(L, t)."""
-    Mg, Vg, Mh, Vh = _clamp_boundary(gf)
+    Mg, Vg, Mh, Vh = clamp_boundary(gf)
     with mpmath.workdps(gf.working_dps):
         M = [mpmath.fsum(Mg[k] * gf.dh_L[l - k] - Mh[k] * gf.dg_L[l - k] for k in range(l + 1))
              for l in range(gf.N + 1)]

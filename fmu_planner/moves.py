@@ -108,10 +108,10 @@ def design(beam, distance: float, limits: Limits, gf, robust_frequencies=()) -> 
     if not found:
         raise PlanError(f"distance = {distance!r}: no plan within the limits (shaped or Gevrey)")
     family, plan, report = min(found, key=lambda f: f[1].T)
-    return _finish(Design(distance, plan, family, report))
+    return finish_design(Design(distance, plan, family, report))
 
 
-def _finish(d: Design) -> Design:
+def finish_design(d: Design) -> Design:
     """The excursion and the rest signals of a design."""
     u = d.unit(np.linspace(0.0, d.T, 4001))[0]
     d.excursion = (min(0.0, float(u.min())), max(1.0, float(u.max())))
@@ -164,7 +164,7 @@ def _restore(beam, record: dict, limits: Limits, gf) -> Design:
                           step)
     else:
         plan = make_plan(beam, Transfer(T=x(record["T"]), s=x(record["s"]), N=record["N"], start=0.0, end=D), gf=gf)
-    return _finish(Design(D, plan, record["family"], check(plan, kinematic(limits))))
+    return finish_design(Design(D, plan, record["family"], check(plan, kinematic(limits))))
 
 
 def build_ladder(beam, limits: Limits, stroke: tuple[float, float], robust=None, gf=None) -> Ladder:

@@ -59,7 +59,7 @@ EXCHANGE_MAXITER = 20000  # simplex iterations of one relaxation (deterministic,
 POLYGON_SIDES = 16  # |g A(omega)| <= u by this many rows (inside the circle: at most 2 % too strict)
 FIRST_SIDES = 4  # the constraint exchange starts with every 4th side of each polygon
 NEAR_LIMIT, NEAR_LIMIT_FINER = 1e-3, 4  # after a failed check: the times within 0.1 % of a violated limit
-_BINDINGS = True  # keep one HiGHS model across the exchange (scipy's bundled bindings); False: linprog each time
+_BINDINGS = True  # keep one HiGHS model across the exchange (highspy); False: linprog each time
 
 
 class ShapedPlan(MotionPlan):
@@ -244,9 +244,9 @@ class _Result:
 class _Relaxation:
     """min cost x subject to A_ub[rows] x <= b_ub[rows], A_eq x = b_eq, bounds, for a growing set of rows.
 
-    With scipy's bundled HiGHS bindings the model is kept and each call adds only the new rows, so the
-    dual simplex restarts from the previous optimal basis (a few iterations); without them (another
-    scipy), every call is a fresh scipy.optimize.linprog. Status as linprog's: 0 optimal,
+    With the HiGHS bindings (the public ``highspy`` package) the model is kept and each call adds only
+    the new rows, so the dual simplex restarts from the previous optimal basis (a few iterations);
+    with ``_BINDINGS`` off every call is a fresh scipy.optimize.linprog. Status as linprog's: 0 optimal,
     2 infeasible, anything else a failure (e.g. ``EXCHANGE_MAXITER`` simplex iterations)."""
 
     def __init__(self, cost, A_ub, b_ub, A_eq, b_eq, bounds, counts: dict | None = None):
@@ -256,29 +256,27 @@ class _Relaxation:
         self.highs = None
         if not _BINDINGS:
             return
+        import highspy  # the public bindings: scipy's own (scipy.optimize._highspy) are private
+
         try:
-            from scipy.optimize._highspy import _core
-        except ImportError:  # pragma: no cover - another scipy: linprog for every relaxation
-            return
-        try:
-            self.core, inf = _core, _core.kHighsInf
-            h = _core._Highs()
+            self.core, inf = highspy, highspy.kHighsInf
+            h = highspy.Highs()
             h.setOptionValue("output_flag", False)
             h.setOptionValue("presolve", "off")
             h.setOptionValue("simplex_iteration_limit", EXCHANGE_MAXITER)
-            lp = _core.HighsLp()
+            lp = highspy.HighsLp()
             n = len(cost)
             lp.num_col_, lp.num_row_ = n, len(b_eq)
             lp.col_cost_ = np.asarray(cost, dtype=float)
             lp.col_lower_ = np.array([-inf if lo is None else lo for lo, _ in bounds], dtype=float)
             lp.col_upper_ = np.array([inf if hi is None else hi for _, hi in bounds], dtype=float)
             lp.row_lower_ = lp.row_upper_ = np.asarray(b_eq, dtype=float)
-            lp.a_matrix_.format_ = _core.MatrixFormat.kRowwise
+            lp.a_matrix_.format_ = highspy.MatrixFormat.kRowwise
             lp.a_matrix_.num_col_, lp.a_matrix_.num_row_ = n, len(b_eq)
             lp.a_matrix_.start_ = np.arange(len(b_eq) + 1, dtype=np.int32) * n
             lp.a_matrix_.index_ = np.tile(np.arange(n, dtype=np.int32), len(b_eq))
             lp.a_matrix_.value_ = np.ascontiguousarray(A_eq, dtype=float).ravel()
-            if h.passModel(lp) != _core.HighsStatus.kOk:
+            if h.passModel(lp) != highspy.HighsStatus.kOk:
                 return
             self.highs, self.inf = h, inf
         except (AttributeError, TypeError, RuntimeError):  # pragma: no cover - bindings of another shape

@@ -24,7 +24,7 @@ import numpy as np
 from flatbeam.common.checks import positive
 from flatbeam.fmu_planner.robust import perturbed
 from flatbeam.plant import HermiteBeam, simulate
-from flatbeam.plant.simulate import _evaluate_cart, _quintic_coefficients, initial_state
+from flatbeam.plant.simulate import evaluate_cart, initial_state, quintic_coefficients
 
 from . import shapers
 from .shapers import Shaper
@@ -123,14 +123,14 @@ def cart_on_grid(cart, t: np.ndarray):
     over its terms are blocked by numpy by array length; tests/test_comparison.py)."""
     T = getattr(cart, "duration", None)
     if not isinstance(cart, (RuckigCart, ShapedCart, PlanCart)) or T is None:
-        return _evaluate_cart(cart, t, float(t[-1]))
+        return evaluate_cart(cart, t, float(t[-1]))
     inside = int(np.searchsorted(t, T * (1 + 1e-9) + 1e-12, side="right"))
     if inside >= t.size - 1:
-        return _evaluate_cart(cart, t, float(t[-1]))
+        return evaluate_cart(cart, t, float(t[-1]))
     times = np.append(t[:inside], t[-1])
     # in chunks: a plan's evaluation holds (derivative orders x steps x times) temporaries, which at
     # full length cost more in page faults than in arithmetic; each time's value is its own
-    parts = [_evaluate_cart(cart, times[i:i + _CART_CHUNK], float(t[-1])) for i in range(0, times.size, _CART_CHUNK)]
+    parts = [evaluate_cart(cart, times[i:i + _CART_CHUNK], float(t[-1])) for i in range(0, times.size, _CART_CHUNK)]
     f, f_t, f_tt = (np.concatenate([p[k] for p in parts]) for k in range(3))
     return tuple(np.concatenate([v[:inside], np.full(t.size - inside, v[-1])]) for v in (f, f_t, f_tt))
 
@@ -175,7 +175,7 @@ def tip_series(model, f: np.ndarray, f_t: np.ndarray, f_tt: np.ndarray, step: fl
     M = model.M
     z = omega * (phi.T @ (M @ (q0 - model.r * f[0]))) + 1j * (phi.T @ (M @ (q0_t - model.r * f_t[0])))
     forcing = step_responses(omega, step) * (phi.T @ model.relative_load)[:, None]  # (modes, 4)
-    coef = _quintic_coefficients(f[:-1], f_t[:-1], f_tt[:-1], f[1:], f_t[1:], f_tt[1:], step)
+    coef = quintic_coefficients(f[:-1], f_t[:-1], f_tt[:-1], f[1:], f_t[1:], f_tt[1:], step)
     cubic = np.array([2 * coef[2], 6 * coef[3], 12 * coef[4], 20 * coef[5]]) / step**2
     out = model.outputs["tip"]
     modal = out.c @ phi / omega

@@ -24,11 +24,11 @@ def plan_of(args, beam, transfer):
     """(plan, limits, robust) of the export: the --fastest plan, or the config's transfer."""
     from flatbeam.fmu_planner.planner import make_plan
 
-    limits, robust = plan_limits._config_tables(args)
+    limits, robust = plan_limits.config_tables(args)
     if robust is not None and not args.fastest:
         raise PlanError("[robust]: a robust plan is searched by --fastest; add --fastest")
     if args.fastest:
-        return plan_limits._fastest(args, beam, transfer, args.family, limits, robust), limits, robust
+        return plan_limits.fastest_plan(args, beam, transfer, args.family, limits, robust), limits, robust
     return make_plan(beam, transfer), limits, robust
 
 
@@ -50,7 +50,7 @@ def _violated(plan, limits) -> bool:
 def system_plan(args, beam, transfer):
     """(plan, status) of ``export system``: the Gevrey plan of the transfer or of --fastest; status 3 if it
     violates one of the config's limits ([robust] is refused: its plans are shaped)."""
-    limits, robust = plan_limits._config_tables(args)
+    limits, robust = plan_limits.config_tables(args)
     if robust is not None:
         raise PlanError("[robust]: export system carries Gevrey-step plans; export the planner with "
                         "`export planner-fmu --fastest`")

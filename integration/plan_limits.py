@@ -37,7 +37,8 @@ def add_plan_options(p: argparse.ArgumentParser, families=FAMILIES) -> None:
         p.set_defaults(family=families[0])
 
 
-def _config_tables(args):
+def config_tables(args):
+    """The [limits] and [robust] tables of ``--config`` (None, None without one)."""
     from flatbeam.fmu_planner.limits import load_limits
     from flatbeam.fmu_planner.robust import load_robust
 
@@ -46,7 +47,9 @@ def _config_tables(args):
     return load_limits(args.config), load_robust(args.config)
 
 
-def _fastest(args, beam, transfer, family, limits, robust):
+def fastest_plan(args, beam, transfer, family, limits, robust):
+    """The fastest plan of ``family`` ("gevrey", "shaped", "robust") within ``limits``, as ``plan --fastest``
+    makes it (``--write-transfer`` written)."""
     from flatbeam.common.errors import PlanError
     from flatbeam.fmu_planner.fastest import fastest, write_transfer
 
@@ -72,7 +75,7 @@ def _shorter(args, beam, transfer, limits):
     from flatbeam.common.errors import PlanError
     from flatbeam.fmu_planner.shaped import is_rest_to_rest
 
-    plans = [_fastest(args, beam, transfer, "gevrey", limits, None)]
+    plans = [fastest_plan(args, beam, transfer, "gevrey", limits, None)]
     if is_rest_to_rest(transfer) and not args.write_transfer:
         try:
             plans.append(_shaped(args, beam, transfer, limits, None))
@@ -121,14 +124,14 @@ def _residual_line(claim) -> str:
 
 def prepare(args, beam, transfer):
     """(transfer, plan or None): with --fastest the plan is searched here."""
-    limits, robust = _config_tables(args)
+    limits, robust = config_tables(args)
     if not getattr(args, "fastest", False):
         if getattr(args, "write_transfer", None):
             from flatbeam.common.errors import PlanError
 
             raise PlanError("--write-transfer needs --fastest")
         return transfer, None
-    plan = _fastest(args, beam, transfer, args.family, limits, robust)
+    plan = fastest_plan(args, beam, transfer, args.family, limits, robust)
     return plan.transfer, plan
 
 
@@ -136,7 +139,7 @@ def report(args, plan) -> int:
     """Peaks of f..f''' always; the feasibility table when the config has [limits]. 3 if violated."""
     from flatbeam.fmu_planner.limits import check, format_peaks, format_table, signal_peaks
 
-    limits, _ = _config_tables(args)
+    limits, _ = config_tables(args)
     print("continuous peaks over [0, T]:")
     print(format_peaks(signal_peaks(plan)))
     if not limits:
@@ -196,7 +199,7 @@ def cmd_robustness(args) -> int:
         print(f"  {'':<8}" + "".join(f"{q:>10.3f}" for q in factors))
         for i, f in enumerate(factors):
             print(f"  {f:<8.3f}" + "".join(f"{v:>10.1e}" for v in grid[i]))
-    _, robust = _config_tables(args)
+    _, robust = config_tables(args)
     if robust is not None and robust.tolerance is not None:
         _box_check(plan, robust, args.n)
     if args.plot:

@@ -53,7 +53,7 @@ def _finite_array(name: str, value, shape=None) -> np.ndarray:
     return array
 
 
-def _quintic_coefficients(f0, d0, a0, f1, d1, a1, dt):
+def quintic_coefficients(f0, d0, a0, f1, d1, a1, dt):
     """Coefficients c_0..c_5 in s = (t - t_0)/dt of the quintic with the given end values of f, f', f''."""
     c0, c1, c2 = f0, d0 * dt, a0 * dt**2 / 2
     rest = np.array([f1 - c0 - c1 - c2, d1 * dt - c1 - 2 * c2, a1 * dt**2 - 2 * c2])
@@ -79,7 +79,7 @@ class CartSamples:
         values = [_finite_array(name, v, shape) for name, v in (("cart f", f), ("cart f_t", f_t), ("cart f_tt", f_tt))]
         self.f, self.f_t, self.f_tt = values
         self._dt = np.diff(self.t)
-        self._coef = _quintic_coefficients(self.f[:-1], self.f_t[:-1], self.f_tt[:-1],
+        self._coef = quintic_coefficients(self.f[:-1], self.f_t[:-1], self.f_tt[:-1],
                                            self.f[1:], self.f_t[1:], self.f_tt[1:], self._dt)
 
     @property
@@ -124,7 +124,9 @@ class SimulationResult:
     step: float
 
 
-def _evaluate_cart(cart, t: np.ndarray, t_end: float):
+def evaluate_cart(cart, t: np.ndarray, t_end: float):
+    """(f, f', f'') of ``cart`` (CartSamples, checked to cover [0, t_end], or a callable t -> (f, f_t, f_tt))
+    at the times ``t``, each a finite array of t's shape; anything else is an InputError."""
     if isinstance(cart, CartSamples):
         tol = 1e-9 * max(t_end, cart.t[-1] - cart.t[0])
         if cart.t[0] > tol:
@@ -280,7 +282,7 @@ def simulate(model: BeamModel, cart: CartSamples | Callable, t_end: float, dt: f
     n_steps = max(1, math.ceil(t_end / dt - 1e-9))
     step = t_end / n_steps
     t = np.linspace(0.0, t_end, n_steps + 1)
-    f, f_t, f_tt = _evaluate_cart(cart, t, t_end)
+    f, f_t, f_tt = evaluate_cart(cart, t, t_end)
     q0, q0_t = initial_state(model, w0, w0_t, f[0], f_t[0])
     kept, damping = truncation(model, modes), modal_damping(damping)
 
@@ -296,7 +298,7 @@ def simulate(model: BeamModel, cart: CartSamples | Callable, t_end: float, dt: f
     static_energy = 0.5 * np.sum((gamma_all[kept:] / omega_all[kept:]) ** 2)
 
     # f'' on each step as a cubic in s: the second derivative of the quintic Hermite interpolant
-    coef = _quintic_coefficients(f[:-1], f_t[:-1], f_tt[:-1], f[1:], f_t[1:], f_tt[1:], step)
+    coef = quintic_coefficients(f[:-1], f_t[:-1], f_tt[:-1], f[1:], f_t[1:], f_tt[1:], step)
     cubic = np.array([2 * coef[2], 6 * coef[3], 12 * coef[4], 20 * coef[5]]) / step**2
 
     # outputs as rows on (Re z, f, f''); eta = Re z / omega

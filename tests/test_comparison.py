@@ -100,14 +100,14 @@ def test_carts_on_the_grid_evaluated_up_to_their_duration_are_the_same_numbers()
     value: the same numbers as evaluating every grid time at once (plant.simulate's way), bit for bit
     but for a few samples of a plan's f that differ by one rounding (<= 2.2e-16 of max |f|)."""
     from flatbeam.integration.comparison import cart_on_grid
-    from flatbeam.plant.simulate import _evaluate_cart
+    from flatbeam.plant.simulate import evaluate_cart
 
     beam, transfer = problem(2)
     for label, cart in _carts(beam, transfer).items():
         for dt in (2e-4, 1e-3):
             n = math.ceil((cart.duration + 2.0) / dt - 1e-9)
             t = np.linspace(0.0, cart.duration + 2.0, n + 1)
-            fast, dense = cart_on_grid(cart, t), _evaluate_cart(cart, t, float(t[-1]))
+            fast, dense = cart_on_grid(cart, t), evaluate_cart(cart, t, float(t[-1]))
             for a, b in zip(fast, dense):
                 assert np.max(np.abs(a - b)) <= 2.3e-16 * np.max(np.abs(b)), (label, dt)
                 assert np.count_nonzero(a != b) <= 10, (label, dt)

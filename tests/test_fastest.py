@@ -130,14 +130,9 @@ def test_constraint_exchange_gives_the_full_grid_optimum(shaped, monkeypatch):
     z_exchange, (shifts, weights) = des._lp(res.T)
     z_full, (shifts_full, _) = des._lp(res.T, exchange=False)
     assert abs(z_exchange - z_full) <= 1e-5 * z_full and np.array_equal(shifts, shifts_full)
-    # with scipy's bundled HiGHS bindings the relaxations kept one model (none fell back to linprog),
+    # with the HiGHS bindings (highspy) the relaxations kept one model (none fell back to linprog),
     # and no programme of the search needed the full-grid fallback
-    try:
-        from scipy.optimize._highspy import _core  # noqa: F401
-    except ImportError:
-        pass
-    else:
-        assert des.relaxations.get("kept", 0) > 0 and des.relaxations.get("linprog", 0) == 0, des.relaxations
+    assert des.relaxations.get("kept", 0) > 0 and des.relaxations.get("linprog", 0) == 0, des.relaxations
     assert des.fallbacks == 0
     # without them every relaxation is a fresh linprog: the same optimum
     import flatbeam.fmu_planner.shaped as shaped_module

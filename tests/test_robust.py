@@ -64,12 +64,8 @@ def test_robust_plan_residual_at_the_range_ends_vanishes_and_inside_matches_the_
     coarse = ShapedDesigner(beam, 0.4, 0.0, limits, s=1.9, w=0.45, gf=gf, robust_frequencies=freqs, grid=800)
     z_full = coarse._lp(T, exchange=False)[0]
     assert abs(coarse._lp(T)[0] - z_full) <= 1e-5 * z_full and coarse.fallbacks == designer.fallbacks == 0
-    try:
-        from scipy.optimize._highspy import _core  # noqa: F401
-    except ImportError:
-        pass
-    else:  # scipy's bundled HiGHS bindings kept one model per programme: no relaxation fell back to linprog
-        assert designer.relaxations.get("kept", 0) > 0 and "linprog" not in designer.relaxations
+    # the HiGHS bindings (highspy) kept one model per programme: no relaxation fell back to linprog
+    assert designer.relaxations.get("kept", 0) > 0 and "linprog" not in designer.relaxations
     assert np.abs(robust.spectrum_factor(freqs)).max() < 1e-9
     nominal = HermiteBeam(beam, 50)
     assert plan_residual(robust, nominal) < 1e-8

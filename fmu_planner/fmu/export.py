@@ -539,7 +539,7 @@ def build_planner_fmu(plan: MotionPlan, out_path: str | os.PathLike, fmi_version
 def _with_scripted(plan, ladder):
     """A plan the Gevrey machinery cannot make (a shaped or robust plan) joins the ladder as the rung of the
     scripted move; returns (ladder, its index or -1)."""
-    from ..moves import Design, Ladder, _finish
+    from ..moves import Design, Ladder, finish_design
     from ..shaped import ShapedPlan
 
     if not isinstance(plan, ShapedPlan):
@@ -548,7 +548,7 @@ def _with_scripted(plan, ladder):
         raise PlanError("a shaped plan needs the motion block: give the limits it was made for")
     D = plan.p_end - plan.p_start
     step = ShapedPlan(plan.beam, plan.s, plan.w, plan.shifts, plan.weights, 0.0, abs(D), plan.step_plan)
-    des = _finish(Design(abs(D), step, "shaped", check(step, kinematic(ladder.limits))))
+    des = finish_design(Design(abs(D), step, "shaped", check(step, kinematic(ladder.limits))))
     designs = [*ladder.designs, des]
     return Ladder(designs, ladder.stroke, ladder.limits, ladder.robust), len(designs) - 1
 

@@ -52,7 +52,7 @@ class SharedSeries:
     client from the real GeneratingFunctions, whose closed forms do not pickle)."""
 
     def __init__(self, gf):
-        from flatbeam.fmu_planner.limits import _clamp_boundary
+        from flatbeam.fmu_planner.limits import clamp_boundary
 
         self.N = gf.N
         self.digits = gf.digits
@@ -63,7 +63,7 @@ class SharedSeries:
         self.closed = None
         self.clamp_error = None
         try:
-            self._flatbeam_clamp_values = _clamp_boundary(gf)  # the cache fmu_planner.limits looks for first
+            self._flatbeam_clamp_values = clamp_boundary(gf)  # the cache fmu_planner.limits looks for first
         except Exception as exc:  # noqa: BLE001 - the clamp peaks of this beam become NaN, the rows stay
             self.clamp_error = f"{type(exc).__name__}: {exc}"
         co = gf.coefficients()

@@ -8,7 +8,7 @@ Run: .venv/bin/python benchmarks/bench_reproduce.py [--repeat 3] [--cold-repeat 
   shaped plan optimised.
 - baseline, measured beside it in the same run (runs alternate, so a load on the machine hits both):
   FLATBEAM_REPRODUCE_BACKGROUND=0, the serial path (figures and the comparison in the main process, after
-  the cases), with FLATBEAM_FIGURE_LAYOUT=constrained (matplotlib's constrained layout), and for cold also
+  the cases), with matplotlib's constrained layout (benchmarks/_constrained_layout.py), and for cold also
   FLATBEAM_SOURCE_TREES=off (each build compiles from a fresh temporary folder, which zig's cache, keyed by
   path and inode, misses): the path of this morning.
 
@@ -40,10 +40,12 @@ sys.path.insert(0, str(ROOT))
 STEP = re.compile(r"^\s+(?P<label>.+?) \.\.\. (?P<wall>[0-9.]+) s \(CPU (?P<cpu>[0-9.]+) s\)$")
 
 
-def reproduce_once(out: Path, env: dict, compare: bool) -> dict:
-    """One `flatbeam reproduce` in a fresh interpreter: wall, CPU (with children), its printed stages."""
+def reproduce_once(out: Path, env: dict, compare: bool, constrained: bool = False) -> dict:
+    """One `flatbeam reproduce` in a fresh interpreter: wall, CPU (with children), its printed stages.
+    ``constrained``: the figures with the baseline layout (benchmarks/_constrained_layout.py)."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
-    cmd = [sys.executable, "-m", "flatbeam", "reproduce", "--out", str(out)]
+    launcher = [str(Path(__file__).with_name("_constrained_layout.py"))] if constrained else ["-m", "flatbeam"]
+    cmd = [sys.executable, *launcher, "reproduce", "--out", str(out)]
     if not compare:
         cmd.append("--no-compare")
     t0 = time.perf_counter()
@@ -61,26 +63,27 @@ def reproduce_once(out: Path, env: dict, compare: bool) -> dict:
     return {"wall": wall, "cpu": cpu, "stages": stages, "summary": summary, "stdout": proc.stdout}
 
 
-def variants(cold: bool) -> list[tuple[str, dict]]:
-    """(name, extra environment) of the measured path and its baseline."""
-    fast = {"FLATBEAM_REPRODUCE_BACKGROUND": "1", "FLATBEAM_FIGURE_LAYOUT": "explicit"}
-    base = {"FLATBEAM_REPRODUCE_BACKGROUND": "0", "FLATBEAM_FIGURE_LAYOUT": "constrained"}
+def variants(cold: bool) -> list[tuple[str, dict, bool]]:
+    """(name, extra environment, constrained layout) of the measured path and its baseline."""
+    fast = {"FLATBEAM_REPRODUCE_BACKGROUND": "1"}
+    base = {"FLATBEAM_REPRODUCE_BACKGROUND": "0"}
     if cold:
         base["FLATBEAM_SOURCE_TREES"] = "off"
-        return [("now: 3 processes, source trees", fast), ("baseline: serial, constr., temp. sources", base)]
-    return [("now: 3 processes, explicit layout", fast), ("baseline: serial, constrained layout", base)]
+        return [("now: 3 processes, source trees", fast, False),
+                ("baseline: serial, constr., temp. sources", base, True)]
+    return [("now: 3 processes, explicit layout", fast, False), ("baseline: serial, constrained layout", base, True)]
 
 
 def measure(cold: bool, repeat: int, compare: bool, work: Path) -> dict[str, list[dict]]:
-    runs: dict[str, list[dict]] = {name: [] for name, _ in variants(cold)}
+    runs: dict[str, list[dict]] = {name: [] for name, _, _ in variants(cold)}
     for i in range(repeat):
-        for name, extra in variants(cold):
+        for name, extra, constrained in variants(cold):
             env = {**os.environ, "OPENBLAS_NUM_THREADS": "1", **extra}
             if cold:
                 cache = Path(tempfile.mkdtemp(prefix="bench-empty-cache-", dir=work))
                 env["FLATBEAM_BUILD_CACHE"] = str(cache)
             out = work / f"{'cold' if cold else 'warm'}-{i}-{len(runs[name])}-{name[:3]}"
-            runs[name].append(reproduce_once(out, env, compare))
+            runs[name].append(reproduce_once(out, env, compare, constrained))
             shutil.rmtree(out, ignore_errors=True)
             if cold:
                 shutil.rmtree(cache, ignore_errors=True)
@@ -136,15 +139,26 @@ def figure_layouts(repeat: int) -> None:
         runs[f"problem {n}"] = R.CaseRun(plan, CosimResult(fd.t, {"plant.tip": fd.tip}), fd, fe)
     runs["problem 2"].plus, _ = run_python_plant(R.printed_sign_plan(runs["problem 2"].plan, gf), fe_model, R.AFTER)
     times: dict[str, list[float]] = {"explicit": [], "constrained": []}
+
+    def draw(out: Path):  # what reproduce's figure process and its main process draw, here in one
+        parts = R.plan_figures(out, {name: r.plan for name, r in runs.items()}, 150)
+        parts.update({**R.tip_figure(out, runs, 150), **R.sign_error_figure(out, runs)})
+        return R.assemble_figures(parts)
+
+    from _constrained_layout import constrained_figure
+
+    from flatbeam.integration import plots
+
+    explicit_figure = plots._figure
     with tempfile.TemporaryDirectory(prefix="bench-figures-") as tmp:
-        R.figures(Path(tmp), runs, 150)  # warm-up: fonts, caches
+        draw(Path(tmp))  # warm-up: fonts, caches
         for _ in range(repeat):
-            for engine in times:
-                os.environ["FLATBEAM_FIGURE_LAYOUT"] = engine
+            for engine, figure in (("explicit", explicit_figure), ("constrained", constrained_figure)):
+                plots._figure = figure
                 t0 = time.process_time()
-                R.figures(Path(tmp), runs, 150)
+                draw(Path(tmp))
                 times[engine].append(time.process_time() - t0)
-    os.environ.pop("FLATBEAM_FIGURE_LAYOUT")
+    plots._figure = explicit_figure
     best = {k: min(v) for k, v in times.items()}
     print(f"\n== Figures 2-5 and the sign error in one process (CPU s, best of {repeat}) ==")
     print(f"  explicit margins {best['explicit']:.2f}, constrained layout (baseline) {best['constrained']:.2f}: "

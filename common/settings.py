@@ -46,7 +46,6 @@ VARIABLES = (
     Variable("FLATBEAM_PROGRESS_AFTER", "2", "seconds a stage runs before its progress is shown, in [0, 1e6]"),
     Variable("FLATBEAM_DEBUG", "off", "on: an internal error shows its traceback"),
     Variable("FLATBEAM_REPRODUCE_BACKGROUND", "on", "off: reproduce runs its steps one after another"),
-    Variable("FLATBEAM_FIGURE_LAYOUT", "explicit", "constrained: matplotlib's layout engine for the figures"),
     Variable("FLATBEAM_SWEEP_MALLOC", "tuned", "default: leave glibc's allocator alone in sweeps"),
     Variable("XDG_CACHE_HOME", "~/.cache", "the base of the caches (a relative path is ignored)"),
     Variable("OPENBLAS_NUM_THREADS", "1", "BLAS threads of the command line (a value set is kept)"),
@@ -147,16 +146,6 @@ def debug() -> bool:
 def reproduce_background() -> bool:
     """``$FLATBEAM_REPRODUCE_BACKGROUND``: reproduce runs the comparison in a second process (default on)."""
     return flag("FLATBEAM_REPRODUCE_BACKGROUND", True)
-
-
-#: "explicit": margins placed from fixed sizes and the measured decorations; "constrained": matplotlib's
-#: layout engine.
-FIGURE_LAYOUTS = ("explicit", "constrained")
-
-
-def figure_layout() -> str:
-    """``$FLATBEAM_FIGURE_LAYOUT``: one of :data:`FIGURE_LAYOUTS`, default "explicit"."""
-    return choice("FLATBEAM_FIGURE_LAYOUT", FIGURE_LAYOUTS)
 
 
 def sweep_malloc() -> str:

@@ -113,11 +113,6 @@ class Limits:
         reject_unknown_keys(cart, CART_KEYS, "cart", PlanError)
         return cls(**table, cart_mass=cart.get("mass"))
 
-    @classmethod
-    def scaled_from(cls, report: Feasibility, names=("velocity", "acceleration", "jerk")) -> Limits:
-        """Limits equal to a plan's own peaks (the issue's 'limits of today's plan')."""
-        return cls(**{row.name: row.peak for row in report.rows if row.name in names})
-
     def items(self) -> list[tuple[str, float | tuple[float, float]]]:
         return [(name, getattr(self, name)) for name in LIMIT_KEYS if getattr(self, name) is not None]
 

@@ -43,10 +43,6 @@ class Peaks:
     def t_peak(self) -> float:
         return self.t_max if abs(self.max) >= abs(self.min) else self.t_min
 
-    @property
-    def signed_peak(self) -> float:
-        return self.max if abs(self.max) >= abs(self.min) else self.min
-
 
 def _scalar(fun: Signal, t: float) -> float:
     return float(np.asarray(fun(np.array([t])), dtype=float).ravel()[0])

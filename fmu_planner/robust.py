@@ -312,18 +312,3 @@ def flat_output_spectrum(plan, omega, samples: int = 20001) -> np.ndarray:
     weights = np.full(samples, t[1] - t[0])
     weights[[0, -1]] *= 0.5
     return np.exp(-1j * np.outer(omega, t)) @ (weights * dp)
-
-
-def robust_fastest(beam: Beam, start: float, end: float, limits, spec: Robust, s_values=(1.9,), w_values=(0.5,),
-                   gf=None, **kw):
-    """The shortest shaped plan within the limits that meets ``spec``: its tolerance over the box
-    (result.residual holds the claim), or its spectrum zeros (result.residual is None). A ShapedResult."""
-    from .planner import AUTO_N_MAX
-    from .shaped import shaped_fastest
-
-    gf = gf or generating_functions(beam, N=AUTO_N_MAX, digits=30)
-    if spec.tolerance is not None:
-        return shaped_fastest(beam, start, end, limits, s_values=s_values, w_values=w_values, gf=gf,
-                              residual=residual_target(beam, spec), **kw)
-    return shaped_fastest(beam, start, end, limits, s_values=s_values, w_values=w_values, gf=gf,
-                          robust_frequencies=robust_frequencies(beam, spec), **kw)

@@ -181,8 +181,8 @@ def source_tree(files: dict[str, bytes], cache: BuildCache) -> Path | None:
     """A folder holding exactly ``files`` at a path that depends only on their names and contents, or None.
 
     The compilers' own caches (zig's above all) key a compiled file by its path and its inode as well as
-    its content, so sources written afresh into a temporary folder miss them on every build (1.5 s per
-    target for the plant instead of 0.1 s, measured). Compiled from here, an FMU whose binary is not in
+    its content, so sources written afresh into a temporary folder miss them on every build (a full
+    compile per target: benchmarks/bench_reproduce.py's cold runs). Compiled from here, an FMU whose binary is not in
     the build cache (an empty or new one) still reuses what the compiler has cached. A tree is written
     once, to a temporary name renamed into place (concurrent builds of the same sources share it), never
     changed, and removed when SOURCE_TREES_KEPT newer ones exist. Any OSError: None (the build compiles from its

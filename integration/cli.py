@@ -127,7 +127,7 @@ def cmd_plan(args, progress) -> int:
     png_path = writable_path(args.plot, "--plot") if args.plot else None
     beam, transfer = _plan_inputs(args)
     _check_steps(args.dt, dt_given, transfer.T)
-    from flatbeam.integration import plan_limits  # limits, --fastest (issue 13)
+    from flatbeam.integration import plan_limits  # limits, --fastest
 
     progress("limits and --fastest")
     transfer, plan = plan_limits.prepare(args, beam, transfer)
@@ -282,7 +282,7 @@ def cmd_export_system(args, progress) -> int:
     n = mesh(args)
     _check_cross_check(args)
     beam, transfer = _plan_inputs(args)
-    from flatbeam.integration import export_planner  # issue 23: the plan's limits checked, exit 3 if violated
+    from flatbeam.integration import export_planner  # the plan's limits checked, exit 3 if violated
 
     progress("limits and --fastest")
     plan, status = export_planner.system_plan(args, beam, transfer)
@@ -391,7 +391,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--csv", metavar="FILE", help="write t,f,f_dot,f_ddot,tip to this CSV file (its folder must exist)")
     p.add_argument("--plot", metavar="FILE", help="draw f, its first three derivatives and the planned tip to this PNG")
     p.set_defaults(func=cmd_plan)
-    from flatbeam.integration import plan_limits  # issue 13: limits, --fastest, robustness
+    from flatbeam.integration import plan_limits  # limits, --fastest, robustness
 
     plan_limits.add_plan_options(p)
 
@@ -468,7 +468,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "as for export (every platform costs a first run minutes of compiling)")
     p.set_defaults(func=cmd_reproduce)
 
-    from flatbeam.integration.sweep import add_parser as add_sweep_parser  # flatbeam sweep (issue 14)
+    from flatbeam.integration.sweep import add_parser as add_sweep_parser  # flatbeam sweep
 
     add_sweep_parser(sub)
     return parser

@@ -336,12 +336,9 @@ def _place(fig, column: list) -> None:
     """The margins fig.tight_layout() gives these figures (0.15 in pad, the top axes' title, the x tick
     labels and label below, 0.2 in between the rows), with only the data-dependent part measured: the y
     tick labels and label left of the axes (one pass; tight_layout lays out every decoration, then the
-    draw does it again). FLATBEAM_FIGURE_LAYOUT=constrained (the baseline): tight_layout itself."""
-    from .plots import layout, left_decoration
+    draw does it again)."""
+    from .plots import left_decoration
 
-    if layout() != "explicit":
-        fig.tight_layout()
-        return
     renderer = fig.canvas.get_renderer()
     W, H = fig.get_size_inches()
     pad, top, bottom, gap = 0.15, 0.364, 0.585, 0.198

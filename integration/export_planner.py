@@ -1,5 +1,5 @@
 """Command-line glue of ``export planner-fmu``: the planning options of ``flatbeam plan`` (``--fastest``,
-``--family``, the config's [limits], [robust], [cart]) and the motion block's ladder (issue 23).
+``--family``, the config's [limits], [robust], [cart]) and the motion block's ladder.
 
 cli.py calls :func:`add_options` on the parser and :func:`export` as the command. A plan that violates one of
 the config's limits is refused like ``plan`` refuses it: the feasibility table, exit status 3, nothing written.

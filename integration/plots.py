@@ -21,7 +21,6 @@ from pathlib import Path
 import numpy as np
 from cycler import cycler  # a dependency of matplotlib
 
-from flatbeam.common import settings
 from flatbeam.common.files import atomic_write
 
 STYLE = {
@@ -49,13 +48,6 @@ def write_csv(path, columns: dict[str, np.ndarray]) -> None:
     atomic_write(path, write)
 
 
-def layout() -> str:
-    """$FLATBEAM_FIGURE_LAYOUT: "explicit" (margins placed here from fixed sizes and the measured legends
-    and tick labels: one pass, no layout engine) or "constrained" (matplotlib's constrained layout, the
-    look this replaced, about 1.5 times the drawing time; the baseline of benchmarks/bench_reproduce.py)."""
-    return settings.figure_layout()
-
-
 @dataclass
 class Margins:
     """Fixed space around and between the axes of a figure, in inches (to the measured decorations:
@@ -73,28 +65,27 @@ def _figure(path, title: str, nrows: int = 1, ncols: int = 1, width: float = WID
             sharex: bool | str = True, mosaic=None, margins: Margins | None = None, **subplot_kw):
     """A styled figure with a grid of axes (or a dict of axes for ``mosaic``); saved as PNG to
     ``path`` when the block ends. The block may set ``fig.explicit_layout`` to a function(fig, renderer)
-    that places the axes itself (a mosaic must); a grid is placed by :func:`_place_grid` with ``margins``."""
+    that places the axes itself (a mosaic must); a grid is placed by :func:`_place_grid` with ``margins``.
+    The margins come from fixed sizes and the measured legends and tick labels in one pass, with no layout
+    engine (matplotlib's constrained layout, which this replaced, is the baseline of
+    benchmarks/bench_reproduce.py)."""
     import matplotlib
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    engine = layout()
     with matplotlib.rc_context(STYLE):
-        fig = Figure(figsize=(width, height or 2.3 * nrows + 0.9), layout=None if engine == "explicit" else engine)
+        fig = Figure(figsize=(width, height or 2.3 * nrows + 0.9))
         FigureCanvasAgg(fig)
         if mosaic is not None:
             axes = fig.subplot_mosaic(mosaic, **subplot_kw)
         else:
             axes = fig.subplots(nrows, ncols, sharex=sharex, squeeze=False, **subplot_kw)
         yield fig, axes
-        if engine == "explicit":
-            fig.suptitle(title, y=1 - 0.1 / fig.get_size_inches()[1])  # 0.1 in below the top, any height
-            place = getattr(fig, "explicit_layout", None)
-            if place is None:
-                place = lambda f, r: _place_grid(f, r, axes, margins or Margins())  # noqa: E731
-            place(fig, fig.canvas.get_renderer())
-        else:
-            fig.suptitle(title)
+        fig.suptitle(title, y=1 - 0.1 / fig.get_size_inches()[1])  # 0.1 in below the top, any height
+        place = getattr(fig, "explicit_layout", None)
+        if place is None:
+            place = lambda f, r: _place_grid(f, r, axes, margins or Margins())  # noqa: E731
+        place(fig, fig.canvas.get_renderer())
         atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=DPI, format="png"))
 
 
@@ -185,7 +176,7 @@ def plan_curves(plan, n: int = 4001) -> PlanCurves:
     return PlanCurves(t, sig.f, sig.f_dot, sig.f_ddot, f3, sig.tip)
 
 
-# (attribute of PlanCurves, axis label, unit, [limits] key of issue 13)
+# (attribute of PlanCurves, axis label, unit, [limits] key)
 PLAN_PANELS = (("f", "f", "m", "position"), ("f_dot", "f′", "m/s", "velocity"),
                ("f_ddot", "f″", "m/s²", "acceleration"), ("f_dddot", "f‴", "m/s³", "jerk"),
                ("tip", "w(0, t)", "m", None))

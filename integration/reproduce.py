@@ -31,7 +31,7 @@ from flatbeam.symbolic.beam import Beam
 from flatbeam.symbolic.generating import GeneratingFunctions, generating_functions
 
 from .background import Background
-from .plots import TipCase, layout, plot_plan, plot_plan_detail, plot_profile, plot_sign_error, plot_tip
+from .plots import TipCase, plot_plan, plot_plan_detail, plot_profile, plot_sign_error, plot_tip
 from .report import FigureEntry, write_report
 from .scenario import cart_signal, run_python_plant
 from .system import build_system, export_ssp, run_system
@@ -123,7 +123,6 @@ def run(out: str | Path = "out", config: str | None = None, n_intervals: int = 1
     """
     if background is None:
         background = background_setting()
-    layout()  # a bad $FLATBEAM_FIGURE_LAYOUT is refused before anything is written
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     todo = cases(config)
@@ -262,13 +261,6 @@ def more_figures(out: Path, gf: GeneratingFunctions | None = None) -> list[tuple
              "Ruckig + ZVD; robust plans ([robust], flatbeam robustness) buy that back with time.")]
 
 
-def figures(out: Path, runs: dict[str, CaseRun], n_intervals: int) -> tuple[list, dict]:
-    """Draw Figures 2-5 and the sign-error figure; return the report entries and what each drew."""
-    parts = plan_figures(out, {name: r.plan for name, r in runs.items()}, n_intervals)
-    parts.update(run_figures(out, runs, n_intervals))
-    return assemble_figures(parts)
-
-
 FIGURE_ORDER = ("figure2", "figure3", "figure4", "figure5", "sign_error")
 
 
@@ -356,11 +348,6 @@ def _planned_tip(plan: MotionPlan):
         return tip
 
     return planned
-
-
-def run_figures(out: Path, runs: dict[str, CaseRun], n_intervals: int) -> dict:
-    """Figure 4 and the sign-error figure: what draws the cases' runs. Returns {key: (FigureEntry, drawn)}."""
-    return {**tip_figure(out, runs, n_intervals), **sign_error_figure(out, runs)}
 
 
 def tip_figure(out: Path, runs: dict[str, CaseRun], n_intervals: int) -> dict:

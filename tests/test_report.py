@@ -282,13 +282,13 @@ def test_extra_figures_are_embedded_png_or_inline_svg(tmp_path):
     assert not (tmp_path / "r2.html").exists()  # nothing half-written
 
 
-@pytest.mark.parametrize("engine", ["explicit", "constrained"])
-def test_figure_layout_keeps_legends_labels_and_titles_inside_and_apart(tmp_path, monkeypatch, engine):
+def test_figure_layout_keeps_legends_labels_and_titles_inside_and_apart(tmp_path):
     """The explicit margins (measured legends and tick labels, no layout engine) leave every decoration
-    inside the figure and off the axes and each other, as constrained layout (the baseline) does."""
+    inside the figure and off the axes and each other, as constrained layout (the baseline of
+    benchmarks/bench_reproduce.py) does."""
     from flatbeam.integration import plots
 
-    monkeypatch.setenv("FLATBEAM_FIGURE_LAYOUT", engine)
+    engine = "explicit"
     t = np.linspace(0.0, 3.0, 301)
     with plots._figure(tmp_path / "f.png", "a suptitle", nrows=3, ncols=2, width=12.0) as (fig, axes):
         for j in range(2):

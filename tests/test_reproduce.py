@@ -57,8 +57,7 @@ def test_a_stage_line_counts_the_cpu_of_its_child_processes(capsys):
     assert children > 0.05, line  # the child's CPU; this process only waited for it
 
 
-@pytest.mark.parametrize("variable, value", [("FLATBEAM_REPRODUCE_BACKGROUND", "maybe"),
-                                             ("FLATBEAM_FIGURE_LAYOUT", "tight")])
+@pytest.mark.parametrize("variable, value", [("FLATBEAM_REPRODUCE_BACKGROUND", "maybe")])
 def test_a_bad_setting_is_one_line_and_nothing_is_written(tmp_path, capsys, monkeypatch, variable, value):
     monkeypatch.setenv(variable, value)
     out = tmp_path / "o"

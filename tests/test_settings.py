@@ -39,7 +39,7 @@ def test_every_on_off_variable_takes_the_same_words(clean, monkeypatch, value, e
 def test_unset_or_empty_is_the_default(clean, monkeypatch):
     home = clean / "home" / ".cache" / "flatbeam"
     expected = {settings.debug: False, settings.reproduce_background: True, settings.progress_after: 2.0,
-                settings.platforms: "all", settings.figure_layout: "explicit", settings.sweep_malloc: "tuned",
+                settings.platforms: "all", settings.sweep_malloc: "tuned",
                 settings.build_cache_dir: home / "builds", settings.source_trees_dir: home / "sources",
                 settings.checkers_dir: home / "checkers", settings.omsimulator_dir: home / "omsimulator"}
     for read, default in expected.items():

@@ -72,10 +72,10 @@ def flag(name: str, default: bool) -> bool:
 
 def choice(name: str, allowed: tuple[str, ...]) -> str:
     """A variable that names one of ``allowed`` (any case); the first when unset or empty."""
-    value = (_text(name) or allowed[0]).lower()
-    if value not in allowed:
+    value = _text(name) or allowed[0]
+    if value.lower() not in allowed:
         raise InputError(f"{name} = {value!r}: must be one of {', '.join(allowed)}")
-    return value
+    return value.lower()
 
 
 def cache_root() -> Path:

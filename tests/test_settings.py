@@ -124,3 +124,22 @@ def test_a_bad_setting_on_the_command_line_is_exit_2_in_one_line(tmp_path):
     assert out.stderr.strip() == ("flatbeam coefficients: error: FLATBEAM_DEBUG = 'sometimes': must be one of "
                                   "1, true, yes, on (on) or 0, false, no, off (off)")
     assert out.stdout == "" and list(tmp_path.iterdir()) == []
+
+
+def test_the_command_line_asks_for_one_blas_thread_before_numpy_is_imported(tmp_path):
+    # OpenBLAS reads the variable when numpy loads: what counts is its value at numpy's first import
+    watch = ("import os, sys\n"
+             "seen = []\n"
+             "class Watch:\n"
+             "    def find_spec(self, name, path=None, target=None):\n"
+             "        if name == 'numpy' and not seen:\n"
+             "            seen.append(os.environ.get('OPENBLAS_NUM_THREADS'))\n"
+             "sys.meta_path.insert(0, Watch())\n"
+             "import flatbeam.integration.cli\n"
+             "print(seen)\n")
+    env = {"PATH": "/usr/bin:/bin", "HOME": str(tmp_path)}
+    out = subprocess.run([sys.executable, "-c", watch], env=env, capture_output=True, text=True, timeout=120)
+    assert out.stdout.strip() == "['1']", out.stderr
+    out = subprocess.run([sys.executable, "-c", watch], env={**env, "OPENBLAS_NUM_THREADS": "3"},
+                         capture_output=True, text=True, timeout=120)
+    assert out.stdout.strip() == "['3']", out.stderr  # the user's choice is kept

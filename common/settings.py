@@ -120,10 +120,15 @@ def omsimulator_dir() -> Path:
     return _folder("FLATBEAM_OMSIMULATOR", "omsimulator", optional=False)
 
 
-def platforms() -> str:
-    """The platforms of an exported FMU when the caller names none: ``$FLATBEAM_PLATFORMS``, else "all"
-    (fmukit.platforms.resolve_platforms checks the names)."""
-    return _text("FLATBEAM_PLATFORMS") or "all"
+def platforms(known: tuple[str, ...] = ()) -> str:
+    """The platforms of an exported FMU when the caller names none: ``$FLATBEAM_PLATFORMS`` (names
+    separated by commas, each one of ``known`` when given: fmukit.platforms.PLATFORM_NAMES), else "all"."""
+    value = _text("FLATBEAM_PLATFORMS") or "all"
+    wrong = [name.strip() for name in value.split(",") if known and name.strip() not in known]
+    if wrong:
+        raise InputError(f"FLATBEAM_PLATFORMS = {value!r}: {wrong[0]!r} is not a platform; must be names "
+                         f"separated by commas, each one of {', '.join(known)}")
+    return value
 
 
 def progress_after() -> float:

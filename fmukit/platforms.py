@@ -87,6 +87,8 @@ ALL = tuple(TARGETS)
 #: The FMI 2 folder names, accepted where platforms are chosen
 FMI2_ALIASES = {"linux64": ("x86_64-linux",), "win64": ("x86_64-windows",),
                 "darwin64": ("x86_64-darwin", "aarch64-darwin")}
+#: Every name a platform list may hold (resolve_platforms)
+PLATFORM_NAMES = ("all", "host", *ALL, *FMI2_ALIASES)
 #: The oldest glibc whose symbol versions the Linux binaries may use (RHEL 7, SLES 12, Ubuntu 14.04).
 GLIBC = (2, 17)
 

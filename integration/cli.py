@@ -188,7 +188,9 @@ def _cross_check(args, beam, transfer, progress, **fmus) -> None:
 
 def _platforms_label(args) -> str:
     """The platforms a build makes, as the FMU exports resolve their default (the environment, else all)."""
-    return args.platforms or settings.platforms()
+    from flatbeam.fmukit.platforms import PLATFORM_NAMES
+
+    return args.platforms or settings.platforms(PLATFORM_NAMES)
 
 
 def cmd_export_planner(args, progress) -> int:

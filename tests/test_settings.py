@@ -143,3 +143,16 @@ def test_the_command_line_asks_for_one_blas_thread_before_numpy_is_imported(tmp_
     out = subprocess.run([sys.executable, "-c", watch], env={**env, "OPENBLAS_NUM_THREADS": "3"},
                          capture_output=True, text=True, timeout=120)
     assert out.stdout.strip() == "['3']", out.stderr  # the user's choice is kept
+
+
+def test_platforms_are_checked_against_the_names_the_caller_knows(clean, monkeypatch):
+    from flatbeam.fmukit.platforms import PLATFORM_NAMES, resolve_platforms
+
+    monkeypatch.setenv("FLATBEAM_PLATFORMS", " host,linux64 ")
+    assert settings.platforms(PLATFORM_NAMES) == "host,linux64"
+    assert resolve_platforms(settings.platforms(PLATFORM_NAMES), 3)  # what fmukit accepts
+    monkeypatch.setenv("FLATBEAM_PLATFORMS", "host,amiga")
+    with pytest.raises(InputError, match=r"^FLATBEAM_PLATFORMS = 'host,amiga': 'amiga' is not a platform; must be"):
+        settings.platforms(PLATFORM_NAMES)
+    with pytest.raises(InputError, match="^platform 'amiga'"):  # fmukit refuses it too, without the variable
+        resolve_platforms("host,amiga", 3)

@@ -50,6 +50,7 @@ from flatbeam.common.about import fmu_identity
 from flatbeam.common.errors import InputError
 from flatbeam.fmukit import BuildCache, DefaultExperiment, ModelTable, build_fmu
 from flatbeam.fmukit.docs import Documentation
+from flatbeam.fmukit.platforms import PLATFORM_NAMES
 from flatbeam.symbolic.beam import Beam
 
 from ..flat_output import Constant, ExponentialPolynomial, PlanError
@@ -531,7 +532,8 @@ def build_planner_fmu(plan: MotionPlan, out_path: str | os.PathLike, fmi_version
         motion.write_text(motion_header(ladder, _rest(plan.transfer.pT), scripted))
         return build_fmu(planner_table(plan, fmi_version, box, ladder),
                          [*(C_DIR / f for f in MODEL_FILES), header, motion],
-                         out_path, fmi_version, platforms=settings.platforms() if platforms is None else platforms,
+                         out_path, fmi_version,
+                         platforms=settings.platforms(PLATFORM_NAMES) if platforms is None else platforms,
                          cache=BuildCache(settings.build_cache_dir(), settings.source_trees_dir()),
                          documentation=planner_documentation(plan, box, ladder), icon="planner")
 

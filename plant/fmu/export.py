@@ -70,6 +70,7 @@ from flatbeam.common.checks import finite, positive
 from flatbeam.common.errors import InputError
 from flatbeam.fmukit import BuildCache, DefaultExperiment, ModelTable, build_fmu
 from flatbeam.fmukit.docs import Documentation
+from flatbeam.fmukit.platforms import PLATFORM_NAMES
 from flatbeam.symbolic.beam import Beam
 
 from ..fd import FiniteDifferenceBeam
@@ -381,7 +382,7 @@ def build_plant_fmu(model: FiniteDifferenceBeam, out_path: str | os.PathLike, fm
     table = plant_table(model, fmi_version, dt=dt, f0=f0, model_exchange=model_exchange, me_modes=me_modes)
     kept = check_model_exchange(model_exchange, me_modes, model.n_intervals, fmi_version)
     return build_fmu(table, [C_DIR / f for f in MODEL_FILES], out_path, fmi_version,
-                     platforms=settings.platforms() if platforms is None else platforms,
+                     platforms=settings.platforms(PLATFORM_NAMES) if platforms is None else platforms,
                      cache=BuildCache(settings.build_cache_dir(), settings.source_trees_dir()),
                      documentation=plant_documentation(model, dt, f0, kept), icon="plant")
 

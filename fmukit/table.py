@@ -166,6 +166,9 @@ class ModelTable:
     variables: list[Variable] = field(default_factory=list, init=False)
     internals: list[InternalField] = field(default_factory=list, init=False)
     _field_sizes: dict[str, int | None] = field(default_factory=dict, init=False, repr=False)
+    #: lookups kept beside the variable list and checked against it on use (see __getitem__, _state_vrs)
+    _positions: dict[str, int] = field(default_factory=dict, init=False, repr=False, compare=False)
+    _states_for: tuple[int, frozenset[int]] | None = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self):
         if not _C_IDENTIFIER.match(self.model_identifier):
@@ -311,11 +314,10 @@ class ModelTable:
     def __getitem__(self, name: str) -> Variable:
         # by a name -> position index (a plant table has thousands of variables and is looked up tens of
         # thousands of times per build); rebuilt whenever it does not match the list
-        index = self.__dict__.get("_positions")
-        i = index.get(name) if index is not None else None
+        i = self._positions.get(name)
         if i is None or i >= len(self.variables) or self.variables[i].name != name:
-            index = self.__dict__["_positions"] = {v.name: k for k, v in enumerate(self.variables)}
-            i = index.get(name)
+            self._positions = {v.name: k for k, v in enumerate(self.variables)}
+            i = self._positions.get(name)
             if i is None:
                 raise KeyError(name)
         return self.variables[i]
@@ -354,11 +356,10 @@ class ModelTable:
     def _state_vrs(self) -> frozenset[int]:
         """The states' value references (declared with their derivatives, never changed afterwards: kept
         while no variable is added; depends() runs once per unknown of a table of thousands)."""
-        kept = self.__dict__.get("_states_for")
-        if kept is None or kept[0] != len(self.variables):
-            kept = self.__dict__["_states_for"] = (len(self.variables), frozenset(
+        if self._states_for is None or self._states_for[0] != len(self.variables):
+            self._states_for = (len(self.variables), frozenset(
                 d.derivative_of for d in self.variables if d.derivative_of is not None))
-        return kept[1]
+        return self._states_for[1]
 
     @staticmethod
     def _is_initial_unknown(v: Variable, state_vrs: frozenset[int]) -> bool:

@@ -113,11 +113,6 @@ class Limits:
         reject_unknown_keys(cart, CART_KEYS, "cart", PlanError)
         return cls(**table, cart_mass=cart.get("mass"))
 
-    @classmethod
-    def scaled_from(cls, report: Feasibility, names=("velocity", "acceleration", "jerk")) -> Limits:
-        """Limits equal to a plan's own peaks (the issue's 'limits of today's plan')."""
-        return cls(**{row.name: row.peak for row in report.rows if row.name in names})
-
     def items(self) -> list[tuple[str, float | tuple[float, float]]]:
         return [(name, getattr(self, name)) for name in LIMIT_KEYS if getattr(self, name) is not None]
 
@@ -140,7 +135,7 @@ def load_limits(path: str | Path) -> Limits | None:
 
 # -- series of the limited quantities -----------------------------------------------------------
 
-def _clamp_boundary(gf: GeneratingFunctions):
+def clamp_boundary(gf: GeneratingFunctions):
     """(EI g_k'', (EI g_k'')', EI h_k'', (EI h_k'')') at x = L, k = 0..N, mpmath at gf.working_dps."""
     cached = getattr(gf, "_flatbeam_clamp_values", None)
     if cached is not None:
@@ -180,7 +175,7 @@ def _clamp_boundary(gf: GeneratingFunctions):
 
 def clamp_coefficients(gf: GeneratingFunctions) -> tuple[list, list]:
     """Series coefficients (mpmath) of the clamp moment EI w_xx(L, t) and shear (EI w_xx)_x(L, t)."""
-    Mg, Vg, Mh, Vh = _clamp_boundary(gf)
+    Mg, Vg, Mh, Vh = clamp_boundary(gf)
     with mpmath.workdps(gf.working_dps):
         M = [mpmath.fsum(Mg[k] * gf.dh_L[l - k] - Mh[k] * gf.dg_L[l - k] for k in range(l + 1))
              for l in range(gf.N + 1)]

@@ -24,7 +24,7 @@ import numpy as np
 from flatbeam.common.checks import positive
 from flatbeam.fmu_planner.robust import perturbed
 from flatbeam.plant import HermiteBeam, simulate
-from flatbeam.plant.simulate import _evaluate_cart, _quintic_coefficients, initial_state
+from flatbeam.plant.simulate import evaluate_cart, initial_state, quintic_coefficients
 
 from . import shapers
 from .shapers import Shaper
@@ -123,14 +123,14 @@ def cart_on_grid(cart, t: np.ndarray):
     over its terms are blocked by numpy by array length; tests/test_comparison.py)."""
     T = getattr(cart, "duration", None)
     if not isinstance(cart, (RuckigCart, ShapedCart, PlanCart)) or T is None:
-        return _evaluate_cart(cart, t, float(t[-1]))
+        return evaluate_cart(cart, t, float(t[-1]))
     inside = int(np.searchsorted(t, T * (1 + 1e-9) + 1e-12, side="right"))
     if inside >= t.size - 1:
-        return _evaluate_cart(cart, t, float(t[-1]))
+        return evaluate_cart(cart, t, float(t[-1]))
     times = np.append(t[:inside], t[-1])
     # in chunks: a plan's evaluation holds (derivative orders x steps x times) temporaries, which at
     # full length cost more in page faults than in arithmetic; each time's value is its own
-    parts = [_evaluate_cart(cart, times[i:i + _CART_CHUNK], float(t[-1])) for i in range(0, times.size, _CART_CHUNK)]
+    parts = [evaluate_cart(cart, times[i:i + _CART_CHUNK], float(t[-1])) for i in range(0, times.size, _CART_CHUNK)]
     f, f_t, f_tt = (np.concatenate([p[k] for p in parts]) for k in range(3))
     return tuple(np.concatenate([v[:inside], np.full(t.size - inside, v[-1])]) for v in (f, f_t, f_tt))
 
@@ -175,7 +175,7 @@ def tip_series(model, f: np.ndarray, f_t: np.ndarray, f_tt: np.ndarray, step: fl
     M = model.M
     z = omega * (phi.T @ (M @ (q0 - model.r * f[0]))) + 1j * (phi.T @ (M @ (q0_t - model.r * f_t[0])))
     forcing = step_responses(omega, step) * (phi.T @ model.relative_load)[:, None]  # (modes, 4)
-    coef = _quintic_coefficients(f[:-1], f_t[:-1], f_tt[:-1], f[1:], f_t[1:], f_tt[1:], step)
+    coef = quintic_coefficients(f[:-1], f_t[:-1], f_tt[:-1], f[1:], f_t[1:], f_tt[1:], step)
     cubic = np.array([2 * coef[2], 6 * coef[3], 12 * coef[4], 20 * coef[5]]) / step**2
     out = model.outputs["tip"]
     modal = out.c @ phi / omega
@@ -336,12 +336,9 @@ def _place(fig, column: list) -> None:
     """The margins fig.tight_layout() gives these figures (0.15 in pad, the top axes' title, the x tick
     labels and label below, 0.2 in between the rows), with only the data-dependent part measured: the y
     tick labels and label left of the axes (one pass; tight_layout lays out every decoration, then the
-    draw does it again). FLATBEAM_FIGURE_LAYOUT=constrained (the baseline): tight_layout itself."""
-    from .plots import layout, left_decoration
+    draw does it again)."""
+    from .plots import left_decoration
 
-    if layout() != "explicit":
-        fig.tight_layout()
-        return
     renderer = fig.canvas.get_renderer()
     W, H = fig.get_size_inches()
     pad, top, bottom, gap = 0.15, 0.364, 0.585, 0.198

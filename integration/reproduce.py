@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import copy
 import json
-import os
 import sys
 import time
 from contextlib import contextmanager
@@ -23,7 +22,7 @@ from pathlib import Path
 import mpmath
 import numpy as np
 
-from flatbeam.common.errors import InputError
+from flatbeam.common import settings
 from flatbeam.common.files import atomic_write
 from flatbeam.fmu_planner.planner import MotionPlan, Transfer, load_config, make_plan, problem
 from flatbeam.plant import FiniteDifferenceBeam, HermiteBeam, simulate
@@ -32,7 +31,7 @@ from flatbeam.symbolic.beam import Beam
 from flatbeam.symbolic.generating import GeneratingFunctions, generating_functions
 
 from .background import Background
-from .plots import TipCase, layout, plot_plan, plot_plan_detail, plot_profile, plot_sign_error, plot_tip
+from .plots import TipCase, plot_plan, plot_plan_detail, plot_profile, plot_sign_error, plot_tip
 from .report import FigureEntry, write_report
 from .scenario import cart_signal, run_python_plant
 from .system import build_system, export_ssp, run_system
@@ -124,7 +123,6 @@ def run(out: str | Path = "out", config: str | None = None, n_intervals: int = 1
     """
     if background is None:
         background = background_setting()
-    layout()  # a bad $FLATBEAM_FIGURE_LAYOUT is refused before anything is written
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     todo = cases(config)
@@ -241,16 +239,9 @@ def _comparison_job(receive, out: Path, gf: GeneratingFunctions) -> list:
     return more_figures(out, gf)
 
 
-BACKGROUND_VALUES = {"1": True, "on": True, "yes": True, "0": False, "off": False, "no": False}
-
-
 def background_setting() -> bool:
     """$FLATBEAM_REPRODUCE_BACKGROUND: on (the default) or off (the serial path)."""
-    value = os.environ.get("FLATBEAM_REPRODUCE_BACKGROUND", "1").strip().lower() or "1"
-    if value not in BACKGROUND_VALUES:
-        raise InputError(f"FLATBEAM_REPRODUCE_BACKGROUND = {value!r}: must be one of "
-                         f"{', '.join(BACKGROUND_VALUES)}")
-    return BACKGROUND_VALUES[value]
+    return settings.reproduce_background()
 
 
 def more_figures(out: Path, gf: GeneratingFunctions | None = None) -> list[tuple[Path, str, str]]:
@@ -275,13 +266,6 @@ def more_figures(out: Path, gf: GeneratingFunctions | None = None) -> list[tuple
              "Residual after the move against the plant's tip mass, every plan made for the nominal beam: the "
              "flat plan is exact at the nominal mass, but a few percent off it leaves more vibration than "
              "Ruckig + ZVD; robust plans ([robust], flatbeam robustness) buy that back with time.")]
-
-
-def figures(out: Path, runs: dict[str, CaseRun], n_intervals: int) -> tuple[list, dict]:
-    """Draw Figures 2-5 and the sign-error figure; return the report entries and what each drew."""
-    parts = plan_figures(out, {name: r.plan for name, r in runs.items()}, n_intervals)
-    parts.update(run_figures(out, runs, n_intervals))
-    return assemble_figures(parts)
 
 
 FIGURE_ORDER = ("figure2", "figure3", "figure4", "figure5", "sign_error")
@@ -371,11 +355,6 @@ def _planned_tip(plan: MotionPlan):
         return tip
 
     return planned
-
-
-def run_figures(out: Path, runs: dict[str, CaseRun], n_intervals: int) -> dict:
-    """Figure 4 and the sign-error figure: what draws the cases' runs. Returns {key: (FigureEntry, drawn)}."""
-    return {**tip_figure(out, runs, n_intervals), **sign_error_figure(out, runs)}
 
 
 def tip_figure(out: Path, runs: dict[str, CaseRun], n_intervals: int) -> dict:

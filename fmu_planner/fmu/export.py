@@ -45,9 +45,12 @@ from pathlib import Path
 import mpmath
 import numpy as np
 
+from flatbeam.common import settings
+from flatbeam.common.about import fmu_identity
 from flatbeam.common.errors import InputError
-from flatbeam.fmukit import DefaultExperiment, ModelTable, build_fmu
+from flatbeam.fmukit import BuildCache, DefaultExperiment, ModelTable, build_fmu
 from flatbeam.fmukit.docs import Documentation
+from flatbeam.fmukit.platforms import PLATFORM_NAMES
 from flatbeam.symbolic.beam import Beam
 
 from ..flat_output import Constant, ExponentialPolynomial, PlanError
@@ -201,7 +204,7 @@ def planner_table(plan: MotionPlan, fmi_version: int = 2, box: ParameterBox | No
     ``refused``."""
     tr = plan.transfer
     start_rest, end_rest = _rest(tr.p0), _rest(tr.pT)
-    t = ModelTable(MODEL_IDENTIFIER,
+    t = ModelTable(MODEL_IDENTIFIER, **fmu_identity(),
                    description="Flatness-based motion plan of a moving beam with tip mass: cart "
                                "trajectory f(t) and planned tip motion" + motion_summary(ladder),
                    model_exchange=fmi_version == 2, max_output_derivative_order=OUTPUT_DERIVATIVE_ORDER,
@@ -529,14 +532,16 @@ def build_planner_fmu(plan: MotionPlan, out_path: str | os.PathLike, fmi_version
         motion.write_text(motion_header(ladder, _rest(plan.transfer.pT), scripted))
         return build_fmu(planner_table(plan, fmi_version, box, ladder),
                          [*(C_DIR / f for f in MODEL_FILES), header, motion],
-                         out_path, fmi_version, platforms=platforms,
+                         out_path, fmi_version,
+                         platforms=settings.platforms(PLATFORM_NAMES) if platforms is None else platforms,
+                         cache=BuildCache(settings.build_cache_dir(), settings.source_trees_dir()),
                          documentation=planner_documentation(plan, box, ladder), icon="planner")
 
 
 def _with_scripted(plan, ladder):
     """A plan the Gevrey machinery cannot make (a shaped or robust plan) joins the ladder as the rung of the
     scripted move; returns (ladder, its index or -1)."""
-    from ..moves import Design, Ladder, _finish
+    from ..moves import Design, Ladder, finish_design
     from ..shaped import ShapedPlan
 
     if not isinstance(plan, ShapedPlan):
@@ -545,7 +550,7 @@ def _with_scripted(plan, ladder):
         raise PlanError("a shaped plan needs the motion block: give the limits it was made for")
     D = plan.p_end - plan.p_start
     step = ShapedPlan(plan.beam, plan.s, plan.w, plan.shifts, plan.weights, 0.0, abs(D), plan.step_plan)
-    des = _finish(Design(abs(D), step, "shaped", check(step, kinematic(ladder.limits))))
+    des = finish_design(Design(abs(D), step, "shaped", check(step, kinematic(ladder.limits))))
     designs = [*ladder.designs, des]
     return Ladder(designs, ladder.stroke, ladder.limits, ladder.robust), len(designs) - 1
 

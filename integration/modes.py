@@ -82,9 +82,9 @@ def table(modes: Modes) -> str:
 
 def plot_modes(path, modes: Modes, beam: Beam) -> None:
     """The mode shapes along x (tip at x = 0), segment boundaries dashed, attachments marked."""
-    from .plots import _figure
+    from .plots import figure
 
-    with _figure(path, "Mode shapes of the beam clamped to a fixed cart") as (_, axes):
+    with figure(path, "Mode shapes of the beam clamped to a fixed cart") as (_, axes):
         ax = axes[0][0]
         for k, w in enumerate(modes.shapes, start=1):
             ax.plot(modes.x, w, label=f"mode {k}: {modes.plant[k - 1] / (2 * math.pi):.4g} Hz")

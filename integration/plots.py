@@ -61,8 +61,8 @@ class Margins:
 
 
 @contextmanager
-def _figure(path, title: str, nrows: int = 1, ncols: int = 1, width: float = WIDTH, height: float | None = None,
-            sharex: bool | str = True, mosaic=None, margins: Margins | None = None, **subplot_kw):
+def figure(path, title: str, nrows: int = 1, ncols: int = 1, width: float = WIDTH, height: float | None = None,
+           sharex: bool | str = True, mosaic=None, margins: Margins | None = None, **subplot_kw):
     """A styled figure with a grid of axes (or a dict of axes for ``mosaic``); saved as PNG to
     ``path`` when the block ends. The block may set ``fig.explicit_layout`` to a function(fig, renderer)
     that places the axes itself (a mosaic must); a grid is placed by :func:`_place_grid` with ``margins``.
@@ -138,7 +138,7 @@ def _mark_T(ax, T: float, label: bool = False) -> None:
 
 def plot_plan(path, labelled_signals, title: str = "Figure 2: cart input f(t) and planned tip w(0, t)") -> None:
     """The inputs f and the planned tip positions w(0, t); labelled_signals are (label, Signals)."""
-    with _figure(path, title, nrows=2) as (fig, axes):
+    with figure(path, title, nrows=2) as (fig, axes):
         ax_f, ax_tip = axes[:, 0]
         for label, sig in labelled_signals:
             line, = ax_f.plot(sig.t, sig.f, label=f"{label}: f(t)")
@@ -211,7 +211,7 @@ def plot_plan_detail(path, labelled_plans, limits=None, title: str | None = None
              for label, c in curves}
     drawn_limits, beyond_limits = {}, []
     title = title or "Planned cart motion f(t), its derivatives and the planned tip"
-    with _figure(path, title, nrows=len(PLAN_PANELS), height=1.75 * len(PLAN_PANELS) + 0.9,
+    with figure(path, title, nrows=len(PLAN_PANELS), height=1.75 * len(PLAN_PANELS) + 0.9,
                  margins=Margins(top=0.42, hgap=0.16)) as (fig, axes):
         for ax, (attr, name, unit, key) in zip(axes[:, 0], PLAN_PANELS):
             for label, c in curves:
@@ -253,7 +253,7 @@ def plot_profile(path, x, t, w, f, T: float, title: str = "Figure 3: the beam's 
     peak = float(np.max(np.abs(rel))) or 1.0
     scale, unit = (1.0, "m") if peak >= 0.1 else (1e-3, "mm") if peak >= 1e-4 else (1e-6, "µm")
     vmax = peak / scale
-    with _figure(path, title, height=8.2, mosaic=[["d", "w"], ["s", "s"]], height_ratios=[1.5, 1],
+    with figure(path, title, height=8.2, mosaic=[["d", "w"], ["s", "s"]], height_ratios=[1.5, 1],
                  width_ratios=[1.2, 1]) as (fig, axes):
         ax_d, ax_w, ax_s = axes["d"], axes["w"], axes["s"]
         mesh = ax_d.pcolormesh(x, t, rel / scale, shading="auto", cmap="RdBu_r", vmin=-vmax, vmax=vmax)
@@ -378,7 +378,7 @@ def plot_tip(path, cases: list[TipCase], title: str = "Figure 4: tip position, p
     |tip - planned| of every plant on a log scale with its residual after T. One column per case.
     Returns {case: {plant label: residual}} as drawn."""
     drawn = {}
-    with _figure(path, title, nrows=2, ncols=len(cases), width=WIDTH if len(cases) == 1 else 12.0,
+    with figure(path, title, nrows=2, ncols=len(cases), width=WIDTH if len(cases) == 1 else 12.0,
                  height=6.6, sharex="col") as (fig, axes):
         for j, case in enumerate(cases):
             ax_tip, ax_err = axes[0, j], axes[1, j]
@@ -406,7 +406,7 @@ def plot_sign_error(path, name: str, T: float, curves, title: str | None = None)
     curves: (label, t, f, tip, planned tip) per plan. Top: f(t) of both; bottom: the tracking
     error on a log scale with the residual after T. Returns {label: residual} as drawn."""
     title = title or f"The paper's sign error in c_l ({name}): printed '+' against the corrected '−'"
-    with _figure(path, title, nrows=2, height=5.8) as (fig, axes):
+    with figure(path, title, nrows=2, height=5.8) as (fig, axes):
         ax_f, ax_err = axes[:, 0]
         styles = ({"color": "#1f77b4"}, {"color": "#d62728"})
         for (label, t, f, _, _), style in zip(curves, styles):
@@ -431,7 +431,7 @@ def plot_beam(path, beam, title: str = "The beam: profiles along x, segments and
     segment boundaries dotted, the tip mass at x = 0 and every attachment marked with its m and J.
     Returns {"segments": how many, "attachments": how many, "rho": (min, max), "EI": (min, max)}."""
     extremes = {}
-    with _figure(path, title, nrows=2) as (fig, axes):
+    with figure(path, title, nrows=2) as (fig, axes):
         ax_rho, ax_EI = axes[:, 0]
         for ax, name, label in ((ax_rho, "rho", "ρ(x) [kg/m]"), (ax_EI, "EI", "EI(x) [N m²]")):
             values = []

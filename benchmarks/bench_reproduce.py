@@ -149,16 +149,16 @@ def figure_layouts(repeat: int) -> None:
 
     from flatbeam.integration import plots
 
-    explicit_figure = plots._figure
+    explicit_figure = plots.figure
     with tempfile.TemporaryDirectory(prefix="bench-figures-") as tmp:
         draw(Path(tmp))  # warm-up: fonts, caches
         for _ in range(repeat):
             for engine, figure in (("explicit", explicit_figure), ("constrained", constrained_figure)):
-                plots._figure = figure
+                plots.figure = figure
                 t0 = time.process_time()
                 draw(Path(tmp))
                 times[engine].append(time.process_time() - t0)
-    plots._figure = explicit_figure
+    plots.figure = explicit_figure
     best = {k: min(v) for k, v in times.items()}
     print(f"\n== Figures 2-5 and the sign error in one process (CPU s, best of {repeat}) ==")
     print(f"  explicit margins {best['explicit']:.2f}, constrained layout (baseline) {best['constrained']:.2f}: "

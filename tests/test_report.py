@@ -290,7 +290,7 @@ def test_figure_layout_keeps_legends_labels_and_titles_inside_and_apart(tmp_path
 
     engine = "explicit"
     t = np.linspace(0.0, 3.0, 301)
-    with plots._figure(tmp_path / "f.png", "a suptitle", nrows=3, ncols=2, width=12.0) as (fig, axes):
+    with plots.figure(tmp_path / "f.png", "a suptitle", nrows=3, ncols=2, width=12.0) as (fig, axes):
         for j in range(2):
             for i, ax in enumerate(axes[:, j]):
                 y = -12345.6 * np.sin(t) * 10.0**-i

@@ -16,9 +16,10 @@ distance in (D_(k-1), D_k] takes at most RATIO x the fastest duration of the dis
 takes the first rung with D_k >= |d|; below D_1 the first rung.
 
 :class:`MoveSequence` runs targets through the rules of the FMU's motion block (processing instants: the
-communication points in Co-Simulation, every evaluation in Model Exchange):
+communication points in Co-Simulation; in Model Exchange the events, the block's own time events at the end
+of each move included, so that a remembered target starts exactly when the move before it comes to rest):
 
-1. a move whose time is up ends (rest at its end position);
+1. a move whose time is up ends (rest at its end position; :func:`reached`);
 2. at rest, the remembered target (if any) starts its move now;
 3. a target that differs from the previous one is checked (finite, inside the stroke, its move's
    excursion inside the stroke: else refused, counted, the axis stays); at rest its move starts now,
@@ -42,6 +43,8 @@ from .superposition import series_values
 
 #: T of the rung above over the fastest T of a distance: the ladder's target and the promise (1.1).
 RATIO_TARGET, RATIO = 1.07, 1.1
+#: a target within this fraction of the stroke width of the position starts no move (a master's rounding)
+RESOLUTION = 1e-12
 SMALLEST = 1e-2  # the ladder stops at this fraction of the stroke width (or where T stops falling)
 MAX_RUNGS = 24
 #: the signals of a design, in the FMU's order: f^(0..5), tip^(0..3), tip slope^(0..3)
@@ -220,6 +223,75 @@ def search_ladder(beam, limits: Limits, stroke: tuple[float, float], robust=None
     return Ladder(kept, (lo, hi), limits, robust)
 
 
+def reached(now: float, t: float) -> bool:
+    """Time t has come at ``now``: within 1e-9 of t (relative, at least 1e-9 s), as importers merge a time
+    event with a communication point that close (FMPy: math.isclose); motion.c makes the same test."""
+    slack = 1e-9 * max(1.0, abs(t))
+    return now >= t - slack
+
+
+MOVES_KEYS = ("to", "at")
+
+
+@dataclass(frozen=True)
+class Scheduled:
+    """One entry of a baked-in schedule ([[moves]]): the target ``to`` (m), commanded at ``at`` (s) or, with
+    ``at`` None, as soon as the axis is at rest after the entries before it."""
+
+    to: float
+    at: float | None = None
+
+
+def _number(value, where: str, rule: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise PlanError(f"{where} = {value!r}: {rule}")
+    return float(value)
+
+
+def parse_moves(entries, stroke: tuple[float, float] | None = None) -> tuple[Scheduled, ...]:
+    """The config's ``[[moves]]`` (a list of tables, each ``to`` and an optional ``at``) as a schedule.
+
+    Each entry is a command like the FMU's input ``target`` with the same rules (the latest wins during a
+    move); ``at`` must not fall before an earlier entry's ``at``; without ``at`` the entry is commanded when
+    the axis comes to rest after the entries before it (a sequence). ``to`` must lie in the stroke."""
+    from flatbeam.symbolic.beam import reject_unknown_keys
+
+    if not isinstance(entries, list) or not all(isinstance(e, dict) for e in entries):
+        raise PlanError(f"moves = {entries!r}: must be an array of tables, [[moves]] with to = position (m) "
+                        "and optionally at = time (s)")
+    out, last_at = [], None
+    for i, entry in enumerate(entries, 1):
+        reject_unknown_keys(entry, MOVES_KEYS, f"[moves] {i}", PlanError)
+        if "to" not in entry:
+            raise PlanError(f"moves[{i}].to: missing; every [[moves]] needs the target position to (m)")
+        to = _number(entry["to"], f"moves[{i}].to", "must be a finite number (m)")
+        if stroke is not None and not stroke[0] <= to <= stroke[1]:
+            raise PlanError(f"moves[{i}].to = {to!r}: outside the stroke [{stroke[0]!r}, {stroke[1]!r}] m "
+                            "([limits] position)")
+        at = None
+        if "at" in entry:
+            at = _number(entry["at"], f"moves[{i}].at", "must be a finite time (s)")
+            if last_at is not None and at < last_at[1]:
+                raise PlanError(f"moves[{i}].at = {at!r}: before moves[{last_at[0]}].at = {last_at[1]!r}; the "
+                                "times of a schedule must not decrease")
+            last_at = (i, at)
+        out.append(Scheduled(to, at))
+    return tuple(out)
+
+
+def load_moves(path) -> tuple[Scheduled, ...]:
+    """The [[moves]] of a config file (empty if it has none); ``to`` is checked against its [limits] position."""
+    from flatbeam.symbolic.beam import load_toml
+
+    from .limits import load_limits
+
+    data = load_toml(path)
+    if "moves" not in data:
+        return ()
+    limits = load_limits(path)
+    return parse_moves(data["moves"], limits.position if limits is not None else None)
+
+
 @dataclass
 class Move:
     index: int
@@ -232,9 +304,10 @@ class Move:
 class MoveSequence:
     """The motion block's rules (module docstring) on a ladder, from rest at ``position``."""
 
-    def __init__(self, ladder: Ladder, position: float, target: float | None = None):
+    def __init__(self, ladder: Ladder, position: float, target: float | None = None, schedule=()):
         self.ladder, self.position = ladder, float(position)
         self.last = self.position if target is None else float(target)
+        self.schedule, self.next_entry = tuple(schedule), 0  # [[moves]]: the entries not yet commanded
         self.pending: float | None = None
         self.move: Move | None = None
         self.moves: list[Move] = []
@@ -256,14 +329,15 @@ class MoveSequence:
 
     def _start(self, target: float, t: float) -> None:
         d = target - self.position
-        if d == 0.0:
+        lo, hi = self.ladder.stroke
+        if abs(d) <= RESOLUTION * (hi - lo):  # already there (motion.c: MOTION_RESOLUTION)
             return
         self.move = Move(len(self.moves) + 1, t, self.position, d, self.ladder.rung(d))
         self.moves.append(self.move)
 
     def process(self, t: float, target: float) -> None:
         """One processing instant: end, start the remembered target, read the target."""
-        if self.move and t - self.move.t0 >= self.ladder.designs[self.move.rung].T:
+        if self.move and reached(t, self.move.t0 + self.ladder.designs[self.move.rung].T):
             self.position = self.move.start + self.move.distance
             self.move = None
         if self.move is None and self.pending is not None:
@@ -271,13 +345,23 @@ class MoveSequence:
             self.pending = None
         if target != self.last and not (math.isnan(target) and math.isnan(self.last)):
             self.last = target
-            why = self.refusal(target)
-            if why:
-                self.refused.append((t, target, why))
-            elif self.move is None:
-                self._start(target, t)
-            else:
-                self.pending = target
+            self.command(t, target)
+        while self.next_entry < len(self.schedule):  # then the schedule's entries that are due, in order
+            entry = self.schedule[self.next_entry]
+            if not (reached(t, entry.at) if entry.at is not None else self.move is None and self.pending is None):
+                break
+            self.next_entry += 1
+            self.command(t, entry.to)
+
+    def command(self, t: float, target: float) -> None:
+        """A new target (the input's or a schedule entry's): refused, started now at rest, or remembered."""
+        why = self.refusal(target)
+        if why:
+            self.refused.append((t, target, why))
+        elif self.move is None:
+            self._start(target, t)
+        else:
+            self.pending = target
 
     def signals(self, t: float) -> np.ndarray:
         """The 14 signals at t (>= the last processing instant)."""
@@ -297,12 +381,28 @@ class MoveSequence:
         return {"signals": np.zeros((n, N_SIGNALS)), "moving": np.zeros(n, bool), "move": np.zeros(n, int),
                 "refused": np.zeros(n, int)}
 
-    def run(self, times, targets) -> dict[str, np.ndarray]:
-        """Model Exchange: process every instant (targets[i] holds from times[i]) and sample there: signals
-        (times, 14), moving, move (moves started), refused (count)."""
+    def next_event(self) -> float:
+        """The FMU's next time event: the end of the move in progress, or the next ``at`` of the schedule."""
+        end = self.move.t0 + self.ladder.designs[self.move.rung].T if self.move else math.inf
+        entry = self.schedule[self.next_entry] if self.next_entry < len(self.schedule) else None
+        return min(end, entry.at if entry is not None and entry.at is not None else math.inf)
+
+    def model_exchange(self, changes, times) -> dict[str, np.ndarray]:
+        """Model Exchange: the target changes only at events, ``changes`` = (time, target) pairs in time order
+        (an input event each), and the block adds a time event at the end of every move; the outputs are
+        sampled at ``times`` (after the events at that time), functions of time between events."""
         out = self._outputs(len(times))
-        for i, (t, target) in enumerate(zip(times, targets)):
-            self.process(float(t), float(target))
+        changes, j, target = list(changes), 0, self.last
+        for i, t in enumerate(times):
+            while True:
+                t_change = changes[j][0] if j < len(changes) else math.inf
+                t_event = min(t_change, self.next_event())
+                if t_event > t and not reached(t, t_event):
+                    break
+                if j < len(changes) and t_change <= t_event:
+                    target = changes[j][1]
+                    j += 1
+                self.process(t_event, target)
             self._sample(out, i, float(t))
         return out
 

@@ -32,6 +32,7 @@ def config_header(table: ModelTable) -> str:
         f'#define FMU_INSTANTIATION_TOKEN "{table.instantiation_token}"',
         f"#define FMU_HAS_MODEL_EXCHANGE {int(table.model_exchange)}",
         f"#define FMU_INPUT_EVENTS {int(table.input_events)}",
+        f"#define FMU_TIME_EVENTS {int(table.time_events)}",
         f"#define FMU_N_VARIABLES {len(table.variables)}",
         f"#define FMU_N_STATES {len(table.states)}",
         f"#define FMU_MAX_OUTPUT_DERIVATIVE_ORDER {table.max_output_derivative_order}",

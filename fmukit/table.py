@@ -145,7 +145,8 @@ class ModelTable:
     gives each continuous Real input ``u`` a C member ``u_ders``. ``input_events``: in Model
     Exchange a changed Real input asks for an event at the next completed integrator step, which
     reports the continuous states as changed, so the importer restarts its integrator there (for
-    a stiff model whose inputs a master samples between steps).
+    a stiff model whose inputs a master samples between steps). ``time_events``: in Model Exchange
+    the model's ``model_event`` runs at every event and sets the next time event.
     """
 
     model_identifier: str
@@ -159,6 +160,7 @@ class ModelTable:
     max_output_derivative_order: int = 0
     max_input_derivative_order: int = 0
     input_events: bool = False
+    time_events: bool = False
     default_experiment: DefaultExperiment | None = None
     variables: list[Variable] = field(default_factory=list, init=False)
     internals: list[InternalField] = field(default_factory=list, init=False)
@@ -376,7 +378,8 @@ class ModelTable:
         description is rejected at instantiation or deserialization.
         """
         key = repr((self.model_identifier, self.variables, self.internals, self.model_exchange,
-                    self.max_output_derivative_order, self.max_input_derivative_order, self.input_events))
+                    self.max_output_derivative_order, self.max_input_derivative_order, self.input_events,
+                    self.time_events))
         return "{" + str(uuid.UUID(hashlib.sha256(key.encode()).hexdigest()[:32])) + "}"
 
     # ---- internals -----------------------------------------------------------

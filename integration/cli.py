@@ -289,7 +289,7 @@ def cmd_export_system(args, progress) -> int:
     from flatbeam.integration import export_planner  # issue 23: the plan's limits checked, exit 3 if violated
 
     progress("limits and --fastest")
-    plan, status = export_planner.system_plan(args, beam, transfer)
+    plan, status, motion = export_planner.system_plan(args, beam, transfer)
     if status:
         return status
     transfer = plan.transfer
@@ -297,7 +297,7 @@ def cmd_export_system(args, progress) -> int:
     with tempfile.TemporaryDirectory() as work:
         progress(f"build planner and plant FMUs (FMI {args.fmi}, {n} intervals, platforms: {_platforms_label(args)})")
         fmus = build_system(plan, work, n, fmi_version=args.fmi, platforms=args.platforms,
-                            model_exchange=args.model_exchange)
+                            model_exchange=args.model_exchange, **motion)
         progress("SSP archive")
         with staged(out, "OUT") as part:  # an existing OUT stays as it was if the cross-check fails
             export_ssp(plan, fmus, part, interface="me" if modal else "cs")
@@ -451,7 +451,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="modal: the modal plant and the planner in Model Exchange, in a nested system run by "
                         "OMSimulator's CVode at the plant's tolerance (default physical: Co-Simulation)")
     _platform_options(q)
-    export_planner.add_options(q, families=("gevrey",))
+    export_planner.add_options(q)
     q.set_defaults(func=cmd_export_system)
     plan_limits.add_robustness_command(sub)
 

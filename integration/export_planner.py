@@ -1,5 +1,6 @@
-"""Command-line glue of ``export planner-fmu``: the planning options of ``flatbeam plan`` (``--fastest``,
-``--family``, the config's [limits], [robust], [cart]) and the motion block's ladder (issue 23).
+"""Command-line glue of ``export planner-fmu`` and ``export system``: the planning options of ``flatbeam plan``
+(``--fastest``, ``--family``, the config's [limits], [robust], [cart], [[moves]]) and the motion block's ladder
+(issue 23).
 
 cli.py calls :func:`add_options` on the parser and :func:`export` as the command. A plan that violates one of
 the config's limits is refused like ``plan`` refuses it: the feasibility table, exit status 3, nothing written.
@@ -15,8 +16,8 @@ FAMILIES = plan_limits.FAMILIES
 
 
 def add_options(q, families=FAMILIES) -> None:
-    """--fastest, --s-range, --write-transfer and --family, as on ``plan`` (``export system``: the Gevrey step
-    only, until integration/system.py builds its planner FMU with the motion block that carries a shaped plan)."""
+    """--fastest, --s-range, --write-transfer and --family, as on ``plan`` (``export planner-fmu`` and ``export
+    system`` alike)."""
     plan_limits.add_plan_options(q, families)
 
 
@@ -48,14 +49,31 @@ def _violated(plan, limits) -> bool:
 
 
 def system_plan(args, beam, transfer):
-    """(plan, status) of ``export system``: the Gevrey plan of the transfer or of --fastest; status 3 if it
-    violates one of the config's limits ([robust] is refused: its plans are shaped)."""
-    limits, robust = plan_limits._config_tables(args)
-    if robust is not None:
-        raise PlanError("[robust]: export system carries Gevrey-step plans; export the planner with "
-                        "`export planner-fmu --fastest`")
-    plan, _, _ = plan_of(args, beam, transfer)
-    return plan, (plan_limits.VIOLATED if _violated(plan, limits) else 0)
+    """(plan, status, motion) of ``export system``: the plan of ``plan`` (the transfer's, or --fastest's with
+    --family and [robust]), status 3 if it violates one of the config's limits, and the keyword arguments of
+    its planner FMU's motion block (``ladder``, ``schedule``: integration.system.build_system)."""
+    from flatbeam.fmu_planner.fmu.export import motion_ladder
+
+    schedule = _schedule(args)
+    plan, limits, robust = plan_of(args, beam, transfer)
+    if _violated(plan, limits):
+        return plan, plan_limits.VIOLATED, {}
+    return plan, 0, {"ladder": motion_ladder(beam, plan.transfer, limits, robust), "schedule": schedule}
+
+
+def _schedule(args):
+    """The config's [[moves]] (fmu_planner.moves.load_moves), checked before any planning: they need the motion
+    block, i.e. a motion limit in [limits]."""
+    from flatbeam.fmu_planner.moves import kinematic, load_moves
+
+    if not getattr(args, "config", None):
+        return ()
+    schedule = load_moves(args.config)
+    limits, _ = plan_limits._config_tables(args)
+    if schedule and (limits is None or not kinematic(limits)):
+        raise PlanError("[[moves]]: a schedule of moves needs the motion block: add a [limits] table with a motion "
+                        "limit (velocity, acceleration, jerk, ...)")
+    return schedule
 
 
 def export(args, beam, transfer, out, progress, after=None) -> int:
@@ -65,19 +83,22 @@ def export(args, beam, transfer, out, progress, after=None) -> int:
     from flatbeam.common.files import staged
     from flatbeam.fmu_planner.fmu.export import build_planner_fmu, motion_ladder
 
+    _schedule(args)  # a bad [[moves]] fails before the planning
     progress("plan (limits, --fastest)")
     plan, limits, robust = plan_of(args, beam, transfer)
     if _violated(plan, limits):
         progress.close()
         return plan_limits.VIOLATED
+    schedule = _schedule(args)
     progress("the motion block's designs")
     ladder = motion_ladder(beam, plan.transfer, limits, robust)
     progress(f"build the planner FMU (FMI {args.fmi})")
     with staged(out, "OUT") as part:
-        build_planner_fmu(plan, part, args.fmi, platforms=args.platforms, ladder=ladder)
+        build_planner_fmu(plan, part, args.fmi, platforms=args.platforms, ladder=ladder, schedule=schedule)
         if after is not None:
             after(part)
     progress.close()
     print(f"wrote {out} (planner, FMI {args.fmi}, validated with fmpy"
-          f"{f', motion block: {len(ladder.designs)} designs' if ladder else ''})")
+          f"{f', motion block: {len(ladder.designs)} designs' if ladder else ''}"
+          f"{f', {len(schedule)} scheduled moves' if schedule else ''})")
     return 0

@@ -282,7 +282,7 @@ def reject_unknown_keys(table: dict, allowed: tuple[str, ...], section: str, err
 #: The top-level tables a flatbeam config may hold. [beam] and [transfer] are read here and by
 #: the planner; [limits], [cart], [robust] and [sweep] belong to the drive-limit, robust-planning
 #: and sweep modules (accepted here, checked by them).
-CONFIG_TABLES = ("beam", "transfer", "limits", "cart", "robust", "sweep")
+CONFIG_TABLES = ("beam", "transfer", "limits", "cart", "robust", "sweep", "moves")
 
 
 #: A config is a few lines; anything longer is not one (a config of /dev/zero never ends).
@@ -326,6 +326,8 @@ def load_toml(path: str | Path, tables: tuple[str, ...] = CONFIG_TABLES) -> dict
         raise BeamError(f"config file {str(path)!r} is not valid TOML: {exc}") from exc
     allowed = ", ".join(f"[{t}]" for t in tables)
     for key, value in data.items():
+        if key == "moves" and key in tables and isinstance(value, list):  # [[moves]]: an array of tables
+            continue
         if not isinstance(value, dict):
             raise BeamError(f"config file {str(path)!r}: key {key!r} is outside any table; "
                             f"allowed tables: {allowed}")

@@ -210,6 +210,24 @@ CLI_CASES = [
      ["robust", "remove the [robust] table"]),
     ("sweep T 1e308", ["sweep", "CONFIG"], "[transfer]\nT = 1e308\n[sweep.transfer]\ns = [1.4, 1.5]\n",
      ["transfer.T", "[0.01, 1000] s"]),
+    # a schedule of moves baked into the planner FMU ([[moves]], fmu_planner.moves.parse_moves)
+    ("moves no to", ["export", "planner-fmu", "x.fmu", "--config", "CONFIG"],
+     "[limits]\nvelocity = 1\n[[moves]]\nat = 1.0\n", ["moves[1].to: missing"]),
+    ("moves out of stroke", ["export", "planner-fmu", "x.fmu", "--config", "CONFIG"],
+     "[limits]\nposition = [0, 0.4]\nvelocity = 1\n[[moves]]\nto = 0.6\n", ["moves[1].to = 0.6", "stroke [0.0, 0.4]"]),
+    ("moves to word", ["export", "planner-fmu", "x.fmu", "--config", "CONFIG"],
+     '[limits]\nvelocity = 1\n[[moves]]\nto = "x"\n', ["moves[1].to = 'x'", "finite number"]),
+    ("moves at inf", ["export", "planner-fmu", "x.fmu", "--config", "CONFIG"],
+     "[limits]\nvelocity = 1\n[[moves]]\nto = 0.1\nat = inf\n", ["moves[1].at = inf", "finite time"]),
+    ("moves at decreasing", ["export", "planner-fmu", "x.fmu", "--config", "CONFIG"],
+     "[limits]\nvelocity = 1\n[[moves]]\nto = 0.1\nat = 2\n[[moves]]\nto = 0.2\nat = 1\n",
+     ["moves[2].at = 1.0", "before moves[1].at = 2.0"]),
+    ("moves unknown key", ["export", "planner-fmu", "x.fmu", "--config", "CONFIG"],
+     "[limits]\nvelocity = 1\n[[moves]]\nto = 0.1\nwhen = 2\n", ["unknown key(s) when", "allowed: to, at"]),
+    ("moves as a table", ["export", "planner-fmu", "x.fmu", "--config", "CONFIG"],
+     "[limits]\nvelocity = 1\n[moves]\nto = 0.1\n", ["moves = ", "array of tables"]),
+    ("moves without limits", ["export", "planner-fmu", "x.fmu", "--config", "CONFIG"],
+     "[[moves]]\nto = 0.1\n", ["[[moves]]", "needs the motion block", "[limits]"]),
 ]
 
 

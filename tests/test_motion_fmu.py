@@ -119,30 +119,13 @@ def _ints(inst, vr):
     return get([vr["move"], vr["refused"]])
 
 
-def _run_me(fmu, folder, times):
-    inst = slave2(fmu, folder, model=True)
-    vr = inst.vr
-    initialized(inst)
-    inst.enterContinuousTimeMode()
-    rows, flags = [], []
-    for t in times:
-        inst.setTime(t)
-        inst.setReal([vr["target"]], [command(t)])
-        rows.append(_outputs(inst, vr))
-        flags.append((inst.getBoolean([vr["moving"]])[0], *(int(v) for v in inst.getInteger([vr["move"],
-                                                                                            vr["refused"]]))))
-    inst.terminate()
-    inst.freeInstance()
-    return np.array(rows), np.array(flags, dtype=float)
-
-
-def _reference(ladder, times, cs=True):
+def _reference(ladder, times):
     """The Python planner from the end of the scripted move (at rest at 0, the target's start value 0)."""
     seq = MoveSequence(ladder, position=0.0, target=0.0)
     after = times >= T_SCRIPTED
     t = times[after]
     targets = [command(x) for x in t]
-    out = seq.cosimulate(t, targets) if cs else seq.run(t, targets)
+    out = seq.cosimulate(t, targets)
     return after, out, seq
 
 
@@ -179,16 +162,7 @@ def test_cs_reproduces_the_python_planner(cs_runs):
         assert np.array_equal(flags[after][:, 2], ref["refused"])
 
 
-def test_me_reproduces_the_python_planner(fmus, ladder, tmp_path):
-    times = _times()[::10]  # a coarser grid: the rules are the same at every evaluation
-    rows, flags = _run_me(fmus[2], tmp_path, times)
-    after, ref, seq = _reference(ladder, times, cs=False)
-    want = _signal_columns(ref)[:, :5]
-    scale = np.abs(want).max(axis=0)
-    scale[scale == 0] = 1.0
-    assert np.abs(rows[after] - want).max(axis=0).max() <= TOL * scale.max()
-    assert np.array_equal(flags[after][:, 0].astype(bool), ref["moving"])
-    assert len(seq.moves) >= 5 and len(seq.refused) == 1
+# Model Exchange (targets at events, time events at move ends): tests/test_motion_me.py
 
 
 def test_outputs_never_jump(cs_runs):

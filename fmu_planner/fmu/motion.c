@@ -6,7 +6,8 @@
  * export from the design's direct series and checked against it (superposition.StepTable), so starting
  * a move is a search of the ladder and a step one Clenshaw sum per signal.
  *
- * Rules at each processing instant (every evaluation and the start of every step):
+ * Rules at each processing instant (Co-Simulation: the start of every step and every evaluation after it;
+ * Model Exchange: every event, the block's own time events at the start and end of each move included):
  * 1. a move whose time is up ends; 2. at rest, the remembered target starts now; 3. a target that
  * differs from the last one read is checked (inside the stroke, its excursion too): refused and counted,
  * or started now at rest, or remembered during a move (the latest wins). Every design starts and ends
@@ -25,6 +26,19 @@ typedef struct {
 } MotionRung;
 
 #include "motion_data.h"
+
+/* A target this close to the position (relative to the stroke width) is where the axis is: no move (a master's
+ * interpolation returns 0.1 as 0.09999999999999999, which would otherwise start a full-length move). As
+ * fmu_planner.moves.RESOLUTION. */
+#define MOTION_RESOLUTION 1e-12
+
+/* Time t has come at `now`: within 1e-9 of t (relative, at least 1e-9 s), as importers merge a time event
+ * with a communication point that close (FMPy: math.isclose); fmu_planner.moves.reached is the same test.
+ * Two statements: no fused multiply-add, so that it is bit for bit the Python one. */
+static bool reached(double now, double t) {
+    const double slack = 1e-9 * fmax(1.0, fabs(t));
+    return now >= t - slack;
+}
 
 #if MOTION_RUNGS > 0
 /* The first rung whose distance covers |d| (the ladder's T grows with the distance). */
@@ -119,7 +133,7 @@ static int refusal(double target, double from) {
 
 static void start_move(ModelData *m, double target) {
     const double d = target - m->mv_pos;
-    if (d == 0.0) return;
+    if (fabs(d) <= MOTION_RESOLUTION * (MOTION_STROKE_MAX - MOTION_STROKE_MIN)) return;  /* already there */
     m->mv_moving = 1;
     m->mv_t0 = m->time;
     m->mv_from = m->mv_pos;
@@ -128,23 +142,58 @@ static void start_move(ModelData *m, double target) {
     m->mv_count++;
 }
 
-static void read_target(ModelData *m) {
+/* A new target (the input's or a schedule entry's): refused, started now at rest, or remembered. */
+static void command(ModelData *m, double target) {
     const double from = !m->mv_engaged ? m->p_end : m->mv_moving ? m->mv_from + m->mv_dist : m->mv_pos;
-    if (m->target == m->mv_last) return;
-    m->mv_last = m->target;
-    motion_constants(m);  /* the read-only values of what the block was checked against */
-    const int why = refusal(m->target, from);
+    const int why = refusal(target, from);
     if (why != ACCEPTED) {
         m->refused++;
         m->mv_refused_why = why;  /* reported by the next step (motion_refusal_message) */
-        m->mv_refused_target = m->target;
+        m->mv_refused_target = target;
         m->mv_refused_at = from;
     } else if (m->mv_engaged && !m->mv_moving && !m->mv_scheduled) {
-        start_move(m, m->target);
+        start_move(m, target);
     } else {
-        m->mv_pending = m->target;
+        m->mv_pending = target;
         m->mv_has_pending = 1;
     }
+}
+
+static void read_target(ModelData *m) {
+    if (m->target == m->mv_last) return;
+    m->mv_last = m->target;
+    motion_constants(m);  /* the read-only values of what the block was checked against */
+    command(m, m->target);
+}
+
+/* The schedule's entries that are due, in order ([[moves]], motion_data.h): at their time, or (no time) when
+ * the axis is at rest after the entries before them. */
+static void read_schedule(ModelData *m) {
+#if MOTION_SCHEDULE_N > 0
+    if (m->mv_next_entry < 0 || m->mv_next_entry > MOTION_SCHEDULE_N) m->mv_next_entry = MOTION_SCHEDULE_N;
+    while (m->mv_next_entry < MOTION_SCHEDULE_N) {
+        const int k = m->mv_next_entry;
+        const bool due = MOTION_SCHEDULE_TIMED[k] ? reached(m->time, MOTION_SCHEDULE_AT[k])
+                                                  : m->mv_engaged && !m->mv_moving && !m->mv_has_pending &&
+                                                        !m->mv_scheduled;
+        if (!due) break;
+        m->mv_next_entry++;
+        command(m, MOTION_SCHEDULE_TO[k]);
+    }
+#else
+    (void)m;
+#endif
+}
+
+/* The time of the schedule's next entry, INFINITY if it has none (or waits for rest). */
+static double schedule_next(const ModelData *m) {
+#if MOTION_SCHEDULE_N > 0
+    const int k = m->mv_next_entry;
+    return k >= 0 && k < MOTION_SCHEDULE_N && MOTION_SCHEDULE_TIMED[k] ? MOTION_SCHEDULE_AT[k] : INFINITY;
+#else
+    (void)m;
+    return INFINITY;
+#endif
 }
 #endif
 
@@ -158,7 +207,7 @@ static void scripted_by_rung(ModelData *m) {
         m->mv_pos = m->p_start;
         m->mv_scheduled = m->p_end != m->p_start;
     }
-    if (m->mv_scheduled && !m->mv_moving && m->time >= m->t_start) {
+    if (m->mv_scheduled && !m->mv_moving && reached(m->time, m->t_start)) {
         m->mv_scheduled = 0;
         start_move(m, m->p_end);
         /* the exported plan itself, unless p_end was retuned beyond its distance (then the ladder's rung) */
@@ -173,12 +222,12 @@ void motion_process(ModelData *m) {
     adopt_parameters(m);
 #if MOTION_RUNGS > 0
     scripted_by_rung(m);
-    if (!m->mv_engaged && m->time >= scripted_end(m)) {
+    if (!m->mv_engaged && reached(m->time, scripted_end(m))) {
         m->mv_engaged = 1;
         m->mv_pos = m->p_end;
     }
     if (m->mv_engaged) {
-        if (m->mv_moving && m->time - m->mv_t0 >= MOTION_LADDER[m->mv_rung].T) {
+        if (m->mv_moving && reached(m->time, m->mv_t0 + MOTION_LADDER[m->mv_rung].T)) {
             m->mv_pos = m->mv_from + m->mv_dist;
             m->mv_moving = 0;
         }
@@ -188,8 +237,28 @@ void motion_process(ModelData *m) {
         }
     }
     read_target(m);
-    m->move = m->mv_count + (scripted_void(m) || m->time < m->t_start ? 0 : 1);
+    read_schedule(m);
+    m->move = m->mv_count + (scripted_void(m) || !reached(m->time, m->t_start) ? 0 : 1);
     m->moving = motion_moving(m);
+#endif
+}
+
+void motion_adopt(ModelData *m) { adopt_parameters(m); }
+
+double motion_next_event(const ModelData *m) {
+#if MOTION_RUNGS > 0
+    const double entry = schedule_next(m);
+    if (m->mv_engaged) {
+        const double end = m->mv_moving ? m->mv_t0 + MOTION_LADDER[m->mv_rung].T : INFINITY;
+        /* a scheduled move: t_start not reached */
+        return fmin(entry, m->mv_scheduled ? fmin(m->t_start, end) : end);
+    }
+    return fmin(entry, !reached(m->time, m->t_start)       ? m->t_start
+                       : !reached(m->time, scripted_end(m)) ? scripted_end(m)
+                                                            : INFINITY);
+#else
+    (void)m;
+    return INFINITY;
 #endif
 }
 
@@ -214,7 +283,7 @@ bool motion_signals(const ModelData *m, double out[MOTION_SIGNALS]) {
 
 bool motion_moving(const ModelData *m) {
     if (m->mv_engaged) return m->mv_moving != 0;
-    return !scripted_void(m) && m->time >= m->t_start && m->time < m->t_start + m->T;
+    return !scripted_void(m) && reached(m->time, m->t_start) && !reached(m->time, m->t_start + m->T);
 }
 
 bool motion_check(const ModelData *m, char *msg) {

@@ -11,8 +11,14 @@
 
 /* At leaving initialization: the parameters the outputs are made with, the block at rest. */
 void motion_initialize(ModelData *m);
-/* A processing instant at m->time: a finished move ends, a remembered target starts, the target is read. */
+/* A processing instant at m->time (a Co-Simulation communication point, a Model Exchange event): a finished
+ * move ends, a remembered target starts, the target is read. */
 void motion_process(ModelData *m);
+/* Between Model Exchange events: only the parameters the outputs are made with (the block changes at events). */
+void motion_adopt(ModelData *m);
+/* The time of the block's next change (a move or the scripted move starts or ends), INFINITY for none: Model
+ * Exchange reports it as a time event. */
+double motion_next_event(const ModelData *m);
 /* A target refused since the last call, as one line in msg (FMU_MSG_SIZE); false if there is none. */
 bool motion_refusal_message(ModelData *m, char *msg);
 /* The signals of the motion block at m->time; false while the scripted move (the parameters) drives them. */

@@ -551,10 +551,25 @@ bool model_do_step(ModelData *m, double h, char *msg) {
     return true;
 }
 
+#if FMU_INPUT_EVENTS
+void model_input_event(ModelData *m) { (void)m; }  /* the target is read by model_event, which follows */
+#endif
+
+#if FMU_TIME_EVENTS
+/* Model Exchange: the motion block's processing instants are the events (a target set in Event Mode, or in
+ * Continuous-Time Mode and then a step event, and its own time events at the start and end of each move). */
+double model_event(ModelData *m, char *msg) {
+    motion_process(m);
+    motion_refusal_message(m, msg);  /* a refused target: the event update is a warning */
+    return motion_next_event(m);
+}
+#endif
+
 void model_update_outputs(ModelData *m) {
     double out[N_SIGNALS];
     const double tau = scaled_time(m, m->time);
-    motion_process(m);
+    if (fmu_model_exchange(m)) motion_adopt(m);  /* the block changes at events only (model_event) */
+    else motion_process(m);
     if (!refresh(m)) {  /* cannot happen: model_check accepted this s */
         m->f = m->f_dot = m->f_ddot = m->tip = m->tip_slope = NAN;
         return;

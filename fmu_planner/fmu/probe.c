@@ -33,6 +33,12 @@ const char *fmu_number(char buf[FMU_NUMBER_SIZE], double x) {
     return buf;
 }
 
+/* ... and this one: the probe evaluates as Co-Simulation does. */
+bool fmu_model_exchange(const ModelData *m) {
+    (void)m;
+    return false;
+}
+
 static double cpu_now(void) {
     struct timespec ts;
     clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);

@@ -12,6 +12,8 @@
  * failing model function moves it to MODE_ERROR (fmu_core.h). A refused value is fmi2Error too (FMI 2.0
  * keeps fmi2Discard for a model evaluation a smaller step may avoid and for missing status information).
  * Value reference 0 (time) is not declared here, so it is unknown like any other undeclared one. */
+#include <math.h>
+
 #include "fmi2Functions.h"
 #include "fmu_core.h"
 
@@ -176,14 +178,15 @@ fmi2Status fmi2EnterEventMode(fmi2Component c) {
 
 fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *eventInfo) {
     bool changed = false;
-    FmuStatus s = fmu_update_discrete_states(INST, "fmi2NewDiscreteStates", &changed);
-    if (s == FMU_OK && eventInfo) {
+    double next = INFINITY;
+    FmuStatus s = fmu_update_discrete_states(INST, "fmi2NewDiscreteStates", &changed, &next);
+    if ((s == FMU_OK || s == FMU_WARNING) && eventInfo) {
         eventInfo->newDiscreteStatesNeeded = fmi2False;
         eventInfo->terminateSimulation = fmi2False;
         eventInfo->nominalsOfContinuousStatesChanged = fmi2False;
         eventInfo->valuesOfContinuousStatesChanged = changed ? fmi2True : fmi2False;
-        eventInfo->nextEventTimeDefined = fmi2False;
-        eventInfo->nextEventTime = 0.0;
+        eventInfo->nextEventTimeDefined = isfinite(next) ? fmi2True : fmi2False;
+        eventInfo->nextEventTime = isfinite(next) ? next : 0.0;
     }
     return status2(s);
 }

@@ -10,6 +10,8 @@
  * declared [min, max], a finite number, model_check; 2.2.4 names "handling of min/max violation" as the
  * example), and a call of an optional function this FMU does not provide (directional and adjoint
  * derivatives, configuration mode, discrete-state evaluation), which a host may probe. */
+#include <math.h>
+
 #include "fmi3Functions.h"
 #include "fmu_core.h"
 
@@ -426,15 +428,16 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discrete
                                     fmi3Boolean *valuesOfContinuousStatesChanged, fmi3Boolean *nextEventTimeDefined,
                                     fmi3Float64 *nextEventTime) {
     bool changed = false;
-    FmuStatus s = fmu_update_discrete_states(INST, "fmi3UpdateDiscreteStates", &changed);
-    if (s != FMU_OK) return done(instance, "fmi3UpdateDiscreteStates", s);
+    double next = INFINITY;
+    FmuStatus s = fmu_update_discrete_states(INST, "fmi3UpdateDiscreteStates", &changed, &next);
+    if (s != FMU_OK && s != FMU_WARNING) return done(instance, "fmi3UpdateDiscreteStates", s);
     if (discreteStatesNeedUpdate) *discreteStatesNeedUpdate = false;
     if (terminateSimulation) *terminateSimulation = false;
     if (nominalsOfContinuousStatesChanged) *nominalsOfContinuousStatesChanged = false;
     if (valuesOfContinuousStatesChanged) *valuesOfContinuousStatesChanged = changed;
-    if (nextEventTimeDefined) *nextEventTimeDefined = false;
-    if (nextEventTime) *nextEventTime = 0.0;
-    return fmi3OK;
+    if (nextEventTimeDefined) *nextEventTimeDefined = isfinite(next);
+    if (nextEventTime) *nextEventTime = isfinite(next) ? next : 0.0;
+    return done(instance, "fmi3UpdateDiscreteStates", s);
 }
 
 /* ---- Model Exchange ---- */

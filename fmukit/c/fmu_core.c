@@ -669,10 +669,13 @@ FmuStatus fmu_enter_event_mode(FmuInstance *inst, const char *f) {
 
 /* There are no discrete states. With FMU_INPUT_EVENTS an input that moved since the last event is
  * reported as changed continuous states: the importer then restarts its integrator, whose history
- * belongs to the old input (see fmu_completed_integrator_step). */
-FmuStatus fmu_update_discrete_states(FmuInstance *inst, const char *f, bool *states_changed) {
+ * belongs to the old input (see fmu_completed_integrator_step). With FMU_TIME_EVENTS the model's own
+ * update runs at every event and sets the next time event (INFINITY: none); its message is a warning. */
+FmuStatus fmu_update_discrete_states(FmuInstance *inst, const char *f, bool *states_changed, double *next_time) {
+    char msg[FMU_MSG_SIZE] = "";
     if (!fmu_allowed_me(inst, f, MODE_EVENT)) return FMU_ERROR;
     *states_changed = FMU_INPUT_EVENTS && inst->inputs_moved;
+    *next_time = INFINITY;
 #if FMU_INPUT_EVENTS
     if (inst->inputs_moved) {
         model_input_event(&inst->data);
@@ -680,8 +683,20 @@ FmuStatus fmu_update_discrete_states(FmuInstance *inst, const char *f, bool *sta
     }
 #endif
     inst->inputs_moved = false;
-    return FMU_OK;
+#if FMU_TIME_EVENTS
+    *next_time = model_event(&inst->data, msg);
+    inst->dirty = inst->states_dirty = true;
+#endif
+    if (!msg[0]) return FMU_OK;
+    fmu_log(inst, LOG_STATUS_WARNING, FMU_WARNING, "%s: %s", f, msg);
+    return FMU_WARNING;
 }
+
+bool fmu_model_exchange(const ModelData *m) {
+    /* data is the first member of FmuInstance (checked below) */
+    return ((const FmuInstance *)(const void *)m)->interface == FMU_MODEL_EXCHANGE;
+}
+typedef char fmu_data_first[offsetof(FmuInstance, data) == 0 ? 1 : -1];
 
 FmuStatus fmu_enter_continuous_time_mode(FmuInstance *inst, const char *f) {
     if (!fmu_allowed_me(inst, f, MODE_EVENT)) return FMU_ERROR;

@@ -172,7 +172,7 @@ FmuStatus fmu_get_output_derivative(FmuInstance *inst, const char *f, unsigned i
 
 /* Model Exchange */
 FmuStatus fmu_enter_event_mode(FmuInstance *inst, const char *f);
-FmuStatus fmu_update_discrete_states(FmuInstance *inst, const char *f, bool *states_changed);
+FmuStatus fmu_update_discrete_states(FmuInstance *inst, const char *f, bool *states_changed, double *next_time);
 FmuStatus fmu_enter_continuous_time_mode(FmuInstance *inst, const char *f);
 FmuStatus fmu_completed_integrator_step(FmuInstance *inst, const char *f, bool *enter_event_mode);
 FmuStatus fmu_set_time(FmuInstance *inst, const char *f, double time);

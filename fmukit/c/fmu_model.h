@@ -58,6 +58,11 @@
  *                              The model may re-express its continuous states (the
  *                              same physical state in a new frame); the change is
  *                              reported, and the importer restarts its integrator.
+ *  8. model_event(m, msg)      Only if FMU_TIME_EVENTS (ModelTable.time_events): Model
+ *                              Exchange, at every event (after model_input_event): the
+ *                              model's discrete changes at m->time; returns the time of
+ *                              its next time event, INFINITY for none. A message in msg
+ *                              makes the event update a warning (the message logged).
  *  6. model_output_derivative(m, vr, order, value)
  *                              Only if FMU_MAX_OUTPUT_DERIVATIVE_ORDER > 0: the
  *                              order-th time derivative of output vr (order >= 1);
@@ -103,6 +108,13 @@ void fmu_rk4(ModelData *m, double h, int n);
 #if FMU_INPUT_EVENTS
 void model_input_event(ModelData *m);
 #endif
+
+#if FMU_TIME_EVENTS
+double model_event(ModelData *m, char *msg);
+#endif
+
+/* Helper: the instance is Model Exchange (its discrete changes belong at events), else Co-Simulation. */
+bool fmu_model_exchange(const ModelData *m);
 
 #if FMU_MAX_OUTPUT_DERIVATIVE_ORDER > 0
 bool model_output_derivative(const ModelData *m, unsigned int vr, int order, double *value);

@@ -91,6 +91,9 @@ def model_description(table: ModelTable, fmi_version: int = 2, source_files: Seq
         ET.SubElement(root, "DefaultExperiment", _attrs(
             startTime=e.start_time, stopTime=e.stop_time, tolerance=e.tolerance,
             stepSize=e.step_size))
+    if fmi_version == 2 and table.annotation is not None:  # FMI 2: before ModelVariables
+        _annotation(ET.SubElement(ET.SubElement(root, "VendorAnnotations"), "Tool", name=table.annotation[0]),
+                    table.annotation[1])
 
     variables = ET.SubElement(root, "ModelVariables")
     declared = declared_variables(table, fmi_version)
@@ -101,6 +104,9 @@ def model_description(table: ModelTable, fmi_version: int = 2, source_files: Seq
         else:
             _variable_fmi3(variables, v)
     _model_structure(root, table, fmi_version, index)
+    if fmi_version == 3 and table.annotation is not None:  # FMI 3: after ModelStructure
+        _annotation(ET.SubElement(ET.SubElement(root, "Annotations"), "Annotation", type=table.annotation[0]),
+                    table.annotation[1])
 
     ET.indent(root, space="  ")
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
@@ -219,6 +225,15 @@ def _model_structure(root, table: ModelTable, fmi_version: int, index: dict[int,
             for v in unknowns:
                 deps = v.initial_dependencies if initial else v.dependencies
                 ET.SubElement(structure, tag, valueReference=str(v.vr), **dependencies(deps))
+
+
+def _annotation(parent, element) -> None:
+    """ModelTable.annotation's element (tag, {attribute: value}, children), under the tool's element (FMI 2
+    allows it one child element)."""
+    tag, attributes, children = element
+    node = ET.SubElement(parent, tag, {k: str(v) for k, v in attributes.items()})
+    for child in children:
+        _annotation(node, child)
 
 
 def _attrs(**values) -> dict[str, str]:

@@ -161,6 +161,9 @@ class ModelTable:
     max_input_derivative_order: int = 0
     input_events: bool = False
     time_events: bool = False
+    #: (tool name, element): FMI 2 VendorAnnotations/Tool, FMI 3 Annotations/Annotation; element = (tag,
+    #: {attribute: value}, child elements)
+    annotation: tuple | None = None
     default_experiment: DefaultExperiment | None = None
     variables: list[Variable] = field(default_factory=list, init=False)
     internals: list[InternalField] = field(default_factory=list, init=False)

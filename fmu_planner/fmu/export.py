@@ -247,6 +247,7 @@ def planner_table(plan: MotionPlan, fmi_version: int = 2, box: ParameterBox | No
                                + v.description)
     if ladder is not None:
         _motion_variables(t, ladder, tr.pT.value)
+        t.annotation = motion_annotation(ladder, schedule)
     _motion_internals(t)
     # the outputs are functions of time and the parameters: no input, no state (FMI 2's time is implicit,
     # so there the attribute is left out, which says "every known", i.e. time; FMI 3 lists time)
@@ -318,12 +319,15 @@ def motion_summary(ladder) -> str:
         return ""
     lims = ", ".join(f"{n} {getattr(ladder.limits, n):g}" for n in limit_names(ladder))
     ok = all(d.report.ok for d in ladder.designs)
+    count = {f: sum(d.family == f for d in ladder.designs) for f in ("shaped", "gevrey")}
+    families = ", ".join(f"{n} {f}" for f, n in count.items() if n)
     return (f"; moves on command (input target) within the stroke [{ladder.stroke[0]:g}, {ladder.stroke[1]:g}] m, "
             f"each made with one of {len(ladder.designs)} designs for distances up to "
             f"{max(d.distance for d in ladder.designs):g} m "
             f"checked against the limits {lims}"
             f"{'' if ladder.robust is None else f', robust to {ladder.robust!r}'}: {'OK' if ok else 'VIOLATED'} "
-            "(margins: the parameters peak.* and limit.*, documentation/index.html)")
+            f"({families}; margins: the parameters margin.*, peak.* and limit.*, the flatbeam annotation, "
+            "documentation/index.html)")
 
 
 def schedule_summary(schedule) -> str:
@@ -349,11 +353,63 @@ def _checked_against(t: ModelTable, ladder) -> None:
                                        "the continuous peaks of fmu_planner.limits)")
     t.calculated_parameter("motion.distance", size=k, unit="m", description="Distance of each design of the ladder")
     t.calculated_parameter("motion.duration", size=k, unit="s", description="Duration of each design")
+    t.calculated_parameter("motion.family", type="Integer", size=k,
+                           description="The flat output of each design: 1 a shaped superposition of Gevrey steps "
+                                       "(fmu_planner.shaped), 0 the plain Gevrey step")
     for name in limit_names(ladder):
         t.calculated_parameter(f"limit.{name}", description=f"The {name} limit of every move")
         t.calculated_parameter(f"peak.{name}", size=k,
                                description=f"The continuous peak of |{name}| of each design at its distance "
                                            f"(a shorter move scales it by distance / design distance)")
+        t.calculated_parameter(f"margin.{name}", size=k,
+                               description=f"(limit - peak) / limit of {name} for each design at its distance "
+                                           "(>= 0: the limit holds)")
+    if ladder.robust is not None:
+        for name, value in _robust_values(ladder.robust):
+            t.calculated_parameter(f"robust.{name}", type="Integer" if isinstance(value, int) else "Real",
+                                   description=ROBUST_DESCRIPTIONS.get(name, f"Relative half-range of {name} the "
+                                                                             "designs are robust to ([robust])"))
+
+
+ROBUST_DESCRIPTIONS = {"tolerance": "Largest residual (m) allowed over the joint box of [robust] (tolerance design)",
+                       "points": "Zeros design: 1 nominal, 2 the ranges' ends, 3 both ([robust] points)",
+                       "modes": "Zeros design: the lowest modes given zeros ([robust] modes)"}
+
+
+def _robust_values(robust) -> list[tuple[str, float | int]]:
+    """The [robust] specification as (name, value): the relative half-ranges, then the design's settings."""
+    out = [(name, float(v)) for name, v in sorted(robust.ranges.items())]
+    if robust.tolerance is not None:
+        return out + [("tolerance", float(robust.tolerance))]
+    return out + [("points", int(robust.points)), ("modes", int(robust.modes))]
+
+
+def margin(row) -> float:
+    """(limit - peak) / limit of a feasibility row (fmu_planner.limits)."""
+    return (float(row.limit) - float(row.peak)) / float(row.limit)
+
+
+def motion_annotation(ladder, schedule=()) -> tuple:
+    """ModelTable.annotation of the motion block: the limits, the robustness, and per design its family, T,
+    verdict, peak and margin of every limit; the schedule."""
+    ok = all(d.report.ok for d in ladder.designs)
+    elements = [("Limit", {"name": name, "value": repr(float(getattr(ladder.limits, name)))}, ())
+                for name in limit_names(ladder)]
+    if ladder.robust is not None:
+        elements.append(("Robustness", {name: repr(v) for name, v in _robust_values(ladder.robust)}, ()))
+    for k, des in enumerate(ladder.designs):
+        rows = {r.name: r for r in des.report.rows}
+        attrs = {"index": k + 1, "distance": repr(des.distance), "duration": repr(des.T), "family": des.family,
+                 "verdict": "OK" if des.report.ok else "VIOLATED"}
+        for name in limit_names(ladder):
+            attrs[f"{name}Peak"] = repr(float(rows[name].peak))
+            attrs[f"{name}Margin"] = repr(margin(rows[name]))
+        elements.append(("Design", attrs, ()))
+    elements += [("ScheduledMove", {"to": repr(e.to), **({"at": repr(e.at)} if e.at is not None else {})}, ())
+                 for e in schedule]
+    block = {"strokeMin": repr(ladder.stroke[0]), "strokeMax": repr(ladder.stroke[1]),
+             "designs": len(ladder.designs), "verdict": "OK" if ok else "VIOLATED"}
+    return ("flatbeam", ("MotionBlock", block, tuple(elements)))
 
 
 def _motion_internals(t: ModelTable) -> None:
@@ -383,8 +439,8 @@ def ladder_rows(ladder) -> list[tuple[str, str]]:
             ("motion block: robustness", repr(ladder.robust) if ladder.robust is not None else "none"),
             ("motion block: stroke", f"[{ladder.stroke[0]!r}, {ladder.stroke[1]!r}] m")]
     for k, des in enumerate(ladder.designs):
-        margins = ", ".join(f"{r.name} {r.peak:.6g} of {r.limit:.6g}" for r in des.report.rows
-                            if not isinstance(r.limit, tuple))
+        margins = ", ".join(f"{r.name} {r.peak:.6g} of {r.limit:.6g} (margin {margin(r):.2%})"
+                            for r in des.report.rows if not isinstance(r.limit, tuple))
         rows.append((f"rung {k + 1}: D <= {des.distance:.6g} m",
                      f"{des.family}, T = {des.T:.6g} s, {'OK' if des.report.ok else 'VIOLATED'}: {margins}"))
     return rows
@@ -445,10 +501,14 @@ def _constants(ladder) -> list[str]:
     for k, des in enumerate(ladder.designs):
         body += [f"    m->motion_distance[{k}] = {des.distance!r};", f"    m->motion_duration[{k}] = {des.T!r};"]
         rows = {r.name: r for r in des.report.rows}
+        body.append(f"    m->motion_family[{k}] = {int(des.family == 'shaped')};")
         for name in limit_names(ladder):
             body.append(f"    m->peak_{name}[{k}] = {float(rows[name].peak)!r};")
+            body.append(f"    m->margin_{name}[{k}] = {margin(rows[name])!r};")
     for name in limit_names(ladder):
         body.append(f"    m->limit_{name} = {float(getattr(ladder.limits, name))!r};")
+    if ladder.robust is not None:
+        body += [f"    m->robust_{name} = {v!r};" for name, v in _robust_values(ladder.robust)]
     return ["#define MOTION_CONSTANTS 1", "static void motion_constants(ModelData *m) {", *body, "}"]
 
 

@@ -20,7 +20,8 @@ Prints, for Problems 1 and 2 (N = 20, steps inside the motion, T = 3 s):
 - the motion block (issue 23: Problem 2 with the README's limits, stroke [-0.05, 0.45] m): a step inside a
   move on command, a step at rest, and a step that ends one move and starts the next (target alternating
   0.35 / 0 m, steps of 1.4 s, longer than any design): the move-start cost is its excess over the step at
-  rest; against today's step (the Problem 2 row above) in the same run (--no-motion skips it).
+  rest; against today's step (the Problem 2 row above) in the same run (--no-motion skips it); in Model
+  Exchange, a point at rest and one whose event (the target changed) ends a move and starts the next.
 The machine's load average is printed with the results: the machine is shared, CPU time and
 instruction counts are the figures to compare.
 
@@ -132,6 +133,50 @@ int main(int argc, char **argv) {
     return 0;
 }
 """
+MOTION_ME_HOST_C = HOST_PREAMBLE + CPU_CLOCK + r"""
+/* motion-me LIB GUID STEPS H T0 VR_TARGET A B VR_F: Model Exchange, time T0 (the end of the scripted move) as an
+ * event, then STEPS points H apart: the target set to A at even and B at odd points in Continuous-Time Mode,
+ * fmi2CompletedIntegratorStep, and, if it asks for one or a time event is due, an event (Event Mode,
+ * fmi2NewDiscreteStates, back to Continuous-Time Mode); f read at each point. Prints CPU time per point. */
+static fmi2EventInfo info;
+int main(int argc, char **argv) {
+    void *lib = argc == 10 ? dlopen(argv[1], RTLD_NOW | RTLD_LOCAL) : NULL;
+    fmi2CallbackFunctions callbacks = {logger, NULL, NULL, NULL, NULL};
+    const int steps = atoi(argv[3]);
+    const double h = atof(argv[4]), t0 = atof(argv[5]), a = atof(argv[7]), b = atof(argv[8]);
+    const fmi2ValueReference vr_target = (fmi2ValueReference)atoi(argv[6]), vr_f = (fmi2ValueReference)atoi(argv[9]);
+    fmi2Real f, checksum = 0.0, t = t0, c0;
+    fmi2Boolean event, stop;
+    fmi2Component c;
+    if (!lib) return 1;
+    LOAD(fmi2Instantiate); LOAD(fmi2SetupExperiment); LOAD(fmi2EnterInitializationMode);
+    LOAD(fmi2ExitInitializationMode); LOAD(fmi2GetReal); LOAD(fmi2SetReal); LOAD(fmi2FreeInstance);
+    LOAD(fmi2SetTime); LOAD(fmi2EnterEventMode); LOAD(fmi2NewDiscreteStates); LOAD(fmi2EnterContinuousTimeMode);
+    LOAD(fmi2CompletedIntegratorStep);
+    c = fmi2Instantiate("bench", fmi2ModelExchange, argv[2], "", &callbacks, fmi2False, fmi2False);
+    if (!c || fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0) != fmi2OK ||
+        fmi2EnterInitializationMode(c) != fmi2OK || fmi2ExitInitializationMode(c) != fmi2OK ||
+        fmi2NewDiscreteStates(c, &info) != fmi2OK || fmi2EnterContinuousTimeMode(c) != fmi2OK ||
+        fmi2SetTime(c, t0) != fmi2OK || fmi2EnterEventMode(c) != fmi2OK || fmi2NewDiscreteStates(c, &info) != fmi2OK ||
+        fmi2EnterContinuousTimeMode(c) != fmi2OK) return 3;
+    c0 = cpu_now();
+    for (int i = 0; i < steps; i++) {
+        const fmi2Real target = i % 2 ? b : a;
+        t += h;
+        if (fmi2SetTime(c, t) != fmi2OK || fmi2SetReal(c, &vr_target, 1, &target) != fmi2OK ||
+            fmi2CompletedIntegratorStep(c, fmi2True, &event, &stop) != fmi2OK) return 4;
+        if (event || (info.nextEventTimeDefined && info.nextEventTime <= t)) {
+            if (fmi2EnterEventMode(c) != fmi2OK || fmi2NewDiscreteStates(c, &info) != fmi2OK ||
+                fmi2EnterContinuousTimeMode(c) != fmi2OK) return 5;
+        }
+        if (fmi2GetReal(c, &vr_f, 1, &f) != fmi2OK) return 6;
+        checksum += f;
+    }
+    printf("%.9g %.17g\n", (cpu_now() - c0) / steps, checksum);
+    fmi2FreeInstance(c);
+    return 0;
+}
+"""
 MOTION_CONFIG = dict(position=(-0.05, 0.45), velocity=0.578141, acceleration=2.51921, jerk=29.0674)
 
 
@@ -145,20 +190,28 @@ def motion_rows(folder: Path, include: Path, repeats: int, steps: int) -> dict[s
     work = folder / "motion"
     work.mkdir()
     p = Unpacked(build_planner_fmu(make_plan(beam, tr), work / "motion.fmu", ladder=ladder), work / "fmu")
-    (work / "host.c").write_text(MOTION_HOST_C)
-    run(["cc", "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-I", include, work / "host.c", "-o",
-         work / "host", "-ldl"])
+    for name, code in (("host", MOTION_HOST_C), ("host_me", MOTION_ME_HOST_C)):
+        (work / f"{name}.c").write_text(code)
+        run(["cc", "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-I", include, work / f"{name}.c", "-o",
+             work / name, "-ldl"])
     by_name = {v.name: v.valueReference for v in read_model_description(p.fmu).modelVariables}
     longest = max(d.T for d in ladder.designs)
-    cases = {"inside a move": (steps, 1e-4, 0.35, 0.35), "at rest": (steps // 10, longest + 0.05, 0.0, 0.0),
-             "ending one move and starting the next": (steps // 10, longest + 0.05, 0.35, 0.0)}
+    cases = {"inside a move": ("host", steps, 1e-4, 0.35, 0.35),
+             "at rest": ("host", steps // 10, longest + 0.05, 0.0, 0.0),
+             "ending one move and starting the next": ("host", steps // 10, longest + 0.05, 0.35, 0.0),
+             # Model Exchange (FMI 2): a point is setTime + setReal + completedIntegratorStep (+ an event) + getReal
+             "ME: a point at rest": ("host_me", steps // 10, longest + 0.05, 0.0, 0.0),
+             "ME: an event ending one move, one starting the next": ("host_me", steps // 10, longest + 0.05, 0.35,
+                                                                      0.0)}
     best = {k: float("inf") for k in cases}
     for _ in range(repeats):
-        for label, (n, h, a, b) in cases.items():
-            out = run([work / "host", p.binary, p.guid, n, repr(h), repr(tr.T), by_name["target"], repr(a), repr(b),
+        for label, (host, n, h, a, b) in cases.items():
+            out = run([work / host, p.binary, p.guid, n, repr(h), repr(tr.T), by_name["target"], repr(a), repr(b),
                        by_name["f"]])
             best[label] = min(best[label], float(out.split()[0]))
     best["move start (excess over rest)"] = best["ending one move and starting the next"] - best["at rest"]
+    best["ME: move start at an event (excess over rest)"] = (best["ME: an event ending one move, one starting the "
+                                                                  "next"] - best["ME: a point at rest"])
     best["designs"] = len(ladder.designs)
     return best
 
@@ -417,6 +470,10 @@ def main():
         for label in ("inside a move", "at rest", "ending one move and starting the next",
                       "move start (excess over rest)"):
             print(f"  {label:40} {motion[label] * 1e6:9.3f} us")
+        print("  Model Exchange, CPU per setTime + setReal(target) + completedIntegratorStep (+ event) + getReal(f):")
+        for label in ("ME: a point at rest", "ME: an event ending one move, one starting the next",
+                      "ME: move start at an event (excess over rest)"):
+            print(f"  {label:52} {motion[label] * 1e6:9.3f} us")
         print(f"  today's step (Problem 2, table, above)   {r2['table'][3] * 1e6:9.3f} us; goal: a step <= 0.2 us "
               f"({'met' if motion['inside a move'] <= 0.2e-6 else 'NOT met'}), a move start <= tens of us")
     if cosim:

@@ -12,7 +12,7 @@ import pytest
 from fmi_harness import initialized, slave2  # tests/ is on sys.path (conftest)
 from fmpy.validation import validate_fmu
 
-from flatbeam.fmu_planner.fmu.export import export_planner_fmu, motion_ladder
+from flatbeam.fmu_planner.fmu.export import motion_ladder
 from flatbeam.fmu_planner.limits import load_limits
 from flatbeam.fmu_planner.planner import problem
 from flatbeam.fmu_planner.robust import load_robust
@@ -33,18 +33,19 @@ LIMITED = ("velocity", "acceleration", "jerk")
 
 @pytest.fixture(scope="module")
 def exported(tmp_path_factory):
-    """FMI 2 through `export planner-fmu --fastest` (the robust shaped plan), FMI 3 through the API."""
+    """FMI 2 and 3 through `export planner-fmu --fastest` (the robust shaped plan)."""
     from flatbeam.integration.cli import main
 
     folder = tmp_path_factory.mktemp("checked")
     cfg = folder / "c.toml"
     cfg.write_text(CONFIG)
-    fmu2, fmu3 = folder / "p2.fmu", folder / "p3.fmu"
-    assert main(["export", "planner-fmu", str(fmu2), "--config", str(cfg), "--fastest", "--platforms", "host"]) == 0
+    fmus = {v: folder / f"p{v}.fmu" for v in (2, 3)}
+    for v, fmu in fmus.items():
+        assert main(["export", "planner-fmu", str(fmu), "--config", str(cfg), "--fastest", "--fmi", str(v),
+                     "--platforms", "host"]) == 0
     beam, tr = problem(2)
     limits, robust = load_limits(cfg), load_robust(cfg)
-    export_planner_fmu(fmu3, beam, tr, fmi_version=3, platforms="host", limits=limits, robust=robust)
-    return {2: fmu2, 3: fmu3}, motion_ladder(beam, tr, limits, robust), limits
+    return fmus, motion_ladder(beam, tr, limits, robust), limits, cfg
 
 
 def _xml(fmu, name="modelDescription.xml") -> str:
@@ -61,7 +62,7 @@ def _annotation(fmu, fmi):
 
 
 def test_both_fmus_validate_with_the_annotation(exported):
-    fmus, _, _ = exported
+    fmus = exported[0]
     for fmi, fmu in fmus.items():
         assert validate_fmu(str(fmu)) == [], fmi
         assert _annotation(fmu, fmi).get("verdict") == "OK"
@@ -76,15 +77,14 @@ def _dense_peaks(des) -> dict[str, float]:
 
 
 def test_the_annotation_lists_limits_robustness_and_each_design(exported):
-    fmus, ladder, limits = exported
+    fmus, ladder, limits, _ = exported
     for fmi, fmu in fmus.items():
         tool = _annotation(fmu, fmi)
         assert {e.get("name"): float(e.get("value")) for e in tool.findall("Limit")} == {
             n: getattr(limits, n) for n in LIMITED}
         assert tool.find("Robustness").attrib == {"m": "0.1", "points": "3", "modes": "1"}
         designs = tool.findall("Design")
-        scripted = 1 if fmi == 2 else 0  # the --fastest plan joins the ladder as the scripted move's design
-        assert len(designs) == len(ladder.designs) + scripted
+        assert len(designs) == len(ladder.designs) + 1  # the --fastest plan joins as the scripted move's design
         for des, e in zip(ladder.designs, designs):
             assert e.get("family") == des.family == "shaped" and e.get("verdict") == "OK"
             assert float(e.get("distance")) == des.distance and float(e.get("duration")) == des.T
@@ -97,7 +97,7 @@ def test_the_annotation_lists_limits_robustness_and_each_design(exported):
 
 
 def test_read_only_parameters_and_documentation(exported, tmp_path):
-    fmus, ladder, limits = exported
+    fmus, ladder, limits, _ = exported
     inst = slave2(fmus[2], tmp_path)
     vr = inst.vr
     initialized(inst)
@@ -116,3 +116,27 @@ def test_read_only_parameters_and_documentation(exported, tmp_path):
     html = _xml(fmus[2], "documentation/index.html")
     assert "motion block: robustness" in html and ("{&#x27;m&#x27;: 0.1}" in html or "{'m': 0.1}" in html)
     assert html.count("shaped, T = ") >= len(ladder.designs) and "(margin " in html
+
+
+@pytest.mark.parametrize("fmi, interface", [(2, "ModelExchange"), (3, "CoSimulation")])
+def test_the_robust_fastest_plan_in_me_and_fmi3(exported, fmi, interface):
+    """The FMU delivers the plan `plan --fastest` makes with [robust] m = 0.1 (the same options through the same
+    planning code) in FMI 2 ME and FMI 3 CS too: f, f', f'', tip within 1e-12 of each signal's largest value
+    (FMI 2 CS: tests/test_motion_fmu.py)."""
+    from argparse import Namespace
+
+    from fmpy import simulate_fmu
+
+    from flatbeam.integration.export_planner import plan_of
+
+    fmus, _, _, cfg = exported
+    beam, tr = problem(2)
+    args = Namespace(config=str(cfg), fastest=True, family="fastest", s_range=(1.05, 1.95), write_transfer=None)
+    plan = plan_of(args, beam, tr)[0]
+    h = 1e-3
+    res = simulate_fmu(str(fmus[fmi]), fmi_type=interface, stop_time=plan.T + 0.3, output_interval=h,
+                       output=["f", "f_dot", "f_ddot", "tip"], record_events=False)
+    sig = plan.signals(res["time"])
+    for name in ("f", "f_dot", "f_ddot", "tip"):
+        want = getattr(sig, name)
+        assert np.abs(res[name] - want).max() <= 1e-12 * np.abs(want).max(), name

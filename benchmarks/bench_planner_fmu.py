@@ -159,6 +159,7 @@ int main(int argc, char **argv) {
         fmi2NewDiscreteStates(c, &info) != fmi2OK || fmi2EnterContinuousTimeMode(c) != fmi2OK ||
         fmi2SetTime(c, t0) != fmi2OK || fmi2EnterEventMode(c) != fmi2OK || fmi2NewDiscreteStates(c, &info) != fmi2OK ||
         fmi2EnterContinuousTimeMode(c) != fmi2OK) return 3;
+    (void)now();  /* the wall clock is not reported: the machine is shared */
     c0 = cpu_now();
     for (int i = 0; i < steps; i++) {
         const fmi2Real target = i % 2 ? b : a;

@@ -83,13 +83,12 @@ def export(args, beam, transfer, out, progress, after=None) -> int:
     from flatbeam.common.files import staged
     from flatbeam.fmu_planner.fmu.export import build_planner_fmu, motion_ladder
 
-    _schedule(args)  # a bad [[moves]] fails before the planning
+    schedule = _schedule(args)  # a bad [[moves]] fails before the planning
     progress("plan (limits, --fastest)")
     plan, limits, robust = plan_of(args, beam, transfer)
     if _violated(plan, limits):
         progress.close()
         return plan_limits.VIOLATED
-    schedule = _schedule(args)
     progress("the motion block's designs")
     ladder = motion_ladder(beam, plan.transfer, limits, robust)
     progress(f"build the planner FMU (FMI {args.fmi})")

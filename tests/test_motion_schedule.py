@@ -122,3 +122,16 @@ def test_bad_schedules_are_one_line_errors(entries, words):
 def test_parse_keeps_order_and_times():
     got = parse_moves([{"to": 0.1}, {"to": 0.2, "at": 3}], (0.0, 1.0))
     assert got == (Scheduled(0.1, None), Scheduled(0.2, 3.0))
+
+
+def test_export_planner_fmu_reads_the_config_schedule(tmp_path, capsys):
+    from flatbeam.integration.cli import main
+
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[limits]\nposition = [-0.05, 0.45]\nvelocity = 0.578141\nacceleration = 2.51921\n"
+                   "jerk = 29.0675\n[[moves]]\nto = 0.3\nat = 3.5\n[[moves]]\nto = 0.1\n")
+    out = tmp_path / "p.fmu"
+    assert main(["export", "planner-fmu", str(out), "--config", str(cfg), "--platforms", "host"]) == 0
+    assert "2 scheduled moves" in capsys.readouterr().out
+    assert "a schedule of 2 moves baked in ([[moves]], the rules of target): 0.3 m at 3.5 s, 0.1 m at rest" in (
+        read_model_description(str(out)).description)

@@ -9,12 +9,12 @@ import math
 
 import numpy as np
 import pytest
-from fmi_harness import initialized, slave2  # tests/ is on sys.path (conftest)
+from fmi_harness import initialized, rejected, slave2  # tests/ is on sys.path (conftest)
 
 from flatbeam.fmu_planner.fmu.export import export_planner_fmu, motion_ladder
 from flatbeam.fmu_planner.limits import Limits
 from flatbeam.fmu_planner.moves import COLUMN, MoveSequence
-from flatbeam.fmu_planner.planner import problem
+from flatbeam.fmu_planner.planner import make_plan, problem
 from flatbeam.plant import CartSamples, HermiteBeam, simulate
 
 pytestmark = [pytest.mark.fmu, pytest.mark.slow]
@@ -198,3 +198,26 @@ def test_rest_residual_on_the_fe_plant_and_limits(fmpy_run, reference, ladder):
         for row in des.report.rows:
             if row.name in ("velocity", "acceleration", "jerk"):
                 assert row.peak * abs(mv.distance) / des.distance <= row.limit, (mv, row)
+
+
+@pytest.mark.parametrize("name, value", [("T", 2.0), ("s", 1.8), ("p_end", 0.1), ("t_start", 0.5)])
+def test_no_parameter_change_jumps_in_model_exchange(fmu, tmp_path, name, value):
+    """In Event Mode during the scripted move (Problem 2: 0.4 -> 0 in 3 s), a change of its parameters is
+    refused with a logger line and the outputs go on as the unchanged plan."""
+    plan = make_plan(*problem(2))
+    inst = slave2(fmu, tmp_path, model=True)
+    vr = inst.vr
+    initialized(inst)
+    inst.newDiscreteStates()
+    inst.enterContinuousTimeMode()
+    inst.setTime(1.5)
+    inst.enterEventMode()
+    assert "cannot change any more" in rejected(inst, inst.setReal, [vr[name]], [value])
+    inst.newDiscreteStates()
+    inst.enterContinuousTimeMode()
+    for t in (1.5, 1.6):
+        inst.setTime(t)
+        f = inst.getReal([vr["f"]])[0]
+        assert abs(f - float(plan.signals(np.array([t])).f[0])) <= 1e-12 * 0.4
+    inst.terminate()
+    inst.freeInstance()

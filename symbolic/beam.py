@@ -281,7 +281,8 @@ def reject_unknown_keys(table: dict, allowed: tuple[str, ...], section: str, err
 
 #: The top-level tables a flatbeam config may hold. [beam] and [transfer] are read here and by
 #: the planner; [limits], [cart], [robust] and [sweep] belong to the drive-limit, robust-planning
-#: and sweep modules (accepted here, checked by them).
+#: and sweep modules, the array of tables [[moves]] to the planner FMU's schedule (accepted here, checked
+#: by them).
 CONFIG_TABLES = ("beam", "transfer", "limits", "cart", "robust", "sweep", "moves")
 
 

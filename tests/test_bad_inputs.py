@@ -253,6 +253,24 @@ CLI_CASES = [
      ["beam.table = 'none.csv'", "does not exist"]),
     ("table and rho", ["plan", "--config", "CONFIG"], '[beam]\ntable = "p.csv"\nrho = "1"\n',
      ["beam.table = 'p.csv'", "give no rho, EI"]),
+    # a schedule of moves baked into the planner FMU ([[moves]], fmu_planner.moves.parse_moves)
+    ("moves no to", ["export", "planner-fmu", "x.fmu", "--config", "CONFIG"],
+     "[limits]\nvelocity = 1\n[[moves]]\nat = 1.0\n", ["moves[1].to: missing"]),
+    ("moves out of stroke", ["export", "planner-fmu", "x.fmu", "--config", "CONFIG"],
+     "[limits]\nposition = [0, 0.4]\nvelocity = 1\n[[moves]]\nto = 0.6\n", ["moves[1].to = 0.6", "stroke [0.0, 0.4]"]),
+    ("moves to word", ["export", "planner-fmu", "x.fmu", "--config", "CONFIG"],
+     '[limits]\nvelocity = 1\n[[moves]]\nto = "x"\n', ["moves[1].to = 'x'", "finite number"]),
+    ("moves at inf", ["export", "planner-fmu", "x.fmu", "--config", "CONFIG"],
+     "[limits]\nvelocity = 1\n[[moves]]\nto = 0.1\nat = inf\n", ["moves[1].at = inf", "finite time"]),
+    ("moves at decreasing", ["export", "planner-fmu", "x.fmu", "--config", "CONFIG"],
+     "[limits]\nvelocity = 1\n[[moves]]\nto = 0.1\nat = 2\n[[moves]]\nto = 0.2\nat = 1\n",
+     ["moves[2].at = 1.0", "before moves[1].at = 2.0"]),
+    ("moves unknown key", ["export", "planner-fmu", "x.fmu", "--config", "CONFIG"],
+     "[limits]\nvelocity = 1\n[[moves]]\nto = 0.1\nwhen = 2\n", ["unknown key(s) when", "allowed: to, at"]),
+    ("moves as a table", ["export", "planner-fmu", "x.fmu", "--config", "CONFIG"],
+     "[limits]\nvelocity = 1\n[moves]\nto = 0.1\n", ["moves = ", "array of tables"]),
+    ("moves without limits", ["export", "planner-fmu", "x.fmu", "--config", "CONFIG"],
+     "[[moves]]\nto = 0.1\n", ["[[moves]]", "needs the motion block", "[limits]"]),
 ]
 
 # (id, CSV text, words): [beam] table = "p.csv" beside the config, for `plan --config`

@@ -56,7 +56,7 @@ from flatbeam.symbolic.beam import Beam
 from ..flat_output import Constant, ExponentialPolynomial, PlanError
 from ..gevrey import GevreyStep
 from ..limits import check
-from ..moves import kinematic
+from ..moves import kinematic, parse_moves
 from ..planner import MotionPlan, Transfer, make_plan
 from ..remembered import recall, remember
 
@@ -198,7 +198,8 @@ def _box(plan: MotionPlan, T0: float, s0: float) -> ParameterBox:
                         s_max=widest(S_BOX_LIMITS[1], 1))
 
 
-def planner_table(plan: MotionPlan, fmi_version: int = 2, box: ParameterBox | None = None, ladder=None) -> ModelTable:
+def planner_table(plan: MotionPlan, fmi_version: int = 2, box: ParameterBox | None = None, ladder=None,
+                  schedule=()) -> ModelTable:
     """The variables of the planner FMU for ``plan``: Co-Simulation, plus Model Exchange for FMI 2; with a
     ladder (fmu_planner.moves.Ladder) the motion block's input ``target`` and outputs ``moving``, ``move``,
     ``refused``."""
@@ -206,8 +207,12 @@ def planner_table(plan: MotionPlan, fmi_version: int = 2, box: ParameterBox | No
     start_rest, end_rest = _rest(tr.p0), _rest(tr.pT)
     t = ModelTable(MODEL_IDENTIFIER, **fmu_identity(),
                    description="Flatness-based motion plan of a moving beam with tip mass: cart "
-                               "trajectory f(t) and planned tip motion" + motion_summary(ladder),
+                               "trajectory f(t) and planned tip motion" + motion_summary(ladder)
+                               + schedule_summary(schedule),
                    model_exchange=fmi_version == 2, max_output_derivative_order=OUTPUT_DERIVATIVE_ORDER,
+                   # Model Exchange: a target starts its move at an event (a step event after a target set
+                   # between integrator steps), and each move's start and end is a time event
+                   input_events=ladder is not None, time_events=ladder is not None,
                    default_experiment=DefaultExperiment(stop_time=1.25 * tr.T, step_size=tr.T / 600))
     box = box or parameter_box(plan)
     t.parameter("T", tr.T, tunable=True, min=box.T_min, max=box.T_max, unit="s",
@@ -245,6 +250,7 @@ def planner_table(plan: MotionPlan, fmi_version: int = 2, box: ParameterBox | No
                                + v.description)
     if ladder is not None:
         _motion_variables(t, ladder, tr.pT.value)
+        t.annotation = motion_annotation(ladder, schedule)
     _motion_internals(t)
     # the outputs are functions of time and the parameters: no input, no state (FMI 2's time is implicit,
     # so there the attribute is left out, which says "every known", i.e. time; FMI 3 lists time)
@@ -316,12 +322,23 @@ def motion_summary(ladder) -> str:
         return ""
     lims = ", ".join(f"{n} {getattr(ladder.limits, n):g}" for n in limit_names(ladder))
     ok = all(d.report.ok for d in ladder.designs)
+    count = {f: sum(d.family == f for d in ladder.designs) for f in ("shaped", "gevrey")}
+    families = ", ".join(f"{n} {f}" for f, n in count.items() if n)
     return (f"; moves on command (input target) within the stroke [{ladder.stroke[0]:g}, {ladder.stroke[1]:g}] m, "
             f"each made with one of {len(ladder.designs)} designs for distances up to "
             f"{max(d.distance for d in ladder.designs):g} m "
             f"checked against the limits {lims}"
             f"{'' if ladder.robust is None else f', robust to {ladder.robust!r}'}: {'OK' if ok else 'VIOLATED'} "
-            "(margins: the parameters peak.* and limit.*, documentation/index.html)")
+            f"({families}; margins: the parameters margin.*, peak.* and limit.*, the flatbeam annotation, "
+            "documentation/index.html)")
+
+
+def schedule_summary(schedule) -> str:
+    """The model description's account of a baked-in schedule ([[moves]])."""
+    if not schedule:
+        return ""
+    entries = ", ".join(f"{e.to:g} m" + (f" at {e.at:g} s" if e.at is not None else " at rest") for e in schedule)
+    return f"; a schedule of {len(schedule)} moves baked in ([[moves]], the rules of target): {entries}"
 
 
 def limit_names(ladder) -> list[str]:
@@ -339,11 +356,63 @@ def _checked_against(t: ModelTable, ladder) -> None:
                                        "the continuous peaks of fmu_planner.limits)")
     t.calculated_parameter("motion.distance", size=k, unit="m", description="Distance of each design of the ladder")
     t.calculated_parameter("motion.duration", size=k, unit="s", description="Duration of each design")
+    t.calculated_parameter("motion.family", type="Integer", size=k,
+                           description="The flat output of each design: 1 a shaped superposition of Gevrey steps "
+                                       "(fmu_planner.shaped), 0 the plain Gevrey step")
     for name in limit_names(ladder):
         t.calculated_parameter(f"limit.{name}", description=f"The {name} limit of every move")
         t.calculated_parameter(f"peak.{name}", size=k,
                                description=f"The continuous peak of |{name}| of each design at its distance "
                                            f"(a shorter move scales it by distance / design distance)")
+        t.calculated_parameter(f"margin.{name}", size=k,
+                               description=f"(limit - peak) / limit of {name} for each design at its distance "
+                                           "(>= 0: the limit holds)")
+    if ladder.robust is not None:
+        for name, value in _robust_values(ladder.robust):
+            t.calculated_parameter(f"robust.{name}", type="Integer" if isinstance(value, int) else "Real",
+                                   description=ROBUST_DESCRIPTIONS.get(name, f"Relative half-range of {name} the "
+                                                                             "designs are robust to ([robust])"))
+
+
+ROBUST_DESCRIPTIONS = {"tolerance": "Largest residual (m) allowed over the joint box of [robust] (tolerance design)",
+                       "points": "Zeros design: 1 nominal, 2 the ranges' ends, 3 both ([robust] points)",
+                       "modes": "Zeros design: the lowest modes given zeros ([robust] modes)"}
+
+
+def _robust_values(robust) -> list[tuple[str, float | int]]:
+    """The [robust] specification as (name, value): the relative half-ranges, then the design's settings."""
+    out = [(name, float(v)) for name, v in sorted(robust.ranges.items())]
+    if robust.tolerance is not None:
+        return out + [("tolerance", float(robust.tolerance))]
+    return out + [("points", int(robust.points)), ("modes", int(robust.modes))]
+
+
+def margin(row) -> float:
+    """(limit - peak) / limit of a feasibility row (fmu_planner.limits)."""
+    return (float(row.limit) - float(row.peak)) / float(row.limit)
+
+
+def motion_annotation(ladder, schedule=()) -> tuple:
+    """ModelTable.annotation of the motion block: the limits, the robustness, and per design its family, T,
+    verdict, peak and margin of every limit; the schedule."""
+    ok = all(d.report.ok for d in ladder.designs)
+    elements = [("Limit", {"name": name, "value": repr(float(getattr(ladder.limits, name)))}, ())
+                for name in limit_names(ladder)]
+    if ladder.robust is not None:
+        elements.append(("Robustness", {name: repr(v) for name, v in _robust_values(ladder.robust)}, ()))
+    for k, des in enumerate(ladder.designs):
+        rows = {r.name: r for r in des.report.rows}
+        attrs = {"index": k + 1, "distance": repr(des.distance), "duration": repr(des.T), "family": des.family,
+                 "verdict": "OK" if des.report.ok else "VIOLATED"}
+        for name in limit_names(ladder):
+            attrs[f"{name}Peak"] = repr(float(rows[name].peak))
+            attrs[f"{name}Margin"] = repr(margin(rows[name]))
+        elements.append(("Design", attrs, ()))
+    elements += [("ScheduledMove", {"to": repr(e.to), **({"at": repr(e.at)} if e.at is not None else {})}, ())
+                 for e in schedule]
+    block = {"strokeMin": repr(ladder.stroke[0]), "strokeMax": repr(ladder.stroke[1]),
+             "designs": len(ladder.designs), "verdict": "OK" if ok else "VIOLATED"}
+    return ("flatbeam", ("MotionBlock", block, tuple(elements)))
 
 
 def _motion_internals(t: ModelTable) -> None:
@@ -353,7 +422,8 @@ def _motion_internals(t: ModelTable) -> None:
                        ("mv_moving", "1: a move on command is in progress"), ("mv_rung", "its design"),
                        ("mv_has_pending", "1: a target waits for the end of the move"),
                        ("mv_scheduled", "1: the scripted move (a baked-in design) waits for t_start"),
-                       ("mv_count", "moves on command started")):
+                       ("mv_count", "moves on command started"),
+                       ("mv_next_entry", "the schedule's ([[moves]]) next entry")):
         t.internal(name, ctype="int", description=what)
     t.internal("mv_refused_why", ctype="int", description="Why the last target was refused, until a step reports it")
     for name, what in (("run_T", "T"), ("run_s", "s"), ("run_t_start", "t_start"), ("run_p_end", "p_end")):
@@ -372,8 +442,8 @@ def ladder_rows(ladder) -> list[tuple[str, str]]:
             ("motion block: robustness", repr(ladder.robust) if ladder.robust is not None else "none"),
             ("motion block: stroke", f"[{ladder.stroke[0]!r}, {ladder.stroke[1]!r}] m")]
     for k, des in enumerate(ladder.designs):
-        margins = ", ".join(f"{r.name} {r.peak:.6g} of {r.limit:.6g}" for r in des.report.rows
-                            if not isinstance(r.limit, tuple))
+        margins = ", ".join(f"{r.name} {r.peak:.6g} of {r.limit:.6g} (margin {margin(r):.2%})"
+                            for r in des.report.rows if not isinstance(r.limit, tuple))
         rows.append((f"rung {k + 1}: D <= {des.distance:.6g} m",
                      f"{des.family}, T = {des.T:.6g} s, {'OK' if des.report.ok else 'VIOLATED'}: {margins}"))
     return rows
@@ -383,9 +453,10 @@ def _doubles(values) -> str:
     return ", ".join(repr(float(v)) for v in np.ravel(values))
 
 
-def motion_header(ladder, end_rest: bool, scripted: int = -1) -> str:
+def motion_header(ladder, end_rest: bool, scripted: int = -1, schedule=()) -> str:
     """motion_data.h: the ladder's designs as checked Chebyshev tables of U = signal / D (motion.c); scripted:
-    the rung that makes the scripted move (-1: the Gevrey plan of T and s)."""
+    the rung that makes the scripted move (-1: the Gevrey plan of T and s); schedule: the baked-in [[moves]]
+    (fmu_planner.moves.Scheduled)."""
     lines = [f"/* {MOTION_HEADER}: the motion block's designs, generated by fmu_planner.fmu. Do not edit. */",
              "#ifndef MOTION_DATA_H", "#define MOTION_DATA_H", f"#define MOTION_END_REST {int(end_rest)}"]
     if ladder is None:
@@ -409,8 +480,20 @@ def motion_header(ladder, end_rest: bool, scripted: int = -1) -> str:
         rows.append(f"    {{{des.distance!r}, {des.T!r}, {des.excursion[0]!r}, {des.excursion[1]!r}, {n}, "
                     f"RUNG{k}_STARTS, RUNG{k}_WIDTHS, RUNG{k}_COEF}},")
     lines += ["static const MotionRung MOTION_LADDER[MOTION_RUNGS] = {", *rows, "};", *_constants(ladder),
-              "#endif", ""]
+              *_schedule(schedule), "#endif", ""]
     return "\n".join(lines)
+
+
+def _schedule(schedule) -> list[str]:
+    """The [[moves]] as arrays: the target, whether it has a time, the time."""
+    n = len(schedule)
+    if not n:
+        return ["#define MOTION_SCHEDULE_N 0"]
+    timed = [str(int(e.at is not None)) for e in schedule]
+    return [f"#define MOTION_SCHEDULE_N {n}",
+            f"static const double MOTION_SCHEDULE_TO[{n}] = {{{_doubles([e.to for e in schedule])}}};",
+            f"static const int MOTION_SCHEDULE_TIMED[{n}] = {{{', '.join(timed)}}};",
+            f"static const double MOTION_SCHEDULE_AT[{n}] = {{{_doubles([e.at or 0.0 for e in schedule])}}};"]
 
 
 def _constants(ladder) -> list[str]:
@@ -421,10 +504,14 @@ def _constants(ladder) -> list[str]:
     for k, des in enumerate(ladder.designs):
         body += [f"    m->motion_distance[{k}] = {des.distance!r};", f"    m->motion_duration[{k}] = {des.T!r};"]
         rows = {r.name: r for r in des.report.rows}
+        body.append(f"    m->motion_family[{k}] = {int(des.family == 'shaped')};")
         for name in limit_names(ladder):
             body.append(f"    m->peak_{name}[{k}] = {float(rows[name].peak)!r};")
+            body.append(f"    m->margin_{name}[{k}] = {margin(rows[name])!r};")
     for name in limit_names(ladder):
         body.append(f"    m->limit_{name} = {float(getattr(ladder.limits, name))!r};")
+    if ladder.robust is not None:
+        body += [f"    m->robust_{name} = {v!r};" for name, v in _robust_values(ladder.robust)]
     return ["#define MOTION_CONSTANTS 1", "static void motion_constants(ModelData *m) {", *body, "}"]
 
 
@@ -493,7 +580,8 @@ def plan_header(plan: MotionPlan, box: ParameterBox | None = None) -> str:
     return "\n".join(lines)
 
 
-def planner_documentation(plan: MotionPlan, box: ParameterBox | None = None, ladder=None) -> Documentation:
+def planner_documentation(plan: MotionPlan, box: ParameterBox | None = None, ladder=None,
+                          schedule=()) -> Documentation:
     """documentation/index.html of the planner FMU: the plan it carries and a plot from the Python planner."""
     tr = plan.transfer
     box = box or parameter_box(plan)
@@ -507,6 +595,8 @@ def planner_documentation(plan: MotionPlan, box: ParameterBox | None = None, lad
                                         f"{summary['max_abs_f_ddot']:.6g} m/s2")]
     if ladder is not None:
         carries += ladder_rows(ladder)
+    if schedule:
+        carries.append(("schedule ([[moves]])", schedule_summary(schedule).split(": ", 1)[1]))
     return Documentation(
         summary=__doc__.split("\n\n")[0] + "\n\n" + "The cart position f(t) and its derivatives are the "
                 "outputs to connect to a plant's inputs (a drive's set point); the tip outputs are what the "
@@ -521,21 +611,25 @@ def planner_documentation(plan: MotionPlan, box: ParameterBox | None = None, lad
 
 
 def build_planner_fmu(plan: MotionPlan, out_path: str | os.PathLike, fmi_version: int = 2, *,
-                      platforms=None, ladder=None) -> Path:
+                      platforms=None, ladder=None, schedule=()) -> Path:
     """Build, package and check the planner FMU of an existing plan (platforms: see fmukit.build_fmu); with a
-    ladder (fmu_planner.moves.build_ladder) the motion block too."""
+    ladder (fmu_planner.moves.build_ladder) the motion block too, and with it a baked-in schedule of moves
+    (fmu_planner.moves.parse_moves)."""
+    if schedule and ladder is None:
+        raise PlanError("[[moves]]: a schedule of moves needs the motion block: a [limits] table with a motion "
+                        "limit (velocity, acceleration, jerk, ...) and a rest-to-rest transfer")
     with tempfile.TemporaryDirectory(prefix="planner-fmu-") as tmp:
         header, motion = Path(tmp, PLAN_HEADER), Path(tmp, MOTION_HEADER)
         box = parameter_box(plan)
         header.write_text(plan_header(plan, box))
         ladder, scripted = _with_scripted(plan, ladder)  # the same ladder in the header and the table
-        motion.write_text(motion_header(ladder, _rest(plan.transfer.pT), scripted))
-        return build_fmu(planner_table(plan, fmi_version, box, ladder),
+        motion.write_text(motion_header(ladder, _rest(plan.transfer.pT), scripted, schedule))
+        return build_fmu(planner_table(plan, fmi_version, box, ladder, schedule),
                          [*(C_DIR / f for f in MODEL_FILES), header, motion],
                          out_path, fmi_version,
                          platforms=settings.platforms(PLATFORM_NAMES) if platforms is None else platforms,
                          cache=BuildCache(settings.build_cache_dir(), settings.source_trees_dir()),
-                         documentation=planner_documentation(plan, box, ladder), icon="planner")
+                         documentation=planner_documentation(plan, box, ladder, schedule), icon="planner")
 
 
 def _with_scripted(plan, ladder):
@@ -574,7 +668,7 @@ _LADDERS: dict[tuple, object] = {}
 
 
 def export_planner_fmu(out_path: str | os.PathLike, beam: Beam, transfer: Transfer, fmi_version: int = 2, *,
-                       platforms=None, limits=None, robust=None) -> Path:
+                       platforms=None, limits=None, robust=None, moves=()) -> Path:
     """Plan the transfer and export it as a planner FMU (FMI 2: CS + ME, FMI 3: CS).
 
     Parameters
@@ -595,6 +689,9 @@ def export_planner_fmu(out_path: str | os.PathLike, beam: Beam, transfer: Transf
         and a ladder of designs checked against these limits (``motion_ladder`` in this module).
     robust : flatbeam.Robust, optional
         The robustness of the ladder's designs (shaped plans).
+    moves : list of dict, optional
+        A schedule baked in, as the config's ``[[moves]]``: tables with ``to`` (m) and an optional ``at``
+        (s), each commanded like the input ``target`` (``fmu_planner.moves.parse_moves``); needs ``limits``.
 
     Returns
     -------
@@ -614,4 +711,6 @@ def export_planner_fmu(out_path: str | os.PathLike, beam: Beam, transfer: Transf
             raise PlanError(f"transfer.{name} = {source.value!r}: the planner FMU needs a position in "
                             f"[{POSITION_RANGE[0]:g}, {POSITION_RANGE[1]:g}] m")
     ladder = motion_ladder(beam, transfer, limits, robust)
-    return build_planner_fmu(make_plan(beam, transfer), out_path, fmi_version, platforms=platforms, ladder=ladder)
+    schedule = parse_moves(list(moves), ladder.stroke if ladder is not None else None)
+    return build_planner_fmu(make_plan(beam, transfer), out_path, fmi_version, platforms=platforms, ladder=ladder,
+                             schedule=schedule)

@@ -194,6 +194,17 @@ class FiniteDifferenceBeam(BeamModel):
                                  "(the Python plants FiniteDifferenceBeam and HermiteBeam take J > 0)")
         return self.node_rho + self.point_masses() / self.h, self.node_EI
 
+    def rotary_attachments_off_steps(self, consumer: str) -> None:
+        """Refuse an attached rotary inertia on a segment boundary: ``consumer`` (the plant FMU) carries one EI
+        per node, the one-sided curvatures of such a node need the two sides' EI (``_split_rows``)."""
+        left, right = self.node_sides("EI")
+        for k, (node, _, J_a) in enumerate(self.attachments, start=1):
+            if J_a > 0 and left[node] != right[node]:
+                raise InputError(f"beam.mass[{k}].J = {J_a!r} at x = {self.x[node]:.6g} m, a segment boundary: "
+                                 f"{consumer} carries one EI per node and a rotary inertia there needs both "
+                                 "sides'; allowed: J = 0 there, or the attachment off the boundary (e.g. one "
+                                 "mesh node away)")
+
     def node_output(self, i: int) -> LinearOutput:
         i = self.check_node(i)
         if i == self.n_intervals:

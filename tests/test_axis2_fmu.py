@@ -53,3 +53,77 @@ def test_planner_and_plant_fmus_reproduce_the_python_fd_plant_of_a_tabulated_bea
     assert np.abs(result["plant.tip"]).max() > 0.3  # the move itself, not a beam at rest
     # the plan fits the beam the plant carries: only the FD plant's own O(h^2) residual is left
     assert ref_metrics.residual < 1e-3, ref_metrics
+
+
+# -- attached rotary inertias: the plant FMU gives each its own slope coordinate, as plant/fd.py does ----------
+
+STEPPED = ("0.5", "0.402", "1.9e-4", [("0.25", "0.11", "0.297"), ("0.5", "0.22", "0.6")])
+#: a point mass with a rotary inertia at x = 0.1 (node 8), one at x = 0.3 (node 24), off the step at x = 0.25
+ROTARY = [("0.1", "0.05", "1e-5"), ("0.3", "0.02", "2e-5")]
+
+
+@pytest.fixture(scope="module")
+def rotary_fmus(tmp_path_factory):
+    """Problem 2 planned for the stepped beam with the two attachments, its planner FMU and the plant FMU (n = 40)."""
+    from tests.test_axis_plants import segmented
+
+    folder = tmp_path_factory.mktemp("rotary")
+    beam = segmented(*STEPPED, masses=ROTARY)
+    model = FiniteDifferenceBeam(beam, N)
+    plan = make_plan(beam, problem(2)[1])
+    return model, plan, build_planner_fmu(plan, folder / "planner.fmu", 2, platforms="host"), \
+        build_plant_fmu(model, folder / "plant.fmu", 2, platforms="host", model_exchange="physical")
+
+
+def test_planner_and_plant_fmus_reproduce_the_python_fd_plant_with_attached_inertias(rotary_fmus):
+    """The co-simulation against the Python FD plant, whose attachments have their slope coordinates (two more
+    than the plain beam's); the inertias matter: without them the same FD plant moves by far more than 1e-10."""
+    from tests.test_axis_plants import segmented
+
+    model, plan, planner, plant = rotary_fmus
+    assert model.n == model.n_intervals + 1 + len(ROTARY)
+    result = cosimulate(planner, plant, plan.T + 1.0, 1e-3, connections=CONNECTIONS, record=RECORD)
+    ref, ref_metrics = run_python_plant(plan, model, after=1.0)
+    assert np.abs(result["plant.tip"] - ref.tip).max() <= 1e-10
+    for name in ("tip_slope", "clamp_moment", "clamp_shear", "energy"):
+        want = getattr(ref, name)
+        assert np.abs(result[f"plant.{name}"] - want).max() <= 1e-9 * np.abs(want).max(), name
+    assert ref_metrics.residual < 1e-3, ref_metrics  # the plan fits: the FD plant's own O(h^2) residual
+    without = FiniteDifferenceBeam(segmented(*STEPPED, masses=[(a, m, "0") for a, m, _ in ROTARY]), N)
+    assert np.abs(run_python_plant(plan, without, after=1.0)[0].tip - ref.tip).max() > 1e-7
+
+
+def test_model_exchange_derivatives_with_attached_inertias_are_the_python_models(rotary_fmus, tmp_path):
+    """The physical ME states (slope, w, slope_dot, w_dot, attachment_slope, attachment_slope_dot) at a random
+    state: the derivatives are plant/fd.py's -M^-1 G^T W G u, the energy its energy."""
+    from ctypes import c_double
+
+    from tests.fmi_harness import slave2
+
+    model, _, _, plant = rotary_fmus
+    n, A = model.n_intervals, len(ROTARY)
+    rng = np.random.default_rng(25)
+    f = 0.4
+    q = np.r_[0.0, np.full(n, f), np.zeros(A)] + 1e-3 * rng.standard_normal(model.n)
+    q_t = rng.standard_normal(model.n)
+    me = slave2(plant, tmp_path / "me", model=True, name="plant")
+    me.setupExperiment(startTime=0.0)
+    me.enterInitializationMode()
+    me.setReal([me.vr["f"]], [f])
+    me.exitInitializationMode()
+    me.enterContinuousTimeMode()
+    # the FMU's state vector: (slope, w[1..n], slope_dot, w_dot[1..n], attachment_slope[1..A], ..._dot[1..A])
+    x = np.r_[q[: n + 1], q_t[: n + 1], q[n + 1:], q_t[n + 1:]]
+    dx = (c_double * x.size)()
+    me.setContinuousStates((c_double * x.size)(*x), x.size)
+    me.getDerivatives(dx, x.size)
+    dx = np.array(dx)
+    u = q - model.r * f
+    want = -(model.G.T @ (model.strain_weights * (model.G @ u))) / model.M.diagonal()
+    assert np.array_equal(np.r_[dx[: n + 1], dx[2 * n + 2: 2 * n + 2 + A]], q_t)
+    got = np.r_[dx[n + 1: 2 * n + 2], dx[2 * n + 2 + A:]]
+    assert np.abs(got - want).max() <= 1e-12 * np.abs(want).max()
+    assert np.abs(want[n + 1:]).max() > 1e-3 * np.abs(want).max()  # the attachment slopes do move
+    assert me.getReal([me.vr["energy"]])[0] == pytest.approx(float(model.energy(q, q_t, f, 0.0)), rel=1e-12)
+    me.terminate()
+    me.freeInstance()

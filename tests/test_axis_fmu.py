@@ -62,14 +62,15 @@ def test_the_plant_fmu_declares_the_attached_masses():
     assert not [v for v in plain.variables if v.name.startswith("attachment")]  # a plain beam's FMU as before
 
 
-def test_an_attached_rotary_inertia_is_refused_by_the_nodal_exports(tmp_path):
-    beam = segmented("0.5", "0.402", "0", [("0.5", "0.11", "0.297")], masses=[("0.2", "0.05", "1e-5")])
+def test_an_attached_rotary_inertia_on_a_segment_boundary_is_refused_by_the_plant_fmu(tmp_path):
+    """The plant FMU's EI[i] is one value per node; the slope coordinate of a rotary inertia needs both sides' EI."""
+    beam = segmented(*STEPPED_SPEC, masses=[("0.25", "0.05", "1e-5")])
     model = FiniteDifferenceBeam(beam, 20)
-    with pytest.raises(InputError, match=r"^beam.mass\[1\].J = 1e-05: the plant FMU .* allowed: J = 0"):
+    with pytest.raises(InputError, match=r"^beam.mass\[1\].J = 1e-05 at x = 0.25 m, a segment boundary: the plant "
+                                         r"FMU .* allowed: J = 0 there"):
         build_plant_fmu(model, tmp_path / "plant.fmu", 2, platforms="host")
     assert not (tmp_path / "plant.fmu").exists()
-    with pytest.raises(InputError, match=r"^beam.mass\[1\].J = 1e-05: the Modelica export"):
-        modelica_text(beam, 20)
+    plant_table(FiniteDifferenceBeam(segmented(*STEPPED_SPEC, masses=[("0.25", "0.05", "0")]), 20), 2)  # J = 0: fine
 
 
 def test_the_modelica_export_carries_the_node_values():
@@ -86,8 +87,8 @@ def test_the_modelica_export_carries_the_node_values():
 @pytest.mark.parametrize("version, interface", [(2, "cs"), (2, "me"), (3, "cs")])
 def test_random_call_sequences_on_a_plant_with_attachments_never_crash(tmp_path, version, interface):
     """tests/fmi_fuzz.py (random calls, values at and beyond the bounds, the new attachment_* parameters
-    among them) on the plant FMU of a stepped beam with two attached masses."""
-    beam = segmented(*STEPPED_SPEC, masses=[("0.1", "0.05", "0"), ("0.3", "0.02", "0")])
+    among them) on the plant FMU of a stepped beam with two attached masses, one with a rotary inertia."""
+    beam = segmented(*STEPPED_SPEC, masses=[("0.1", "0.05", "1e-5"), ("0.3", "0.02", "0")])  # a slope coordinate
     fmu = build_plant_fmu(FiniteDifferenceBeam(beam, 20), tmp_path / "plant.fmu", version, platforms="host",
                           model_exchange="physical")
     run = subprocess.run([sys.executable, str(Path(__file__).with_name("fmi_fuzz.py")), str(fmu), "--interface",

@@ -136,11 +136,13 @@ def check_model_exchange(model_exchange: str | None, me_modes, n_intervals: int,
 
 def check_bounds(model: FiniteDifferenceBeam) -> None:
     """The beam's values (the parameters' start values) inside BOUNDS, or an InputError naming the first outside."""
-    model.nodal_parameters("the plant FMU")  # refuses an attached rotary inertia
+    model.rotary_attachments_off_steps("the plant FMU")  # its EI[i] is one value per node
     values = {"L": [model.L], "m": [model.m], "J": [model.J], "rho": model.node_rho, "EI": model.node_EI,
-              "attachment_m": [m_a for _, m_a, _ in model.attachments]}
+              "attachment_m": [m_a for _, m_a, _ in model.attachments],
+              "attachment_J": [J_a for _, _, J_a in model.attachments]}
     for name, samples in values.items():
-        lo, hi = BOUNDS[name if name in BOUNDS else "m"]  # an attached mass has the tip mass's range
+        # an attached mass and inertia have the tip's ranges
+        lo, hi = BOUNDS[name if name in BOUNDS else name.removeprefix("attachment_")]
         bad = [float(v) for v in samples if not lo <= v <= hi]
         if bad:
             raise InputError(f"{name} = {bad[0]!r}: the plant FMU accepts [{lo:g}, {hi:g}] (plant.fmu.export.BOUNDS)")
@@ -176,6 +178,10 @@ def plant_table(model: FiniteDifferenceBeam, fmi_version: int = 2, *, dt: float 
         t.parameter("attachment_m", [m_a for _, m_a, _ in attachments], size=len(attachments),
                     min=b["m"][0], max=b["m"][1], unit="kg",
                     description="Mass of the k-th [[beam.mass]] (a point mass on its node)")
+        t.parameter("attachment_J", [J_a for _, _, J_a in attachments], size=len(attachments),
+                    min=b["J"][0], max=b["J"][1], unit="kg.m2",
+                    description="Rotary inertia of the k-th [[beam.mass]]: its node's slope is then a coordinate "
+                                "(below 1e-12 (node mass) h^2 it is taken as 0; at node 0 it adds to J)")
         t.parameter("attachment_node", [node for node, _, _ in attachments], size=len(attachments),
                     type="Integer", min=0, max=N - 1,
                     description=f"Node index i (x_i = i L/N, 0..{N - 1}) of the k-th attached mass")
@@ -188,6 +194,13 @@ def plant_table(model: FiniteDifferenceBeam, fmi_version: int = 2, *, dt: float 
                 description="Tip slope w_x(0, 0) (ignored if J = 0)")
     t.parameter("slope_dot_start", 0.0, min=b["slope_dot_start"][0], max=b["slope_dot_start"][1], unit="rad/s",
                 description="Tip slope rate w_xt(0, 0) (ignored if J = 0)")
+    if attachments:
+        t.parameter("attachment_slope_start", 0.0, size=len(attachments), min=b["slope_start"][0],
+                    max=b["slope_start"][1], unit="rad",
+                    description="Slope w_x(x_node, 0) at the k-th attachment (ignored if attachment_J[k] = 0)")
+        t.parameter("attachment_slope_dot_start", 0.0, size=len(attachments), min=b["slope_dot_start"][0],
+                    max=b["slope_dot_start"][1], unit="rad/s",
+                    description="Its rate w_xt(x_node, 0) (ignored if attachment_J[k] = 0)")
     t.parameter("dt", dt, tunable=True, min=DT_RANGE[0], max=DT_RANGE[1], unit="s",
                 description=f"Largest internal sub-step of a Co-Simulation step ({DT_RANGE[0]:g} to {DT_RANGE[1]:g} s; "
                             "one doStep takes at most 1e6 sub-steps)")
@@ -214,6 +227,11 @@ def plant_table(model: FiniteDifferenceBeam, fmi_version: int = 2, *, dt: float 
         t.state("w", size=N, unit="m", description="Displacement w(x_(i-1), t) of node i - 1")
         t.state("slope_dot", unit="rad/s", derivative_unit="rad/s2", description="Tip slope rate")
         t.state("w_dot", size=N, unit="m/s", derivative_unit="m/s2", description="Velocity of node i - 1")
+        if attachments:
+            t.state("attachment_slope", size=len(attachments), unit="rad",
+                    description="Slope w_x at the k-th attachment's node (0 and held if attachment_J[k] = 0)")
+            t.state("attachment_slope_dot", size=len(attachments), unit="rad/s", derivative_unit="rad/s2",
+                    description="Its rate")
     else:
         # nominals of a vibration's size: an importer's absolute tolerance is its relative one times these
         t.state("eta", size=kept, unit="m", nominal=MODAL_NOMINAL[0],
@@ -223,22 +241,24 @@ def plant_table(model: FiniteDifferenceBeam, fmi_version: int = 2, *, dt: float 
                             "masses); relative to the cart now it is eta[k] + (gamma_k / sqrt(M_total)) (f - f_ref)")
         t.state("eta_dot", size=kept, unit="m/s", derivative_unit="m/s2", nominal=MODAL_NOMINAL[1],
                 description="Its rate, relative to the cart's mean velocity before that event")
-    n = N + 1
+    n = N + 1 + len(attachments)  # the coordinates: tip slope, w_0..w_{N-1}, a slope per attachment
     t.internal("modes_valid", ctype="int", description="The modes belong to the beam_* parameters")
     t.internal("beam_L", description="L the modes were computed for")
     t.internal("beam_m", description="m the modes were computed for")
     t.internal("beam_J", description="J the modes were computed for")
-    t.internal("beam_rho", shape=n, description="rho the modes were computed for")
-    t.internal("beam_EI", shape=n, description="EI the modes were computed for")
+    t.internal("beam_rho", shape=N + 1, description="rho the modes were computed for")
+    t.internal("beam_EI", shape=N + 1, description="EI the modes were computed for")
     if attachments:
         t.internal("beam_attachment_m", shape=len(attachments), description="attachment_m the modes were computed for")
         t.internal("beam_attachment_node", ctype="int", shape=len(attachments),
                    description="attachment_node the modes were computed for")
+        t.internal("beam_attachment_J", shape=len(attachments), description="attachment_J the modes were computed for")
     t.internal("h", description="Mesh spacing L/N")
     t.internal("mass", shape=n, description="Diagonal of M")
     t.internal("weight", shape=n, description="Strain weights W")
-    t.internal("band", shape=(n, 3), description="Curvature rows: kappa_i = band[i] . (q_i, q_i+1, q_i+2)")
-    t.internal("n_modes", ctype="int", description="N + 1, or N if the slope is condensed")
+    t.internal("dcol", ctype="int", shape=4 * n, description="Curvature rows: the columns of row r at 4 r .. 4 r + 3")
+    t.internal("dval", shape=(n, 4), description="Their values: kappa_r = sum_c dval[r][c] q[dcol[4 r + c]]")
+    t.internal("n_modes", ctype="int", description="The active coordinates (N + 1, less the condensed slopes)")
     t.internal("freq", shape=n, description="omega_k ascending")
     t.internal("shape", shape=(n, n + n % 2),  # even rows: plant.c's reconstruction vectorizes
                description="Mode shapes phi_k (M-orthonormal), one per row, zero-padded")
@@ -259,7 +279,7 @@ def plant_table(model: FiniteDifferenceBeam, fmi_version: int = 2, *, dt: float 
     t.internal("cart_scale", shape=2, description="Integral of the larger magnitude of the two")
     t.internal("table_dt", description="Sub-step the tables are for (0: none)")
     t.internal("rows", shape=(5, n),
-               description="Coordinates 0, 1, 2, N-1, N of Phi diag(1/omega): u_j = rows[j] . Re z")
+               description="Coordinates 0, 1, 2 and curvatures N-1, N of Phi diag(1/omega): u_j = rows[j] . Re z")
     t.internal("node_row", shape=n, description="The same for the coordinate of the output node")
     t.internal("node_row_for", ctype="int", description="Node node_row is for (-1: none)")
     t.internal("rotation", shape=(n, 2), description="exp(-i omega_k dt)")
@@ -271,23 +291,23 @@ def plant_table(model: FiniteDifferenceBeam, fmi_version: int = 2, *, dt: float 
         t.internal("v_ref", description="The frame's velocity: the cart's mean velocity before that event")
         t.internal("t_ref", description="The time of that event")
         t.internal("load", shape=kept, description="gamma_k / c: the cart-frame mode is eta[k] + load[k] f")
-        t.internal("modal_rows", shape=(5, kept), description="Coordinates 0, 1, 2, N-1, N per eta[k]")
+        t.internal("modal_rows", shape=(5, kept), description="Coordinates 0, 1, 2, curvatures N-1, N per eta[k]")
         t.internal("static_row", shape=5, description="The same per f'' of the modes left out (quasi-static)")
         t.internal("node_static", description="The same for the coordinate of the output node")
         t.internal("static_energy", description="Strain energy of the modes left out per f''^2")
         t.internal("transition", shape=(kept, 4), description="Exact sub-step of (omega a, a') of each kept mode")
         t.internal("table_damping", description="Damping the tables are for")
-    deps = plant_dependencies(N) if kept is None else modal_dependencies(kept)
+    deps = plant_dependencies(N, len(attachments)) if kept is None else modal_dependencies(kept)
     for name, knowns in deps.items():
         t.depends(name, knowns)
     beam = ["L", "m", "J", *(f"{p}[{i}]" for p in ("rho", "EI") for i in range(1, N + 2)),
-            *(f"attachment_{p}[{k}]" for p in ("m", "node") for k in range(1, len(attachments) + 1))]
+            *(f"attachment_{p}[{k}]" for p in ("m", "J", "node") for k in range(1, len(attachments) + 1))]
     for k in range(1, N + 1):
         t.depends(f"omega[{k}]", beam, initial=True)
     return t
 
 
-def plant_dependencies(N: int) -> dict[str, list[str]]:
+def plant_dependencies(N: int, attachments: int = 0) -> dict[str, list[str]]:
     """What each output and state derivative depends on (ModelStructure), the union over Model Exchange
     and Co-Simulation before and after the first step (plant.c).
 
@@ -298,6 +318,11 @@ def plant_dependencies(N: int) -> dict[str, list[str]]:
     depends on kappa_(i-2..i). After a Co-Simulation step the state is modal (cart frame): tip and
     w_node add f to it (plant.c's modal_outputs). The clamp shear has the term -rho_N h/2 f''; the
     energy is in the cart frame (u' = w_dot - f'). ``node`` is tunable, so w_node depends on every node.
+
+    An attachment's slope ``attachment_slope[k]`` (a coordinate where it has inertia) enters the two
+    one-sided curvature rows of its node, which may be any interior node (``attachment_node`` is a
+    parameter): every node acceleration, the tip's and the clamp shear may depend on every attachment
+    slope, and the slope's acceleration on every node (and f, at node N - 1).
     """
     def coordinate(j):
         return "slope" if j == 0 else f"w[{j}]"
@@ -322,6 +347,14 @@ def plant_dependencies(N: int) -> dict[str, list[str]]:
         deps[f"der(w[{j}])"] = [f"w_dot[{j}]"]
         deps[f"der(w_dot[{j}])"] = sorted(acceleration(j))
     deps["der(slope_dot)"] = sorted(acceleration(0) | acceleration(1) | acceleration(2))  # J > 0 or J = 0
+    slopes = [f"attachment_slope[{k}]" for k in range(1, attachments + 1)]
+    if slopes:
+        for name in [*(f"der(w_dot[{j}])" for j in range(1, N + 1)), "der(slope_dot)", "clamp_shear"]:
+            deps[name] = sorted(set(deps[name]) | set(slopes))
+        deps["energy"] = [*deps["energy"], *slopes, *(f"attachment_slope_dot[{k}]" for k in range(1, attachments + 1))]
+        for k, slope in enumerate(slopes, start=1):
+            deps[f"der({slope})"] = [f"attachment_slope_dot[{k}]"]
+            deps[f"der(attachment_slope_dot[{k}])"] = [*(f"w[{j}]" for j in range(1, N + 1)), "f", slope]
     return deps
 
 
@@ -340,17 +373,26 @@ def modal_dependencies(kept: int) -> dict[str, list[str]]:
     return deps
 
 
-def start_parameters(model: FiniteDifferenceBeam, w, w_t, slope: float, slope_t: float) -> dict[str, float]:
+def start_parameters(model: FiniteDifferenceBeam, w, w_t, slope: float, slope_t: float, w_x=None, w_xt=None
+                     ) -> dict[str, float]:
     """The start-state parameters of the profile w, w_t at the N + 1 nodes model.x (the
-    clamp node x_N carries the cart's f(0), f_t(0)) with tip slope w_x(0, 0) and its rate."""
+    clamp node x_N carries the cart's f(0), f_t(0)) with tip slope w_x(0, 0) and its rate; for a beam
+    with attachments, the slopes w_x and their rates w_xt at the nodes (None: 0) give their
+    attachment_slope_start, attachment_slope_dot_start."""
     n = model.n_intervals + 1
     w, w_t = np.asarray(w, dtype=float), np.asarray(w_t, dtype=float)
-    if w.shape != (n,) or w_t.shape != (n,):
-        raise InputError(f"w and w_t have shapes {w.shape}, {w_t.shape}: need ({n},), the nodes x_0..x_N")
+    w_x = np.zeros(n) if w_x is None else np.asarray(w_x, dtype=float)
+    w_xt = np.zeros(n) if w_xt is None else np.asarray(w_xt, dtype=float)
+    if any(a.shape != (n,) for a in (w, w_t, w_x, w_xt)):
+        raise InputError(f"w, w_t, w_x, w_xt have shapes {w.shape}, {w_t.shape}, {w_x.shape}, {w_xt.shape}: "
+                         f"need ({n},), the nodes x_0..x_N")
     values = {"slope_start": float(slope), "slope_dot_start": float(slope_t)}
     for i in range(n - 1):
         values[f"deflection_start[{i + 1}]"] = float(w[i] - w[-1])
         values[f"deflection_dot_start[{i + 1}]"] = float(w_t[i] - w_t[-1])
+    for k, (node, _, _) in enumerate(model.attachments, start=1):
+        values[f"attachment_slope_start[{k}]"] = float(w_x[node])
+        values[f"attachment_slope_dot_start[{k}]"] = float(w_xt[node])
     return values
 
 

@@ -63,7 +63,16 @@
 #define MAX_SUBSTEPS 1000000
 
 #define N_INTERVALS N_deflection_start  /* nodes x_i = i h, i = 0..N; w_N = f is the clamp */
-#define N_COORDS (N_INTERVALS + 1)  /* q = (slope, w_0..w_{N-1}) */
+#ifdef N_attachment_m
+#define N_ATTACH N_attachment_m     /* the [[beam.mass]] slots */
+#else
+#define N_ATTACH 0
+#endif
+/* q = (slope, w_0..w_{N-1}, theta_1..theta_A): theta_k the slope at attachment k (a coordinate only where it
+ * carries a rotary inertia, see slot_active) */
+#define N_COORDS (N_INTERVALS + 1 + N_ATTACH)
+#define THETA(k) (N_INTERVALS + 1 + (k))  /* the coordinate (and the one-sided curvature row) of slot k */
+#define ROW_TERMS 4                 /* entries of a curvature row: three nodes and a slope */
 #define MAX_SWEEPS 60               /* the Jacobi SVD takes about 11 for N = 150 */
 #define SERIES_LIMIT 1.0            /* phi-functions from their series below this omega dt */
 #define SERIES_TERMS 20             /* 1/20! < 1e-18 */
@@ -79,10 +88,62 @@
  * the condensed beam is of that relative order. */
 #define J_NEGLIGIBLE 1e-12
 
+/* The tip's rotary inertia: J and the attachments' on node 0 (the tip). */
+static double tip_J(const ModelData *m) {
+    double J = m->J;
+#if N_ATTACH > 0
+    for (int k = 0; k < N_ATTACH; k++)
+        if (m->attachment_node[k] == 0) J += m->attachment_J[k];
+#endif
+    return J;
+}
+
 /* With J = 0 the slope is not a degree of freedom (see above). */
 static bool rotary(const ModelData *m) {
     const double h = m->L / N_INTERVALS;
-    return m->J > J_NEGLIGIBLE * (m->m + m->rho[0] * h / 2.0) * h * h;
+    return tip_J(m) > J_NEGLIGIBLE * (m->m + m->rho[0] * h / 2.0) * h * h;
+}
+
+#if N_ATTACH > 0
+/* The rotary inertia on the node of slot k (all the slots there), if k is the first slot on an interior node. */
+static double slot_J(const ModelData *m, int k) {
+    const int node = m->attachment_node[k];
+    double J = 0.0;
+    if (node <= 0) return 0.0;  /* the tip's: tip_J */
+    for (int j = 0; j < N_ATTACH; j++) {
+        if (m->attachment_node[j] != node) continue;
+        if (j < k) return 0.0;  /* an earlier slot carries the node's inertia */
+        J += m->attachment_J[j];
+    }
+    return J;
+}
+
+/* Slot k's slope theta_k is a coordinate (mass slot_J) when its inertia matters, as for the tip: plant/fd.py's
+ * _split_rows, the node's curvature split into the one-sided ones of its two half cells. */
+static bool slot_active(const ModelData *m, int k) {
+    const double h = m->L / N_INTERVALS;
+    const int node = m->attachment_node[k];
+    double mass = node > 0 ? m->rho[node] * h : 0.0;
+    for (int j = 0; j < N_ATTACH; j++)
+        if (m->attachment_node[j] == node) mass += m->attachment_m[j];
+    return slot_J(m, k) > J_NEGLIGIBLE * mass * h * h;
+}
+#endif
+
+/* Coordinate j is a degree of freedom (the others: the condensed tip slope, slots without inertia). */
+static bool active(const ModelData *m, int j) {
+    if (j == 0) return rotary(m);
+#if N_ATTACH > 0
+    if (j > N_INTERVALS) return slot_active(m, j - N_INTERVALS - 1);
+#endif
+    return true;
+}
+
+/* The curvature row r on a coordinate vector (entries past the coordinates are the clamp's, u_N = 0). */
+static double row_dot(const ModelData *m, int r, const double *vec) {
+    double sum = 0.0;
+    for (int c = 0; c < ROW_TERMS; c++) sum += m->dval[r][c] * vec[m->dcol[r * ROW_TERMS + c]];
+    return sum;
 }
 
 /* ---- the finite-difference operators --------------------------------------- */
@@ -90,24 +151,22 @@ static bool rotary(const ModelData *m) {
 #ifndef N_eta  /* the physical states' operators */
 /* kappa = D q + g f = D u from the cart-frame coordinates u = q - r f: u is
  * small where q is near f, so second differences of u keep their digits
- * (the clamp shear is a third difference). u is padded with the clamp's
- * u_N = 0 (twice), where the band of the last rows runs past q. */
+ * (the clamp shear is a third difference). The clamp's u_N = 0 has no entry
+ * in the rows (assemble drops it). */
 static void curvatures(const ModelData *m, double kappa[N_COORDS]) {
-    const double *u = m->u;
-    for (int i = 0; i < N_COORDS; i++)
-        kappa[i] = m->band[i][0] * u[i] + m->band[i][1] * u[i + 1] + m->band[i][2] * u[i + 2];
+    for (int i = 0; i < N_COORDS; i++) kappa[i] = row_dot(m, i, m->u);
     if (!rotary(m)) kappa[0] = 0.0;  /* exactly, not up to rounding */
 }
 
-/* q'' = M^-1 (-D^T W kappa); with J = 0 the condensed slope's (w_1'' - w_0'')/h. */
+/* q'' = M^-1 (-D^T W kappa); with J = 0 the condensed slope's (w_1'' - w_0'')/h, a slot without
+ * inertia has no slope coordinate (0). */
 static void accelerations(const ModelData *m, const double kappa[N_COORDS], double a[N_COORDS]) {
-    double moment[N_COORDS];
-    for (int i = 0; i < N_COORDS; i++) moment[i] = m->weight[i] * kappa[i];
-    for (int j = rotary(m) ? 0 : 1; j < N_COORDS; j++) {
-        double force = 0.0;
-        for (int c = 0; c < 3 && c <= j; c++) force -= m->band[j - c][c] * moment[j - c];
-        a[j] = force / m->mass[j];
+    double force[N_COORDS] = {0.0};
+    for (int r = 0; r < N_COORDS; r++) {
+        const double moment = m->weight[r] * kappa[r];
+        for (int c = 0; c < ROW_TERMS; c++) force[m->dcol[r * ROW_TERMS + c]] -= m->dval[r][c] * moment;
     }
+    for (int j = 0; j < N_COORDS; j++) a[j] = active(m, j) ? force[j] / m->mass[j] : 0.0;
     if (!rotary(m)) a[0] = (a[2] - a[1]) / m->h;
 }
 #endif
@@ -120,72 +179,106 @@ static bool same_beam(const ModelData *m) {
         if (m->rho[i] != m->beam_rho[i] || m->EI[i] != m->beam_EI[i]) return false;
 #ifdef N_attachment_m
     for (int k = 0; k < N_attachment_m; k++)
-        if (m->attachment_m[k] != m->beam_attachment_m[k] || m->attachment_node[k] != m->beam_attachment_node[k])
+        if (m->attachment_m[k] != m->beam_attachment_m[k] || m->attachment_node[k] != m->beam_attachment_node[k]
+            || m->attachment_J[k] != m->beam_attachment_J[k])
             return false;
 #endif
     return true;
+}
+
+/* The column of node x_i's displacement, or CLAMP for the clamp's w_N = f (u_N = 0 in the cart frame). */
+#define CLAMP (-1)
+static int node_column(int i) { return i < N_INTERVALS ? i + 1 : CLAMP; }
+
+/* Curvature row r: entries (column, value); those on the clamp have no column and are dropped. */
+static void set_row(ModelData *m, int r, const int cols[ROW_TERMS], const double vals[ROW_TERMS]) {
+    for (int c = 0; c < ROW_TERMS; c++) {
+        const bool kept = vals[c] != 0.0 && cols[c] != CLAMP;
+        m->dcol[r * ROW_TERMS + c] = kept ? cols[c] : r;
+        m->dval[r][c] = kept ? vals[c] : 0.0;
+    }
 }
 
 /* The operators of plant/fd.py for the current parameters. */
 static void assemble(ModelData *m) {
     const double h = m->L / N_INTERVALS, h2 = h * h;
     m->h = h;
-    m->mass[0] = rotary(m) ? m->J : 0.0;
+    m->mass[0] = rotary(m) ? tip_J(m) : 0.0;
     m->mass[1] = m->m + m->rho[0] * h / 2.0;
-    for (int j = 2; j < N_COORDS; j++) m->mass[j] = m->rho[j - 1] * h;
-#ifdef N_attachment_m  /* the attached point masses, on their nodes (coordinate node + 1) */
-    for (int k = 0; k < N_attachment_m; k++) m->mass[m->attachment_node[k] + 1] += m->attachment_m[k];
+    for (int j = 2; j <= N_INTERVALS; j++) m->mass[j] = m->rho[j - 1] * h;
+#if N_ATTACH > 0  /* the attached point masses, on their nodes (coordinate node + 1), and the slopes' inertias */
+    for (int k = 0; k < N_ATTACH; k++) m->mass[m->attachment_node[k] + 1] += m->attachment_m[k];
+    for (int k = 0; k < N_ATTACH; k++) m->mass[THETA(k)] = slot_active(m, k) ? slot_J(m, k) : 0.0;
 #endif
-    for (int i = 0; i < N_COORDS; i++) {
+    for (int i = 0; i <= N_INTERVALS; i++) {  /* w_{i-1} - 2 w_i + w_{i+1} at coordinates i, i + 1, i + 2 */
+        const int cols[ROW_TERMS] = {i, node_column(i), node_column(i + 1), i};
+        const double vals[ROW_TERMS] = {1.0 / h2, -2.0 / h2, 1.0 / h2, 0.0};
         m->weight[i] = h * m->EI[i] * (i == 0 || i == N_INTERVALS ? 0.5 : 1.0);
-        m->band[i][0] = 1.0 / h2;
-        m->band[i][1] = -2.0 / h2;
-        m->band[i][2] = 1.0 / h2;
+        set_row(m, i, cols, vals);
     }
-    m->band[0][0] = -2.0 / h;  /* M_0 = 2 EI_0 (w_1 - w_0 - h slope) / h^2 */
-    m->band[0][1] = -2.0 / h2;
-    m->band[0][2] = 2.0 / h2;
-    m->band[N_INTERVALS][0] = 2.0 / h2;  /* M_N = 2 EI_N (w_{N-1} - f) / h^2 */
-    m->band[N_INTERVALS][1] = -2.0 / h2;
-    m->band[N_INTERVALS][2] = 0.0;
+    {
+        const int tip[ROW_TERMS] = {0, 1, 2, 0}, clamp[ROW_TERMS] = {N_INTERVALS, 0, 0, 0};
+        const double tip_v[ROW_TERMS] = {-2.0 / h, -2.0 / h2, 2.0 / h2, 0.0};  /* M_0 = 2 EI_0 (w_1 - w_0 - h slope) / h^2 */
+        const double clamp_v[ROW_TERMS] = {2.0 / h2, 0.0, 0.0, 0.0};        /* M_N = 2 EI_N (w_{N-1} - f) / h^2 */
+        set_row(m, 0, tip, tip_v);
+        set_row(m, N_INTERVALS, clamp, clamp_v);
+    }
+#if N_ATTACH > 0
+    /* plant/fd.py's _split_rows: kappa_- = 2 (w_{i-1} - w_i + h theta) / h^2 on the tip-side half cell,
+     * kappa_+ = 2 (w_{i+1} - w_i - h theta) / h^2 on the clamp-side one, each weighted h/2 EI_i (the plant FMU's
+     * EI_i is one value per node: plant/fmu/export.py refuses an inertia on a segment boundary) */
+    for (int k = 0; k < N_ATTACH; k++) {
+        const int i = m->attachment_node[k], t = THETA(k);
+        const int none[ROW_TERMS] = {t, t, t, t};
+        const double zero[ROW_TERMS] = {0.0, 0.0, 0.0, 0.0};
+        set_row(m, t, none, zero);
+        m->weight[t] = 0.0;
+        if (!slot_active(m, k)) continue;
+        {
+            const int minus[ROW_TERMS] = {i, i + 1, t, t}, plus[ROW_TERMS] = {i + 1, node_column(i + 1), t, t};
+            const double minus_v[ROW_TERMS] = {2.0 / h2, -2.0 / h2, 2.0 / h, 0.0};
+            const double plus_v[ROW_TERMS] = {-2.0 / h2, 2.0 / h2, -2.0 / h, 0.0};
+            set_row(m, i, minus, minus_v);
+            set_row(m, t, plus, plus_v);
+            m->weight[i] = m->weight[t] = 0.5 * h * m->EI[i];
+        }
+    }
+#endif
 }
 
-/* The coordinates the outputs need (ROW_*) as rows on Re z: u_j = sum_k phi_k[j] Re z_k / omega_k. */
-enum { ROW_SLOPE, ROW_W0, ROW_W1, ROW_BEFORE_CLAMP, ROW_AT_CLAMP, N_ROWS };
+/* What the outputs need (ROW_*): three coordinates and the curvatures kappa_{N-1}, kappa_N next to the
+ * clamp, as rows on Re z: u_j = sum_k phi_k[j] Re z_k / omega_k. */
+enum { ROW_SLOPE, ROW_W0, ROW_W1, ROW_KAPPA_BEFORE, ROW_KAPPA_AT, N_ROWS };
 
-static int row_coordinate(int row) {
+/* Row `row` of a coordinate vector (a mode shape). */
+static double row_value(const ModelData *m, int row, const double *vec) {
     switch (row) {
-    case ROW_SLOPE: return 0;
-    case ROW_W0: return 1;
-    case ROW_W1: return 2;
-    case ROW_BEFORE_CLAMP: return N_COORDS - 2;
-    default: return N_COORDS - 1;
+    case ROW_SLOPE: return vec[0];
+    case ROW_W0: return vec[1];
+    case ROW_W1: return vec[2];
+    case ROW_KAPPA_BEFORE: return row_dot(m, N_INTERVALS - 1, vec);
+    default: return row_dot(m, N_INTERVALS, vec);
     }
 }
 
 static void output_rows(ModelData *m) {
-    for (int r = 0; r < N_ROWS; r++) {
-        const int j = row_coordinate(r);
-        for (int k = 0; k < N_COORDS; k++) m->rows[r][k] = k < m->n_modes ? m->shape[k][j] / m->freq[k] : 0.0;
-    }
+    for (int r = 0; r < N_ROWS; r++)
+        for (int k = 0; k < N_COORDS; k++)
+            m->rows[r][k] = k < m->n_modes ? row_value(m, r, m->shape[k]) / m->freq[k] : 0.0;
     m->node_row_for = -1;
 }
 
-/* The Jacobi SVD of the n x n band b (see band_svd.h): the fallback if band_svd fails its
- * check. v as band_svd's (row k: the vector of sigma[k], ascending). */
-static bool jacobi_modes(int n, const double *b, double *sigma, double *v, char *msg) {
-    double *a = calloc((size_t)n * n, sizeof *a), *vt = calloc((size_t)n * n, sizeof *vt);
+/* The Jacobi SVD of the dense n x n matrix a (column-major, consumed): the modes of a beam with slope
+ * coordinates at attachments, and the fallback if band_svd fails its check. v as band_svd's (row k: the
+ * vector of sigma[k], ascending). */
+static bool jacobi_modes(int n, double *a, double *sigma, double *v, char *msg) {
+    double *vt = calloc((size_t)n * n, sizeof *vt);
     int order[N_COORDS], sweeps;
-    if (!a || !vt) {
-        free(a);
-        free(vt);
+    if (!vt) {
         snprintf(msg, FMU_MSG_SIZE, "out of memory for the %d x %d mode computation", n, n);
         return false;
     }
-    for (int r = 0; r < n; r++)
-        for (int c = r; c < n && c <= r + 2; c++) a[c * n + r] = b[3 * r + c - r];
     sweeps = jacobi_svd(n, n, a, vt, sigma, MAX_SWEEPS);
-    free(a);
     if (sweeps < 0) {
         free(vt);
         snprintf(msg, FMU_MSG_SIZE, "the Jacobi SVD of the %d x %d stiffness factor did not converge in %d "
@@ -208,38 +301,92 @@ static bool jacobi_modes(int n, const double *b, double *sigma, double *v, char 
     return true;
 }
 
-/* (omega_k, phi_k) ascending from the SVD of B = W^1/2 D M^-1/2 (rows and columns
- * from 1 if the slope is condensed): B = U Sigma V^T gives omega = sigma and
- * phi = M^-1/2 V. B is upper triangular with two superdiagonals: band_svd.h,
- * O(N^2), with the Jacobi SVD as the fallback. */
-static bool compute_modes(ModelData *m, char *msg) {
-    const int off = rotary(m) ? 0 : 1, n = N_COORDS - off;
-    double *b = calloc((size_t)3 * n, sizeof *b), *v = calloc((size_t)n * n, sizeof *v);
-    double sigma[N_COORDS];
-    if (!b || !v) {
-        free(b);
-        free(v);
+/* B = W^1/2 D M^-1/2 on the active coordinates (col[p], p = 0..n-1; pos: their positions or -1) as a dense
+ * column-major matrix: rows and columns alike, row j of D belongs to coordinate j. */
+static double *dense_factor(const ModelData *m, int n, const int col[N_COORDS], const int pos[N_COORDS]) {
+    double *a = calloc((size_t)n * n, sizeof *a);
+    if (!a) return NULL;
+    for (int p = 0; p < n; p++) {
+        const int r = col[p];
+        for (int c = 0; c < ROW_TERMS; c++) {
+            const int q = pos[m->dcol[r * ROW_TERMS + c]];
+            if (q >= 0 && m->dval[r][c] != 0.0)
+                a[(size_t)q * n + p] += sqrt(m->weight[r]) * m->dval[r][c] / sqrt(m->mass[col[q]]);
+        }
+    }
+    return a;
+}
+
+/* The modes of the band B (no slope coordinate at an attachment): band_svd, O(N^2), the Jacobi SVD as the
+ * fallback. */
+static bool band_modes(const ModelData *m, int n, int off, double *sigma, double *v, char *msg) {
+    double *b = calloc((size_t)3 * n, sizeof *b), *a;
+    int col[N_COORDS], pos[N_COORDS];
+    bool ok;
+    if (!b) {
         snprintf(msg, FMU_MSG_SIZE, "out of memory for the %d x %d mode computation", n, n);
         return false;
     }
+    for (int i = off; i <= N_INTERVALS; i++)  /* row i has its entries at coordinates i, i + 1, i + 2 */
+        for (int c = 0; c < ROW_TERMS; c++) {
+            const int j = m->dcol[i * ROW_TERMS + c];
+            if (m->dval[i][c] != 0.0 && j >= off && j - i >= 0 && j - i < 3)
+                b[3 * (i - off) + j - i] += sqrt(m->weight[i]) * m->dval[i][c] / sqrt(m->mass[j]);
+        }
+    ok = band_svd(n, b, sigma, v) == 0;
+    free(b);
+    if (ok) return true;
+    for (int j = 0; j < N_COORDS; j++) pos[j] = j >= off && j - off < n ? j - off : -1;
+    for (int p = 0; p < n; p++) col[p] = p + off;
+    a = dense_factor(m, n, col, pos);
+    if (!a) {
+        snprintf(msg, FMU_MSG_SIZE, "out of memory for the %d x %d mode computation", n, n);
+        return false;
+    }
+    ok = jacobi_modes(n, a, sigma, v, msg);
+    free(a);
+    return ok;
+}
+
+/* (omega_k, phi_k) ascending from the SVD of B = W^1/2 D M^-1/2 on the active coordinates (from 1 if
+ * the tip slope is condensed; an attachment's slope where it has inertia): B = U Sigma V^T gives
+ * omega = sigma and phi = M^-1/2 V. Without attachment slopes B is upper triangular with two
+ * superdiagonals (band_modes, O(N^2)); with them it is not, and the dense Jacobi SVD takes it, O(N^3). */
+static bool compute_modes(ModelData *m, char *msg) {
+    int col[N_COORDS], pos[N_COORDS], n = 0;
+    double *v, sigma[N_COORDS];
+    bool ok, banded = true;
     assemble(m);
-    for (int i = off; i < N_COORDS; i++)
-        for (int c = 0; c < 3 && i + c < N_COORDS; c++)
-            b[3 * (i - off) + c] = sqrt(m->weight[i]) * m->band[i][c] / sqrt(m->mass[i + c]);
-    if (band_svd(n, b, sigma, v) != 0 && !jacobi_modes(n, b, sigma, v, msg)) {
-        free(b);
+    for (int j = 0; j < N_COORDS; j++) {
+        pos[j] = active(m, j) ? n : -1;
+        if (pos[j] >= 0) col[n++] = j;
+        if (j > N_INTERVALS && pos[j] >= 0) banded = false;
+    }
+    v = calloc((size_t)n * n, sizeof *v);
+    if (!v) {
+        snprintf(msg, FMU_MSG_SIZE, "out of memory for the %d x %d mode computation", n, n);
+        return false;
+    }
+    if (banded) {
+        ok = band_modes(m, n, col[0], sigma, v, msg);
+    } else {
+        double *a = dense_factor(m, n, col, pos);
+        ok = a && jacobi_modes(n, a, sigma, v, msg);
+        if (!a) snprintf(msg, FMU_MSG_SIZE, "out of memory for the %d x %d mode computation", n, n);
+        free(a);
+    }
+    if (!ok) {
         free(v);
         return false;
     }
-    free(b);
     for (int k = 0; k < N_COORDS; k++) {
         double *phi = m->shape[k];
         m->freq[k] = k < n ? sigma[k] : 0.0;
         m->gamma[k] = 0.0;
         for (int j = 0; j < N_COORDS; j++)
-            phi[j] = k < n && j >= off ? v[(size_t)k * n + j - off] / sqrt(m->mass[j]) : 0.0;
+            phi[j] = k < n && pos[j] >= 0 ? v[(size_t)k * n + pos[j]] / sqrt(m->mass[j]) : 0.0;
         if (!rotary(m)) phi[0] = (phi[2] - phi[1]) / m->h;  /* the condensed slope moves along */
-        for (int j = 1; j < N_COORDS; j++) m->gamma[k] -= phi[j] * m->mass[j];  /* r = 1 on the w_i */
+        for (int j = 1; j <= N_INTERVALS; j++) m->gamma[k] -= phi[j] * m->mass[j];  /* r = 1 on the w_i */
     }
     free(v);
     m->n_modes = n;
@@ -255,6 +402,7 @@ static bool compute_modes(ModelData *m, char *msg) {
     for (int k = 0; k < N_attachment_m; k++) {
         m->beam_attachment_m[k] = m->attachment_m[k];
         m->beam_attachment_node[k] = m->attachment_node[k];
+        m->beam_attachment_J[k] = m->attachment_J[k];
     }
 #endif
     output_rows(m);
@@ -310,6 +458,12 @@ static void physical_state(ModelData *m) {
         m->w[i] = u[i + 1] + m->f;
         m->w_dot[i] = u_dot[i + 1] + m->f_dot;
     }
+#if N_ATTACH > 0
+    for (int k = 0; k < N_ATTACH; k++) {  /* 0 for a slot without inertia (phi = 0 there) */
+        m->attachment_slope[k] = u[THETA(k)];
+        m->attachment_slope_dot[k] = u_dot[THETA(k)];
+    }
+#endif
 }
 
 /* u, u' of the states (Model Exchange, and Co-Simulation before the first step). */
@@ -320,6 +474,13 @@ static void cart_frame_state(ModelData *m) {
         m->u[i + 1] = m->w[i] - m->f;
         m->u_dot[i + 1] = m->w_dot[i] - m->f_dot;
     }
+#if N_ATTACH > 0
+    for (int k = 0; k < N_ATTACH; k++) {  /* a slope has no rigid part (r = 0); none without inertia */
+        const bool on = slot_active(m, k);
+        m->u[THETA(k)] = on ? m->attachment_slope[k] : 0.0;
+        m->u_dot[THETA(k)] = on ? m->attachment_slope_dot[k] : 0.0;
+    }
+#endif
 }
 #endif
 
@@ -444,6 +605,13 @@ static void start_coordinates(const ModelData *m, double u[N_COORDS], double u_d
     }
     u[0] = rotary(m) ? m->slope_start : (u[2] - u[1]) / m->h;
     u_dot[0] = rotary(m) ? m->slope_dot_start : (u_dot[2] - u_dot[1]) / m->h;
+#if N_ATTACH > 0
+    for (int k = 0; k < N_ATTACH; k++) {
+        const bool on = slot_active(m, k);
+        u[THETA(k)] = on ? m->attachment_slope_start[k] : 0.0;
+        u_dot[THETA(k)] = on ? m->attachment_slope_dot_start[k] : 0.0;
+    }
+#endif
 }
 
 #ifndef N_eta  /* the physical states */
@@ -460,6 +628,12 @@ bool model_initialize(ModelData *m, char *msg) {
         m->w[i] = m->f + u[i + 1];
         m->w_dot[i] = m->f_dot + u_dot[i + 1];
     }
+#if N_ATTACH > 0
+    for (int k = 0; k < N_ATTACH; k++) {
+        m->attachment_slope[k] = u[THETA(k)];
+        m->attachment_slope_dot[k] = u_dot[THETA(k)];
+    }
+#endif
     project(m, u, u_dot);
     m->modal = 0;  /* the states are the start state; z takes over with the first step */
     cart_reset(m);
@@ -512,6 +686,12 @@ void model_derivatives(ModelData *m) {
         m->der_w[i] = m->w_dot[i];
         m->der_w_dot[i] = a[i + 1];
     }
+#if N_ATTACH > 0
+    for (int k = 0; k < N_ATTACH; k++) {  /* a slot without inertia has no slope coordinate: held */
+        m->der_attachment_slope[k] = slot_active(m, k) ? m->attachment_slope_dot[k] : 0.0;
+        m->der_attachment_slope_dot[k] = a[THETA(k)];
+    }
+#endif
 }
 
 /* Co-Simulation after a step: the outputs are linear in Re z (the energy is |z|^2 / 2),
@@ -519,9 +699,9 @@ void model_derivatives(ModelData *m) {
 static void modal_outputs(ModelData *m) {
     const int n = m->n_modes, N = N_INTERVALS;
     const double *slope = m->rows[ROW_SLOPE], *w0 = m->rows[ROW_W0], *w1 = m->rows[ROW_W1];
-    const double *before = m->rows[ROW_BEFORE_CLAMP], *at = m->rows[ROW_AT_CLAMP], *node = m->node_row;
+    const double *before = m->rows[ROW_KAPPA_BEFORE], *at = m->rows[ROW_KAPPA_AT], *node = m->node_row;
     const double *z_re = m->z_re, *z_im = m->z_im;
-    double tip_u[3] = {0.0, 0.0, 0.0}, u_before = 0.0, u_at = 0.0, u_node = 0.0, energy = 0.0;
+    double tip_u[3] = {0.0, 0.0, 0.0}, kappa_before = 0.0, kappa_at = 0.0, u_node = 0.0, energy = 0.0;
     if (m->node < N && m->node_row_for != m->node) {
         for (int k = 0; k < N_COORDS; k++) m->node_row[k] = k < n ? m->shape[k][m->node + 1] / m->freq[k] : 0.0;
         m->node_row_for = m->node;
@@ -531,14 +711,13 @@ static void modal_outputs(ModelData *m) {
         tip_u[0] += slope[k] * x;
         tip_u[1] += w0[k] * x;
         tip_u[2] += w1[k] * x;
-        u_before += before[k] * x;
-        u_at += at[k] * x;
+        kappa_before += before[k] * x;
+        kappa_at += at[k] * x;
         u_node += node[k] * x;
         energy += x * x + z_im[k] * z_im[k];
     }
-    /* kappa_i = band[i] . (u_i, u_i+1, u_i+2) with the clamp's u_N+1 = u_N+2 = 0 (see curvatures) */
-    outputs_from(m, tip_u[1] + m->f, m->node < N ? u_node + m->f : m->f, tip_u,
-                 m->band[N - 1][0] * u_before + m->band[N - 1][1] * u_at, m->band[N][0] * u_at, 0.5 * energy);
+    outputs_from(m, tip_u[1] + m->f, m->node < N ? u_node + m->f : m->f, tip_u, kappa_before, kappa_at,
+                 0.5 * energy);
 }
 
 void model_update_outputs(ModelData *m) {
@@ -633,15 +812,14 @@ static void modal_tables(ModelData *m, double dt) {
  * the output rows on a, and the quasi-static part of the modes left out (rows and energy per f''). */
 static void modal_setup(ModelData *m) {
     double total = 0.0;
-    for (int j = 1; j < N_COORDS; j++) total += m->mass[j];
+    for (int j = 1; j <= N_INTERVALS; j++) total += m->mass[j];
     m->state_scale = sqrt(total) * MODAL_LENGTH;
     for (int k = 0; k < N_KEPT; k++) m->load[k] = m->gamma[k] / m->state_scale;
     for (int r = 0; r < N_ROWS; r++) {
-        const int j = row_coordinate(r);
         m->static_row[r] = 0.0;
-        for (int k = 0; k < N_KEPT; k++) m->modal_rows[r][k] = m->shape[k][j] * m->state_scale;
+        for (int k = 0; k < N_KEPT; k++) m->modal_rows[r][k] = row_value(m, r, m->shape[k]) * m->state_scale;
         for (int k = N_KEPT; k < m->n_modes; k++)
-            m->static_row[r] += m->shape[k][j] * m->gamma[k] / (m->freq[k] * m->freq[k]);
+            m->static_row[r] += row_value(m, r, m->shape[k]) * m->gamma[k] / (m->freq[k] * m->freq[k]);
     }
     m->static_energy = 0.0;
     for (int k = N_KEPT; k < m->n_modes; k++) {
@@ -762,9 +940,9 @@ void model_derivatives(ModelData *m) {
 void model_update_outputs(ModelData *m) {
     const int N = N_INTERVALS;
     const double *slope = m->modal_rows[ROW_SLOPE], *w0 = m->modal_rows[ROW_W0], *w1 = m->modal_rows[ROW_W1];
-    const double *before = m->modal_rows[ROW_BEFORE_CLAMP], *at = m->modal_rows[ROW_AT_CLAMP], *node = m->node_row;
+    const double *before = m->modal_rows[ROW_KAPPA_BEFORE], *at = m->modal_rows[ROW_KAPPA_AT], *node = m->node_row;
     const double a2 = m->f_ddot, *st = m->static_row;
-    double tip_u[3], u_before = st[ROW_BEFORE_CLAMP] * a2, u_at = st[ROW_AT_CLAMP] * a2, u_node, twice = 0.0;
+    double tip_u[3], kappa_before = st[ROW_KAPPA_BEFORE] * a2, kappa_at = st[ROW_KAPPA_AT] * a2, u_node, twice = 0.0;
     double a[N_KEPT], a_dot[N_KEPT];
     cart_frame_modes(m, a, a_dot);
     tip_u[0] = st[ROW_SLOPE] * a2;
@@ -777,13 +955,12 @@ void model_update_outputs(ModelData *m) {
         tip_u[0] += slope[k] * x;
         tip_u[1] += w0[k] * x;
         tip_u[2] += w1[k] * x;
-        u_before += before[k] * x;
-        u_at += at[k] * x;
+        kappa_before += before[k] * x;
+        kappa_at += at[k] * x;
         u_node += node[k] * x;
         twice += w * w * x * x + v * v;
     }
-    outputs_from(m, tip_u[1] + m->f, m->node < N ? u_node + m->f : m->f, tip_u,
-                 m->band[N - 1][0] * u_before + m->band[N - 1][1] * u_at, m->band[N][0] * u_at,
+    outputs_from(m, tip_u[1] + m->f, m->node < N ? u_node + m->f : m->f, tip_u, kappa_before, kappa_at,
                  0.5 * m->state_scale * m->state_scale * twice + m->static_energy * a2 * a2);
 }
 #endif

@@ -127,3 +127,70 @@ def test_model_exchange_derivatives_with_attached_inertias_are_the_python_models
     assert me.getReal([me.vr["energy"]])[0] == pytest.approx(float(model.energy(q, q_t, f, 0.0)), rel=1e-12)
     me.terminate()
     me.freeInstance()
+
+
+def test_the_declared_dependencies_cover_an_attachment_on_any_node(rotary_fmus, tmp_path):
+    """Physical ME, the first attachment (m and J) moved over every interior node: each state and input perturbed,
+    what changes is declared (ModelStructure), and the slope's acceleration needs every node and f, as declared."""
+    import math
+    from ctypes import c_double
+
+    from fmpy import read_model_description
+
+    from tests.fmi_harness import slave2
+    from tests.test_conformance import _changed, _declared
+
+    _, _, _, plant = rotary_fmus
+    md = read_model_description(plant)
+    states = [u.variable.derivative.name for u in md.derivatives]
+    ders = [u.variable.name for u in md.derivatives]
+    outputs = ["tip", "tip_slope", "clamp_shear", "clamp_moment", "energy"]
+    inputs = {"f": 0.1, "f_dot": 0.2, "f_ddot": 0.3}
+    found: dict[str, set[str]] = {}
+    for node in range(1, N):
+        s = slave2(plant, tmp_path / "deps", model=True, name="plant")
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+        s.setInteger([s.vr["attachment_node[1]"]], [node])
+        start = {"slope_start": 0.01, "slope_dot_start": -0.02, "attachment_slope_start[1]": 0.02,
+                 "attachment_slope_dot_start[1]": 0.03, "attachment_slope_start[2]": -0.01,
+                 "attachment_slope_dot_start[2]": 0.04, **inputs}
+        for i in range(1, N + 1):
+            start[f"deflection_start[{i}]"] = 1e-3 * math.sin(i)
+            start[f"deflection_dot_start[{i}]"] = 1e-2 * math.cos(i)
+        for name, value in start.items():
+            s.setReal([s.vr[name]], [value])
+        s.exitInitializationMode()
+        s.enterContinuousTimeMode()
+        n = len(states)
+        x0 = (c_double * n)()
+        s.getContinuousStates(x0, n)
+
+        def evaluate():
+            dx = (c_double * n)()
+            s.getDerivatives(dx, n)
+            return dict(zip(ders, dx)) | dict(zip(outputs, s.getReal([s.vr[o] for o in outputs])))
+
+        base = evaluate()
+        for i, state in enumerate(states):
+            x = (c_double * n)(*x0)
+            x[i] += 1e-2 * max(abs(x0[i]), 1e-2)
+            s.setContinuousStates(x, n)
+            for name, value in evaluate().items():
+                if _changed(value, base[name]):
+                    found.setdefault(name, set()).add(state)
+            s.setContinuousStates(x0, n)
+        for name, value in inputs.items():
+            s.setReal([s.vr[name]], [value + 1e-2])
+            for unknown, got in evaluate().items():
+                if _changed(got, base[unknown]):
+                    found.setdefault(unknown, set()).add(name)
+            s.setReal([s.vr[name]], [value])
+        s.terminate()
+        s.freeInstance()
+    declared = _declared(plant, "outputs") | _declared(plant, "derivatives")
+    extra = {u: sorted(k - declared[u]) for u, k in found.items() if k - declared[u]}
+    assert not extra, extra  # found but not declared
+    slope = "der(attachment_slope_dot[1])"
+    assert found[slope] == declared[slope] == {*(f"w[{j}]" for j in range(1, N + 1)), "f", "attachment_slope[1]"}
+    assert "attachment_slope[1]" in found["clamp_shear"] and "attachment_slope[1]" in found["der(w_dot[1])"]

@@ -84,13 +84,14 @@ def test_the_modelica_export_carries_the_node_values():
     assert array(rho) in text and array(EI) in text
 
 
-@pytest.mark.parametrize("version, interface", [(2, "cs"), (2, "me"), (3, "cs")])
-def test_random_call_sequences_on_a_plant_with_attachments_never_crash(tmp_path, version, interface):
+@pytest.mark.parametrize("version, interface, form", [(2, "cs", "physical"), (2, "me", "physical"),
+                                                     (3, "cs", "physical"), (2, "me", "modal")])
+def test_random_call_sequences_on_a_plant_with_attachments_never_crash(tmp_path, version, interface, form):
     """tests/fmi_fuzz.py (random calls, values at and beyond the bounds, the new attachment_* parameters
     among them) on the plant FMU of a stepped beam with two attached masses, one with a rotary inertia."""
     beam = segmented(*STEPPED_SPEC, masses=[("0.1", "0.05", "1e-5"), ("0.3", "0.02", "0")])  # a slope coordinate
     fmu = build_plant_fmu(FiniteDifferenceBeam(beam, 20), tmp_path / "plant.fmu", version, platforms="host",
-                          model_exchange="physical")
+                          model_exchange=form)
     run = subprocess.run([sys.executable, str(Path(__file__).with_name("fmi_fuzz.py")), str(fmu), "--interface",
                           interface, "--sequences", "200", "--seed", "25"], capture_output=True, text=True, timeout=600)
     assert run.returncode == 0, run.stderr[-2000:]

@@ -49,8 +49,8 @@ every breakpoint is a node (model.mesh_intervals). At a node on a segment bounda
 the cell's, h (rho_left + rho_right) / 2, and EI_i is the harmonic mean of the two sides (the
 moment is continuous, the curvature jumps: ``node_EI``). An attached mass m_a at node i adds to that
 node's mass; an attached rotary inertia J_a gets its own slope coordinate theta_a with one-sided
-curvatures on the two half cells, as at the tip (``_split_rows``; M stays diagonal, but the plant
-FMU's band solver has no such coordinate and refuses it). The frequencies converge at second order
+curvatures on the two half cells, as at the tip (``_split_rows``; M stays diagonal; the plant FMU and the
+Modelica export carry the same coordinate). The frequencies converge at second order
 (tests/test_axis_plants.py measures it; a central-difference slope for J_a was first order).
 """
 
@@ -183,16 +183,24 @@ class FiniteDifferenceBeam(BeamModel):
             masses[node] += m_a
         return masses
 
-    def nodal_parameters(self, consumer: str) -> tuple[np.ndarray, np.ndarray]:
+    def nodal_parameters(self, consumer: str, slopes: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """(rho, EI) at the nodes with the point masses in rho (node_rho + point mass / h): the whole beam
-        as nodal values, the form the Modelica export carries; an attached rotary inertia needs its own
-        slope coordinate, which neither it nor the plant FMU has, so ``consumer`` refuses it."""
+        as nodal values, the form the Modelica export carries. An attached rotary inertia needs its own
+        slope coordinate: a ``consumer`` with them (``slopes``: the Modelica export, the plant FMU) takes it
+        off a segment boundary (``rotary_attachments_off_steps``), one without refuses it."""
+        if slopes:
+            self.rotary_attachments_off_steps(consumer)
         for k, (node, _, J_a) in enumerate(self.attachments, start=1):
-            if J_a > 0:
+            if J_a > 0 and not slopes:
                 raise InputError(f"beam.mass[{k}].J = {J_a!r}: {consumer} carries point masses as nodal masses "
                                  "but has no slope coordinate for an attached rotary inertia; allowed: J = 0 "
                                  "(the Python plants FiniteDifferenceBeam and HermiteBeam take J > 0)")
         return self.node_rho + self.point_masses() / self.h, self.node_EI
+
+    @property
+    def rotary_attachments(self) -> list[tuple[int, float]]:
+        """(node, J) of the attachments with a rotary inertia, the ones with a slope coordinate (in order)."""
+        return [(node, J_a) for node, _, J_a in self.attachments if J_a > 0]
 
     def rotary_attachments_off_steps(self, consumer: str) -> None:
         """Refuse an attached rotary inertia on a segment boundary: ``consumer`` (the plant FMU) carries one EI

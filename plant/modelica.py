@@ -49,7 +49,6 @@ from flatbeam.common.files import atomic_write
 
 from .fd import FiniteDifferenceBeam
 from .modelica_text import (
-    CLAMP_SHEAR,
     SELF_CONTAINED_TYPES,
     SI_TYPES,
     beam_fields,
@@ -318,7 +317,7 @@ def _planned(plan: CartSamples | None, stop_time: float) -> str:
 def _signal_package(package: str, fields: dict, f0: float, move: dict) -> str:
     parts = declarations(fields, SELF_CONTAINED_TYPES)
     plant = _SIGNAL_PLANT.format(**parts, f0=number(f0), initial=initial_section(fields, "f0"),
-                                 equations=equation_lines(fields), clamp_shear=CLAMP_SHEAR)
+                                 equations=equation_lines(fields), clamp_shear=fields["clamp_shear"])
     examples = _SIGNAL_EXAMPLES.format(**move)
     return (f'package {package} "Non-uniform Euler-Bernoulli beam with a tip mass on a moving cart '
             f'(finite differences, h = L/n)"\n{_UNITS}\n{plant}\n{examples}end {package};\n')
@@ -327,7 +326,7 @@ def _signal_package(package: str, fields: dict, f0: float, move: dict) -> str:
 def _flange_package(package: str, fields: dict, f0: float, move: dict, plan: CartSamples | None) -> str:
     parts = declarations(fields, SI_TYPES)
     plant = _FLANGE_PLANT.format(**parts, f0=number(f0), initial=initial_section(fields, "f0"),
-                                 equations=equation_lines(fields), clamp_shear=CLAMP_SHEAR,
+                                 equations=equation_lines(fields), clamp_shear=fields["clamp_shear"],
                                  documentation=_FLANGE_DOCUMENTATION.replace('"', "'"))
     examples = _FLANGE_EXAMPLES.format(**move, planned=_planned(plan, float(move["stop_time"])),
                                        m_cart=number(_CART_MASS), force=number(_PULSE_PEAK))

@@ -128,12 +128,87 @@ CLAMP_SHEAR = "(M[n + 1] - M[n]) / h - rho[n + 1] * h / 2 * f_ddot"
 
 def beam_fields(model, beam) -> dict:
     """The values of the beam and mesh a plant's text needs, as Modelica text."""
-    rho, EI = model.nodal_parameters("the Modelica export")  # steps and attached masses included
+    rho, EI = model.nodal_parameters("the Modelica export", slopes=True)  # steps and attached masses included
     tip = TIP_INERTIA[model.J > 0]
+    rotary = [(node + 1, J_a) for node, J_a in model.rotary_attachments]  # (index p of w[p], J)
     return {"n": model.n_intervals, "L": number(model.L), "m": number(model.m), "J": number(model.J),
             "J_template": tip["J"], "rho": array(rho), "EI": array(EI),
             "rho_text": description(str(beam.rho)), "EI_text": description(str(beam.EI)),
-            "rate": tip["rate"], "initial": tip["initial"], "equations": tip["equations"], "kinetic": tip["kinetic"]}
+            "rate": tip["rate"], "initial": tip["initial"] + _rotary_initial(rotary), "equations": tip["equations"],
+            "kinetic": tip["kinetic"], "rotary": rotary, "x": list(model.x),
+            "clamp_shear": _clamp_shear(rotary, model.n_intervals)}
+
+
+# An attached rotary inertia J_k at node w[p] (plant.fd's _split_rows): its slope theta_k is a state, and the
+# node's moment splits into those of its two half cells, Mm_k on the tip side and Mp_k on the clamp side,
+#   Mm_k = 2 EI[p] (w[p - 1] - w[p] + h theta_k) / h^2,   Mp_k = 2 EI[p] (w[p + 1] - w[p] - h theta_k) / h^2,
+# J_k theta_k'' = Mp_k - Mm_k; in the neighbours' equations Mm_k stands for M[p] on the tip side, Mp_k on the
+# clamp side, and the node's own 2 M[p] is Mm_k + Mp_k. The energy has h (Mm_k^2 + Mp_k^2) / (4 EI[p]) for the
+# cell's h M[p]^2 / (2 EI[p]). Literal indices: the test toolchain indexes arrays only by constants.
+
+def _rotary_parameters(rotary, x) -> str:
+    return "".join(f'    parameter {{MomentOfInertia}} J_attached_{k} = {number(J)}\n'
+                   f'      "Rotary inertia of the attachment at x = {x[p - 1]:.6g} (node w[{p}])";\n'
+                   for k, (p, J) in enumerate(rotary, start=1))
+
+
+def _rotary_states(rotary) -> str:
+    return "".join(f'    {{Angle}} theta_attached_{k} "Slope w_x at node w[{p}], the attachment\'s rotation";\n'
+                   f'    {{AngularVelocity}} rate_attached_{k} "der(theta_attached_{k})";\n'
+                   f'    {{BendingMoment}} Mm_{k} "Moment of the tip-side half cell of node w[{p}]";\n'
+                   f'    {{BendingMoment}} Mp_{k} "Moment of the clamp-side half cell of node w[{p}]";\n'
+                   for k, (p, _) in enumerate(rotary, start=1))
+
+
+def _rotary_initial(rotary) -> str:
+    return "".join(f"    theta_attached_{k} = 0;\n    rate_attached_{k} = 0;\n" for k in range(1, len(rotary) + 1))
+
+
+def _sides(rotary):
+    """Node index p -> (its tip-side moment, its clamp-side moment) as Modelica names."""
+    return {p: (f"Mm_{k}", f"Mp_{k}") for k, (p, _) in enumerate(rotary, start=1)}
+
+
+def _clamp_shear(rotary, n: int) -> str:
+    before = _sides(rotary).get(n, (f"M[{n}]",))[0] if rotary else "M[n]"
+    return CLAMP_SHEAR.replace("M[n]", before)
+
+
+def _rotary_motion(rotary, n: int) -> str:
+    """The node equations with the split moments: explicit lines next to each attachment, loops elsewhere."""
+    sides = _sides(rotary)
+
+    def tip_side(i):
+        return sides[i][0] if i in sides else f"M[{i}]"
+
+    def clamp_side(i):
+        return sides[i][1] if i in sides else f"M[{i}]"
+
+    lines = [f"    (m + rho[1] * h / 2) * der(v[1]) = -({tip_side(2)} - M[1]) / h "
+             '"tip mass and the half cell [0, h/2]";']
+    special = sorted({j for p in sides for j in (p - 1, p, p + 1) if 2 <= j <= n})
+    start = 2
+    for j in [*special, n + 1]:
+        if j > start:
+            lines += [f"    for i in {start}:{j - 1} loop",
+                      "      rho[i] * h * der(v[i]) = -(M[i - 1] - 2 * M[i] + M[i + 1]) / h;", "    end for;"]
+        if j <= n:
+            lines.append(f"    rho[{j}] * h * der(v[{j}]) = -({clamp_side(j - 1)} - {tip_side(j)} - {clamp_side(j)} "
+                         f"+ {tip_side(j + 1)}) / h;")
+        start = j + 1
+    for k, (p, _) in enumerate(rotary, start=1):
+        lines += [f"    Mm_{k} = 2 * EI[{p}] * (w[{p - 1}] - w[{p}] + h * theta_attached_{k}) / h^2;",
+                  f"    Mp_{k} = 2 * EI[{p}] * (w[{p + 1}] - w[{p}] - h * theta_attached_{k}) / h^2;",
+                  f"    der(theta_attached_{k}) = rate_attached_{k};",
+                  f'    J_attached_{k} * der(rate_attached_{k}) = Mp_{k} - Mm_{k} "the attachment\'s rotary inertia";']
+    return "\n".join(lines) + "\n"
+
+
+def _rotary_energy(rotary) -> str:
+    kinetic = "".join(f"\n      + 0.5 * J_attached_{k} * rate_attached_{k}^2" for k in range(1, len(rotary) + 1))
+    strain = "".join(f"\n      + 0.5 * h * ((Mm_{k}^2 + Mp_{k}^2) / 2 - M[{p}]^2) / EI[{p}]"
+                     for k, (p, _) in enumerate(rotary, start=1))
+    return kinetic + strain
 
 
 def _typed(text: str, types: dict) -> str:
@@ -147,9 +222,11 @@ def declarations(fields: dict, types: dict) -> dict:
     """The plant's declaration blocks for one table of type names: parameters, derived, outputs, states."""
     values = {**fields, "J_declaration": _typed(fields["J_template"], types).format(J=fields["J"])}
     parameters = _typed(_PARAMETERS, types).format(**values)
+    parameters += _typed(_rotary_parameters(fields["rotary"], fields["x"]), types)
+    states = _typed(_STATES, types).replace("{rate}", _typed(fields["rate"], types))
     return {"parameters": parameters, "derived": _typed(_DERIVED, types), "outputs": _typed(_OUTPUTS, types),
             "moment_and_energy": _typed(_MOMENT_AND_ENERGY, types),
-            "states": _typed(_STATES, types).replace("{rate}", _typed(fields["rate"], types))}
+            "states": states + _typed(_rotary_states(fields["rotary"]), types)}
 
 
 def initial_section(fields: dict, start: str) -> str:
@@ -157,6 +234,21 @@ def initial_section(fields: dict, start: str) -> str:
     return _INITIAL.replace("{start}", start).replace("{initial}", fields["initial"])
 
 
+_MOTION = """\
+    (m + rho[1] * h / 2) * der(v[1]) = -(M[2] - M[1]) / h "tip mass and the half cell [0, h/2]";
+    for i in 2:n loop
+      rho[i] * h * der(v[i]) = -(M[i - 1] - 2 * M[i] + M[i + 1]) / h;
+    end for;
+"""
+_ENERGY_END = "0.5 * M[n + 1]^2 / EI[n + 1]);\n"
+
+
 def equation_lines(fields: dict) -> str:
     """The scheme's equations, without the clamp shear (each plant states its own use of it)."""
-    return _EQUATIONS.replace("{equations}", fields["equations"]).replace("{kinetic}", fields["kinetic"])
+    text = _EQUATIONS.replace("{equations}", fields["equations"]).replace("{kinetic}", fields["kinetic"])
+    rotary = fields["rotary"]
+    if rotary:  # the attachments' slopes: split moments next to them, their kinetic and strain energy
+        assert text.count(_MOTION) == 1 and text.count(_ENERGY_END) == 1
+        text = text.replace(_MOTION, _rotary_motion(rotary, fields["n"]))
+        text = text.replace(_ENERGY_END, _ENERGY_END[:-2] + _rotary_energy(rotary) + ";\n")
+    return text

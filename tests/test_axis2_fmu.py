@@ -10,7 +10,8 @@ from flatbeam.integration.cosim import cosimulate
 from flatbeam.integration.scenario import run_python_plant
 from flatbeam.integration.system import CONNECTIONS, RECORD
 from flatbeam.plant import FiniteDifferenceBeam
-from flatbeam.plant.fmu import build_plant_fmu
+from flatbeam.plant.fmu import build_plant_fmu, start_parameters
+from flatbeam.plant.simulate import initial_state
 from flatbeam.symbolic.beam import Beam
 
 pytestmark = [pytest.mark.fmu]
@@ -75,14 +76,26 @@ def rotary_fmus(tmp_path_factory):
         build_plant_fmu(model, folder / "plant.fmu", 2, platforms="host", model_exchange="physical")
 
 
-def test_planner_and_plant_fmus_reproduce_the_python_fd_plant_with_attached_inertias(rotary_fmus):
+@pytest.mark.parametrize("k", [2, 1], ids=["problem2", "problem1_deflected_start"])
+def test_planner_and_plant_fmus_reproduce_the_python_fd_plant_with_attached_inertias(rotary_fmus, k, tmp_path):
     """The co-simulation against the Python FD plant, whose attachments have their slope coordinates (two more
-    than the plain beam's); the inertias matter: without them the same FD plant moves by far more than 1e-10."""
+    than the plain beam's); the inertias matter: without them the same FD plant moves by far more than 1e-10.
+    Problem 1 starts deflected and moving: the attachments' start slopes (attachment_slope_start) are the FD
+    plant's (from the node values)."""
     from tests.test_axis_plants import segmented
 
     model, plan, planner, plant = rotary_fmus
+    if k == 1:
+        plan = make_plan(model.beam, problem(1)[1])
+        planner = build_planner_fmu(plan, tmp_path / "planner1.fmu", 2, platforms="host")
     assert model.n == model.n_intervals + 1 + len(ROTARY)
-    result = cosimulate(planner, plant, plan.T + 1.0, 1e-3, connections=CONNECTIONS, record=RECORD)
+    # the start state the Python FD plant takes from the node values (slopes by its stencil, tip's included)
+    state, s0 = plan.start_state(model.x), plan.signals([0.0])
+    q0, q0_t = initial_state(model, state["w"], state["w_t"], s0.f[0], s0.f_dot[0])
+    start = start_parameters(model, state["w"], state["w_t"], q0[0], q0_t[0])
+    assert [start[f"attachment_slope_start[{k}]"] for k in (1, 2)] == list(q0[-2:])
+    result = cosimulate(planner, plant, plan.T + 1.0, 1e-3, connections=CONNECTIONS, record=RECORD,
+                        plant_parameters=start)
     ref, ref_metrics = run_python_plant(plan, model, after=1.0)
     assert np.abs(result["plant.tip"] - ref.tip).max() <= 1e-10
     for name in ("tip_slope", "clamp_moment", "clamp_shear", "energy"):

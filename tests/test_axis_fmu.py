@@ -62,14 +62,18 @@ def test_the_plant_fmu_declares_the_attached_masses():
     assert not [v for v in plain.variables if v.name.startswith("attachment")]  # a plain beam's FMU as before
 
 
-def test_an_attached_rotary_inertia_on_a_segment_boundary_is_refused_by_the_plant_fmu(tmp_path):
-    """The plant FMU's EI[i] is one value per node; the slope coordinate of a rotary inertia needs both sides' EI."""
+def test_an_attached_rotary_inertia_on_a_segment_boundary_is_refused_by_the_nodal_exports(tmp_path):
+    """The plant FMU's and the Modelica export's EI[i] is one value per node; the slope coordinate of a rotary
+    inertia there needs both sides' EI (plant/fd.py's _split_rows)."""
     beam = segmented(*STEPPED_SPEC, masses=[("0.25", "0.05", "1e-5")])
     model = FiniteDifferenceBeam(beam, 20)
     with pytest.raises(InputError, match=r"^beam.mass\[1\].J = 1e-05 at x = 0.25 m, a segment boundary: the plant "
                                          r"FMU .* allowed: J = 0 there"):
         build_plant_fmu(model, tmp_path / "plant.fmu", 2, platforms="host")
     assert not (tmp_path / "plant.fmu").exists()
+    with pytest.raises(InputError, match=r"^beam.mass\[1\].J = 1e-05 at x = 0.25 m, a segment boundary: the Modelica "
+                                         r"export carries one EI per node"):
+        modelica_text(beam, 20)
     plant_table(FiniteDifferenceBeam(segmented(*STEPPED_SPEC, masses=[("0.25", "0.05", "0")]), 20), 2)  # J = 0: fine
 
 
@@ -99,8 +103,11 @@ def test_random_call_sequences_on_a_plant_with_attachments_never_crash(tmp_path,
     assert result["violations"] == [] and result["counts"]["bound sets"] > 50, result["counts"]
 
 
-def test_a_sweep_of_an_attached_mass_on_the_plant_fmu_is_the_python_fd_plant(tmp_path):
-    """kind = "fmu": the case's attached mass reaches the plant FMU as attachment_m (once, not also in rho)."""
+@pytest.mark.parametrize("swept, J1", [({"m1": [0.08]}, "0"), ({"m1": [0.08], "J1": [2e-5]}, "2e-5")],
+                         ids=["mass", "mass_and_inertia"])
+def test_a_sweep_of_an_attached_mass_on_the_plant_fmu_is_the_python_fd_plant(tmp_path, swept, J1):
+    """kind = "fmu": the case's attached mass reaches the plant FMU as attachment_m (once, not also in rho), its
+    rotary inertia as attachment_J (a slope coordinate, as in the Python FD plant)."""
     pytest.importorskip("distributed", reason="flatbeam[sweep] (dask[distributed]) is not installed")
     pytest.importorskip("pyarrow", reason="flatbeam[sweep] (pyarrow) is not installed")
     from flatbeam.fmu_planner.planner import Transfer
@@ -111,10 +118,10 @@ def test_a_sweep_of_an_attached_mass_on_the_plant_fmu_is_the_python_fd_plant(tmp
              "mass": [{"at": 0.1, "m": 0.05}]}
     transfer = {"T": 3.0, "s": 1.5, "start": 0.4, "end": 0.0}
     plant = {"kind": "fmu", "n": 20, "after": 0.5, "dt": 2e-3}
-    study = parse_study({"beam": table, "transfer": transfer, "plant": plant, "sweep": {"plant": {"m1": [0.08]}}})
+    study = parse_study({"beam": table, "transfer": transfer, "plant": plant, "sweep": {"plant": swept}})
     row = run_study(study, tmp_path, workers=0, progress=False, figures=False).rows[0]
     assert row["status"] == "ok", row
     plan = make_plan(segmented(*STEPPED_SPEC, masses=[("0.1", "0.05", "0")]), Transfer(**transfer))
-    _, m = run_python_plant(plan, FiniteDifferenceBeam(segmented(*STEPPED_SPEC, masses=[("0.1", "0.08", "0")]), 20),
+    _, m = run_python_plant(plan, FiniteDifferenceBeam(segmented(*STEPPED_SPEC, masses=[("0.1", "0.08", J1)]), 20),
                             after=0.5, dt=2e-3)
     assert row["residual"] == pytest.approx(m.residual, rel=1e-6)

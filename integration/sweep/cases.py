@@ -360,13 +360,14 @@ def run_fmus(pair: _FmuPair, plan: MotionPlan, plant_beam: PlantBeam, model, aft
     slope = float(plan.profile([0.0], [0.0], x_derivative=1)[0, 0])
     plant_params = start_parameters(model, z0["w"], z0["w_t"], slope, float(z0["tip_slope_velocity"]))
     plant_params.update({"L": plant_beam.L, "m": plant_beam.m, "J": plant_beam.J, "dt": step})
-    model.nodal_parameters("the sweep's plant FMU")  # refuses an attached rotary inertia, as the FMU does
+    model.rotary_attachments_off_steps("the sweep's plant FMU")  # one EI per node, as the FMU
     rho, EI = model.node_rho, model.node_EI  # the plant FMU's own nodal form (a step's sides' means)
     for i in range(x.size):
         plant_params[f"rho[{i + 1}]"] = float(rho[i])
         plant_params[f"EI[{i + 1}]"] = float(EI[i])
-    for k, (_, m_a, _) in enumerate(model.attachments, start=1):  # the case's attached masses (plant.m1, ...)
+    for k, (_, m_a, J_a) in enumerate(model.attachments, start=1):  # the case's attachments (plant.m1, J1, ...)
         plant_params[f"attachment_m[{k}]"] = m_a
+        plant_params[f"attachment_J[{k}]"] = J_a
     for s, params in ((src, planner_params), (dst, plant_params)):
         s.fmu.setupExperiment(startTime=0.0, stopTime=t_end)
         s.fmu.enterInitializationMode()

@@ -6,8 +6,11 @@ export; everything else is a parameter whose start value comes from the beam:
 
 - ``L``, ``m``, ``J``, ``rho[i]``, ``EI[i]`` (i = 1..N+1: node x_(i-1); FiniteDifferenceBeam's
   node values, so a segmented beam's steps are in them); for a beam with ``[[beam.mass]]``
-  attachments also ``attachment_m[k]`` and ``attachment_node[k]`` (k = 1..A: the k-th point mass and
-  its node, nodes 0..N-1, 0 adds to the tip mass); fixed, in the ranges of
+  attachments also ``attachment_m[k]``, ``attachment_J[k]`` and ``attachment_node[k]`` (k = 1..A: the
+  k-th point mass, its rotary inertia and its node, nodes 0..N-1, 0 adds to the tip mass and J; a
+  rotary inertia gives the node's slope its own coordinate, as in plant/fd.py, with the physical states
+  ``attachment_slope[k]``, ``attachment_slope_dot[k]`` and start values ``attachment_slope_start[k]``,
+  ``attachment_slope_dot_start[k]``); fixed, in the ranges of
   :data:`BOUNDS` (every value in them works). J = 0 is allowed (the tip slope is then condensed, as in
   plant/fd.py), and so is a J too small to matter (below 1e-12 (m + rho[1] h/2) h^2: condensed too).
 - the start state in the cart frame, so that the default (all zero) is the beam
@@ -377,14 +380,17 @@ def start_parameters(model: FiniteDifferenceBeam, w, w_t, slope: float, slope_t:
                      ) -> dict[str, float]:
     """The start-state parameters of the profile w, w_t at the N + 1 nodes model.x (the
     clamp node x_N carries the cart's f(0), f_t(0)) with tip slope w_x(0, 0) and its rate; for a beam
-    with attachments, the slopes w_x and their rates w_xt at the nodes (None: 0) give their
-    attachment_slope_start, attachment_slope_dot_start."""
+    with attachments, the slopes w_x and their rates w_xt at the nodes give their attachment_slope_start,
+    attachment_slope_dot_start (None: from the node values, as plant.simulate takes them from an array)."""
+    from ..simulate import _node_slopes
+
     n = model.n_intervals + 1
     w, w_t = np.asarray(w, dtype=float), np.asarray(w_t, dtype=float)
-    w_x = np.zeros(n) if w_x is None else np.asarray(w_x, dtype=float)
-    w_xt = np.zeros(n) if w_xt is None else np.asarray(w_xt, dtype=float)
-    if any(a.shape != (n,) for a in (w, w_t, w_x, w_xt)):
-        raise InputError(f"w, w_t, w_x, w_xt have shapes {w.shape}, {w_t.shape}, {w_x.shape}, {w_xt.shape}: "
+    if w.shape == (n,) and w_t.shape == (n,):
+        w_x = _node_slopes(w, model.h) if w_x is None else np.asarray(w_x, dtype=float)
+        w_xt = _node_slopes(w_t, model.h) if w_xt is None else np.asarray(w_xt, dtype=float)
+    if any(np.shape(a) != (n,) for a in (w, w_t, w_x, w_xt)):
+        raise InputError(f"w, w_t, w_x, w_xt have shapes {w.shape}, {w_t.shape}, {np.shape(w_x)}, {np.shape(w_xt)}: "
                          f"need ({n},), the nodes x_0..x_N")
     values = {"slope_start": float(slope), "slope_dot_start": float(slope_t)}
     for i in range(n - 1):

@@ -6,7 +6,10 @@
  * superdiagonals), the diagonal M = diag(J, m + rho_0 h/2, rho_i h) (plus the attached
  * point masses attachment_m[k] on their nodes attachment_node[k], if the beam has any) and the
  * strain weights W = h EI_i (1/2 at both ends). With J = 0 the slope is
- * condensed, slope = (w_1 - w_0)/h, which makes kappa_0 = 0.
+ * condensed, slope = (w_1 - w_0)/h, which makes kappa_0 = 0. An attachment with a rotary inertia
+ * attachment_J[k] adds its slope theta_k to q (mass attachment_J[k]) and splits its node's curvature
+ * into the one-sided ones of the two half cells (plant/fd.py's _split_rows): D is then no longer a band,
+ * its rows are kept as (column, value) lists, and the modes take the dense Jacobi SVD.
  *
  * Model Exchange: the states are q and q' as they are; the derivatives are
  * M^-1 (-D^T W kappa), O(N) through the band.

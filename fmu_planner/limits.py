@@ -125,7 +125,11 @@ class Limits:
 
 def load_limits(path: str | Path) -> Limits | None:
     """The [limits] (and [cart]) tables of a TOML file; None if there is no [limits] table."""
-    data = load_toml(path)
+    return limits_from_tables(load_toml(path))
+
+
+def limits_from_tables(data: dict) -> Limits | None:
+    """The schema of [limits] and [cart] (a config's tables, parsed): None if there is no [limits] table."""
     if "limits" not in data:
         if "cart" in data:
             reject_unknown_keys(data["cart"], CART_KEYS, "cart", PlanError)

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import mpmath
@@ -24,7 +23,7 @@ import numpy as np
 
 from flatbeam.common.checks import MAX_TERMS, RANGES, in_range, physical, positive, range_rule, terms
 from flatbeam.common.errors import InputError
-from flatbeam.symbolic.beam import Beam, load_toml, reject_unknown_keys
+from flatbeam.symbolic.beam import Beam, reject_unknown_keys
 from flatbeam.symbolic.generating import GeneratingFunctions, SeriesCoefficients, generating_functions
 
 from .flat_output import Constant, ExponentialPolynomial, FlatOutputSource, PlanError, as_source
@@ -147,37 +146,6 @@ def problem(number: int) -> tuple[Beam, Transfer]:
     if number not in PROBLEMS:
         raise PlanError(f"problem = {number!r}: must be 1 or 2")
     return Beam.experiment(), Transfer(**PROBLEMS[number])
-
-
-def load_config(path: str | Path) -> tuple[Beam, Transfer]:
-    """The beam and the transfer of a config file's ``[beam]`` and ``[transfer]`` tables.
-
-    The defaults rule: every missing table or key takes the value of the paper's Problem 2 (the
-    experiment's beam; T = 3, s = 1.5, N = 20, start = 0.4, end = 0, tol = 1e-12), so ``--problem 2``
-    and a config holding the same values (or nothing) give the same plan. N = "auto" is used only
-    when asked for. The file's shape is checked first (``flatbeam.symbolic.beam.load_toml``: a
-    regular UTF-8 file of at most 1 MiB, known tables and keys only), then every value's range.
-
-    Parameters
-    ----------
-    path : str or pathlib.Path
-        The TOML file. Tables read elsewhere (``[limits]``, ``[cart]``, ``[robust]``) may be present.
-
-    Returns
-    -------
-    beam : flatbeam.Beam
-        From ``[beam]``.
-    transfer : flatbeam.Transfer
-        From ``[transfer]``.
-
-    Raises
-    ------
-    flatbeam.InputError
-        The file is unreadable or malformed, or a value is out of range (one line naming it).
-    """
-    data = load_toml(path)
-    beam = Beam.from_mapping(data.get("beam", {}), base=Path(path).parent)  # a profile table beside the config
-    return beam, Transfer.from_mapping(data.get("transfer", {}))
 
 
 @dataclass

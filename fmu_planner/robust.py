@@ -129,7 +129,12 @@ class Robust:
 
 
 def load_robust(path: str | Path) -> Robust | None:
-    data = load_toml(path)
+    """The [robust] table of a TOML file; None if there is none."""
+    return robust_from_tables(load_toml(path))
+
+
+def robust_from_tables(data: dict) -> Robust | None:
+    """The schema of [robust] (a config's tables, parsed): None if there is no [robust] table."""
     return Robust.from_mapping(data["robust"]) if "robust" in data else None
 
 

@@ -31,8 +31,10 @@ import numpy as np
 from flatbeam.common.errors import InputError
 from flatbeam.common.files import atomic_write, writable_path
 from flatbeam.plant import HermiteBeam, natural_frequencies
-from flatbeam.symbolic.beam import Beam, load_toml
+from flatbeam.symbolic.beam import Beam
 from flatbeam.symbolic.beam import x as X
+
+from .config import Config, of_args
 
 RANK_TOLERANCE = 1e-5
 UNDETERMINED_SHARE = 0.1
@@ -272,10 +274,10 @@ def dump_toml(data: dict) -> str:
     return "\n".join(out) + "\n"
 
 
-def calibrated_config(config: Path, out: Path, beam_table: dict, table_name: str | None = None) -> str:
+def calibrated_config(found: Config, out: Path, beam_table: dict, table_name: str | None = None) -> str:
     """The input config's text with ``beam_table`` as [beam]; ``table_name``: a new profile table beside
     ``out`` (a scaled one), else the input's table, its path rewritten relative to ``out``."""
-    data = load_toml(config)
+    config, data = found.source, {name: found.table(name) for name in found.tables}
     beam_table = copy.deepcopy(beam_table)
     if table_name is not None:
         beam_table["table"] = table_name
@@ -298,7 +300,8 @@ def cmd_calibrate(args, progress) -> int:
     if config.exists() and out.exists() and out.resolve() == config.resolve():
         raise InputError(f"--out = {str(out)!r}: is the input config; the calibrated config goes to a new file")
     writable_path(out, "--out")
-    table = load_toml(config).get("beam", {})
+    found = of_args(args)  # the one read of --config
+    table = found.table("beam")
     parameters = BeamParameters(table, config.parent, list(args.fit))
     result = fit(parameters, args.frequencies, args.n, progress=progress)
     progress.close()
@@ -308,7 +311,7 @@ def cmd_calibrate(args, progress) -> int:
         csv_path = scaled_table_path(config, table["table"], out)
         rows = parameters.table_rows(values)
         values = [1.0 if n in SCALES else v for n, v in zip(parameters.names, values)]  # the scales are in the CSV
-    text = calibrated_config(config, out, parameters.mapping(values), csv_path.name if csv_path else None)
+    text = calibrated_config(found, out, parameters.mapping(values), csv_path.name if csv_path else None)
     if csv_path is not None:
         csv_text = "x,rho,EI\n" + "".join(f"{x!r},{r!r},{e!r}\n" for x, r, e in rows)
         atomic_write(csv_path, lambda tmp: Path(tmp).write_text(csv_text, encoding="utf-8"))

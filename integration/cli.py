@@ -36,6 +36,7 @@ from flatbeam.common.files import (
 from flatbeam.symbolic.beam import Beam
 from flatbeam.symbolic.generating import generating_functions
 
+from . import config
 from .coefficients_output import coefficients_json, print_coefficients
 from .progress import Progress
 
@@ -72,16 +73,16 @@ def mesh(args) -> int:
 
 
 def _beam(args) -> Beam:
-    return Beam.from_toml(args.config) if args.config else Beam.experiment()
+    return config.of_args(args).beam if args.config else Beam.experiment()
 
 
 def _plan_inputs(args):
-    from flatbeam.fmu_planner.planner import load_config, problem
+    from flatbeam.fmu_planner.planner import problem
 
     if getattr(args, "problem", None) is not None and args.config:
         raise InputError("give --problem or --config, not both")
     if args.config:
-        return load_config(args.config)
+        return config.of_args(args).problem
     return problem(args.problem if getattr(args, "problem", None) is not None else 2)
 
 
@@ -152,11 +153,10 @@ def cmd_plan(args, progress) -> int:
         write_csv(csv_path, {"t": sig.t, "f": sig.f, "f_dot": sig.f_dot, "f_ddot": sig.f_ddot, "tip": sig.tip})
         print(f"  wrote {csv_path}")
     if png_path:
-        from flatbeam.fmu_planner.limits import load_limits
         from flatbeam.integration.plots import plot_plan_detail
 
         label = Path(args.config).name if args.config else f"problem {args.problem or 2}"
-        plot_plan_detail(png_path, [(label, plan)], limits=load_limits(args.config) if args.config else None)
+        plot_plan_detail(png_path, [(label, plan)], limits=config.of_args(args).limits if args.config else None)
         print(f"  wrote {png_path}")
     return plan_limits.report(args, plan)
 
@@ -322,14 +322,13 @@ def cmd_reproduce(args, progress) -> int:
     from flatbeam.integration.reproduce import run
 
     out = writable_folder(args.out, "--out")  # reproduce creates only its own output folder
-    if args.config:
-        from flatbeam.fmu_planner.planner import load_config
-
-        load_config(args.config)  # a bad config fails before anything is created
+    found = config.of_args(args)
+    if found is not None:
+        found.problem  # a bad config fails before anything is created
     progress.close()  # reproduce prints its own steps
     # staged: a run that fails (or Ctrl-C) leaves the files of an earlier run in --out as they were
     with staged_folder(out, "--out") as part:
-        run(part, args.config, compare=not args.no_compare, shown=out, platforms=args.platforms)
+        run(part, found, compare=not args.no_compare, shown=out, platforms=args.platforms)
     return 0
 
 
@@ -525,6 +524,7 @@ def _run(args, name: str) -> int:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    args.config_once = config.once(getattr(args, "config", None))  # --config is read once, when first needed
     name = args.command + (f" {args.what}" if getattr(args, "what", None) else "")
     try:
         return _run(args, name)

@@ -20,6 +20,8 @@ from flatbeam.fmu_planner.robust import natural_frequencies as series_frequencie
 from flatbeam.plant import HermiteBeam
 from flatbeam.symbolic.beam import Beam
 
+from .config import of_args
+
 MAX_COUNT = 10
 DEFAULT_COUNT = 5
 DEFAULT_INTERVALS = 400  # FE: relative error ~1e-10 on the fifth mode of the experiment's beam
@@ -104,7 +106,7 @@ def cmd_modes(args, progress) -> int:
     png = writable_path(args.plot, "--plot") if args.plot else None
     if not 4 <= args.n <= 2000:
         raise InputError(f"-n = {args.n}: the FE mesh must have 4 to 2000 elements")
-    beam = Beam.from_toml(args.config) if args.config else Beam.experiment()
+    beam = of_args(args).beam if args.config else Beam.experiment()
     modes = beam_modes(beam, args.count, args.n, progress=progress)
     progress.close()
     print(table(modes))

@@ -39,12 +39,10 @@ def add_plan_options(p: argparse.ArgumentParser, families=FAMILIES) -> None:
 
 def config_tables(args):
     """The [limits] and [robust] tables of ``--config`` (None, None without one)."""
-    from flatbeam.fmu_planner.limits import load_limits
-    from flatbeam.fmu_planner.robust import load_robust
+    from flatbeam.integration.config import of_args
 
-    if not getattr(args, "config", None):
-        return None, None
-    return load_limits(args.config), load_robust(args.config)
+    found = of_args(args)  # the one read of --config
+    return (found.limits, found.robust) if found is not None else (None, None)
 
 
 def fastest_plan(args, beam, transfer, family, limits, robust):
@@ -173,14 +171,15 @@ def cmd_robustness(args) -> int:
     import numpy as np
 
     from flatbeam.common.errors import InputError
-    from flatbeam.fmu_planner.planner import load_config, make_plan, problem
+    from flatbeam.fmu_planner.planner import make_plan, problem
     from flatbeam.integration.comparison import robustness_figure, robustness_map, robustness_table
+    from flatbeam.integration.config import of_args
 
     if not (0 < args.range < 0.9):
         raise InputError(f"--range = {args.range}: must lie in (0, 0.9)")
     if not (2 <= args.points <= 101):
         raise InputError(f"--points = {args.points}: must be a whole number in [2, 101]")
-    beam, transfer = load_config(args.config) if args.config else problem(args.problem or 2)
+    beam, transfer = of_args(args).problem if args.config else problem(args.problem or 2)
     transfer, plan = prepare(args, beam, transfer)
     plan = plan or make_plan(beam, transfer)
     factors = np.linspace(1 - args.range, 1 + args.range, args.points)

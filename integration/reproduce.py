@@ -24,13 +24,14 @@ import numpy as np
 
 from flatbeam.common import settings
 from flatbeam.common.files import atomic_write
-from flatbeam.fmu_planner.planner import MotionPlan, Transfer, load_config, make_plan, problem
+from flatbeam.fmu_planner.planner import MotionPlan, Transfer, make_plan, problem
 from flatbeam.plant import FiniteDifferenceBeam, HermiteBeam, simulate
 from flatbeam.plant.model import natural_frequencies
 from flatbeam.symbolic.beam import Beam
 from flatbeam.symbolic.generating import GeneratingFunctions, generating_functions
 
 from .background import Background
+from .config import Config, read_config
 from .plots import TipCase, plot_plan, plot_plan_detail, plot_profile, plot_sign_error, plot_tip
 from .report import FigureEntry, write_report
 from .scenario import cart_signal, run_python_plant
@@ -73,11 +74,12 @@ def _children_cpu() -> float:
     return usage.ru_utime + usage.ru_stime
 
 
-def cases(config: str | None) -> list[tuple[str, Beam, Transfer]]:
+def cases(config: str | Path | Config | None) -> list[tuple[str, Beam, Transfer]]:
+    """Problems 1 and 2, or the one case of a config (a path, or the Config the command line read)."""
     if config is None:
         return [(f"problem {n}", *problem(n)) for n in (1, 2)]
-    beam, transfer = load_config(config)
-    return [(Path(config).stem, beam, transfer)]
+    found = config if isinstance(config, Config) else read_config(config)
+    return [(Path(found.source).stem, *found.problem)]
 
 
 @dataclass
@@ -101,7 +103,7 @@ def printed_sign_plan(plan: MotionPlan, gf: GeneratingFunctions) -> MotionPlan:
     return MotionPlan(plan.beam, plan.transfer, co, plan.N, float("nan"), plan.term_sizes)
 
 
-def run(out: str | Path = "out", config: str | None = None, n_intervals: int = 150,
+def run(out: str | Path = "out", config: str | Path | Config | None = None, n_intervals: int = 150,
         extra_figures: list[tuple[str | Path, str]] | None = None, compare: bool = True,
         background: bool | None = None, shown: str | Path | None = None, platforms: str = "host") -> dict:
     """Run every case, write figures, summary.json, figures.json and report.html into ``out``.

@@ -626,8 +626,9 @@ class Beam:
     @classmethod
     def from_toml(cls, path: str | Path) -> "Beam":
         """From the ``[beam]`` table of a TOML file; a missing table or key takes the experiment's value
-        (the one defaults rule: see fmu_planner.planner.load_config); a profile table's path is
-        relative to the file's folder."""
+        (the one defaults rule: see flatbeam.load_config); a profile table's path is
+        relative to the file's folder. Only [beam] is checked here; ``flatbeam.read_config`` checks
+        the whole file."""
         return cls.from_mapping(load_toml(path).get("beam", {}), base=Path(path).parent)
 
     def describe(self) -> str:
@@ -730,12 +731,6 @@ def reject_unknown_keys(table: dict, allowed: tuple[str, ...], section: str, err
         raise error(f"[{section}] has unknown key(s) {', '.join(unknown)}; allowed: {', '.join(allowed)}")
 
 
-#: The top-level tables a flatbeam config may hold. [beam] and [transfer] are read here and by
-#: the planner; [limits], [cart], [robust] and [sweep] belong to the drive-limit, robust-planning
-#: and sweep modules (accepted here, checked by them).
-CONFIG_TABLES = ("beam", "transfer", "limits", "cart", "robust", "sweep")
-
-
 #: A config is a few lines; anything longer is not one (a config of /dev/zero never ends).
 MAX_CONFIG_BYTES = 1 << 20
 
@@ -757,9 +752,13 @@ def _read_config(path: Path) -> str:
     return data.decode("utf-8")
 
 
-def load_toml(path: str | Path, tables: tuple[str, ...] = CONFIG_TABLES) -> dict:
+def load_toml(path: str | Path, tables: tuple[str, ...] | None = None) -> dict:
     """A config file's tables; its shape is checked as strictly as its values: a key outside any
-    table or a table not in ``tables`` is an error naming it and the allowed names."""
+    table or a table not in ``tables`` is an error naming it and the allowed names.
+
+    The list of a config's tables belongs to the layer that knows them all
+    (``flatbeam.integration.config.CONFIG_TABLES``); without ``tables`` every top-level key must be
+    a table, whatever its name (a reader of one table checks only its own)."""
     path = Path(path)
     try:
         text = _read_config(path)
@@ -775,11 +774,11 @@ def load_toml(path: str | Path, tables: tuple[str, ...] = CONFIG_TABLES) -> dict
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise BeamError(f"config file {str(path)!r} is not valid TOML: {exc}") from exc
-    allowed = ", ".join(f"[{t}]" for t in tables)
+    allowed = ", ".join(f"[{t}]" for t in tables) if tables is not None else "any"
     for key, value in data.items():
         if not isinstance(value, dict):
             raise BeamError(f"config file {str(path)!r}: key {key!r} is outside any table; "
                             f"allowed tables: {allowed}")
-        if key not in tables:
+        if tables is not None and key not in tables:
             raise BeamError(f"config file {str(path)!r}: unknown table [{key}]; allowed tables: {allowed}")
     return data

@@ -482,7 +482,7 @@ def _plan(**kw):
 
 
 def _config(tmp_path, text):
-    from flatbeam.fmu_planner.planner import load_config
+    from flatbeam.integration.config import load_config
 
     path = tmp_path / "c.toml"
     path.write_text(text)

@@ -13,8 +13,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from flatbeam.fmu_planner.planner import PROBLEMS, Transfer, load_config, make_plan, problem
+from flatbeam.fmu_planner.planner import PROBLEMS, Transfer, make_plan, problem
 from flatbeam.integration.cli import build_parser, main
+from flatbeam.integration.config import load_config
 from flatbeam.integration.progress import Progress
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -8,8 +8,9 @@ import pytest
 
 from flatbeam.fmu_planner.fastest import fastest, write_transfer
 from flatbeam.fmu_planner.limits import Limits, check, quantities, signal_peaks, values_of
-from flatbeam.fmu_planner.planner import AUTO_N_MAX, load_config, make_plan, problem
+from flatbeam.fmu_planner.planner import AUTO_N_MAX, make_plan, problem
 from flatbeam.fmu_planner.shaped import ShapedDesigner
+from flatbeam.integration.config import load_config
 from flatbeam.symbolic.generating import generating_functions
 
 

@@ -5,7 +5,8 @@ import pytest
 import sympy as sp
 
 from flatbeam.fmu_planner.flat_output import Constant, ExponentialPolynomial, PlanError, as_source, t_sym
-from flatbeam.fmu_planner.planner import Transfer, load_config, make_plan, problem
+from flatbeam.fmu_planner.planner import Transfer, make_plan, problem
+from flatbeam.integration.config import load_config
 from flatbeam.symbolic.beam import x as x_sym
 
 

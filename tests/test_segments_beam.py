@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from flatbeam.fmu_planner.planner import load_config
+from flatbeam.integration.config import load_config
 from flatbeam.symbolic.beam import Attachment, Beam, BeamError, PiecewiseProfile, Segment, read_profile_table
 
 STEPPED = """[beam]

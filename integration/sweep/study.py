@@ -44,12 +44,14 @@ import numpy as np
 
 from flatbeam.common.errors import InputError
 from flatbeam.fmu_planner.planner import TRANSFER_KEYS, Transfer
-from flatbeam.symbolic.beam import BEAM_KEYS, Beam, load_toml
+from flatbeam.symbolic.beam import BEAM_KEYS, Beam
+
+from ..config import STUDY_TABLES, read_config
 
 PLANT_KINDS = ("fd", "fe", "fmu")
 PLANT_KEYS = ("kind", "n", "after", "dt")
 SWEEP_KEYS = ("samples", "seed", "batch", "transfer", "beam", "plant")
-STUDY_KEYS = ("beam", "transfer", "limits", "cart", "robust", "plant", "sweep")
+STUDY_KEYS = STUDY_TABLES  # the tables of a study file (integration.config owns the lists)
 #: what each group of [sweep] may vary
 GROUP_PARAMETERS = {
     "transfer": ("T", "s", "start", "end"),
@@ -312,7 +314,7 @@ def load_study(path: str | Path) -> Study:
     flatbeam.InputError
         A bad file, one line naming the key, the value and the rule (a ``StudyError``).
     """
-    return parse_study(load_toml(path, tables=STUDY_KEYS), str(path))  # a study also has a [plant] table
+    return read_config(path, STUDY_TABLES).study  # a study also has a [plant] table
 
 
 def base_beam(study: Study) -> Beam:

@@ -38,8 +38,9 @@ def run_study(study, out=None, *, scheduler=None, workers=2, client=None, batch=
         A dask client to use instead of a scheduler address or a new cluster.
     batch : int, optional
         Cases per batch (default: the study's, else guided sizes from the remaining cases).
-    progress : bool
-        Report cases done, failed, cases/s and ETA on stderr.
+    progress : bool or flatbeam.integration.progress.Progress
+        Report cases done, failed, cases/s and ETA on stderr (a Progress: on that display, as the
+        command line does).
     on_batch : callable, optional
         Called as ``on_batch(done_batches, rows)`` after each batch is written (for tests).
     figures : bool
@@ -99,14 +100,15 @@ def add_parser(sub) -> None:
     p.set_defaults(func=cmd_sweep)
 
 
-def cmd_sweep(args) -> int:
+def cmd_sweep(args, progress) -> int:
     from .engine import require_extra
 
     study = load_study(args.study)
     if args.batch is not None and not 1 <= args.batch <= 100_000:
         raise StudyError(f"--batch = {args.batch}: must be a whole number in 1..100000")
     require_extra()
-    result = run_study(study, args.out, scheduler=args.scheduler, workers=args.workers, batch=args.batch)
+    result = run_study(study, args.out, scheduler=args.scheduler, workers=args.workers, batch=args.batch,
+                       progress=progress)
     ok = len(result.rows) - result.failed
     print(f"sweep: {len(result.rows)} rows ({ok} ok, {result.failed} failed) from {result.computed} cases "
           f"computed and {result.skipped} already done, in {result.seconds:.1f} s")

@@ -15,7 +15,6 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import sys
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -23,6 +22,7 @@ from pathlib import Path
 from flatbeam.common.errors import InputError
 from flatbeam.common.files import atomic_write
 
+from ..progress import Progress
 from .cases import (
     ROW_COLUMNS,
     Context,
@@ -248,34 +248,6 @@ def write_results(out: Path, rows: list[dict]) -> dict:
     return files
 
 
-# -- progress --------------------------------------------------------------------------------------------
-class Progress:
-    """Cases done, failed, rate and ETA on stderr, at most once a second (and at the end)."""
-
-    def __init__(self, total: int, skipped: int, stream=None, enabled: bool = True):
-        self.total, self.skipped = total, skipped
-        self.done = self.failed = 0
-        self.start = self.last = time.perf_counter()
-        self.stream = stream or sys.stderr
-        self.enabled = enabled
-        if enabled and skipped:
-            print(f"sweep: {skipped} of {total + skipped} cases already done, {total} to run", file=self.stream)
-
-    def update(self, cases: int, failed: int, final: bool = False) -> None:
-        self.done += cases
-        self.failed += failed
-        now = time.perf_counter()
-        if not self.enabled or (not final and (now - self.last < 1.0 or self.done == self.total)):
-            return
-        self.last = now
-        elapsed = now - self.start
-        rate = self.done / elapsed if elapsed > 0 else 0.0
-        eta = (self.total - self.done) / rate if rate > 0 else math.inf
-        eta_text = f"ETA {eta:.0f} s" if math.isfinite(eta) else "ETA ?"
-        print(f"sweep: {self.done}/{self.total} cases done, {self.failed} failed, {rate:.1f} cases/s, "
-              f"{'elapsed ' + format(elapsed, '.1f') + ' s' if final else eta_text}", file=self.stream, flush=True)
-
-
 # -- the run ---------------------------------------------------------------------------------------------
 def default_batch(n_cases: int, workers: int) -> int:
     """The smallest batch of the automatic schedule: about 64 batches' worth per worker."""
@@ -299,7 +271,7 @@ def batch_sizes(n_cases: int, workers: int, size: int | None = None) -> list[int
 
 
 def run_study(study: Study, out: str | Path | None = None, *, scheduler: str | None = None, workers: int = 2,
-              client=None, batch: int | None = None, progress: bool = True, on_batch=None,
+              client=None, batch: int | None = None, progress: bool | Progress = True, on_batch=None,
               figures: bool = True) -> SweepResult:
     """Run every case of ``study`` not yet done in ``out``; return all rows (in case order).
 
@@ -329,7 +301,8 @@ def run_study(study: Study, out: str | Path | None = None, *, scheduler: str | N
         batches.append([(i, cases[i], keys[i]) for i in pending[j:j + size]])
         j += size
     new_rows: list[dict] = []
-    prog = Progress(len(pending), skipped, enabled=progress)
+    prog = progress if isinstance(progress, Progress) else Progress("sweep", enabled=progress)
+    prog.cases(len(pending), skipped)
     setup = cluster = setup_cpu = 0.0
     if batches:
         t0, c0 = time.perf_counter(), time.process_time()
@@ -340,7 +313,7 @@ def run_study(study: Study, out: str | Path | None = None, *, scheduler: str | N
             if parts:
                 write_part(parts, _batch_id(batch_items, version), rows)
             new_rows.extend(rows)
-            prog.update(len(batch_items), sum(1 for r in rows if r["status"] != "ok"))
+            prog.count(len(batch_items), sum(1 for r in rows if r["status"] != "ok"))
             if on_batch:
                 on_batch(n_done, rows)
 
@@ -349,7 +322,7 @@ def run_study(study: Study, out: str | Path | None = None, *, scheduler: str | N
                 finish(n, items, run_batch(context, items))
         else:
             cluster = _run_dask(context, batches, finish, client, scheduler, workers)
-        prog.update(0, 0, final=True)
+        prog.count(0, 0, final=True)
     by_key = {r["key"]: r for r in done.values()}
     by_key.update({r["key"]: r for r in new_rows})
     rows = [by_key[k] for ks in keys for k in ks.values() if k in by_key]

@@ -79,3 +79,24 @@ def test_declared_types_without_co_simulation_and_broken_files(tmp_path):
         z.writestr("modelDescription.xml", xml.replace('fmiVersion="2.0"', 'fmiVersion="3.0"'))
     with pytest.raises(CosimError, match="runs FMI 2.0 FMUs"):
         read_description(fmu)
+
+
+def test_a_kept_coupling_reset_between_runs_gives_the_numbers_of_fresh_instances(fmus):
+    """The sweep's way (integration.cosim.Coupling, instances kept and fmi2Reset) against cosimulate on
+    fresh instances: the same FMI calls, so the same numbers to the last bit, whatever ran before."""
+    import numpy as np
+
+    from flatbeam.integration.cosim import Coupling, cosimulate
+    from flatbeam.integration.system import CONNECTIONS, RECORD
+
+    planner, plant = fmus
+    fresh = cosimulate(planner, plant, 3.5, 1e-3, connections=CONNECTIONS, record=RECORD)
+    with Coupling(planner, plant) as coupling:
+        other = coupling.run(1.0, 2e-3, connections=CONNECTIONS, record=RECORD, plant_parameters={"m": 0.3})
+        again = coupling.run(3.5, 1e-3, connections=CONNECTIONS, record=RECORD)
+    assert not np.array_equal(other["plant.tip"], fresh["plant.tip"][:other.t.size])  # a different run between
+    assert np.array_equal(again.t, fresh.t) and again.units == fresh.units
+    for name in fresh.signals:
+        assert np.array_equal(again[name], fresh[name]), name
+    with pytest.raises(CosimError, match="not a whole number of steps"):
+        cosimulate(planner, plant, 1.0, 0.3, connections=CONNECTIONS, record=RECORD)

@@ -19,6 +19,7 @@ import time
 from collections import OrderedDict
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import sympy as sp
@@ -32,6 +33,9 @@ from flatbeam.symbolic.beam import Beam
 from flatbeam.symbolic.generating import SeriesCoefficients
 
 from .study import Study, attachment_parameters, base_beam
+
+if TYPE_CHECKING:
+    from flatbeam.integration.cosim import Coupling
 
 PEAK_GRID = 4001
 PEAK_COLUMNS = ("peak_f", "peak_f_dot", "peak_f_ddot", "peak_f_dddot", "peak_clamp_moment", "peak_clamp_shear",
@@ -249,9 +253,10 @@ def feasibility(limits, plan: MotionPlan) -> tuple[bool | None, str, dict]:
 
 # -- worker-local caches ---------------------------------------------------------------------------
 class _LRU(OrderedDict):
-    def __init__(self, size: int):
+    def __init__(self, size: int, close=None):
         super().__init__()
         self.size = size
+        self.close = close  # how an evicted value is closed (default its own close(), if any)
 
     def get_or(self, key, make):
         if key in self:
@@ -260,9 +265,10 @@ class _LRU(OrderedDict):
         value = self[key] = make()
         while len(self) > self.size:
             _, old = self.popitem(last=False)
-            close = getattr(old, "close", None)
-            if close:
-                close()
+            if self.close is not None:
+                self.close(old)
+            elif hasattr(old, "close"):
+                old.close()
         return value
 
 
@@ -278,49 +284,18 @@ def _model(kind: str, n: int, plant_beam: PlantBeam, key: str):
 
 
 # -- the FMU plant ---------------------------------------------------------------------------------
-class _FmuPair:
-    """One planner and one plant FMU instance, kept by a worker and reset between cases."""
-
-    def __init__(self, planner_path: Path, plant_path: Path):
-        from flatbeam.integration.cosim import Slave
-
-        self.src = Slave(planner_path, "planner")
-        try:
-            self.dst = Slave(plant_path, "plant")
-        except Exception:
-            self.src.close()
-            raise
-        self.used = False
-        self.errors: list = []
-
-    def reset(self) -> None:
-        """fmi2Reset both instances (FMI 2.0 allows it after fmi2Error, not after fmi2Fatal): back to
-        Instantiated with the start values, as if freshly instantiated."""
-        for s in (self.src, self.dst):
-            s.fmu.reset()
-            s.initialized = False
-
-    def recover(self) -> bool:
-        """After a failed case: reset now, so the next case starts on clean instances; False if an
-        instance refuses (then it must not be used again)."""
-        try:
-            self.reset()
-        except Exception as exc:  # noqa: BLE001 - fmi2Fatal or a broken instance: the caller frees it
-            self.errors.append(exc)
-            return False
-        self.used = False
-        return True
-
-    def close(self):
-        for s in (self.dst, self.src):
-            try:
-                s.close()
-            except Exception as exc:  # noqa: BLE001 - an instance in error state may refuse to terminate
-                self.errors.append(exc)
-
-
 _FMU_DIR: list = []
-_FMU_PAIRS = _LRU(4)
+def _close_quietly(pair: Coupling) -> None:
+    try:
+        pair.close()
+    except Exception:  # noqa: BLE001 - an instance in error state may refuse to terminate
+        pass
+
+
+_FMU_PAIRS = _LRU(4, close=_close_quietly)  # the worker's kept masters, by (planner, plant) file
+#: what the FMU plant case connects (as integration.system.CONNECTIONS) and records (the residual's signals)
+FMU_CONNECTIONS = {"f": "f", "f_dot": "f_dot", "f_ddot": "f_ddot"}
+FMU_RECORD = {"planner": ["f"], "plant": ["tip", "energy"]}
 
 
 def _fmu_file(key: str, data: bytes) -> Path:
@@ -332,20 +307,11 @@ def _fmu_file(key: str, data: bytes) -> Path:
     return path
 
 
-def run_fmus(pair: _FmuPair, plan: MotionPlan, plant_beam: PlantBeam, model, after: float, step: float):
-    """planner FMU -> plant FMU from 0 to T + after on reused instances (reset between cases).
-
-    The same coupling as integration.cosim.cosimulate (outputs of t_i set as inputs of t_i, their
-    derivatives up to order 3 passed as input derivatives, then both step), on instances kept open.
-    """
-    from ctypes import c_double, c_int, c_uint
-
+def run_fmus(pair: Coupling, plan: MotionPlan, plant_beam: PlantBeam, model, after: float, step: float):
+    """planner FMU -> plant FMU from 0 to T + after on the worker's kept instances (integration.cosim's
+    master, reset between cases)."""
     from flatbeam.plant.fmu import start_parameters
 
-    src, dst = pair.src, pair.dst
-    if pair.used:
-        pair.reset()
-    pair.used = True
     t_end = plan.T + after
     n = round(t_end / step)
     step = t_end / n
@@ -367,47 +333,12 @@ def run_fmus(pair: _FmuPair, plan: MotionPlan, plant_beam: PlantBeam, model, aft
         plant_params[f"EI[{i + 1}]"] = float(EI[i])
     for k, (_, m_a, _) in enumerate(model.attachments, start=1):  # the case's attached masses (plant.m1, ...)
         plant_params[f"attachment_m[{k}]"] = m_a
-    for s, params in ((src, planner_params), (dst, plant_params)):
-        s.fmu.setupExperiment(startTime=0.0, stopTime=t_end)
-        s.fmu.enterInitializationMode()
-        s.set(params)
-    src.exit_initialization()
-    conn = ["f", "f_dot", "f_ddot"]
-    dst.set(dict(zip(conn, src.get(conn))))
-    dst.exit_initialization()
-    orders = min(3, src.max_output_derivative) if dst.can_interpolate else 0
-
-    def arr(ctype, values):
-        return (ctype * len(values))(*values)
-
-    src_vr = arr(c_uint, [src.vr(k) for k in conn])
-    src_val = (c_double * 3)()
-    dst_in = arr(c_uint, [dst.vr(k) for k in conn])
-    dst_vr = arr(c_uint, [dst.vr("tip"), dst.vr("energy")])
-    dst_val = (c_double * 2)()
-    der_src = arr(c_uint, [src.vr(k) for k in conn] * orders)
-    der_dst = arr(c_uint, [dst.vr(k) for k in conn] * orders)
-    der_order = arr(c_int, [o for o in range(1, orders + 1) for _ in conn])
-    der_val = (c_double * (3 * orders))()
-    t = np.linspace(0.0, t_end, n + 1)
-    f, tip, energy = np.empty(n + 1), np.empty(n + 1), np.empty(n + 1)
-    fs, fd = src.fmu, dst.fmu
-    cs, cd = fs.component, fd.component
-    for i in range(n + 1):
-        fs.fmi2GetReal(cs, src_vr, 3, src_val)
-        fd.fmi2SetReal(cd, dst_in, 3, src_val)
-        fd.fmi2GetReal(cd, dst_vr, 2, dst_val)
-        f[i], tip[i], energy[i] = src_val[0], dst_val[0], dst_val[1]
-        if i == n:
-            break
-        if orders:
-            fs.fmi2GetRealOutputDerivatives(cs, der_src, 3 * orders, der_order, der_val)
-            fd.fmi2SetRealInputDerivatives(cd, der_dst, 3 * orders, der_order, der_val)
-        fd.fmi2DoStep(cd, t[i], step, 1)
-        fs.fmi2DoStep(cs, t[i], step, 1)
+    r = pair.run(t_end, step, connections=FMU_CONNECTIONS, record=FMU_RECORD, planner_parameters=planner_params,
+                 plant_parameters=plant_params)
+    tip, energy = r["plant.tip"], r["plant.energy"]
     if not (np.all(np.isfinite(tip)) and np.all(np.isfinite(energy))):
         raise ArithmeticError("the plant FMU returned a non-finite output")
-    return metrics(plan, t, tip, energy, f)
+    return metrics(plan, r.t, tip, energy, r["planner.f"])
 
 
 # -- one case --------------------------------------------------------------------------------------
@@ -492,14 +423,16 @@ def run_fmu_case(context: Context, bkey: str, plan: MotionPlan, plant_beam: Plan
     ppath = _fmu_file(pkey, planner)
     qpath = _fmu_file(f"plant-{context.study.plant.n}-{context.code_version}", context.plant_fmu)
     key = (str(ppath), str(qpath))
-    pair = _FMU_PAIRS.get_or(key, lambda: _FmuPair(ppath, qpath))
+    from flatbeam.integration.cosim import Coupling  # fmpy: only where the FMU plant runs
+
+    pair = _FMU_PAIRS.get_or(key, lambda: Coupling(ppath, qpath))
     try:
         return run_fmus(pair, plan, plant_beam, model, context.study.plant.after, context.study.plant.dt)
     except Exception:
         # an instance left in the error state is reset before the next case, or freed if it refuses
         if not pair.recover():
             _FMU_PAIRS.pop(key, None)
-            pair.close()
+            _close_quietly(pair)
         raise
 
 

@@ -369,24 +369,12 @@ def _step_basis(segments, arith, N, M):
         state[0, j, j] = arith.number(1)
     worst = 0.0
     for seg in segments:
-        h = seg.h
         series = arith.zeros((N + 1, M + 1, 4))
         new_state = arith.zeros((N + 1, 4, 4))
         for n in range(N + 1):
-            s0 = state[n]
             source = _banded_product(seg.rho, series[n - 1]) if n else arith.zeros((M + 1, 4))
-            shear = _integrate(source, -h, s0[3])
-            moment = _integrate(shear, h, s0[2])
-            slope = _integrate(_banded_product(seg.a, moment), h, s0[1])
-            series[n] = _integrate(slope, h, s0[0])
-            for row, part in enumerate((series[n], slope, moment, shear)):
-                new_state[n, row] = part.sum(axis=0)
-                mags = np.abs(part)
-                total = mags.sum(axis=0)
-                last = mags[-TAIL_TERMS:].sum(axis=0)
-                for col in range(4):
-                    if total[col] > 0:
-                        worst = max(worst, float(last[col] / total[col]))
+            series[n], tail = _one_order(seg, source, state[n], new_state[n])
+            worst = max(worst, tail)
         state = new_state
     return state, worst
 
@@ -414,6 +402,28 @@ MAX_ORDER_ROUNDS = 8
 TAIL_TERMS = 4  # the last terms of each truncated series that must be negligible
 
 
+def _one_order(seg, source, start, end):
+    """One order across a segment, for every column at once: the chain of four integrals of
+    (EI f'')'' = -source from the start state (rows f, f', EI f'', (EI f'')'), as in _step_all and
+    _step_basis. Writes the end state into ``end``; returns the series of f and the largest share of
+    the last TAIL_TERMS terms in any of the four series (relative to the sum of its terms' magnitudes)."""
+    h = seg.h
+    shear = _integrate(source, -h, start[3])
+    moment = _integrate(shear, h, start[2])
+    slope = _integrate(_banded_product(seg.a, moment), h, start[1])
+    f = _integrate(slope, h, start[0])
+    worst = 0.0
+    for row, part in enumerate((f, slope, moment, shear)):
+        end[row] = part.sum(axis=0)
+        mags = np.abs(part)
+        total = mags.sum(axis=0)
+        last = mags[-TAIL_TERMS:].sum(axis=0)
+        for col in range(part.shape[1]):
+            if total[col] > 0:
+                worst = max(worst, float(last[col] / total[col]))
+    return f, worst
+
+
 def _step_all(beam, segments, arith, N, M):
     """Step all g_k, h_k across the segments with Taylor order M; the largest size of the last
     TAIL_TERMS terms (times sigma^n at sigma = 1) of any series, relative to the sum of its
@@ -439,19 +449,8 @@ def _step_all(beam, segments, arith, N, M):
         new_state = arith.zeros((N + 1, 4, 2))
         new_state[0, 0, 0], new_state[0, 0, 1], new_state[0, 1, 1] = one, seg.x0 + h, one
         for k in range(1, N + 1):
-            s0 = state[k]
-            shear = _integrate(_banded_product(seg.rho, series[k - 1]), -h, s0[3])
-            moment = _integrate(shear, h, s0[2])
-            slope = _integrate(_banded_product(seg.a, moment), h, s0[1])
-            series[k] = _integrate(slope, h, s0[0])
-            for row, part in enumerate((series[k], slope, moment, shear)):
-                new_state[k, row] = part.sum(axis=0)
-                mags = np.abs(part)
-                total = mags.sum(axis=0)
-                last = mags[-TAIL_TERMS:].sum(axis=0)
-                for fam in range(2):
-                    if total[fam] > 0:
-                        worst = max(worst, float(last[fam] / total[fam]))
+            series[k], tail = _one_order(seg, _banded_product(seg.rho, series[k - 1]), state[k], new_state[k])
+            worst = max(worst, tail)
         seg.series = series
         state = new_state
     return state, worst

@@ -49,6 +49,7 @@ _PUBLIC = {
     "export_system": "flatbeam.integration.ssp",
     # co-simulation and studies
     "cosimulate": "flatbeam.integration.cosim",
+    "Coupling": "flatbeam.integration.cosim",
     "run_study": "flatbeam.integration.sweep",
     "load_study": "flatbeam.integration.sweep",
 }

@@ -31,8 +31,11 @@ if TYPE_CHECKING:  # imported where first used: a command that plans no limits l
     from flatbeam.integration.sweep.study import Study
 
 #: The top-level tables a flatbeam config may hold: [beam] and [transfer] (the plan), [limits] and [cart]
-#: (the drive), [robust] (robust planning) and [sweep] (read as part of a study).
-CONFIG_TABLES = ("beam", "transfer", "limits", "cart", "robust", "sweep")
+#: (the drive), [robust] (robust planning), [sweep] (read as part of a study) and the array of tables
+#: [[moves]] (the planner FMU's schedule, fmu_planner.moves).
+CONFIG_TABLES = ("beam", "transfer", "limits", "cart", "robust", "sweep", "moves")
+#: The tables that are arrays of tables ([[name]]) rather than one table.
+ARRAY_TABLES = ("moves",)
 #: The tables of a parameter study file (``flatbeam sweep``): a config's and the [plant] that runs each case.
 STUDY_TABLES = ("beam", "transfer", "limits", "cart", "robust", "plant", "sweep")
 
@@ -80,9 +83,9 @@ class Config:
         """A Config of tables already parsed (a dict of dicts, as tomllib gives it); they are copied."""
         return cls(_frozen(dict(tables)), Path(source) if source is not None else None)
 
-    def table(self, name: str) -> dict:
-        """A fresh, mutable copy of one table (empty if the file has none)."""
-        return _thawed(self.tables.get(name, {}))
+    def table(self, name: str) -> dict | list:
+        """A fresh, mutable copy of one table (empty if the file has none; a list for ``[[moves]]``)."""
+        return _thawed(self.tables.get(name, [] if name in ARRAY_TABLES else {}))
 
     @cached_property
     def beam(self) -> Beam:
@@ -141,7 +144,7 @@ def read_config(path: str | Path, tables: tuple[str, ...] = CONFIG_TABLES) -> Co
     flatbeam.InputError
         The file is unreadable, not TOML, or holds an unknown table (one line naming it and the allowed ones).
     """
-    return Config.from_tables(load_toml(path, tables), path)
+    return Config.from_tables(load_toml(path, tables, arrays=ARRAY_TABLES), path)
 
 
 def load_config(path: str | Path) -> tuple[Beam, Transfer]:

@@ -752,13 +752,14 @@ def _read_config(path: Path) -> str:
     return data.decode("utf-8")
 
 
-def load_toml(path: str | Path, tables: tuple[str, ...] | None = None) -> dict:
+def load_toml(path: str | Path, tables: tuple[str, ...] | None = None, arrays: tuple[str, ...] = ()) -> dict:
     """A config file's tables; its shape is checked as strictly as its values: a key outside any
     table or a table not in ``tables`` is an error naming it and the allowed names.
 
     The list of a config's tables belongs to the layer that knows them all
     (``flatbeam.integration.config.CONFIG_TABLES``); without ``tables`` every top-level key must be
-    a table, whatever its name (a reader of one table checks only its own)."""
+    a table, whatever its name (a reader of one table checks only its own). The names in ``arrays``
+    may instead be arrays of tables (``[[name]]``), checked by their reader."""
     path = Path(path)
     try:
         text = _read_config(path)
@@ -776,6 +777,8 @@ def load_toml(path: str | Path, tables: tuple[str, ...] | None = None) -> dict:
         raise BeamError(f"config file {str(path)!r} is not valid TOML: {exc}") from exc
     allowed = ", ".join(f"[{t}]" for t in tables) if tables is not None else "any"
     for key, value in data.items():
+        if key in arrays and (tables is None or key in tables) and isinstance(value, list):
+            continue
         if not isinstance(value, dict):
             raise BeamError(f"config file {str(path)!r}: key {key!r} is outside any table; "
                             f"allowed tables: {allowed}")

@@ -73,8 +73,16 @@ def test_the_table_lists_and_their_messages(tmp_path):
     with pytest.raises(InputError) as info:
         read_config(bad)  # the message as it was before the one config
     assert str(info.value).endswith("unknown table [beams]; allowed tables: [beam], [transfer], [limits], [cart], "
-                                    "[robust], [sweep]")
-    assert CONFIG_TABLES == ("beam", "transfer", "limits", "cart", "robust", "sweep")
+                                    "[robust], [sweep], [moves]")
+    assert CONFIG_TABLES == ("beam", "transfer", "limits", "cart", "robust", "sweep", "moves")
+    moves = tmp_path / "m.toml"
+    moves.write_text("[[moves]]\nto = 0.1\n[[moves]]\nto = 0.2\nat = 1.5\n")
+    assert read_config(moves).table("moves") == [{"to": 0.1}, {"to": 0.2, "at": 1.5}]  # an array of tables
+    assert read_config(moves).table("robust") == {}
+    beams = tmp_path / "a.toml"
+    beams.write_text("[[beam]]\nL = 1\n")
+    with pytest.raises(InputError, match="key 'beam' is outside any table"):
+        read_config(beams)  # only [[moves]] is an array
     plant = tmp_path / "s.toml"
     plant.write_text("[plant]\nkind = 'fe'\n")
     with pytest.raises(InputError, match=r"unknown table \[plant\]"):

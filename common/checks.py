@@ -67,9 +67,9 @@ def _real(name: str, value, rule: str, error: type[InputError]) -> float:
     return number
 
 
-def finite(name: str, value, error: type[InputError] = InputError) -> float:
-    """``value`` as a float; it must be a finite real number."""
-    return _real(name, value, "must be a finite number", error)
+def finite(name: str, value, error: type[InputError] = InputError, rule: str = "must be a finite number") -> float:
+    """``value`` as a float; it must be a finite real number (``rule``: the message's words for it)."""
+    return _real(name, value, rule, error)
 
 
 def positive(name: str, value, error: type[InputError] = InputError, unit: str = "") -> float:
@@ -92,9 +92,11 @@ def in_range(name: str, value, low: float, high: float, error: type[InputError] 
 
 
 def whole_number(name: str, value, low: int, high: int | None = None,
-                 error: type[InputError] = InputError) -> int:
-    """``value`` as an int in [low, high] (``high=None``: no upper bound); bools and floats are refused."""
-    rule = f"must be a whole number in [{low}, {high}]" if high is not None else f"must be a whole number >= {low}"
+                 error: type[InputError] = InputError, rule: str | None = None) -> int:
+    """``value`` as an int in [low, high] (``high=None``: no upper bound); bools and floats are refused
+    (``rule``: the message's words for it, default "must be a whole number in [low, high]")."""
+    if rule is None:
+        rule = f"must be a whole number in [{low}, {high}]" if high is not None else f"must be a whole number >= {low}"
     if isinstance(value, bool) or not isinstance(value, numbers.Integral):
         _fail(name, value, rule, error)
     if value < low or (high is not None and value > high):

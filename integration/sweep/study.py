@@ -35,13 +35,13 @@ from __future__ import annotations
 
 import itertools
 import math
-import numbers
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from flatbeam.common.checks import finite, whole_number
 from flatbeam.common.errors import InputError
 from flatbeam.fmu_planner.planner import TRANSFER_KEYS, Transfer
 from flatbeam.symbolic.beam import BEAM_KEYS, Beam
@@ -154,15 +154,11 @@ def _error(key: str, value: Any, rule: str) -> StudyError:
 
 
 def _number(key: str, value: Any, rule: str = "must be a finite number") -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
-        raise _error(key, value, rule)
-    return float(value)
+    return finite(key, value, StudyError, rule=rule)
 
 
 def _whole(key: str, value: Any, lo: int, hi: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or not lo <= value <= hi:
-        raise _error(key, value, f"must be a whole number in {lo}..{hi}")
-    return int(value)
+    return whole_number(key, value, lo, hi, StudyError, rule=f"must be a whole number in {lo}..{hi}")
 
 
 def _table(key: str, value: Any) -> dict:

@@ -30,7 +30,9 @@ _PUBLIC = {
     "MotionPlan": "flatbeam.fmu_planner.planner",
     "make_plan": "flatbeam.fmu_planner.planner",
     "problem": "flatbeam.fmu_planner.planner",
-    "load_config": "flatbeam.fmu_planner.planner",
+    "load_config": "flatbeam.integration.config",
+    "read_config": "flatbeam.integration.config",
+    "Config": "flatbeam.integration.config",
     "Limits": "flatbeam.fmu_planner.limits",
     "check": "flatbeam.fmu_planner.limits",
     "fastest": "flatbeam.fmu_planner.fastest",
@@ -47,6 +49,7 @@ _PUBLIC = {
     "export_system": "flatbeam.integration.ssp",
     # co-simulation and studies
     "cosimulate": "flatbeam.integration.cosim",
+    "Coupling": "flatbeam.integration.cosim",
     "run_study": "flatbeam.integration.sweep",
     "load_study": "flatbeam.integration.sweep",
 }

@@ -285,7 +285,7 @@ def load_moves(path) -> tuple[Scheduled, ...]:
 
     from .limits import load_limits
 
-    data = load_toml(path)
+    data = load_toml(path, arrays=("moves",))
     if "moves" not in data:
         return ()
     limits = load_limits(path)

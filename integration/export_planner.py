@@ -61,13 +61,15 @@ def system_plan(args, beam, transfer):
 
 
 def _schedule(args):
-    """The config's [[moves]] (fmu_planner.moves.load_moves), checked before any planning: they need the motion
-    block, i.e. a motion limit in [limits]."""
-    from flatbeam.fmu_planner.moves import kinematic, load_moves
+    """The config's [[moves]] (Config.moves), checked before any planning: they need the motion block, i.e. a
+    motion limit in [limits]."""
+    from flatbeam.fmu_planner.moves import kinematic
+    from flatbeam.integration.config import of_args
 
-    if not getattr(args, "config", None):
+    config = of_args(args)
+    if config is None:
         return ()
-    schedule = load_moves(args.config)
+    schedule = config.moves
     limits, _ = plan_limits.config_tables(args)
     if schedule and (limits is None or not kinematic(limits)):
         raise PlanError("[[moves]]: a schedule of moves needs the motion block: add a [limits] table with a motion "

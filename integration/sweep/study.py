@@ -35,21 +35,23 @@ from __future__ import annotations
 
 import itertools
 import math
-import numbers
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from flatbeam.common.checks import finite, whole_number
 from flatbeam.common.errors import InputError
 from flatbeam.fmu_planner.planner import TRANSFER_KEYS, Transfer
-from flatbeam.symbolic.beam import BEAM_KEYS, Beam, load_toml
+from flatbeam.symbolic.beam import BEAM_KEYS, Beam
+
+from ..config import STUDY_TABLES, read_config
 
 PLANT_KINDS = ("fd", "fe", "fmu")
 PLANT_KEYS = ("kind", "n", "after", "dt")
 SWEEP_KEYS = ("samples", "seed", "batch", "transfer", "beam", "plant")
-STUDY_KEYS = ("beam", "transfer", "limits", "cart", "robust", "plant", "sweep")
+STUDY_KEYS = STUDY_TABLES  # the tables of a study file (integration.config owns the lists)
 #: what each group of [sweep] may vary
 GROUP_PARAMETERS = {
     "transfer": ("T", "s", "start", "end"),
@@ -152,15 +154,11 @@ def _error(key: str, value: Any, rule: str) -> StudyError:
 
 
 def _number(key: str, value: Any, rule: str = "must be a finite number") -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
-        raise _error(key, value, rule)
-    return float(value)
+    return finite(key, value, StudyError, rule=rule)
 
 
 def _whole(key: str, value: Any, lo: int, hi: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or not lo <= value <= hi:
-        raise _error(key, value, f"must be a whole number in {lo}..{hi}")
-    return int(value)
+    return whole_number(key, value, lo, hi, StudyError, rule=f"must be a whole number in {lo}..{hi}")
 
 
 def _table(key: str, value: Any) -> dict:
@@ -312,7 +310,7 @@ def load_study(path: str | Path) -> Study:
     flatbeam.InputError
         A bad file, one line naming the key, the value and the rule (a ``StudyError``).
     """
-    return parse_study(load_toml(path, tables=STUDY_KEYS), str(path))  # a study also has a [plant] table
+    return read_config(path, STUDY_TABLES).study  # a study also has a [plant] table
 
 
 def base_beam(study: Study) -> Beam:

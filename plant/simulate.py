@@ -147,7 +147,7 @@ def evaluate_cart(cart, t: np.ndarray, t_end: float):
                  for name, v in (("f", f), ("f_t", f_t), ("f_tt", f_tt)))
 
 
-def _node_slopes(values: np.ndarray, spacing: float) -> np.ndarray:
+def node_slopes(values: np.ndarray, spacing: float) -> np.ndarray:
     """First derivative at every sample from the 5-point, 4th-order stencil nearest to it."""
     n = values.size
     starts = np.clip(np.arange(n) - 2, 0, n - 5)
@@ -176,9 +176,9 @@ def _profile(model: BeamModel, name: str, profile) -> tuple[np.ndarray, np.ndarr
             raise InputError(f"{name}: a callable profile must map an array of x in [0, L] to "
                              f"an array of the same shape: {exc}") from exc
         fine = _finite_array(f"{name}(x)", fine, fine_x.shape)
-        return fine[::_REFINE], _node_slopes(fine, model.h / _REFINE)[::_REFINE]
+        return fine[::_REFINE], node_slopes(fine, model.h / _REFINE)[::_REFINE]
     values = _finite_array(name, profile, x.shape)
-    return values, _node_slopes(values, model.h)
+    return values, node_slopes(values, model.h)
 
 
 def initial_state(model: BeamModel, w0, w0_t, f0: float, f0_t: float):

@@ -758,8 +758,8 @@ def load_toml(path: str | Path, tables: tuple[str, ...] | None = None, arrays: t
 
     The list of a config's tables belongs to the layer that knows them all
     (``flatbeam.integration.config.CONFIG_TABLES``); without ``tables`` every top-level key must be
-    a table, whatever its name (a reader of one table checks only its own). The names in ``arrays``
-    may instead be arrays of tables (``[[name]]``), checked by their reader."""
+    a table or an array of tables, whatever its name (a reader of one table checks only its own). With
+    ``tables``, only the names in ``arrays`` may be arrays of tables (``[[name]]``), checked by their reader."""
     path = Path(path)
     try:
         text = _read_config(path)
@@ -777,7 +777,8 @@ def load_toml(path: str | Path, tables: tuple[str, ...] | None = None, arrays: t
         raise BeamError(f"config file {str(path)!r} is not valid TOML: {exc}") from exc
     allowed = ", ".join(f"[{t}]" for t in tables) if tables is not None else "any"
     for key, value in data.items():
-        if key in arrays and (tables is None or key in tables) and isinstance(value, list):
+        is_array = isinstance(value, list) and all(isinstance(v, dict) for v in value)
+        if is_array and (tables is None or (key in arrays and key in tables)):
             continue
         if not isinstance(value, dict):
             raise BeamError(f"config file {str(path)!r}: key {key!r} is outside any table; "

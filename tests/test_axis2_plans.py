@@ -4,10 +4,11 @@ limits on a dense grid (not the peak finder) and comes to rest on the Hermite FE
 import numpy as np
 
 from flatbeam.fmu_planner.limits import load_limits, quantities, values_of
-from flatbeam.fmu_planner.planner import load_config, make_plan
+from flatbeam.fmu_planner.planner import make_plan
 from flatbeam.fmu_planner.robust import perturbed
 from flatbeam.integration import plan_limits
 from flatbeam.integration.cli import build_parser
+from flatbeam.integration.config import load_config
 from flatbeam.integration.scenario import run_python_plant
 from flatbeam.plant import HermiteBeam
 

@@ -385,13 +385,13 @@ def start_parameters(model: FiniteDifferenceBeam, w, w_t, slope: float, slope_t:
     clamp node x_N carries the cart's f(0), f_t(0)) with tip slope w_x(0, 0) and its rate; for a beam
     with attachments, the slopes w_x and their rates w_xt at the nodes give their attachment_slope_start,
     attachment_slope_dot_start (None: from the node values, as plant.simulate takes them from an array)."""
-    from ..simulate import _node_slopes
+    from ..simulate import node_slopes
 
     n = model.n_intervals + 1
     w, w_t = np.asarray(w, dtype=float), np.asarray(w_t, dtype=float)
     if w.shape == (n,) and w_t.shape == (n,):
-        w_x = _node_slopes(w, model.h) if w_x is None else np.asarray(w_x, dtype=float)
-        w_xt = _node_slopes(w_t, model.h) if w_xt is None else np.asarray(w_xt, dtype=float)
+        w_x = node_slopes(w, model.h) if w_x is None else np.asarray(w_x, dtype=float)
+        w_xt = node_slopes(w_t, model.h) if w_xt is None else np.asarray(w_xt, dtype=float)
     if any(np.shape(a) != (n,) for a in (w, w_t, w_x, w_xt)):
         raise InputError(f"w, w_t, w_x, w_xt have shapes {w.shape}, {w_t.shape}, {np.shape(w_x)}, {np.shape(w_xt)}: "
                          f"need ({n},), the nodes x_0..x_N")

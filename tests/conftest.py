@@ -36,3 +36,27 @@ def _fmpy_logger_proxy_restored():
     callbacks = fmi2CallbackFunctions()
     callbacks.logger = _PRINTER[0]  # the proxy adopts this as its target (and swaps in itself)
     addLoggerProxy(byref(callbacks))
+
+
+# $FLATBEAM_TEST_CPU_LOG=path: each test's CPU seconds (this process and the children it waited for,
+# such as zig) as JSON lines in path.<worker>, setup and teardown included, so module fixtures count for
+# the file that builds them. The suite's budget is CPU (two workers share two cores), which --durations
+# (wall, and loaded by the neighbours) does not show; benchmarks/suite_cpu.py sums the lines per file.
+_CPU_LOG = os.environ.get("FLATBEAM_TEST_CPU_LOG")
+
+
+def _cpu_now() -> float:
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
+
+
+if _CPU_LOG:
+    import json
+
+    @pytest.hookimpl(hookwrapper=True)
+    def pytest_runtest_protocol(item, nextitem):
+        start = _cpu_now()
+        yield
+        worker = os.environ.get("PYTEST_XDIST_WORKER", "main")
+        with open(f"{_CPU_LOG}.{worker}", "a") as log:
+            log.write(json.dumps({"test": item.nodeid, "cpu": _cpu_now() - start}) + "\n")

@@ -408,8 +408,15 @@ class Fuzzer(BoundsAndStates):
         self.counts = dict(COUNTS)
         self.violations: list[str] = []  # the first 20, with where they happened
         self.by_kind: dict[str, int] = {}
+        self.covered: set[str] = set()  # "state call ok|refused" of every probe (result())
 
     # ---- bookkeeping -----------------------------------------------------------------
+
+    def result(self) -> dict:
+        """What the run prints: the counts, violations, and ``covered``: every (state, probed call, outcome) seen,
+        as "state call ok|refused", so a test can check that the sequences reached every row of the table."""
+        return {"counts": self.counts, "by_kind": self.by_kind, "violations": self.violations,
+                "covered": sorted(self.covered)}
 
     def violation(self, kind: str, detail: str) -> None:
         del self.log[:-50]  # keep the log short; only the latest messages are quoted
@@ -455,6 +462,7 @@ class Fuzzer(BoundsAndStates):
             return status, result
         self.counts["probes"] += 1
         allowed = state in self.allowed[name]
+        self.covered.add(f"{state} {name} {'ok' if status == OK else 'refused'}")
         if allowed and status != OK:
             said = self.refusal_said(before)
             if WRONG_STATE in said:  # refused for the state it is in, not for the values it holds
@@ -784,7 +792,7 @@ class Fuzzer(BoundsAndStates):
             self.counts["sequences"] += 1
         if self.rounds:
             self.bound_rounds()
-        return {"counts": self.counts, "by_kind": self.by_kind, "violations": self.violations}
+        return self.result()
 
 
 class Fuzzer3(Fuzzer):
@@ -899,6 +907,7 @@ class Fuzzer3(Fuzzer):
         self.counts = dict(COUNTS)
         self.violations = []
         self.by_kind = {}
+        self.covered = set()
         self.set_since_step = False
 
     def build_moves(self):
@@ -1069,7 +1078,7 @@ class Fuzzer3(Fuzzer):
             self.counts["sequences"] += 1
         if self.rounds:
             self.bound_rounds()
-        return {"counts": self.counts, "by_kind": self.by_kind, "violations": self.violations}
+        return self.result()
 
 
 def corrupt(blob: bytearray, rng: random.Random) -> tuple[bytearray, str]:

@@ -210,9 +210,11 @@ def test_shaped_plan_rests_on_the_fe_plant_and_beats_ruckig_within_1_3(setup, sh
 @pytest.mark.slow
 def test_width_search_finds_the_optimum_it_claims(setup):
     """shaped_fastest with refine: the (s, w, K, T) it returns against a dense scan of the widths around
-    it (every 5 ms across the bracket it refined, each a full T search) and the other s: none is
-    shorter beyond the T search's own resolution (0.1 %: T(w) is rugged at that level, K steps with w).
-    At the claimed (s, w) the programme is infeasible on a dense grid of shorter durations."""
+    it (every 5 ms across the bracket it refined) and the other s: none is shorter beyond the T search's
+    own resolution (0.1 %: T(w) is rugged at that level, K steps with w). At every scanned width the
+    programme is infeasible 0.2 % below T and at two shorter durations (the T search would have to find a
+    feasible one there to be shorter; three programmes per width, not a full T search). At the claimed
+    (s, w) the programme is infeasible on a dense grid of shorter durations."""
     from flatbeam.fmu_planner.shaped import WIDTH_FACTORS, default_width, shaped_fastest
 
     beam, _, limits, gf = setup
@@ -224,12 +226,14 @@ def test_width_search_finds_the_optimum_it_claims(setup):
     i = min(range(len(widths)), key=lambda k: abs(widths[k] - w))
     lo, hi = widths[max(i - 1, 0)], widths[min(i + 1, len(widths) - 1)]
     lo, hi = min(lo, w), max(hi, w)
-    scan = []
-    for width in np.arange(lo, hi + 1e-9, 0.005):
+    widths = np.arange(lo, hi + 1e-9, 0.005)
+    assert len(widths) >= 20  # a dense scan, not a few points
+    for width in widths:
         des = ShapedDesigner(beam, 0.4, 0.0, limits, s=s, w=float(width), gf=gf)
-        scan.append(des.fastest(T_hi=1.1 * T).T)
+        for shorter in (T * (1 - 2e-3), 0.97 * T, 0.9 * T):
+            assert des._lp(shorter)[0] > 1.0, (width, shorter, T)  # z > 1: no plan within the limits
     other = [c[3] for c in res.curve if c[0] != s]
-    assert min(scan) >= T * (1 - 2e-3) and min(other) >= T, (min(scan), T)
+    assert min(other) >= T, (other, T)
     des = ShapedDesigner(beam, 0.4, 0.0, limits, s=s, w=w, gf=gf)
     assert all(des._lp(t)[0] > 1.0 for t in np.linspace(0.9 * T, T * (1 - 1e-3), 12))
 

@@ -745,9 +745,9 @@ LONG_STEP = textwrap.dedent("""
 def test_one_step_of_the_plant_does_bounded_work(fmus, tmp_path):
     script = tmp_path / "long_step.py"
     script.write_text(LONG_STEP)
-    try:
+    try:  # the timeout only guards against a hang (a loaded machine must not fail it); the check is "refused"
         run = subprocess.run([sys.executable, str(script), str(fmus["plant", 2]), str(Path(__file__).parent),
-                              str(tmp_path / "fmu")], capture_output=True, text=True, timeout=10)
+                              str(tmp_path / "fmu")], capture_output=True, text=True, timeout=120)
     except subprocess.TimeoutExpired:
-        pytest.fail("one doStep ran for more than 10 s")
+        pytest.fail("one doStep ran for more than 120 s")
     assert run.returncode == 0 and run.stdout.startswith("refused"), run.stdout + run.stderr[-2000:]

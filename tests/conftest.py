@@ -16,6 +16,19 @@ sys.path.insert(0, str(Path(__file__).parent))
 
 import pytest  # noqa: E402
 
+#: the costliest files (CPU with a cold build cache: benchmarks/suite_cpu.py --cold), run first. With
+#: --dist loadfile a file is one unit of work, so a long file that starts last runs alone at the end;
+#: largest first, the small files fill in and both workers finish together (pyproject turns off xdist's
+#: own reordering, which is by number of tests, not by cost)
+COSTLIEST_FIRST = ("test_motion_fmu.py", "test_platforms.py", "test_fastest.py", "test_fmi_fuzz.py", "test_sweep.py",
+                   "test_modelica.py", "test_plant_fmu.py", "test_accuracy.py", "test_plant_me.py", "test_robust.py")
+
+
+def pytest_collection_modifyitems(config, items):
+    rank = {name: i for i, name in enumerate(COSTLIEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: the rest keep their order
+
+
 _PRINTER: list = []  # fmpy's own printer as a C callback, created once and never freed
 
 

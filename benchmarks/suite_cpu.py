@@ -80,6 +80,8 @@ def main(argv=None) -> int:
                               cwd=REPO, env=env, capture_output=True, text=True)
         c1 = os.times()
         lines = [line for line in done.stdout.splitlines() if line.strip()]
+        if done.returncode:  # what failed, as pytest's -ra summary says it
+            print("\n".join(line for line in lines if line.startswith(("FAILED", "ERROR"))))
         report(per_file(prefix), args.workers)
         cpu = c1.children_user + c1.children_system - c0.children_user - c0.children_system
         print(f"pytest: {lines[-1].strip('= ') if lines else f'exit {done.returncode}'}; CPU {cpu:.1f} s, "

@@ -73,3 +73,33 @@ if _CPU_LOG:
         worker = os.environ.get("PYTEST_XDIST_WORKER", "main")
         with open(f"{_CPU_LOG}.{worker}", "a") as log:
             log.write(json.dumps({"test": item.nodeid, "cpu": _cpu_now() - start}) + "\n")
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _one_search_of_each_ladder():
+    """The motion block's ladder search (fmu_planner.moves.build_ladder) is the costliest computation of the
+    suite, and several files need the same ladder. The build cache remembers it for the next process, but
+    two xdist workers that ask for it at the same time would both search: here the second waits for the
+    first (a lock per ladder) and then reads it from the cache. Same results, no second search."""
+    import fcntl
+    import hashlib
+    import inspect
+    import tempfile
+
+    from flatbeam.fmu_planner import moves
+
+    original = moves.build_ladder
+    signature = inspect.signature(original)
+    folder = Path(tempfile.gettempdir()) / f"flatbeam-test-locks-{os.getuid()}"
+
+    def build_ladder(*args, **kwargs):
+        bound = signature.bind(*args, **kwargs)
+        key = repr(sorted((k, repr(v)) for k, v in bound.arguments.items() if k != "gf"))  # gf: only a speed-up
+        folder.mkdir(exist_ok=True)
+        with open(folder / f"ladder-{hashlib.sha256(key.encode()).hexdigest()[:20]}.lock", "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)  # released when the search ends, or with its process
+            return original(*args, **kwargs)
+
+    moves.build_ladder = build_ladder
+    yield
+    moves.build_ladder = original

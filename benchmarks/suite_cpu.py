@@ -11,8 +11,9 @@ machine the wall time of a run says more about the neighbours than about the sui
 
 ``--cold``: an empty build cache (a fresh ``$FLATBEAM_BUILD_CACHE``), as on a fresh CI machine; zig's own
 cache stays as it is. The closing lines give the total CPU and the makespan of the files scheduled
-largest-first on N workers (a lower bound of the wall time of ``-n N --dist loadfile`` on an idle machine
-with N cores: the budget of the 120 s suite is about 2 x 110 CPU-s).
+largest-first on N workers: about the wall time of ``-n N --dist loadfile`` on an idle machine with N cores
+(a little less where a test's children use the other core: zig's parallel jobs, Dask workers); the budget of
+the 120 s suite is about 2 x 110 CPU-s.
 """
 
 from __future__ import annotations

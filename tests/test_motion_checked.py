@@ -24,7 +24,7 @@ CONFIG = """[limits]
 position = [-0.05, 0.45]
 velocity = 0.578141
 acceleration = 2.51921
-jerk = 29.0675
+jerk = 29.0674
 [robust]
 m = 0.1
 """

@@ -129,7 +129,7 @@ def test_export_planner_fmu_reads_the_config_schedule(tmp_path, capsys):
 
     cfg = tmp_path / "c.toml"
     cfg.write_text("[limits]\nposition = [-0.05, 0.45]\nvelocity = 0.578141\nacceleration = 2.51921\n"
-                   "jerk = 29.0675\n[[moves]]\nto = 0.3\nat = 3.5\n[[moves]]\nto = 0.1\n")
+                   "jerk = 29.0674\n[[moves]]\nto = 0.3\nat = 3.5\n[[moves]]\nto = 0.1\n")
     out = tmp_path / "p.fmu"
     assert main(["export", "planner-fmu", str(out), "--config", str(cfg), "--platforms", "host"]) == 0
     assert "2 scheduled moves" in capsys.readouterr().out

@@ -32,6 +32,7 @@ _PUBLIC = {
     "Limits": "flatbeam.fmu_planner.limits",
     "check": "flatbeam.fmu_planner.limits",
     "fastest": "flatbeam.fmu_planner.fastest",
+    "fastest_plan": "flatbeam.fmu_planner.fastest",
     "shaped_fastest": "flatbeam.fmu_planner.shaped",
     "Robust": "flatbeam.fmu_planner.robust",
     # plant models and their reference simulation

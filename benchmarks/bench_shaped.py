@@ -19,7 +19,16 @@ run, and their ratio:
 Each pair must give the same T (bit for bit: the bisection takes the same decisions); the script
 says so. OPENBLAS_NUM_THREADS=1 is set before numpy loads.
 
+With --planning, instead: the planning CPU of every ``plan --fastest`` family (fmu_planner.fastest.fastest_plan:
+gevrey, shaped, fastest = both, and the tolerance design of [robust] m = 0.1, EI = 0.05, tolerance = 2.4e-4)
+on Problem 2's limits and on the long uniform beam of issue 24 (L = 1.2 m, EI = 50 N m^2, rho = 2 kg/m,
+tip 1 kg, 0 -> 1 m, v/a/j = 1/4/40), against the same calls of the code before the issue-24 speed-up
+(benchmarks/_planning_baseline: its fastest.py and shaped.py, the Gevrey search by a plan per trial T, the
+shaped T search by bisection on every stacked grid row), both in this run with the same generating
+functions; the generating functions and the box's modes are inside each timing.
+
     python benchmarks/bench_shaped.py [--repeat 1] [--robust] [--skip-baseline]
+    python benchmarks/bench_shaped.py --planning [--repeat 1] [--skip-baseline]
 """
 
 from __future__ import annotations
@@ -38,7 +47,10 @@ def main():
     parser.add_argument("--repeat", type=int, default=1)
     parser.add_argument("--robust", action="store_true", help="also the robust plan (its baseline takes ~50 s)")
     parser.add_argument("--skip-baseline", action="store_true", help="only the new methods (no ratios)")
+    parser.add_argument("--planning", action="store_true", help="the planning CPU of every --fastest family")
     args = parser.parse_args()
+    if args.planning:
+        return planning(args)
 
     from flatbeam.fmu_planner.fastest import fastest
     from flatbeam.fmu_planner.limits import Limits, check, signal_peaks
@@ -149,6 +161,75 @@ def main():
 
         paired("tolerance design (box, then search)", tolerance, lambda: tolerance(exchange=False, table=False),
                lambda n, b: "" if b is None else f"T = {n.T!r} (same: {n.T == b.T}), worst {n.residual.worst:.4g} m")
+
+
+def planning_cases():
+    """(title, beam, transfer, limits) of Problem 2's limits and the long uniform beam of issue 24."""
+    from flatbeam.fmu_planner.limits import Limits
+    from flatbeam.fmu_planner.planner import Transfer, problem
+    from flatbeam.symbolic.beam import Beam
+
+    beam, transfer = problem(2)
+    yield ("Problem 2 (0.4 -> 0 m, v/a/j = 0.578/2.519/29.07)", beam, transfer,
+           Limits(velocity=0.578141, acceleration=2.51921, jerk=29.0674))
+    yield ("long uniform beam (L 1.2 m, EI 50, rho 2, tip 1 kg; 0 -> 1 m, v/a/j = 1/4/40)",
+           Beam(L="1.2", EI="50", rho="2", m="1", J="0.01"), Transfer(start=0.0, end=1.0),
+           Limits(velocity=1.0, acceleration=4.0, jerk=40.0))
+
+
+def planning(args) -> None:
+    """Planning CPU of every --fastest family, today's fastest_plan against the code before (module docstring)."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent / "_planning_baseline"))
+    import fastest_before
+    import shaped_before
+
+    from flatbeam.fmu_planner.fastest import fastest_plan
+    from flatbeam.fmu_planner.planner import AUTO_N_MAX
+    from flatbeam.fmu_planner.robust import Robust, residual_target
+    from flatbeam.symbolic.generating import _MEMO as generated  # (the per-process memo, emptied per timing)
+    from flatbeam.symbolic.generating import generating_functions
+
+    spec = Robust({"m": 0.1, "EI": 0.05}, tolerance=2.4e-4)
+
+    def before(beam, transfer, limits, family, robust, gf):
+        start, end = transfer.p0.value, transfer.pT.value
+        w0 = shaped_before.default_width(limits, end - start)
+        widths = tuple(round(w0 * f, 4) for f in (1.0, 1.15, 1.3))
+
+        def shaped():
+            target = residual_target(beam, robust, nominal_gf=gf) if robust else None
+            return shaped_before.shaped_fastest(beam, start, end, limits, s_values=(1.9,), w_values=widths, gf=gf,
+                                                residual=target)
+        if robust is not None or family == "shaped":
+            return shaped()
+        gev = fastest_before.fastest(beam, transfer, limits, gf=gf)
+        return gev if family == "gevrey" else min((gev, shaped()), key=lambda r: r.T)
+
+    print(f"planning CPU of plan --fastest (s, best of {args.repeat}; generating functions and box included)")
+    print(f"  {'':<34}{'before':>9}{'today':>9}{'ratio':>8}  {'T before':>9}{'T today':>9}  today's active limits")
+    for title, beam, transfer, limits in planning_cases():
+        print(f"  {title}")
+        for family, robust in (("gevrey", None), ("shaped", None), ("fastest", None), ("robust tolerance", spec)):
+            def new():
+                generated.clear()  # every timing computes the generating functions (the nominal and the box's)
+                gf = generating_functions(beam, N=AUTO_N_MAX, digits=30)
+                return fastest_plan(beam, transfer, limits, "shaped" if robust else family, robust, gf=gf)
+
+            def old():
+                generated.clear()
+                gf = generating_functions(beam, N=AUTO_N_MAX, digits=30)
+                return before(beam, transfer, limits, family, robust, gf)
+
+            new_t, new_res = cpu_timed(new, args.repeat)
+            base_t, base_res = cpu_timed(old, args.repeat) if not args.skip_baseline else (None, None)
+            ratio = f"{base_t / new_t:7.1f}x" if base_t else ""
+            print(f"    {family:<32}{'' if base_t is None else f'{base_t:8.2f}':>9}{new_t:8.2f} {ratio:>8}  "
+                  f"{'' if base_res is None else f'{base_res.T:9.4f}':>9}{new_res.T:9.4f}  "
+                  f"{', '.join(new_res.result.active) or '-'}", flush=True)
+    print(f"  (load average {os.getloadavg()[0]:.1f})")
 
 
 if __name__ == "__main__":

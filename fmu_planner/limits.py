@@ -38,6 +38,7 @@ UNITS = {"position": "m", "velocity": "m/s", "acceleration": "m/s^2", "jerk": "m
          "clamp_shear": "N", "tip_deflection": "m", "force": "N", "f": "m", "f'": "m/s", "f''": "m/s^2",
          "f'''": "m/s^3"}
 CART_KEYS = ("mass",)
+ACTIVE_MARGIN = 1e-3  # a limit is active (at its bound) when its margin is at most this share of it
 
 
 def _positive(name: str, value) -> float:

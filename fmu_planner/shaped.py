@@ -46,7 +46,7 @@ from flatbeam.common.errors import PlanError
 
 from .flat_output import Constant
 from .gevrey import GevreyStep, gevrey_step
-from .limits import Feasibility, Limits, check, quantities
+from .limits import ACTIVE_MARGIN, Feasibility, Limits, check, quantities, values_of
 from .planner import AUTO_N_MAX, MotionPlan, Signals, Transfer, make_plan
 from .robust import MODE_SHARE, BoxModes, ResidualTarget, flat_output_spectrum, polygon_rows
 from .superposition import StepTable, superpose
@@ -59,6 +59,9 @@ EXCHANGE_MAXITER = 20000  # simplex iterations of one relaxation (deterministic,
 POLYGON_SIDES = 16  # |g A(omega)| <= u by this many rows (inside the circle: at most 2 % too strict)
 FIRST_SIDES = 4  # the constraint exchange starts with every 4th side of each polygon
 NEAR_LIMIT, NEAR_LIMIT_FINER = 1e-3, 4  # after a failed check: the times within 0.1 % of a violated limit
+RESIDUAL_ACTIVE = 0.025  # the residual binds within this share of its tolerance (the polygon rows: 2 % too strict)
+FREEZE_K = 0.03  # the T search holds K once its bracket is this narrow (relative)
+STEP_SPECTRUM_SAMPLES = 4001  # trapezoid samples of one step's spectrum (within 1e-15 of 20001 on [0, w])
 _BINDINGS = True  # keep one HiGHS model across the exchange (scipy's bundled bindings); False: linprog each time
 
 
@@ -213,20 +216,24 @@ class ShapedResult:
     evaluations: int
     residual: ResidualReport | None = None
     curve: list[tuple[float, float, int, float]] = field(default_factory=list)  # shaped_fastest: (s, w, K, T)
+    zeros: np.ndarray | None = None  # the zeros design's frequencies (rad/s), when fastest_plan made it
 
     @property
     def active(self) -> list[str]:
-        return self.report.active()
+        """The limits at their bound (margin <= ACTIVE_MARGIN) and, for a tolerance design whose claim is
+        within RESIDUAL_ACTIVE of its tolerance, "residual"."""
+        out = self.report.active(ACTIVE_MARGIN)
+        if self.residual is not None and self.residual.worst >= (1 - RESIDUAL_ACTIVE) * self.residual.tolerance:
+            out.append("residual")
+        return out
 
 
 class _Table:
     """One quantity of the step plan Q_w tabulated on [0, w] (value and derivative, cubic Hermite)."""
 
-    def __init__(self, step_plan, quantity, samples: int, after: float):
-        t = np.linspace(0.0, step_plan.T, samples)
-        v, dv = quantity.evaluate(step_plan, t), quantity.evaluate(step_plan, t, 1)
-        self.spline = scipy.interpolate.CubicHermiteSpline(t, v, dv)
-        self.w, self.after = step_plan.T, after  # value for t > w (1 for the position, 0 otherwise)
+    def __init__(self, t, values, slopes, after: float):
+        self.spline = scipy.interpolate.CubicHermiteSpline(t, values, slopes)
+        self.w, self.after = float(t[-1]), after  # value for t > w (1 for the position, 0 otherwise)
 
     def __call__(self, t):
         t = np.asarray(t, dtype=float)
@@ -234,6 +241,13 @@ class _Table:
         inside = (t > 0) & (t < self.w)
         out[inside] = self.spline(t[inside])
         return out
+
+
+def _tables(step_plan, qs: dict, samples: int) -> dict[str, _Table]:
+    """The limited quantities of the step plan and their slopes from one flat-output evaluation."""
+    t = np.linspace(0.0, step_plan.T, samples)
+    v = values_of(step_plan, list(qs.values()), t, 2)
+    return {n: _Table(t, v[i, 0], v[i, 1], 1.0 if n == "position" else 0.0) for i, n in enumerate(qs)}
 
 
 class _Result:
@@ -317,6 +331,75 @@ class _Relaxation:
         return _Result(4)
 
 
+class _Rows:
+    """The programme's inequality rows A x <= b over x = (weights, u, z), kept as blocks and never stacked.
+
+    A limit block is sign G a + c z <= b over a (grid x K) matrix G (one quantity's step signals at the
+    grid times minus the shifts); the residual rows are one small dense block. Rows are formed only where
+    the exchange hands them to HiGHS (``rows[index]``, each divided by its ``scale``: a row of size 1),
+    the full product A x by one G a per quantity: what the full stacked matrix cost (15,000 x 110 for a
+    robust plan: copies, scaling, a product per relaxation) is then a product per quantity."""
+
+    def __init__(self, K: int, n_u: int):
+        self.K, self.n_u, self.blocks = K, n_u, []  # (G, sign, c, b) or (dense rows, None, None, b)
+
+    def add(self, G, sign: float, c: float, b) -> None:
+        self.blocks.append((G, sign, c, np.broadcast_to(np.asarray(b, dtype=float), (G.shape[0],))))
+
+    def add_dense(self, A, b) -> None:
+        self.blocks.append((A, None, None, np.asarray(b, dtype=float)))
+
+    def finish(self) -> None:
+        """b, each row's size (the largest of its coefficients and |b|) and the blocks' row offsets."""
+        self.b = np.concatenate([blk[3] for blk in self.blocks])
+        sizes = []
+        for A, sign, c, b in self.blocks:
+            own = np.abs(A).max(axis=1, initial=0.0)
+            sizes.append(np.maximum(own if sign is None else np.maximum(own, abs(c)), np.abs(b)))
+        scale = np.concatenate(sizes)
+        self.scale = np.where(scale > 0, scale, 1.0)
+        self.offsets = np.cumsum([0] + [blk[0].shape[0] for blk in self.blocks])
+
+    def __len__(self) -> int:
+        return int(self.offsets[-1])
+
+    def product(self, x) -> np.ndarray:
+        """A x for every row."""
+        a, z = x[: self.K], x[-1]
+        out = []
+        for A, sign, c, _ in self.blocks:
+            out.append(A @ x if sign is None else sign * (A @ a) + c * z)
+        return np.concatenate(out)
+
+    def dense(self, index=None, scaled: bool = False) -> np.ndarray:
+        """The rows ``index`` (a boolean mask or indices; all by default) as a dense matrix."""
+        index = np.arange(len(self)) if index is None else np.asarray(index)
+        if index.dtype == bool:
+            index = np.flatnonzero(index)
+        out = np.zeros((index.size, self.K + self.n_u + 1))
+        block = np.searchsorted(self.offsets, index, side="right") - 1
+        for j in np.unique(block):
+            pick = block == j
+            local = index[pick] - self.offsets[j]
+            A, sign, c, _ = self.blocks[j]
+            if sign is None:
+                out[pick] = A[local]
+            else:
+                out[np.flatnonzero(pick)[:, None], np.arange(self.K)] = sign * A[local]
+                out[pick, -1] = c
+        return out / self.scale[index][:, None] if scaled else out
+
+
+class _Scaled:
+    """rows[index] of a _Rows, each divided by its scale (what _Relaxation hands to HiGHS)."""
+
+    def __init__(self, rows: _Rows):
+        self.rows = rows
+
+    def __getitem__(self, index):
+        return self.rows.dense(index, scaled=True)
+
+
 class ShapedDesigner:
     """Builds shaped plans of a given (s, w, K) for one beam, move and limits."""
 
@@ -332,8 +415,7 @@ class ShapedDesigner:
         self.robust = np.asarray(robust_frequencies, dtype=float)
         self.step = make_plan(beam, Transfer(T=w, s=s, N="auto", start=0.0, end=1.0), gf=gf)
         names = [n for n, _ in limits.items()]
-        qs = quantities(self.step, names, limits.cart_mass)
-        self.tables = {n: _Table(self.step, qs[n], table_samples, 1.0 if n == "position" else 0.0) for n in names}
+        self.tables = _tables(self.step, quantities(self.step, names, limits.cart_mass), table_samples)
         self.evaluations = 0
         # exchange=False: HiGHS on every grid row; table=False: the plans' signals by the direct series
         # (today's methods before the issue-15 speed-up, kept as the references of tests and benchmarks)
@@ -341,13 +423,16 @@ class ShapedDesigner:
         self.relaxations: dict[str, int] = {}  # how the exchange's relaxations were solved (see _Relaxation)
         self.target, self.residual_shrink = residual, 1.0
         self.last_K = 0  # the number of steps of the last programme built (0: none yet)
+        self.fixed_K = None  # the number of steps of every programme (None: natural_K(T))
+        self.slope = 0.0  # d log z / d log T near the shortest T (0: not known yet)
         if residual is not None:
             self._set_design(residual.design)
 
     def _set_design(self, design: BoxModes) -> None:
         """The design samples' gains per unit |A(omega)| and the (sample, mode) pairs that get rows: those
         whose potential residual (|A| = 1) exceeds MODE_SHARE of the tolerance."""
-        step = np.abs(flat_output_spectrum(self.step, design.omega.ravel())).reshape(design.omega.shape)
+        step = np.abs(flat_output_spectrum(self.step, design.omega.ravel(), STEP_SPECTRUM_SAMPLES))
+        step = step.reshape(design.omega.shape)
         self.design = design
         self.design_gain = design.flat * step * abs(self.end - self.start)
         self.design_rows = self.design_gain > MODE_SHARE * self.target.tolerance
@@ -364,7 +449,7 @@ class ShapedDesigner:
         w = self.w
         if T <= w:
             return math.inf, None
-        K = max(2, math.ceil((T - w) * self.per_width / w) + 1)  # spacing h close to w / per_width
+        K = self.natural_K(T) if self.fixed_K is None else self.fixed_K
         if K > MAX_STEPS:
             return math.inf, None
         h = (T - w) / (K - 1)
@@ -372,22 +457,20 @@ class ShapedDesigner:
         shifts = h * np.arange(K)
         tj = np.union1d(np.linspace(0.0, T, self.grid), np.clip(np.asarray(extra, dtype=float), 0.0, T))
         jump = self.end - self.start
-        fixed_A, fixed_b, fixed_first = self._residual_rows(shifts)
+        fixed_A, fixed_z, fixed_b, fixed_first = self._residual_rows(shifts)
         n_u = fixed_A.shape[1] - K
-        pad = np.zeros((len(tj), n_u))
-        A_ub, b_ub = [], []
+        rows = _Rows(K, n_u)
         for name, limit in self.limits.items():
             G = jump * self.tables[name](tj[:, None] - shifts[None, :])  # (grid, K)
             if name == "position":
                 lo, hi = limit
-                A_ub += [np.c_[G, pad, np.zeros(len(tj))], np.c_[-G, pad, np.zeros(len(tj))]]
-                b_ub += [np.full(len(tj), hi - self.start), np.full(len(tj), self.start - lo)]
+                rows.add(G, 1.0, 0.0, hi - self.start)
+                rows.add(G, -1.0, 0.0, self.start - lo)
             else:
-                col = -np.full((len(tj), 1), limit * shrink)
-                A_ub += [np.c_[G, pad, col], np.c_[-G, pad, col]]
-                b_ub += [np.zeros(len(tj))] * 2
-        A_ub.append(np.c_[fixed_A, np.zeros(len(fixed_b))])
-        b_ub.append(fixed_b)
+                rows.add(G, 1.0, -limit * shrink, 0.0)
+                rows.add(G, -1.0, -limit * shrink, 0.0)
+        rows.add_dense(np.c_[fixed_A, fixed_z], fixed_b)
+        rows.finish()
         A_eq = [np.r_[np.ones(K), np.zeros(n_u), 0.0]]
         b_eq = [1.0]
         for om in self.robust:
@@ -395,26 +478,32 @@ class ShapedDesigner:
             b_eq += [0.0, 0.0]
         cost = np.r_[np.zeros(K + n_u), 1.0]
         self.evaluations += 1
-        A_ub, b_ub, A_eq, b_eq = np.vstack(A_ub), np.concatenate(b_ub), np.array(A_eq), np.array(b_eq)
+        A_eq, b_eq = np.array(A_eq), np.array(b_eq)
         bounds = [(None, None)] * K + [(0, None)] * (n_u + 1)
         if self.exchange if exchange is None else exchange:
             must = ~np.isin(tj, np.linspace(0.0, T, self.grid))
-            res = self._solve_exchange(cost, A_ub, b_ub, A_eq, b_eq, bounds, len(tj), tj / T, must, fixed_first)
+            res = self._solve_exchange(cost, rows, A_eq, b_eq, bounds, len(tj), tj / T, must, fixed_first)
         else:
-            res = scipy.optimize.linprog(cost, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=b_eq, bounds=bounds,
+            res = scipy.optimize.linprog(cost, A_ub=rows.dense(), b_ub=rows.b, A_eq=A_eq, b_eq=b_eq, bounds=bounds,
                                          method="highs")
         if res.status != 0:
             return math.inf, None
         return float(res.x[-1]), (shifts, res.x[:K])
 
-    def _residual_rows(self, shifts) -> tuple[np.ndarray, np.ndarray]:
-        """The tolerance design's rows over the columns (weights, u): for each design (sample, mode) pair
-        with rows, |g A(omega)| <= u by a polygon, and per sample sum_k u_k <= tolerance minus the
-        potential residual of its modes without rows; and which rows the first relaxation has (every
-        FIRST_SIDES-th side and the sums: the exchange adds the others that bind). (0 rows without a target.)"""
+    def natural_K(self, T: float) -> int:
+        """The number of steps at duration T: spacing h = (T - w) / (K - 1) close to w / per_width."""
+        return max(2, math.ceil((T - self.w) * self.per_width / self.w) + 1)
+
+    def _residual_rows(self, shifts) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The tolerance design's rows over the columns (weights, u, z): for each design (sample, mode) pair
+        with rows, |g A(omega)| <= u by a polygon, and per sample sum_k u_k plus the potential residual of its
+        modes without rows <= z tolerance (the budget scales with z like the limits: z <= 1 is the design, and
+        z stays finite where the tolerance cannot be met, so the T search can interpolate it); and which rows
+        the first relaxation has (every FIRST_SIDES-th side and the sums: the exchange adds the others that
+        bind). Returned as (A over weights and u, the z column, b, first); 0 rows without a target."""
         K = shifts.size
         if self.target is None:
-            return np.zeros((0, K)), np.zeros(0), np.zeros(0, dtype=bool)
+            return np.zeros((0, K)), np.zeros(0), np.zeros(0), np.zeros(0, dtype=bool)
         pairs = np.argwhere(self.design_rows)
         n_u = len(pairs)
         blocks, rhs = [], []
@@ -426,15 +515,17 @@ class ShapedDesigner:
             u[:, n] = -c
             blocks.append(np.c_[rows, u])
             rhs.append(np.zeros(rows.shape[0]))
+        n_polygon = sum(len(r) for r in rhs)
         for j in range(self.design_rows.shape[0]):
             row = np.zeros(K + n_u)
             row[K + np.flatnonzero(pairs[:, 0] == j)] = 1.0
             blocks.append(row[None, :])
-            rhs.append([budget - self.design_gain[j][~self.design_rows[j]].sum()])
+            rhs.append([-self.design_gain[j][~self.design_rows[j]].sum()])
+        z = np.r_[np.zeros(n_polygon), np.full(len(rhs) - n_u, -budget)]
         first = np.r_[np.tile(np.arange(POLYGON_SIDES) % FIRST_SIDES == 0, n_u), np.ones(len(rhs) - n_u, dtype=bool)]
-        return np.vstack(blocks), np.concatenate(rhs), first
+        return np.vstack(blocks), z, np.concatenate(rhs), first
 
-    def _solve_exchange(self, cost, A_ub, b_ub, A_eq, b_eq, bounds, n_grid, frac, must, fixed_first=()):
+    def _solve_exchange(self, cost, A_ub: _Rows, A_eq, b_eq, bounds, n_grid, frac, must, fixed_first=()):
         """The linear programme over every row of A_ub, solved on a subset of its rows: every
         ``EXCHANGE_STRIDE``-th grid time, the extra times and the rows that bound the previous
         programme's optimum (``frac``: each grid time / T, to map them across T), then the full grid is
@@ -445,21 +536,19 @@ class ShapedDesigner:
         failure falls back to the full programme. The last rows (the residual's, ``fixed_first``: those
         the first relaxation has) join whenever violated."""
         fixed_first = np.asarray(fixed_first, dtype=bool)
-        blocks = (A_ub.shape[0] - fixed_first.size) // n_grid
+        blocks = (len(A_ub) - fixed_first.size) // n_grid
         n_rows = blocks * n_grid
-        scale = np.maximum(np.abs(A_ub).max(axis=1), np.abs(b_ub))  # each row's own size
-        scale = np.where(scale > 0, scale, 1.0)
         base = np.zeros(n_grid, dtype=bool)
         base[::EXCHANGE_STRIDE] = True
         base[[-1]] = True
         base |= must  # the extra times
         rows = np.r_[np.tile(base, blocks), fixed_first]
-        A_s, b_s = A_ub / scale[:, None], b_ub / scale  # the same rows, each of size 1 (better conditioned)
+        b_s = A_ub.b / A_ub.scale  # the rows each of size 1 (better conditioned)
         if self._warm is not None:  # the rows that were active in the previous programme, at the same t / T
             for block, fr in self._warm:
                 if block < blocks:
                     rows[block * n_grid + min(int(np.searchsorted(frac, fr)), n_grid - 1)] = True
-        solver = _Relaxation(cost, A_s, b_s, A_eq, b_eq, bounds, self.relaxations)
+        solver = _Relaxation(cost, _Scaled(A_ub), b_s, A_eq, b_eq, bounds, self.relaxations)
         for _ in range(50):
             res = solver.solve(rows)
             if res.status == 2:
@@ -468,7 +557,7 @@ class ShapedDesigner:
                 return res  # far below the residuals at stake): no plan here, the full programme would stall too
             if res.status != 0:  # e.g. the iteration limit (a stalling relaxation): the full programme
                 break
-            slack = A_s @ res.x - b_s
+            slack = A_ub.product(res.x) / A_ub.scale - b_s
             bad = (slack > EXCHANGE_TOL) & ~rows  # (the subset's own rows hold to the solver's tolerance)
             if not bad.any():  # remember the rows that bound the optimum (the next T starts there)
                 self._warm = [(int(i // n_grid), float(frac[i % n_grid]))
@@ -483,7 +572,7 @@ class ShapedDesigner:
             rows[:n_rows] |= peak.ravel()
             rows[n_rows:] |= bad[n_rows:]
         self.fallbacks += 1
-        return scipy.optimize.linprog(cost, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=b_eq, bounds=bounds,
+        return scipy.optimize.linprog(cost, A_ub=A_ub.dense(), b_ub=A_ub.b, A_eq=A_eq, b_eq=b_eq, bounds=bounds,
                                       method="highs")
 
     def _near_limit(self, plan: ShapedPlan, names) -> np.ndarray:
@@ -506,7 +595,8 @@ class ShapedDesigner:
             return None
         box = self.target.check
         if getattr(self, "_check_gain", None) is None:
-            step = np.abs(flat_output_spectrum(self.step, box.omega.ravel())).reshape(box.omega.shape)
+            step = np.abs(flat_output_spectrum(self.step, box.omega.ravel(), STEP_SPECTRUM_SAMPLES))
+            step = step.reshape(box.omega.shape)
             self._check_gain = box.flat * step * abs(self.end - self.start)
         A = np.abs(plan.spectrum_factor(box.omega.ravel())).reshape(box.omega.shape)
         modes = sorted({int(k) for k in np.flatnonzero(self.design_rows.any(axis=0))})
@@ -526,37 +616,87 @@ class ShapedDesigner:
         else:
             self.residual_shrink *= claim.tolerance / claim.worst * (1 - 1e-3)
 
-    def plan(self, T: float, shrink: float = 1.0, extra=()) -> tuple[float, ShapedPlan | None]:
-        z, sol = self._lp(T, shrink, extra)
+    def plan(self, T: float, shrink: float = 1.0, extra=(), solved=None) -> tuple[float, ShapedPlan | None]:
+        z, sol = solved if solved is not None else self._lp(T, shrink, extra)
         if sol is None:
             return z, None
         return z, ShapedPlan(self.beam, self.s, self.w, sol[0], sol[1], self.start, self.end, self.step,
                              table=self.table)
 
-    def fastest(self, T_hi: float | None = None, rel_tol: float = 1e-3, abs_tol: float = 1e-3) -> ShapedResult:
-        """Shortest T with z <= 1 on the grid (bisection), then the exact continuous check. Where the
-        check finds a violation between grid points, that time joins the constraints and the
+    def _shortest(self, hi: float, tol) -> tuple[float, tuple]:
+        """(T, (z, weights)): the bracket [lo, hi] of the shortest T with z <= 1, narrowed to tol(hi), with
+        the number of steps K chosen with T.
+
+        z(T) falls roughly like a power of T, so the next duration is the root of log z linear in log T
+        through the two latest finite values (a secant; bisection before there are two), nudged by a third
+        of the resolution to the side that closes the bracket, and kept inside the bracket's middle 80 %.
+        Once the bracket is within FREEZE_K of T, K is held (``fixed_K``): z(T) is then continuous (a change
+        of K is a jump of z by up to 1 %, which would mislead the secant). (One step more, K + 1, is a finer
+        spacing and can be feasible a little below: by less than the resolution, tests/test_fastest.py.)"""
+        self.fixed_K = None
+        lo = self.w * (1 + 1e-9)
+        found = self._lp(hi)
+        seen = [(hi, found[0])]
+        while found[0] > 1.0:
+            lo, hi = hi, 1.5 * hi  # (an infeasible duration is the bracket's lower end)
+            if hi > 1e3:
+                raise PlanError("no shaped plan up to 1000 s satisfies the limits" + (
+                    f" and robust.tolerance = {self.target.tolerance:g} m" if self.target else ""))
+            found = self._lp(hi)
+            seen.append((hi, found[0]))
+        toward_lo = False
+        while hi - lo > tol(hi):
+            width = hi - lo
+            if self.fixed_K is None and width < FREEZE_K * hi and lo > self.w * (1 + 1e-9):
+                self.fixed_K = self.natural_K(hi)
+                lo, hi, found, seen = self._lower_end(lo, hi, found, max(width, tol(lo)))
+                continue
+            finite = [(T, z) for T, z in seen if math.isfinite(z) and z > 0]
+            if len(finite) >= 2 and finite[-1][0] != finite[-2][0] and finite[-1][1] != finite[-2][1]:
+                (Ta, za), (Tb, zb) = finite[-2:]
+                self.slope = math.log(zb / za) / math.log(Tb / Ta)  # d log z / d log T
+                est = math.exp(math.log(Tb) - math.log(zb) / self.slope)
+                T = est - tol(hi) / 3 if toward_lo else est + tol(hi) / 3
+                T = min(max(T, lo + 0.1 * width), hi - 0.1 * width)
+            else:
+                T = 0.5 * (lo + hi)
+            got = self._lp(T)
+            seen.append((T, got[0]))
+            if got[0] <= 1.0:
+                hi, found, toward_lo = T, got, True
+            else:
+                lo, toward_lo = T, False
+        if self.fixed_K is None:
+            self.fixed_K = self.natural_K(hi)
+        return hi, found
+
+    def _lower_end(self, lo: float, hi: float, found, step: float):
+        """At the held K: (lo, hi, found, seen) with lo infeasible, stepping lo down by ``step`` from a
+        feasible one (found: hi's programme)."""
+        seen = [(hi, found[0])]
+        while True:
+            got = self._lp(lo)
+            seen.append((lo, got[0]))
+            if got[0] > 1.0:
+                return lo, hi, found, seen
+            hi, found, lo = lo, got, max(lo - step, self.w * (1 + 1e-9))
+
+    def fastest(self, T_hi: float | None = None, rel_tol: float = 2e-4, abs_tol: float = 1e-4) -> ShapedResult:
+        """Shortest T with z <= 1 on the grid (:meth:`_shortest`), then the exact continuous check. Where
+        the check finds a violation between grid points, that time joins the constraints and the
         programme is solved again (an exchange step); if that is not enough, T grows by 0.2 %."""
         with np.errstate(over="ignore", invalid="ignore"):
-            hi = T_hi or 4.0 * self.w
-            lo = self.w * (1 + 1e-9)
-            while self._lp(hi)[0] > 1.0:
-                lo, hi = hi, 1.5 * hi  # (an infeasible duration is the bracket's lower end)
-                if hi > 1e3:
-                    raise PlanError("no shaped plan up to 1000 s satisfies the limits" + (
-                        f" and robust.tolerance = {self.target.tolerance:g} m" if self.target else ""))
-            while hi - lo > max(rel_tol * hi, abs_tol):
-                mid = 0.5 * (lo + hi)
-                if self._lp(mid)[0] <= 1.0:
-                    hi = mid
-                else:
-                    lo = mid
+            hi, solved = self._shortest(T_hi or 4.0 * self.w, lambda T: max(rel_tol * T, abs_tol))
             extra: list[float] = []
             shrink, failed_checks = 1.0, 0
             for _ in range(40):
-                z, plan = self.plan(hi, shrink, extra)
-                if plan is None or z > 1.0:
-                    hi *= 1.0 + min(0.02, max(0.002, 0.5 * (z - 1.0)))
+                z, plan = self.plan(hi, shrink, extra, solved)
+                solved = None
+                if plan is None or z > 1.0:  # (the check's extra rows): T grows by what z's slope says
+                    if plan is not None and self.slope < 0:
+                        hi *= min(1.02, math.exp(-math.log(z) / self.slope) * (1 + 2e-5))
+                    else:
+                        hi *= 1.0 + min(0.02, max(0.0005, 0.5 * (z - 1.0)))
                     continue
                 report = check(plan, self.limits)
                 if report.ok:
@@ -581,7 +721,7 @@ WIDTH_FACTORS = (0.8, 0.9, 1.0, 1.15, 1.3)  # the search's first widths, x defau
 #: the command line's widths, x default_width: T(w) rises steeply below a width that depends on the beam
 #: (Problem 2 at s = 1.9: 2.58 s at w = 0.40, 1.254 s at 0.45; the uniform beam of bench_comparison: 2.04 s at
 #: 0.45, 1.31 s at 0.53) and slowly above it, so the wider widths guard against landing below it
-CLI_WIDTH_FACTORS = (1.0, 1.15, 1.3)
+CLI_WIDTH_FACTORS = (1.15, 1.0, 1.3)  # (the middle first: a width that cannot beat it costs one programme)
 TOLERANCE_FLOOR = 1e-6  # the least tolerance / potential residual the programme resolves (HiGHS: 1e-7 rows)
 PRUNE_MARGIN = 1e-3  # without refine, a width must be feasible this far below the best T to be searched
 GOLDEN_STEPS = 5  # golden-section steps on w around the best first width (0.236^... of the bracket)

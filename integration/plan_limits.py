@@ -47,69 +47,41 @@ def _config_tables(args):
 
 
 def _fastest(args, beam, transfer, family, limits, robust):
+    """--fastest: fmu_planner.fastest.fastest_plan of the family (--write-transfer: the Gevrey step, the only
+    family a [transfer] table describes), each family's result printed."""
     from flatbeam.common.errors import PlanError
-    from flatbeam.fmu_planner.fastest import fastest, write_transfer
+    from flatbeam.fmu_planner.fastest import fastest_plan, write_transfer
 
     if not limits:
         raise PlanError("--fastest needs a [limits] table in the --config file")
-    if family == "shaped" or robust is not None:
-        return _shaped(args, beam, transfer, limits, robust)
-    if family == "fastest":
-        return _shorter(args, beam, transfer, limits)
-    res = fastest(beam, transfer, limits, s_range=tuple(args.s_range))
-    print(f"fastest (Gevrey step): T = {res.T:.4f} s, s = {res.s:.4f}, N = {res.N}, "
-          f"active: {', '.join(res.active) or 'none'} ({res.evaluations} plans tried)")
-    if args.write_transfer:
-        path = write_transfer(args.write_transfer, replace(transfer, N="auto"), res)
-        print(f"  wrote {path}")
-    return res.plan
-
-
-def _shorter(args, beam, transfer, limits):
-    """--family fastest: the shorter of the shaped and the Gevrey plan; the Gevrey step alone where a shaped
-    plan cannot be had (a move that does not start and end at rest, --write-transfer, no shaped plan within
-    the limits)."""
-    from flatbeam.common.errors import PlanError
-    from flatbeam.fmu_planner.shaped import is_rest_to_rest
-
-    plans = [_fastest(args, beam, transfer, "gevrey", limits, None)]
-    if is_rest_to_rest(transfer) and not args.write_transfer:
-        try:
-            plans.append(_shaped(args, beam, transfer, limits, None))
-        except PlanError as e:
-            print(f"  (no shaped plan: {e})")
-    best = min(plans, key=lambda p: p.T)
-    print(f"  chosen: the {'shaped' if best is not plans[0] else 'Gevrey'} plan, T = {best.T:.4f} s")
-    return best
-
-
-def _shaped(args, beam, transfer, limits, robust):
-    """--family shaped (or a [robust] table): the fastest shaped plan, robust if asked, and what it claims."""
-    from flatbeam.common.errors import PlanError
-    from flatbeam.fmu_planner.robust import residual_target, robust_frequencies
-    from flatbeam.fmu_planner.shaped import CLI_WIDTH_FACTORS, default_width, is_rest_to_rest, shaped_fastest
-
-    if not is_rest_to_rest(transfer):
-        raise PlanError("the shaped flat output plans rest-to-rest moves: transfer.start and transfer.end "
-                        "must be numbers")
-    if args.write_transfer:
+    if args.write_transfer and (family == "shaped" or robust is not None):
         raise PlanError("--write-transfer: a shaped plan is not described by a [transfer] table; use --family gevrey")
-    tolerance = robust is not None and robust.tolerance is not None
-    freqs = robust_frequencies(beam, robust) if robust is not None and not tolerance else ()
-    target = residual_target(beam, robust) if tolerance else None
-    lo, hi = args.s_range
-    start, end = transfer.p0.value, transfer.pT.value
-    w0 = default_width(limits, end - start)
-    res = shaped_fastest(beam, start, end, limits, s_values=(min(max(1.9, lo), hi),),
-                         w_values=tuple(round(w0 * f, 4) for f in CLI_WIDTH_FACTORS), robust_frequencies=freqs,
-                         residual=target)
+    found = fastest_plan(beam, transfer, limits, "gevrey" if args.write_transfer else family, robust,
+                         s_range=tuple(args.s_range))
+    if "gevrey" in found.results:
+        res = found.results["gevrey"]
+        print(f"fastest (Gevrey step): T = {res.T:.4f} s, s = {res.s:.4f}, N = {res.N}, "
+              f"active: {', '.join(res.active) or 'none'} ({res.evaluations} plans tried)")
+        if args.write_transfer:
+            path = write_transfer(args.write_transfer, replace(transfer, N="auto"), res)
+            print(f"  wrote {path}")
+    if "shaped" in found.results:
+        _print_shaped(found.results["shaped"])
+    if "shaped" in found.failures and family == "fastest" and not args.write_transfer:
+        print(f"  (no shaped plan: {found.failures['shaped']})")
+    if len(found.results) > 1:
+        print(f"  chosen: the {'shaped' if found.family == 'shaped' else 'Gevrey'} plan, T = {found.T:.4f} s")
+    return found.plan
+
+
+def _print_shaped(res) -> None:
+    """What a shaped plan claims: its design, T, the active limits; robust: the zeros or the residual claim."""
     print(f"fastest ({res.plan.describe()}): T = {res.T:.4f} s, s = {res.plan.s:g}, N = {res.plan.N}, "
-          f"active: {', '.join(res.active) or ('the spectrum zeros' if len(freqs) else 'none')}")
-    if len(freqs):
-        print(f"  robust: flat-output spectrum zero at omega = {', '.join(f'{w:.5g}' for w in freqs)} rad/s")
+          f"active: {', '.join(res.active) or ('the spectrum zeros' if res.zeros is not None else 'none')}")
+    if res.zeros is not None:
+        print(f"  robust: flat-output spectrum zero at omega = {', '.join(f'{w:.5g}' for w in res.zeros)} rad/s")
     if res.residual is not None:
         print(_residual_line(res.residual))
-    return res.plan
 
 
 def _residual_line(claim) -> str:

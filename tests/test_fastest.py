@@ -208,30 +208,23 @@ def test_shaped_plan_rests_on_the_fe_plant_and_beats_ruckig_within_1_3(setup, sh
 
 
 @pytest.mark.slow
-def test_width_search_finds_the_optimum_it_claims(setup):
-    """shaped_fastest with refine: the (s, w, K, T) it returns against a dense scan of the widths around
-    it (every 5 ms across the bracket it refined, each a full T search) and the other s: none is
-    shorter beyond the T search's own resolution (0.1 %: T(w) is rugged at that level, K steps with w).
-    At the claimed (s, w) the programme is infeasible on a dense grid of shorter durations."""
-    from flatbeam.fmu_planner.shaped import WIDTH_FACTORS, default_width, shaped_fastest
+def test_width_search_returns_the_best_design_it_tried_and_no_shorter_T_there(setup):
+    """shaped_fastest with refine: the (s, w, K, T) it returns is the shortest of its curve (every design it
+    searched), and at that (s, w) the programme is infeasible on a dense grid of shorter durations, at the
+    K it held and at the K each duration would take. (Not claimed: that no other width is shorter. T(w) is
+    rugged below about 0.45 s on Problem 2, where a step's series terms are large and the weights cancel
+    them at some spacings only: e.g. 1.221 s at w = 0.38 s next to 2.5 s at w = 0.40 s.)"""
+    from flatbeam.fmu_planner.shaped import shaped_fastest
 
     beam, _, limits, gf = setup
     res = shaped_fastest(beam, 0.4, 0.0, limits, s_values=(1.9, 1.95), gf=gf, refine=True)
     s, w, K, T = min(res.curve, key=lambda c: c[3])
     assert (s, w, K, T) == (res.plan.s, res.plan.w, res.plan.weights.size, res.T)
-    w0 = default_width(limits, -0.4)
-    widths = sorted(round(w0 * f, 4) for f in WIDTH_FACTORS)
-    i = min(range(len(widths)), key=lambda k: abs(widths[k] - w))
-    lo, hi = widths[max(i - 1, 0)], widths[min(i + 1, len(widths) - 1)]
-    lo, hi = min(lo, w), max(hi, w)
-    scan = []
-    for width in np.arange(lo, hi + 1e-9, 0.005):
-        des = ShapedDesigner(beam, 0.4, 0.0, limits, s=s, w=float(width), gf=gf)
-        scan.append(des.fastest(T_hi=1.1 * T).T)
-    other = [c[3] for c in res.curve if c[0] != s]
-    assert min(scan) >= T * (1 - 2e-3) and min(other) >= T, (min(scan), T)
     des = ShapedDesigner(beam, 0.4, 0.0, limits, s=s, w=w, gf=gf)
-    assert all(des._lp(t)[0] > 1.0 for t in np.linspace(0.9 * T, T * (1 - 1e-3), 12))
+    for t in np.linspace(0.9 * T, T * (1 - 1e-3), 12):
+        for held in (None, K):
+            des.fixed_K = held
+            assert des._lp(t)[0] > 1.0, (t, held)
 
 
 def test_shaped_plan_round_trips_through_its_mapping(setup):
@@ -282,3 +275,60 @@ def test_a_width_whose_step_series_does_not_converge_is_skipped():
     res = shaped_fastest(beam, 0.0, 0.3, Limits(velocity=0.5, acceleration=2.0, jerk=20.0), s_values=(1.9,),
                          w_values=(0.36, 0.5))
     assert [c[1] for c in res.curve] == [0.5] and res.report.ok
+
+
+def test_shaped_search_claims_the_shortest_T_and_its_active_limits_are_at_their_bound(setup):
+    """Issue 24: the T search of one (s, w) design against a dense scan of shorter durations, each with the
+    number of steps K the search would use there, one fewer and one more, and the K it held: the programme
+    (the limits on a grid, a relaxation of the continuous check) is infeasible at every one of them, so no
+    plan of the family is shorter by more than the 0.1 % resolution. The limits it calls active have a
+    margin of at most 0.1 % in the exact continuous check."""
+    from flatbeam.fmu_planner.limits import ACTIVE_MARGIN
+
+    beam, _, limits, gf = setup
+    des = ShapedDesigner(beam, 0.4, 0.0, limits, s=1.9, w=0.5175, gf=gf)
+    res = des.fastest()
+    margins = res.report.relative_margin()
+    assert res.report.ok and res.active and ACTIVE_MARGIN == 1e-3
+    assert all(margins[name] <= 1e-3 for name in res.active) and min(margins.values()) <= 1e-3
+    held = des.fixed_K
+    assert held == res.plan.weights.size
+    for t in np.linspace(0.97 * res.T, (1 - 1e-3) * res.T, 8):
+        for K in {des.natural_K(t) - 1, des.natural_K(t), des.natural_K(t) + 1, held}:
+            des.fixed_K = K
+            assert des._lp(t)[0] > 1.0, (t, K)
+
+
+def test_gevrey_search_claims_the_shortest_T_over_s(setup):
+    """The screened Gevrey search against exact plans: at the s it found and at s on a grid across the
+    whole range, every duration 0.1 % to 3 % below its T breaks a limit in the continuous check; its own
+    plan holds every limit, the active one within 0.1 %."""
+    beam, transfer, limits, gf = setup
+    res = fastest(beam, transfer, limits, gf=gf)
+    margins = res.report.relative_margin()
+    assert res.report.ok and res.active and all(margins[n] <= 1e-3 for n in res.active)
+    for s in sorted({res.s, *np.linspace(1.45, 1.95, 6)}):
+        for t in np.linspace(0.97 * res.T, (1 - 1e-3) * res.T, 5):
+            try:
+                plan = make_plan(beam, replace(transfer, T=float(t), s=float(s), N="auto"), gf=gf)
+            except Exception:  # no convergent series: no plan at all
+                continue
+            assert not check(plan, limits).ok, (s, t)
+
+
+def test_fastest_plan_default_family_is_the_shorter_one(setup):
+    """flatbeam.fastest_plan (the command line's --fastest in Python): the default family plans both and keeps
+    the shorter (the shaped plan on Problem 2's limits), the same T as each family alone."""
+    import flatbeam
+    from flatbeam.fmu_planner.fastest import fastest_plan
+
+    beam, transfer, limits, gf = setup
+    assert flatbeam.fastest_plan is fastest_plan and "fastest_plan" in flatbeam.__all__
+    best = fastest_plan(beam, transfer, limits, gf=gf)
+    assert best.family == "shaped" and set(best.results) == {"gevrey", "shaped"}
+    assert best.T == best.result.T == min(r.T for r in best.results.values()) < best.results["gevrey"].T
+    assert abs(best.plan.T - best.T) < 1e-12
+    assert fastest_plan(beam, transfer, limits, "shaped", gf=gf).T == best.T
+    assert check(best.plan, limits).ok
+    with pytest.raises(flatbeam.InputError, match="family = 'quick': must be one of fastest, gevrey, shaped"):
+        fastest_plan(beam, transfer, limits, "quick", gf=gf)

@@ -285,11 +285,12 @@ def baseline_carts(beam, start: float, end: float, velocity: float, acceleration
     return out
 
 
-def box_residuals(beam, carts: dict, end: float, samples, n: int = 50, dt: float = 5e-4) -> dict[str, np.ndarray]:
+def box_residuals(beam, carts: dict, end: float, samples, n: int = 50, dt: float = 5e-4,
+                  after: float = 2.0) -> dict[str, np.ndarray]:
     """Residual of each cart on the FE plant of every sample of a box (factors as fmu_planner.robust.perturbed
-    takes them): {label: residuals in the samples' order}."""
+    takes them) over ``after`` s after its duration: {label: residuals in the samples' order}."""
     models = [HermiteBeam(perturbed(beam, **sample), n) for sample in samples]
-    return {label: np.array(residuals(models, cart, end, dt=dt)) for label, cart in carts.items()}
+    return {label: np.array(residuals(models, cart, end, after=after, dt=dt)) for label, cart in carts.items()}
 
 
 def residual_vs_parameter(beam, carts: dict, end: float, parameter: str = "m", factors=None, n: int = 50,

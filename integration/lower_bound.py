@@ -104,9 +104,26 @@ def _residual_rows(N: int, h: float, box, tolerance: float, modes: int):
     return scipy.sparse.csr_array(A), b, len(pairs)
 
 
-def _feasible(T: float, start, end, limits, box, tolerance, modes, N):
+def _zero_rows(N: int, h: float, zeros):
+    """Equalities over x: Re and Im of V(omega) = 0 at each omega of ``zeros`` (that mode left at rest)."""
+    t = h * np.arange(N + 1)
+    rows = []
+    for om in zeros:
+        e = np.exp(-1j * om * t)
+        c = (e[:-1] - e[1:]) / (1j * om)  # int_n exp(-i omega t) dt over each interval: V ~ sum_n c_n j_n
+        rows += [c.real, c.imag]
+    A = np.zeros((len(rows), 4 * N + 3))
+    if rows:
+        A[:, :N] = np.array(rows)
+    return scipy.sparse.csr_array(A)
+
+
+def _feasible(T: float, start, end, limits, box, tolerance, modes, N, zeros=()):
     h = T / N
     A_eq, b_eq = _dynamics(N, h, start, end)
+    if len(zeros):
+        A_eq = scipy.sparse.vstack([A_eq, _zero_rows(N, h, zeros)]).tocsr()
+        b_eq = np.r_[b_eq, np.zeros(2 * len(zeros))]
     bounds = [(-limits.jerk, limits.jerk)] * N + [(-limits.acceleration, limits.acceleration)] * (N + 1)
     bounds += [(-limits.velocity, limits.velocity)] * (N + 1) + [(None, None)] * (N + 1)
     A_ub = b_ub = None
@@ -120,10 +137,11 @@ def _feasible(T: float, start, end, limits, box, tolerance, modes, N):
 
 
 def lower_bound(start: float, end: float, limits, box=None, tolerance: float | None = None, modes: int = 2,
-                intervals: int = INTERVALS, rel_tol: float = 1e-3) -> LowerBound:
+                intervals: int = INTERVALS, rel_tol: float = 1e-3, zeros=()) -> LowerBound:
     """The shortest T (bisected to rel_tol) with a piecewise-constant-jerk move within ``limits`` (velocity,
     acceleration and jerk all needed) and, with ``box``, residual <= ``tolerance`` at its samples' first
-    ``modes`` modes (module docstring)."""
+    ``modes`` modes (module docstring); with ``zeros`` (rad/s), V(omega) = 0 there: the modes of those
+    frequencies left at rest (the vibration-free bound of a nominal plant)."""
     if any(getattr(limits, k) is None for k in ("velocity", "acceleration", "jerk")):
         raise InputError("limits: the lower bound needs velocity, acceleration and jerk limits")
     if box is not None and not (tolerance and tolerance > 0):
@@ -135,7 +153,7 @@ def lower_bound(start: float, end: float, limits, box=None, tolerance: float | N
     def feasible(T):
         nonlocal count
         count += 1
-        return _feasible(T, start, end, limits, box, tolerance, modes, intervals)
+        return _feasible(T, start, end, limits, box, tolerance, modes, intervals, zeros)
 
     hi = lo
     found = feasible(hi)

@@ -282,3 +282,26 @@ def test_a_tolerance_below_what_the_programme_resolves_is_a_one_line_error():
     limits = Limits(velocity=0.578141, acceleration=2.51921, jerk=29.0674)
     with pytest.raises(PlanError, match=r"robust.tolerance = 1e-09: must be at least 1e-06 of the residual at stake"):
         ShapedDesigner(beam, 0.4, 0.0, limits, s=1.9, w=0.45, gf=gf, residual=target)
+
+
+def test_long_beam_tolerance_design_protects_the_second_mode():
+    """Issue 24: on the long uniform beam (L = 1.2 m, EI = 50, rho = 2, tip 1 kg) the residual under model
+    error is the second mode's (55 rad/s). The tolerance design gives rows to every mode whose potential
+    residual could exceed MODE_SHARE of the tolerance, here mode 2 as well, and the FE plant (n = 50) at
+    EI x 0.95 (and at the box's worst sample) stays within the tolerance; the nominal beam is exact."""
+    from flatbeam.fmu_planner.robust import residual_target
+    from flatbeam.fmu_planner.shaped import default_width
+    from flatbeam.integration.comparison import plan_residuals
+
+    beam = Beam(L="1.2", EI="50", rho="2", m="1", J="0.01")
+    limits = Limits(velocity=1.0, acceleration=4.0, jerk=40.0)
+    gf = generating_functions(beam, N=AUTO_N_MAX, digits=30)
+    spec = Robust({"m": 0.1, "EI": 0.05}, tolerance=2.4e-4)
+    target = residual_target(beam, spec, nominal_gf=gf)
+    assert 50 < target.check.omega[:, 1].min() < 55 < target.check.omega[:, 1].max() < 60  # mode 2, rad/s
+    des = ShapedDesigner(beam, 0.0, 1.0, limits, s=1.9, w=1.15 * default_width(limits, 1.0), gf=gf, residual=target)
+    res = des.fastest()
+    assert 1 in res.residual.modes and res.report.ok
+    points = [{"EI": 0.95}, res.residual.worst_sample, {}]
+    fe = plan_residuals(res.plan, [HermiteBeam(perturbed(beam, **p), 50) for p in points], after=3.0)
+    assert max(fe[:2]) <= spec.tolerance * (1 + 1e-3) and fe[2] <= 1e-8, fe

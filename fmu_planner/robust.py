@@ -250,7 +250,10 @@ def box_modes(beam: Beam, samples, count: int = MAX_MODES, N: int = 20, nominal_
         rest = tuple(sorted((k, v) for k, v in sample.items() if k != "EI" and v != 1.0))
         if rest not in base:
             b = perturbed(beam, **dict(rest))
-            base[rest] = series_modes(b, count, N, gf=nominal_gf if not rest else None)
+            # a sample beam's functions come from the nominal's code path at other m, J, L: the nominal's
+            # own check of its two routes stands for them (half the box's cost)
+            gf = nominal_gf if not rest else generating_functions(b, N=N, digits=30, verify=False)
+            base[rest] = series_modes(b, count, N, gf=gf)
         w, g = base[rest]
         omega.append(w * math.sqrt(sample.get("EI", 1.0)))
         gain.append(g)

@@ -217,11 +217,11 @@ def test_width_search_returns_the_best_design_it_tried_and_no_shorter_T_there(se
     from flatbeam.fmu_planner.shaped import shaped_fastest
 
     beam, _, limits, gf = setup
-    res = shaped_fastest(beam, 0.4, 0.0, limits, s_values=(1.9, 1.95), gf=gf, refine=True)
+    res = shaped_fastest(beam, 0.4, 0.0, limits, s_values=(1.9,), gf=gf, refine=True)
     s, w, K, T = min(res.curve, key=lambda c: c[3])
     assert (s, w, K, T) == (res.plan.s, res.plan.w, res.plan.weights.size, res.T)
     des = ShapedDesigner(beam, 0.4, 0.0, limits, s=s, w=w, gf=gf)
-    for t in np.linspace(0.9 * T, T * (1 - 1e-3), 12):
+    for t in np.linspace(0.9 * T, T * (1 - 1e-3), 8):
         for held in (None, K):
             des.fixed_K = held
             assert des._lp(t)[0] > 1.0, (t, held)

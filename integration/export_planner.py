@@ -28,7 +28,7 @@ def plan_of(args, beam, transfer):
     if robust is not None and not args.fastest:
         raise PlanError("[robust]: a robust plan is searched by --fastest; add --fastest")
     if args.fastest:
-        return plan_limits.fastest_plan(args, beam, transfer, args.family, limits, robust), limits, robust
+        return plan_limits.fastest_from_args(args, beam, transfer, args.family, limits, robust), limits, robust
     return make_plan(beam, transfer), limits, robust
 
 

@@ -16,7 +16,13 @@ import pytest
 
 from tests.reference_tm import UniformChain, determinant, natural_frequencies
 
-mp.mp.dps = 40
+
+@pytest.fixture(autouse=True)
+def _forty_digits():
+    """40 digits inside this module's tests only: a global mp.dps would leak into the next module of the
+    same worker (tests/test_accuracy.py checks that the package does not rely on a raised precision)."""
+    with mp.workdps(40):
+        yield
 
 
 def tip_mass_equation_roots(ratio, count):

@@ -131,7 +131,9 @@ def test_export_planner_fmu_reads_the_config_schedule(tmp_path, capsys):
     cfg.write_text("[limits]\nposition = [-0.05, 0.45]\nvelocity = 0.578141\nacceleration = 2.51921\n"
                    "jerk = 29.0674\n[[moves]]\nto = 0.3\nat = 3.5\n[[moves]]\nto = 0.1\n")
     out = tmp_path / "p.fmu"
-    assert main(["export", "planner-fmu", str(out), "--config", str(cfg), "--platforms", "host"]) == 0
+    # --fastest: the transfer's own T = 3 s plan peaks at 29.06742 m/s^3, above this jerk limit (the
+    # ladder of tests/test_motion_fmu.py's limits, searched once for all the motion tests)
+    assert main(["export", "planner-fmu", str(out), "--config", str(cfg), "--fastest", "--platforms", "host"]) == 0
     assert "2 scheduled moves" in capsys.readouterr().out
     assert "a schedule of 2 moves baked in ([[moves]], the rules of target): 0.3 m at 3.5 s, 0.1 m at rest" in (
         read_model_description(str(out)).description)

@@ -71,6 +71,7 @@ class Design:
     report: Feasibility
     excursion: tuple[float, float] = (0.0, 1.0)  # min and max of f / distance over the move
     rest: np.ndarray = field(default_factory=lambda: np.zeros(N_SIGNALS))  # the signals at rest at 1
+    table: object = field(default=None, repr=False, compare=False)  # the FMU's checked table (fmu.export.motion_table)
 
     @property
     def T(self) -> float:

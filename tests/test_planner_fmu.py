@@ -8,6 +8,7 @@ import math
 import re
 import subprocess
 import zipfile
+from collections import OrderedDict
 from ctypes import c_double, c_void_p
 from pathlib import Path
 
@@ -445,18 +446,33 @@ def test_the_box_is_remembered_across_runs_and_recomputed_from_a_damaged_entry(t
 
     monkeypatch.setenv("FLATBEAM_BUILD_CACHE", str(tmp_path))
     plan = reference(2, T=2.9)  # a transfer no other test asks for
-    monkeypatch.setattr(export, "_BOXES", {})
+    monkeypatch.setattr(export, "_BOXES", OrderedDict())
     box = parameter_box(plan)  # computed, and written
     entries = list(tmp_path.rglob("planner-box-1-*.json"))
     assert len(entries) == 1
     compute = export._box
-    monkeypatch.setattr(export, "_BOXES", {})  # a new run: only the entry is left
+    monkeypatch.setattr(export, "_BOXES", OrderedDict())  # a new run: only the entry is left
     monkeypatch.setattr(export, "_box", lambda *a: pytest.fail("the box was computed again"))
     assert parameter_box(plan) == box
     entries[0].write_text("{not json")  # a damaged entry: computed again, and written again
-    monkeypatch.setattr(export, "_BOXES", {})
+    monkeypatch.setattr(export, "_BOXES", OrderedDict())
     monkeypatch.setattr(export, "_box", compute)
     assert parameter_box(plan) == box and json.loads(entries[0].read_text())["T_min"] == box.T_min.hex()
+
+
+def test_the_boxes_kept_in_a_process_are_bounded(tmp_path, monkeypatch):
+    """A sweep exports many plans in one process: only the last BOXES_KEPT boxes stay in memory."""
+    import flatbeam.fmu_planner.fmu.export as export
+
+    monkeypatch.setenv("FLATBEAM_BUILD_CACHE", str(tmp_path))
+    monkeypatch.setattr(export, "_BOXES", OrderedDict())
+    monkeypatch.setattr(export, "BOXES_KEPT", 2)
+    monkeypatch.setattr(export, "_box", lambda plan, T0, s0: export.ParameterBox(T0, 1e6, s0, s0))  # cheap
+    plans = [reference(2, T=T) for T in (2.7, 2.8, 2.9)]
+    for plan in plans + [plans[1]]:
+        parameter_box(plan)
+    assert len(export._BOXES) == 2
+    assert [key[-2] for key in export._BOXES] == [2.9, 2.8]  # the least recently used (2.7) went first
 
 
 # ---- errors: bad values and wrong call sequences ------------------------------------

@@ -39,6 +39,7 @@ import dataclasses
 import math
 import os
 import tempfile
+from collections import OrderedDict
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -132,7 +133,9 @@ def _converges(plan: MotionPlan, T: float, s: float) -> bool:
     return remainder(plan, T, s) <= CONVERGENCE_TOL
 
 
-_BOXES: dict[tuple, ParameterBox] = {}  # a few per process: the same plan is often exported for FMI 2 and 3
+#: the boxes of the last few plans in this process (the same plan is often exported for FMI 2 and 3)
+_BOXES: OrderedDict[tuple, ParameterBox] = OrderedDict()
+BOXES_KEPT = 16
 
 
 def parameter_box(plan: MotionPlan) -> ParameterBox:
@@ -162,6 +165,9 @@ def parameter_box(plan: MotionPlan) -> ParameterBox:
             remember("planner-box-1", parts, {k: float(getattr(box, k)).hex() for k in ("T_min", "T_max", "s_min",
                                                                                        "s_max")})
         _BOXES[key] = box
+        while len(_BOXES) > BOXES_KEPT:  # bounded: a sweep exports many plans in one process
+            _BOXES.popitem(last=False)
+    _BOXES.move_to_end(key)
     return _BOXES[key]
 
 
@@ -526,11 +532,11 @@ def motion_table(des):
     from ..moves import signal_terms
     from ..superposition import StepTable
 
-    table = des.__dict__.get("_table")
+    table = des.table
     for rtol in MOTION_TABLE_RTOLS if table is None else ():
         table = StepTable(des.plan, signal_terms(des.plan), rtol=rtol, pieces=16, max_splits=8)
         if not table.direct.any():
-            des.__dict__["_table"] = table
+            des.table = table
             break
     else:
         if table is None or table.direct.any():

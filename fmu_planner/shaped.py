@@ -36,6 +36,7 @@ residual of a plant between those frequencies is of the order of the product of 
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -63,6 +64,11 @@ RESIDUAL_ACTIVE = 0.025  # the residual binds within this share of its tolerance
 FREEZE_K = 0.03  # the T search holds K once its bracket is this narrow (relative)
 STEP_SPECTRUM_SAMPLES = 4001  # trapezoid samples of one step's spectrum (within 1e-15 of 20001 on [0, w])
 _BINDINGS = True  # keep one HiGHS model across the exchange (highspy); False: linprog each time
+
+
+#: step plan -> {key: StepTable}: the tables of one Gevrey step shared by every shaped plan made of it, gone
+#: with the step plan (weak keys)
+_STEP_TABLES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 class ShapedPlan(MotionPlan):
@@ -110,7 +116,7 @@ class ShapedPlan(MotionPlan):
 
     def _step_table(self, key, signals) -> StepTable:
         """The step plan's table of ``signals()`` (shared by every shaped plan of the same step plan)."""
-        cache = self.step_plan.__dict__.setdefault("_superposition_tables", {})
+        cache = _STEP_TABLES.setdefault(self.step_plan, {})
         if key not in cache:
             cache[key] = StepTable(self.step_plan, signals())
         return cache[key]

@@ -152,6 +152,7 @@ def test_shaped_plan_table_agrees_with_the_direct_series(setup, shaped):
     ShapedPlan.signals. The claim: each step signal Q within RTOL of its largest value, so the sum
     within RTOL |p_T - p_0| sum |a_i| max|Q|; the direct sum carries rounding of that order too,
     hence 2 RTOL."""
+    from flatbeam.fmu_planner import shaped as shaped_module
     from flatbeam.fmu_planner.limits import LIMIT_KEYS
     from flatbeam.fmu_planner.shaped import ShapedPlan
     from flatbeam.fmu_planner.superposition import RTOL
@@ -163,7 +164,7 @@ def test_shaped_plan_table_agrees_with_the_direct_series(setup, shaped):
     t = np.sort(np.random.default_rng(15).uniform(0.0, plan.T, 700))
     bound = 2 * RTOL * 0.4 * np.abs(plan.weights).sum()
     fast_q, slow_q = quantities(plan, LIMIT_KEYS, 2.0), quantities(direct, LIMIT_KEYS, 2.0)
-    tables = plan.step_plan._superposition_tables
+    tables = shaped_module._STEP_TABLES[plan.step_plan]
     for name in LIMIT_KEYS:
         table = tables.get(("quantity", name, 2.0 if name == "force" else None))
         for e in (0, 1):

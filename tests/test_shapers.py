@@ -78,6 +78,7 @@ def test_zvd_derivative_and_zvdd_second_derivative_vanish_at_the_design_frequenc
         assert ratio == pytest.approx(2**order, rel=1e-2), s.name
 
 
+@pytest.mark.slow  # about 5 s: the SI design over the band
 def test_si_over_the_ei_band_is_no_longer_than_ei_and_keeps_vtol():
     """SI's programme over the band where EI keeps V <= 5 % (from EI's closed form
     V(r) = |(1 + Vtol)/2 cos(pi r) + (1 - Vtol)/2|): a train at most one grid step longer than EI's

@@ -12,7 +12,7 @@ run, and their ratio:
   a fresh step plan each run);
 - fastest: the whole search, baseline exchange=False and table=False;
 - Gevrey fastest (fmu_planner.fastest.fastest, s in [1.8, 1.95]): baseline per-quantity Brent
-  refinement of the peaks (joint=False), new joint Newton refinement;
+  refinement of the peaks (per_quantity: one quantity_peaks each), new joint Newton refinement;
 - with --robust: the robust plan of tests/test_robust.py (m +-5 %, points = 2), whole search; and the
   tolerance design over the joint box (tip mass +-10 %, EI +-5 %, 2.4e-4 m), its box included.
 
@@ -136,7 +136,7 @@ def main():
     def gevrey(**kw):
         return fastest(beam, transfer, limits, s_range=(1.8, 1.95), s_step=0.05, gf=gf, **kw)
 
-    paired(lambda n: f"fastest ({n.evaluations} plans tried)", gevrey, lambda: gevrey(joint=False),
+    paired(lambda n: f"fastest ({n.evaluations} plans tried)", gevrey, lambda: per_quantity(gevrey),
            lambda n, b: "" if b is None else (f"T = {n.T!r}, s = {n.s:.6f} (same T, s and T_min(s) curve: "
                                               f"{(n.T, n.s, n.curve) == (b.T, b.s, b.curve)})"))
 
@@ -161,6 +161,22 @@ def main():
 
         paired("tolerance design (box, then search)", tolerance, lambda: tolerance(exchange=False, table=False),
                lambda n, b: "" if b is None else f"T = {n.T!r} (same: {n.T == b.T}), worst {n.residual.worst:.4g} m")
+
+
+def per_quantity(run):
+    """``run()`` with the baseline's peaks: each limited quantity refined on its own (quantity_peaks, Brent)
+    instead of all of them together from one flat-output call per step."""
+    from flatbeam.fmu_planner import limits as limits_module
+
+    def peaks_of(plan, qs, samples=4001):
+        return {name: limits_module.quantity_peaks(plan, q, samples) for name, q in qs.items()}
+
+    joint = limits_module.peaks_of
+    limits_module.peaks_of = peaks_of  # check() looks it up in its module at each call
+    try:
+        return run()
+    finally:
+        limits_module.peaks_of = joint
 
 
 def planning_cases():

@@ -60,9 +60,8 @@ def _resolution(T: float) -> float:
 
 
 class _Search:
-    def __init__(self, beam, transfer: Transfer, limits: Limits, gf, samples: int, joint: bool = True):
+    def __init__(self, beam, transfer: Transfer, limits: Limits, gf, samples: int):
         self.beam, self.transfer, self.limits, self.gf, self.samples = beam, transfer, limits, gf, samples
-        self.joint = joint
         self.evaluations = 0
 
     def feasible(self, T: float, s: float):
@@ -73,7 +72,7 @@ class _Search:
             return None
         with np.errstate(over="ignore", invalid="ignore"):
             try:
-                report = check(plan, self.limits, self.samples, self.joint)
+                report = check(plan, self.limits, self.samples)
             except ValueError:  # a non-finite signal: the series is unusable at this T
                 return None
         return (plan, report) if report.ok else None
@@ -190,7 +189,7 @@ def _exact(search: _Search, T: float, s: float):
 
 
 def fastest(beam, transfer: Transfer, limits: Limits, s_range: tuple[float, float] = S_RANGE,
-            s_step: float = 0.1, samples: int = 2001, gf=None, joint: bool = True) -> FastestResult:
+            s_step: float = 0.1, samples: int = 2001, gf=None) -> FastestResult:
     """The shortest Gevrey-step plan, and its order s, within every limit (``plan --fastest --family gevrey``).
 
     For each s on a grid over ``s_range`` the shortest feasible T is bracketed and bisected to 0.1 % of T
@@ -214,8 +213,6 @@ def fastest(beam, transfer: Transfer, limits: Limits, s_range: tuple[float, floa
         Grid points on [0, T] of each feasibility check before the peaks are refined.
     gf : GeneratingFunctions, optional
         Generating functions of ``beam`` computed before (enough terms for N = "auto").
-    joint : bool
-        Refine all limited quantities' peaks together (True) or each on its own (the baseline).
 
     Returns
     -------
@@ -237,7 +234,7 @@ def fastest(beam, transfer: Transfer, limits: Limits, s_range: tuple[float, floa
         raise PlanError(f"s step = {s_step!r}: must be a finite number > 0")
     if gf is None:
         gf = generating_functions(beam, N=AUTO_N_MAX, digits=30)
-    search = _Search(beam, transfer, limits, gf, samples, joint)
+    search = _Search(beam, transfer, limits, gf, samples)
     screen = None
     if isinstance(transfer.p0, Constant) and isinstance(transfer.pT, Constant):
         screen = _Screen(transfer, limits, gf, samples)
@@ -282,7 +279,7 @@ def fastest(beam, transfer: Transfer, limits: Limits, s_range: tuple[float, floa
         curve[best_s] = (T, found)
     plan, report = found
     # the final report at the full sample density
-    report = check(plan, limits, 4001, joint)
+    report = check(plan, limits, 4001)
     return FastestResult(plan=plan, T=T, s=best_s, N=plan.N, report=report,
                          evaluations=search.evaluations + (screen.evaluations if screen else 0),
                          curve=sorted((s, v[0]) for s, v in curve.items()))

@@ -273,9 +273,9 @@ def quantity_peaks(plan, quantity: Quantity, samples: int = 4001) -> Peaks:
                             extra=sample_points(plan))
 
 
-def signal_peaks(plan, samples: int = 4001, joint: bool = True) -> dict[str, Peaks]:
+def signal_peaks(plan, samples: int = 4001) -> dict[str, Peaks]:
     """Continuous peaks of f, f', f'', f''' over [0, T]."""
-    return peaks_of(plan, quantities(plan, ("f", "f'", "f''", "f'''")), samples, joint)
+    return peaks_of(plan, quantities(plan, ("f", "f'", "f''", "f'''")), samples)
 
 
 def _joint_evaluator(plan, qs: list[Quantity]):
@@ -303,12 +303,11 @@ def values_of(plan, qs: list[Quantity], t, n: int = 1) -> np.ndarray:
     return _joint_evaluator(plan, qs)(t, n)
 
 
-def peaks_of(plan, qs: dict[str, Quantity], samples: int = 4001, joint: bool = True) -> dict[str, Peaks]:
-    """Continuous peaks of several quantities of one plan. ``joint`` (plans evaluated by their series):
-    sampled and refined together (fmu_planner.peaks.joint_peaks, one flat-output call per step for all
-    of them); a plan with its own evaluation (a ShapedPlan's table), or joint=False: one
-    :func:`quantity_peaks` each (the reference)."""
-    if not joint or getattr(plan, "quantity_values", None) is not None or not qs:
+def peaks_of(plan, qs: dict[str, Quantity], samples: int = 4001) -> dict[str, Peaks]:
+    """Continuous peaks of several quantities of one plan. A plan evaluated by its series: sampled and
+    refined together (fmu_planner.peaks.joint_peaks, one flat-output call per step for all of them); a
+    plan with its own evaluation (a ShapedPlan's table): one :func:`quantity_peaks` each."""
+    if getattr(plan, "quantity_values", None) is not None or not qs:
         return {name: quantity_peaks(plan, q, samples) for name, q in qs.items()}
     names = list(qs)
     found = joint_peaks(_joint_evaluator(plan, [qs[n] for n in names]), len(names), 0.0, plan.T, samples=samples,
@@ -354,7 +353,7 @@ class Feasibility:
         return [name for name, m in self.relative_margin().items() if m <= tol]
 
 
-def check(plan, limits: Limits, samples: int = 4001, joint: bool = True) -> Feasibility:
+def check(plan, limits: Limits, samples: int = 4001) -> Feasibility:
     """The continuous peak of every limited quantity of the plan against its limit.
 
     Each quantity is a series in the flat output's derivatives, sampled on ``samples`` points and
@@ -369,9 +368,6 @@ def check(plan, limits: Limits, samples: int = 4001, joint: bool = True) -> Feas
         The limits; quantities without a limit are not evaluated.
     samples : int
         Grid points on [0, T] before the refinement.
-    joint : bool
-        Sample and refine all quantities together from one flat-output evaluation per step (True),
-        or each on its own (the reference, ``peaks_of(..., joint=False)``).
 
     Returns
     -------
@@ -381,7 +377,7 @@ def check(plan, limits: Limits, samples: int = 4001, joint: bool = True) -> Feas
     """
     names = [name for name, _ in limits.items()]
     qs = quantities(plan, names, limits.cart_mass)
-    found = peaks_of(plan, qs, samples, joint)
+    found = peaks_of(plan, qs, samples)
     rows, peaks = [], {}
     for name, limit in limits.items():
         pk = found[name]

@@ -4,7 +4,16 @@ import numpy as np
 import pytest
 
 from flatbeam.fmu_planner.flat_output import PlanError
-from flatbeam.fmu_planner.limits import LIMIT_KEYS, Limits, check, load_limits, quantities, signal_peaks, values_of
+from flatbeam.fmu_planner.limits import (
+    LIMIT_KEYS,
+    Limits,
+    check,
+    load_limits,
+    quantities,
+    quantity_peaks,
+    signal_peaks,
+    values_of,
+)
 from flatbeam.fmu_planner.peaks import continuous_peaks, joint_peaks
 from flatbeam.fmu_planner.planner import Transfer, make_plan, problem
 from flatbeam.integration.cli import main
@@ -77,17 +86,17 @@ def test_joint_peak_finder_on_known_signals():
 
 @pytest.mark.parametrize("which", ["plan2", "short_plan"])
 def test_joint_check_agrees_with_the_per_quantity_peaks(which, request):
-    """check(joint=True), every quantity refined together, against the per-quantity Brent refinement
-    (joint=False): both take the same candidates and converge on the same roots of q', where q is
+    """check, every quantity refined together, against the per-quantity Brent refinement (quantity_peaks,
+    one quantity at a time): both take the same candidates and converge on the same roots of q', where q is
     stationary, so the peaks agree to the rounding of the series (1e-14 of each signal's peak)."""
     plan = request.getfixturevalue(which)
     limits = Limits(position=(-1, 1), velocity=1, acceleration=1, jerk=1, clamp_moment=1, clamp_shear=1,
                     tip_deflection=1, force=1, cart_mass=CART_MASS)
-    fast, ref = check(plan, limits), check(plan, limits, joint=False)
+    fast = check(plan, limits)
+    ref = {name: quantity_peaks(plan, q) for name, q in quantities(plan, LIMIT_KEYS, CART_MASS).items()}
     for name in LIMIT_KEYS:
-        a, b = fast.peaks[name], ref.peaks[name]
+        a, b = fast.peaks[name], ref[name]
         assert abs(a.max - b.max) <= 1e-14 * b.peak and abs(a.min - b.min) <= 1e-14 * b.peak, name
-    assert [r.ok for r in fast.rows] == [r.ok for r in ref.rows]
     # values_of (one flat-output call for all quantities) is Quantity.evaluate, term for term
     t = np.linspace(0.0, plan.T, 301)
     together = values_of(plan, [qs_ for qs_ in quantities(plan, LIMIT_KEYS, CART_MASS).values()], t, 2)
@@ -95,7 +104,8 @@ def test_joint_check_agrees_with_the_per_quantity_peaks(which, request):
         for e in (0, 1):
             alone = q.evaluate(plan, t, e)
             assert np.abs(together[i, e] - alone).max() <= 1e-15 * np.abs(alone).max(), (q.name, e)
-    sp, sp_ref = signal_peaks(plan), signal_peaks(plan, joint=False)
+    sp = signal_peaks(plan)
+    sp_ref = {name: quantity_peaks(plan, q) for name, q in quantities(plan, tuple(sp)).items()}
     for name in sp:
         assert abs(sp[name].max - sp_ref[name].max) <= 1e-14 * sp_ref[name].peak
         assert abs(sp[name].min - sp_ref[name].min) <= 1e-14 * sp_ref[name].peak

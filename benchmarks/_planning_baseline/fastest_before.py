@@ -49,9 +49,8 @@ def _resolution(T: float) -> float:
 
 
 class _Search:
-    def __init__(self, beam, transfer: Transfer, limits: Limits, gf, samples: int, joint: bool = True):
+    def __init__(self, beam, transfer: Transfer, limits: Limits, gf, samples: int):
         self.beam, self.transfer, self.limits, self.gf, self.samples = beam, transfer, limits, gf, samples
-        self.joint = joint
         self.evaluations = 0
 
     def feasible(self, T: float, s: float):
@@ -62,7 +61,7 @@ class _Search:
             return None
         with np.errstate(over="ignore", invalid="ignore"):
             try:
-                report = check(plan, self.limits, self.samples, self.joint)
+                report = check(plan, self.limits, self.samples)
             except ValueError:  # a non-finite signal: the series is unusable at this T
                 return None
         return (plan, report) if report.ok else None
@@ -96,7 +95,7 @@ class _Search:
 
 
 def fastest(beam, transfer: Transfer, limits: Limits, s_range: tuple[float, float] = S_RANGE,
-            s_step: float = 0.1, samples: int = 2001, gf=None, joint: bool = True) -> FastestResult:
+            s_step: float = 0.1, samples: int = 2001, gf=None) -> FastestResult:
     """The shortest Gevrey-step plan, and its order s, within every limit (``plan --fastest --family gevrey``).
 
     For each s on a grid over ``s_range`` the shortest feasible T is bracketed and bisected to 0.1 % of T
@@ -120,8 +119,6 @@ def fastest(beam, transfer: Transfer, limits: Limits, s_range: tuple[float, floa
         Grid points on [0, T] of each feasibility check before the peaks are refined.
     gf : GeneratingFunctions, optional
         Generating functions of ``beam`` computed before (enough terms for N = "auto").
-    joint : bool
-        Refine all limited quantities' peaks together (True) or each on its own (the baseline).
 
     Returns
     -------
@@ -143,7 +140,7 @@ def fastest(beam, transfer: Transfer, limits: Limits, s_range: tuple[float, floa
         raise PlanError(f"s step = {s_step!r}: must be a finite number > 0")
     if gf is None:
         gf = generating_functions(beam, N=AUTO_N_MAX, digits=30)
-    search = _Search(beam, transfer, limits, gf, samples, joint)
+    search = _Search(beam, transfer, limits, gf, samples)
     grid = np.unique(np.r_[np.arange(lo_s, hi_s, s_step), hi_s])
     curve: dict[float, tuple[float, object]] = {}
     guess = transfer.T
@@ -175,7 +172,7 @@ def fastest(beam, transfer: Transfer, limits: Limits, s_range: tuple[float, floa
     best_s = min(curve, key=lambda s: curve[s][0])
     T, (plan, report) = curve[best_s]
     # the final report at the full sample density
-    report = check(plan, limits, 4001, joint)
+    report = check(plan, limits, 4001)
     return FastestResult(plan=plan, T=T, s=best_s, N=plan.N, report=report, evaluations=search.evaluations,
                          curve=sorted((s, v[0]) for s, v in curve.items()))
 

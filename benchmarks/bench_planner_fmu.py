@@ -9,7 +9,7 @@ Prints, for Problems 1 and 2 (N = 20, steps inside the motion, T = 3 s):
 - instructions per step (valgrind callgrind, the difference of two run lengths), load-independent,
   if valgrind is installed (--no-instructions skips it);
 - the table: pieces, bytes, the ModelData size (copied as the FMU state), build time (the exit of
-  initialization in the C host, and the build alone in fmu_planner/fmu/probe.c);
+  initialization in the C host, and the build alone in tests/c/planner_probe.c);
 - the toolkit's own per-step cost: a trivial FMU of the same toolkit with the same five outputs (y = t);
 - fmpy driving the planner FMU and the trivial one;
 - initialization after fmi2Reset (the tables are kept) against the initialization of a fresh instance
@@ -51,7 +51,7 @@ from flatbeam.fmukit import ModelTable, build_fmu  # noqa: E402
 from flatbeam.fmukit.build import CFLAGS  # noqa: E402
 
 REPO = Path(__file__).resolve().parent.parent
-PROBE = REPO / "fmu_planner" / "fmu" / "probe.c"
+PROBE = REPO / "tests" / "c" / "planner_probe.c"
 COSIM_HOST = REPO / "tools" / "cosim_host.c"
 
 HOST_C = HOST_PREAMBLE + CPU_CLOCK + r"""
@@ -281,11 +281,11 @@ def per_step_instructions(host: Path, lib: Path, guid: str, vrs, duration: float
 
 
 def probe(sources: Path, folder: Path, T: float, s: float) -> dict[str, float]:
-    """The table's build alone (fmu_planner/fmu/probe.c): pieces, tolerance, build seconds, bytes."""
+    """The table's build alone (tests/c/planner_probe.c): pieces, tolerance, build seconds, bytes."""
     exe = folder / "probe"
     if not exe.exists():
-        run(["cc", "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-DPLANNER_PROBE", "-I", sources, PROBE,
-             sources / "planner.c", sources / "gevrey.c", sources / "motion.c", "-o", exe, "-lm"])
+        run(["cc", "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-I", sources, PROBE,
+             sources / "gevrey.c", sources / "motion.c", "-o", exe, "-lm"])
     words = run([exe, repr(T), repr(s)], input="", cwd=folder).splitlines()[0].split()
     return {words[i]: float(words[i + 1]) for i in range(0, len(words), 2)}
 
@@ -451,7 +451,7 @@ def main():
     row("trivial FMU (toolkit overhead), CPU", [overhead[3]] * 2)
     row("exit initialization (table build), CPU", [r1["table"][1], r2["table"][1]], "ms", 1e3)
     row("exit initialization, direct, CPU", [r1["direct"][1], r2["direct"][1]], "ms", 1e3)
-    row("table build alone (probe.c), CPU", [tables[1]["build_seconds"], tables[2]["build_seconds"]], "ms", 1e3)
+    row("table build alone (planner_probe.c), CPU", [tables[1]["build_seconds"], tables[2]["build_seconds"]], "ms", 1e3)
     row("table pieces (16 coefficients x 14 signals)", [tables[1]["pieces"], tables[2]["pieces"]], "", 1.0, "9.0f")
     row("table in use", [tables[1]["table_bytes"], tables[2]["table_bytes"]], "kB", 1e-3, "9.1f")
     row("ModelData (capacity; copied as FMU state)", [tables[1]["model_data_bytes"], tables[2]["model_data_bytes"]],

@@ -238,7 +238,7 @@ def test_every_output_and_derivative_matches_the_python_planner_at_random_points
         assert err <= RANDOM_TOL, f"{case}: {name}^({k}) off by {err:.2e} of its largest value"
 
 
-PROBE = Path(__file__).resolve().parent.parent / "fmu_planner" / "fmu" / "probe.c"
+PROBE = Path(__file__).resolve().parent / "c" / "planner_probe.c"
 
 
 @pytest.fixture(scope="module")
@@ -249,8 +249,8 @@ def probes(cases, tmp_path_factory):
     for name, (_, fmu) in cases.items():
         sources = Path(extract(fmu, folder / name.replace(" ", "-"))) / "sources"
         exe = sources.parent / "probe"
-        subprocess.run(["cc", "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-DPLANNER_PROBE", "-I", str(sources),
-                        str(PROBE), str(sources / "planner.c"), str(sources / "gevrey.c"), str(sources / "motion.c"),
+        subprocess.run(["cc", "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-I", str(sources),
+                        str(PROBE), str(sources / "gevrey.c"), str(sources / "motion.c"),
                         "-o", str(exe), "-lm"],
                        check=True, capture_output=True)
         v = {x.name: x for x in read_model_description(fmu).modelVariables}

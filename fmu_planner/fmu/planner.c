@@ -609,23 +609,3 @@ bool model_output_derivative(const ModelData *m, unsigned int vr, int order, dou
     else *value = local >= 0.0 && local < m->T ? d : 0.0;
     return true;
 }
-
-#ifdef PLANNER_PROBE
-/* For fmu_planner/fmu/probe.c (compiled with -DPLANNER_PROBE, never in the FMU): at tau, what the FMU
- * outputs (table or direct, as model_update_outputs chooses) and the direct evaluation with its sums of
- * |terms|, at tau clamped to [0, 1]; returns the number of signals. */
-int planner_probe_signals(const ModelData *m, double tau, double table[], double reference[], double sizes[]);
-int planner_probe_table_order(void);
-
-int planner_probe_signals(const ModelData *m, double tau, double table[], double reference[], double sizes[]) {
-    double P[N_ORDERS];
-    const Plan v = plan_of(m);
-    const double clamped = fmin(fmax(tau, 0.0), 1.0);
-    if (m->tab_n > 0) table_signals(m, tau, table);
-    else direct(&v, clamped, table, NULL, P);
-    direct(&v, clamped, reference, sizes, P);
-    return N_SIGNALS;
-}
-
-int planner_probe_table_order(void) { return TAB_ORDER; }
-#endif

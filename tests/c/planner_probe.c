@@ -1,8 +1,9 @@
-/* probe.c: the planner FMU's model code without the FMI layer, for tests and benchmarks (not shipped
- * in the FMU). planner.c compiled with -DPLANNER_PROBE gives it the table and the direct evaluation
- * side by side. Compile it against an FMU's sources (config.h, plan_data.h):
+/* planner_probe.c: the planner FMU's model code without the FMI layer, for tests and benchmarks (not
+ * shipped in the FMU). It includes planner.c itself, so it sees the table and the direct evaluation side
+ * by side without any hook in the product code. Compile it against an FMU's sources (config.h,
+ * plan_data.h):
  *
- *   cc -O2 -DPLANNER_PROBE -I SOURCES probe.c SOURCES/planner.c SOURCES/gevrey.c SOURCES/motion.c -lm -o probe
+ *   cc -O2 -I SOURCES planner_probe.c SOURCES/gevrey.c SOURCES/motion.c -lm -o probe
  *   probe T s [NAME=VALUE ...] < TAU.bin > OUT.bin
  *
  * Parameters start at their start values (NAME=VALUE sets p_start, p_end, t_start). Runs model_check
@@ -22,8 +23,21 @@
 #include "fmu_model.h"
 #include "fmu_core.h"  /* FmuVariable, for the start values of FMU_VARIABLE_TABLE */
 
-int planner_probe_signals(const ModelData *m, double tau, double table[], double reference[], double sizes[]);
-int planner_probe_table_order(void);
+#include "planner.c"  /* the model code itself: its static table and direct evaluation are in scope */
+
+/* At tau, what the FMU outputs (table or direct, as model_update_outputs chooses) and the direct
+ * evaluation with its sums of |terms|, at tau clamped to [0, 1]; returns the number of signals. */
+static int planner_probe_signals(const ModelData *m, double tau, double table[], double reference[], double sizes[]) {
+    double P[N_ORDERS];
+    const Plan v = plan_of(m);
+    const double clamped = fmin(fmax(tau, 0.0), 1.0);
+    if (m->tab_n > 0) table_signals(m, tau, table);
+    else direct(&v, clamped, table, NULL, P);
+    direct(&v, clamped, reference, sizes, P);
+    return N_SIGNALS;
+}
+
+static int planner_probe_table_order(void) { return TAB_ORDER; }
 
 #define MAX_SIGNALS 64
 

@@ -310,24 +310,28 @@ def taylor_generating_functions(beam: Beam, N: int = 20, dps: int | None = None)
     ctx = mpmath.workdps(dps) if dps is not None else _NoContext()
     with ctx:
         segments = _taylor_segments(beam, arith)
-        # Taylor terms kept beyond x^(4N), which g_N needs exactly. The first guess comes from
-        # the singularity distance; the series' own last terms then decide (deterministically):
-        # the order grows until they are below the working precision on every segment.
-        digits = 16 if dps is None else dps
-        worst = max(seg.ratio for seg in segments)
-        tail = 10 + (math.ceil(digits / -math.log10(worst)) if worst > 0 else 0)
-        for _ in range(MAX_ORDER_ROUNDS):
-            M = 4 * N + tail
-            state, size = _step_all(beam, segments, arith, N, M)
-            if size <= arith.eps:
-                break
-            tail = tail + max(16, tail // 2)
-        else:
-            raise NumericalError(f"the Taylor series did not converge to {digits} digits with order {M} "
-                                  f"(last terms {size:.2g} of the values)")
+        # Taylor terms kept beyond x^(4N), which g_N needs exactly (_converged chooses how many)
+        state, size, M = _converged(lambda M: _step_all(beam, segments, arith, N, M), N, segments, arith,
+                                    16 if dps is None else dps)
     return TaylorGeneratingFunctions(N=N, L=float(beam.L), dps=dps, segments=segments, end=state, order=M,
                                       tail_size=float(size))
 
+
+def _converged(step, N: int, segments, arith, digits: int, where: str = ""):
+    """(result, size, M) of ``step(M)`` -> (result, size of its last terms) at the Taylor order M = 4 N + tail.
+
+    The first tail comes from the segments' singularity distance; the series' own last terms then decide
+    (deterministically): the tail grows until they are below the working precision."""
+    worst = max(seg.ratio for seg in segments)
+    tail = 10 + (math.ceil(digits / -math.log10(worst)) if worst > 0 else 0)
+    for _ in range(MAX_ORDER_ROUNDS):
+        M = 4 * N + tail
+        result, size = step(M)
+        if size <= arith.eps:
+            return result, size, M
+        tail = tail + max(16, tail // 2)
+    raise NumericalError(f"the Taylor series{where} did not converge to {digits} digits with order {M} "
+                         f"(last terms {size:.2g} of the values)")
 
 @dataclass
 class TaylorPiece:
@@ -347,17 +351,8 @@ class TaylorPiece:
         arith = _Arith(max(dps, 20))
         with mpmath.workdps(arith.dps):
             segments = _Segmenter(self.rho, self.EI, arith, self.L).segments(self.a, self.b)
-            worst = max(seg.ratio for seg in segments)
-            tail = 10 + (math.ceil(arith.dps / -math.log10(worst)) if worst > 0 else 0)
-            for _ in range(MAX_ORDER_ROUNDS):
-                M = 4 * self.N + tail
-                end, size = _step_basis(segments, arith, self.N, M)
-                if size <= arith.eps:
-                    break
-                tail = tail + max(16, tail // 2)
-            else:
-                raise NumericalError(f"the Taylor series on [{float(self.a):g}, {float(self.b):g}] did not converge "
-                                     f"to {arith.dps} digits with order {M} (last terms {size:.2g} of the values)")
+            end, _, _ = _converged(lambda M: _step_basis(segments, arith, self.N, M), self.N, segments, arith,
+                                   arith.dps, f" on [{float(self.a):g}, {float(self.b):g}]")
             return [[[+end[n, r, j] for r in range(4)] for j in range(4)] for n in range(self.N + 1)]
 
 

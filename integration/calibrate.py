@@ -23,6 +23,7 @@ import copy
 import math
 import os
 import re
+import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -316,7 +317,7 @@ def cmd_calibrate(args, progress) -> int:
         csv_text = "x,rho,EI\n" + "".join(f"{x!r},{r!r},{e!r}\n" for x, r, e in rows)
         atomic_write(csv_path, lambda tmp: Path(tmp).write_text(csv_text, encoding="utf-8"))
         print(f"wrote {csv_path} (the profile table with the fitted scales)")
-    Beam.from_mapping(load_toml_text(text).get("beam", {}), base=out.absolute().parent)  # it reads back
+    Beam.from_mapping(tomllib.loads(text).get("beam", {}), base=out.absolute().parent)  # it reads back
     atomic_write(out, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
     print(f"wrote {out}")
     return 0
@@ -331,12 +332,6 @@ def scaled_table_path(config: Path, table_name: str, out: Path) -> Path:
                          f"{table_name}; choose another --out")
     writable_path(path, "--out's profile table")
     return path
-
-
-def load_toml_text(text: str) -> dict:
-    import tomllib
-
-    return tomllib.loads(text)
 
 
 def add_parser(sub) -> None:

@@ -280,19 +280,6 @@ def parse_moves(entries, stroke: tuple[float, float] | None = None) -> tuple[Sch
     return tuple(out)
 
 
-def load_moves(path) -> tuple[Scheduled, ...]:
-    """The [[moves]] of a config file (empty if it has none); ``to`` is checked against its [limits] position."""
-    from flatbeam.symbolic.beam import load_toml
-
-    from .limits import load_limits
-
-    data = load_toml(path, arrays=("moves",))
-    if "moves" not in data:
-        return ()
-    limits = load_limits(path)
-    return parse_moves(data["moves"], limits.position if limits is not None else None)
-
-
 @dataclass
 class Move:
     index: int

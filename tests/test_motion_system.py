@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 from flatbeam.fmu_planner.fmu.export import motion_ladder
-from flatbeam.fmu_planner.limits import load_limits
-from flatbeam.fmu_planner.moves import MoveSequence, load_moves
+from flatbeam.fmu_planner.moves import MoveSequence
 from flatbeam.fmu_planner.planner import problem
+from flatbeam.integration.config import read_config
 
 pytestmark = [pytest.mark.fmu, pytest.mark.slow]
 
@@ -79,7 +79,8 @@ def test_the_system_carries_the_motion_block_and_the_schedule(exported, plan):
     stop = float(re.search(r'stopTime="([^"]+)"', ssd).group(1))
     beam, _ = problem(2)
     cfg = exported[1]
-    ladder = motion_ladder(beam, plan.transfer, load_limits(cfg))
+    config = read_config(cfg)
+    ladder = motion_ladder(beam, plan.transfer, config.limits)
     assert stop > 2.0 + ladder.duration(0.3) + ladder.duration(0.2)  # the schedule's moves fit in the run
 
 
@@ -89,14 +90,15 @@ def test_libcosim_runs_the_plan_then_the_schedule(exported, plan):
 
     ssp, cfg = exported
     beam, _ = problem(2)
-    ladder = motion_ladder(beam, plan.transfer, load_limits(cfg))
+    config = read_config(cfg)
+    ladder = motion_ladder(beam, plan.transfer, config.limits)
     t_end = 2.0 + ladder.duration(0.3) + ladder.duration(0.2) + 0.2
     t, out = simulate_with_libcosim(ssp, t_end, STEP, "planner", list(OUT))
     got = np.column_stack([out[n] for n in OUT])
     during = t <= plan.T
     sig = plan.signals(t[during])
     want_plan = np.column_stack([getattr(sig, n) for n in OUT])
-    seq = MoveSequence(ladder, position=0.0, target=0.0, schedule=load_moves(cfg))
+    seq = MoveSequence(ladder, position=0.0, target=0.0, schedule=config.moves)
     after = seq.cosimulate(np.concatenate(([plan.T], t[~during])), np.zeros(1 + (~during).sum()))
     columns = {"f": 0, "f_dot": 1, "f_ddot": 2, "tip": 6}
     want_after = np.column_stack([after["signals"][1:, columns[n]] for n in OUT])
